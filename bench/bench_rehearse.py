@@ -9,7 +9,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from rexarm_sim.rehearsal.policies import POLICIES
+from rexarm_sim.rehearsal.policies import available
 from rexarm_sim.rehearsal.run import rehearse
 from rexarm_sim.rehearsal.spec import load_task
 
@@ -20,7 +20,7 @@ def main() -> None:
     seeds = int(sys.argv[1]) if len(sys.argv) > 1 else 3
     for path in sorted((ROOT / "tasks").glob("*.toml")):
         spec = load_task(path)
-        if spec.event not in POLICIES:
+        if spec.event not in available():
             print(f"{spec.name:<22} no controller yet")
             continue
         runs = [rehearse(spec, s) for s in range(seeds)]

@@ -6,16 +6,19 @@ against a fresh detection. Spots are chosen where nothing was seen.
 
 from __future__ import annotations
 
+import importlib
 import math
+from collections.abc import Callable
 
 import numpy as np
 
 from ..control.state_machine import NeedAnotherLook, PickPlace, Policy
-from ..errors import PlanningError
+from ..errors import FileFormatError, PlanningError
 from ..perception.detect import Detection
 from ..workcell import BLOCK_SIZE_M, COLOUR_NAMES
+from .types import Briefing
 
-__all__ = ["PickNStack", "StackEmHigh", "POLICIES", "free_spots"]
+__all__ = ["PickNStack", "StackEmHigh", "POLICIES", "policy_for", "free_spots"]
 
 _NEAR_M = 0.025  # a detection this close (xy) to a spot is on it
 _CLEAR_M = 0.065  # a free spot has no detection within this
@@ -80,7 +83,7 @@ class PickNStack(_StackBuilder):
 
     COLOURS = ("red", "green", "blue")
 
-    def __init__(self, stack_xy: tuple[float, float] = (-0.13, 0.0)) -> None:
+    def __init__(self, briefing: Briefing | None = None, stack_xy: tuple[float, float] = (-0.13, 0.0)) -> None:
         super().__init__(stack_xy)
 
     def next_action(self, seen: list[Detection], final: bool = False) -> PickPlace | None:
@@ -102,7 +105,8 @@ class StackEmHigh(_StackBuilder):
     """Event 4: one stack in colour order, black at the bottom. Blocks buried under others are
     uncovered first: the top of the stack hiding them goes to a free spot."""
 
-    def __init__(self, stack_xy: tuple[float, float] = (0.13 * math.cos(math.radians(135)), 0.13 * math.sin(math.radians(135)))) -> None:
+    def __init__(self, briefing: Briefing | None = None,
+                 stack_xy: tuple[float, float] = (0.13 * math.cos(math.radians(135)), 0.13 * math.sin(math.radians(135)))) -> None:
         super().__init__(stack_xy)
         self._moving_aside: PickPlace | None = None
 
@@ -147,4 +151,37 @@ class StackEmHigh(_StackBuilder):
         self._moving_aside = None
 
 
-POLICIES = {"pick_n_stack": PickNStack, "stack_em_high": StackEmHigh}
+#: Event -> "module:factory" of its controller; a factory takes the run's Briefing.
+POLICIES: dict[str, str] = {
+    "pick_n_stack": f"{__name__}:PickNStack",
+    "stack_em_high": f"{__name__}:StackEmHigh",
+    "wacky_pick_n_place": f"{__package__}.wacky:WackyPickNPlace",
+    "line_em_up": f"{__package__}.line_up:LineEmUp",
+    "block_mover": f"{__package__}.block_mover:BlockMover",
+}
+
+
+def _factory(event: str) -> Callable[[Briefing], Policy] | None:
+    module, _, name = POLICIES.get(event, ":").partition(":")
+    if not module:
+        return None
+    try:
+        mod = importlib.import_module(module)
+    except ModuleNotFoundError as e:
+        if e.name != module:  # a real import error inside the module
+            raise
+        return None
+    return getattr(mod, name, None)
+
+
+def available() -> list[str]:
+    """Events that have a controller."""
+    return sorted(e for e in POLICIES if _factory(e) is not None)
+
+
+def policy_for(event: str, briefing: Briefing) -> Policy:
+    """The event's controller policy for one run."""
+    make = _factory(event)
+    if make is None:
+        raise FileFormatError(f"no controller for event {event!r} yet; available: {', '.join(available())}")
+    return make(briefing)

@@ -15,17 +15,17 @@ import numpy as np
 from ..arm.sim import SimArm
 from ..camera.sim import SimKinect
 from ..control.state_machine import Outcome, PickPlace, State, StateMachine, Transition
-from ..errors import BackendError, FileFormatError
+from ..errors import BackendError
 from ..perception import BlockDetector, load_calibration
 from ..perception.detect import Detection
 from ..camera.sim import RGB_CAMERA
 from ..twin import Twin  # noqa: F401  (type of Episode.twin)
 from ..workcell import BLOCK_SIZE_M, TWIN_CALIBRATION
 from .fixtures import build_twin
-from .policies import POLICIES
+from .policies import policy_for
 from .scoring import score_camera, score_ground_truth
 from .spec import TaskSpec
-from .types import BlockPose, Observation, RunLog, ScoreResult, StartState
+from .types import BlockPose, Briefing, Observation, RunLog, ScoreResult, StartState
 
 __all__ = ["Episode", "RunRecord", "run_episode", "rehearse"]
 
@@ -64,8 +64,7 @@ def run_episode(
     backend "sim" drives the twin's actuators directly; "hw" drives them through the Dynamixel
     bridge and an in-process virtual bus on the same twin (``faults`` as `rexarm bus serve
     --faults`), so the camera renders the world the bus moves."""
-    if event not in POLICIES:
-        raise FileFormatError(f"no controller for event {event!r} yet; available: {', '.join(sorted(POLICIES))}")
+    policy = policy_for(event, Briefing.of(event, start))
     twin = build_twin(start)
     twin.step(int(0.3 / twin.timestep_s))  # let the blocks settle
     if backend == "sim":
@@ -124,7 +123,7 @@ def run_episode(
             recorder.log_state(tr.old.value, tr.new.value, tr.reason)
 
     machine = StateMachine(
-        arm, cam, detector, POLICIES[event](), time_limit_s=time_limit_s, frames=frames,
+        arm, cam, detector, policy, time_limit_s=time_limit_s, frames=frames,
         on_transition=on_transition, on_detections=on_detections, on_grasp=on_grasp,
         on_frames=on_frames, step_hook=step_hook,
     )

@@ -11,7 +11,7 @@ import numpy as np
 
 from ..layout import Layout
 
-__all__ = ["EVENTS", "Fixture", "StartState", "BlockPose", "Observation", "RunLog", "ScoreResult"]
+__all__ = ["EVENTS", "Fixture", "StartState", "Briefing", "BlockPose", "Observation", "RunLog", "ScoreResult"]
 
 #: The five Fall 2019 events (shared/REFERENCE.md section 6), as `event = "..."` in task files.
 EVENTS = ("pick_n_stack", "wacky_pick_n_place", "line_em_up", "stack_em_high", "block_mover")
@@ -37,6 +37,28 @@ class StartState:
     layout: Layout
     fixtures: tuple[Fixture, ...] = ()
     path_m: tuple[tuple[float, float], ...] = ()
+
+
+@dataclass(frozen=True)
+class Briefing:
+    """What an event's rules tell a competitor before a run, and all a controller may know
+    besides camera frames and arm feedback: where the fixtures' pockets are meant to be (their
+    exact pose and yaw are for the camera to measure), which colour belongs to which pair, and
+    the block mover's path. Never the blocks' poses."""
+
+    event: str
+    fixtures: tuple[Fixture, ...] = ()
+    pair_colours: dict[int, str] = field(default_factory=dict)
+    path_m: tuple[tuple[float, float], ...] = ()
+
+    @classmethod
+    def of(cls, event: str, start: StartState) -> Briefing:
+        colours = {}
+        for f in start.fixtures:
+            if f.role == "source" and start.layout.blocks:
+                near = min(start.layout.blocks, key=lambda b: (b.x_m - f.x_m) ** 2 + (b.y_m - f.y_m) ** 2)
+                colours[f.pair] = near.colour
+        return cls(event, tuple(start.fixtures), colours, tuple(start.path_m))
 
 
 @dataclass(frozen=True)
