@@ -63,13 +63,15 @@ def _radial(x: float, y: float) -> float:
     return math.atan2(y, x) if math.hypot(x, y) > 1e-9 else 0.0
 
 
-def tcp_rotation(x: float, y: float, tilt_rad: float, closing_rad: float) -> np.ndarray:
+def tcp_rotation(x: float, y: float, tilt_rad: float, closing_rad: float, outward: bool = True) -> np.ndarray:
     """R_world_tcp for a grasp at (x, y): the closing axis horizontal at closing_rad, the
     approach axis tilted by tilt_rad from straight down, leaning perpendicular to the closing
-    axis towards the side away from the base (which pulls the wrist back: more reach)."""
+    axis towards the side away from the base (which pulls the wrist back: more reach), or
+    towards the base when not ``outward`` (which pushes the wrist out: blocks close to the base
+    that a folded elbow cannot reach straight down)."""
     xa = np.array([math.cos(closing_rad), math.sin(closing_rad), 0.0])
     lean = np.array([-xa[1], xa[0], 0.0])  # horizontal, perpendicular to the closing axis
-    if lean @ [math.cos(_radial(x, y)), math.sin(_radial(x, y)), 0.0] < 0:
+    if (lean @ [math.cos(_radial(x, y)), math.sin(_radial(x, y)), 0.0] < 0) == outward:
         lean = -lean
     z = math.sin(tilt_rad) * lean + math.cos(tilt_rad) * np.array([0.0, 0.0, -1.0])
     return np.column_stack([xa, np.cross(z, xa), z])
@@ -84,29 +86,38 @@ def grasp_lift_m(tilt_rad: float) -> float:
     return max(boards, hand) - BLOCK_SIZE_M / 2 + BOARD_CLEARANCE_M
 
 
-def grasp_pose(centre_m: np.ndarray, tilt_rad: float, closing_rad: float) -> np.ndarray:
+def grasp_pose(centre_m: np.ndarray, tilt_rad: float, closing_rad: float, outward: bool = True) -> np.ndarray:
     """T_world_tcp gripping a block whose centre is at centre_m."""
     T = np.eye(4)
-    T[:3, :3] = tcp_rotation(centre_m[0], centre_m[1], tilt_rad, closing_rad)
+    T[:3, :3] = tcp_rotation(centre_m[0], centre_m[1], tilt_rad, closing_rad, outward)
     T[:3, 3] = np.asarray(centre_m) + [0.0, 0.0, grasp_lift_m(tilt_rad)] - CLAMP_CENTRE_X_M * T[:3, 0]
     return T
 
 
+#: Blocks closer to the base than this also get grasps leaning towards the base [m].
+INWARD_LEAN_WITHIN_M = 0.13
+#: ... up to this tilt (the hand must stay clear of the base and the shoulder servo).
+INWARD_TILT_MAX_RAD = math.radians(45.0)
+
+
 def grasp_candidates(centre_m: np.ndarray, block_yaw_rad: float, tilts: tuple[float, ...] = TILTS_RAD) -> list[Grasp]:
     """Every grasp worth trying on a block (before IK): the closing axis on each of the four
-    face normals, at each tilt. Leaning grasps are kept when the lean points outwards enough
-    to gain reach (within 60 deg of radial)."""
+    face normals, at each tilt. Leaning grasps are kept when the lean is within 60 deg of
+    radial: outwards (reach) everywhere, inwards too close to the base."""
     out = []
     phi = _radial(centre_m[0], centre_m[1])
+    inward = math.hypot(centre_m[0], centre_m[1]) < INWARD_LEAN_WITHIN_M
     for tilt in tilts:
         for k in range(4):
             c = block_yaw_rad + k * math.pi / 2
-            if tilt > 1e-9:
-                if abs(math.sin(c - phi)) < math.cos(math.radians(60)):  # the lean would be sideways
-                    continue
-                if k >= 2:  # at a tilt, closing on -x is the same lean as on +x (boards swap)
-                    continue
+            # At a tilt, closing on -x leans the same way as on +x with the hand turned half a
+            # turn about its approach axis: the same reach, but the carried block sits the
+            # other way round in the hand, which decides how it can land. Both are kept.
+            if tilt > 1e-9 and abs(math.sin(c - phi)) < math.cos(math.radians(60)):  # the lean would be sideways
+                continue
             out.append(Grasp(grasp_pose(centre_m, tilt, c), tilt, c))
+            if inward and 1e-9 < tilt <= INWARD_TILT_MAX_RAD + 1e-9:
+                out.append(Grasp(grasp_pose(centre_m, tilt, c, outward=False), tilt, c))
     return out
 
 

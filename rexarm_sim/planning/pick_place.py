@@ -19,7 +19,7 @@ from ..errors import PlanningError, UnreachableError
 from ..kinematics import fk_frames, ik, wrap_angle
 from ..robot import L0_M, L1_M, L2_M, L3_M
 from ..workcell import BLOCK_SIZE_M
-from .grasps import Grasp, block_rotation, grasp_candidates, landing_yaw, solve
+from .grasps import BOARD_HALF_M, HAND_BEHIND_TCP_M, HAND_HALF_M, Grasp, block_rotation, grasp_candidates, landing_yaw, solve
 
 __all__ = ["Waypoint", "PickPlacePlan", "Obstacle", "plan_pick_place", "APPROACH_M", "HOME_Q"]
 
@@ -82,9 +82,39 @@ def _links_clear(q: np.ndarray) -> bool:
     return all(p[2] > LINK_CLEARANCE_M for p in pts)
 
 
+#: The servos and brackets along the forearm and the hand, as a radius around their axis [m].
+_LINK_RADIUS_M = 0.025
+#: Hand points checked, as distances behind the tcp [m]: the hand box's centre (24-44 mm,
+#: rexarm.xml) and the wrist servos above it (the boards are the grasp checks' business).
+_HAND_POINTS_M = (0.034, 0.065, 0.095)
+#: Half the diagonal of a block's footprint [m].
+_BLOCK_HALF_DIAG_M = BLOCK_SIZE_M / math.sqrt(2)
+
+
+def _links_hit(q: np.ndarray, obstacles: list[Obstacle]) -> bool:
+    """Would the forearm (elbow to wrist) or the hand (wrist to tcp) at q rest on or in an
+    obstacle? (Points along both, each a sphere of _LINK_RADIUS_M, against the obstacle's
+    column of blocks.)"""
+    if not obstacles:
+        return False
+    f = fk_frames(q)
+    elbow, wrist, tcp = f[2][:3, 3], f[4][:3, 3], f[6][:3, 3]
+    axis = (wrist - tcp) / np.linalg.norm(wrist - tcp)
+    pts = [elbow + s * (wrist - elbow) for s in np.linspace(0.0, 1.0, 6)] + [tcp + d * axis for d in _HAND_POINTS_M]
+    reach = _LINK_RADIUS_M + _BLOCK_HALF_DIAG_M
+    return any(
+        math.hypot(p[0] - o.x_m, p[1] - o.y_m) < reach and p[2] - _LINK_RADIUS_M < o.top_m for p in pts for o in obstacles
+    )
+
+
 def _near_full_stretch(T: np.ndarray) -> bool:
     wrist = T[:3, 3] - L3_M * T[:3, 2]
     return float(np.linalg.norm(wrist - [0.0, 0.0, L0_M])) > L1_M + L2_M - REACH_MARGIN_M
+
+
+#: Approaches shorter than this leave the open boards (20 mm below the tcp) lower than the top
+#: of the block they arrive beside: the arm may knock it on the way in [m].
+FULL_APPROACH_M = 0.04
 
 
 def _solve_pair(g: Grasp, q_ref: np.ndarray) -> tuple[Grasp, np.ndarray] | None:
@@ -102,11 +132,23 @@ def _solve_pair(g: Grasp, q_ref: np.ndarray) -> tuple[Grasp, np.ndarray] | None:
     return None
 
 
+def _full_approach(g: Grasp, pre: np.ndarray) -> bool:
+    """Is the pre-pose the full approach height above the grasp, off full stretch?"""
+    T_pre = fk_frames(pre)[6]
+    return bool(T_pre[2, 3] - g.T_world_tcp[2, 3] >= FULL_APPROACH_M - 1e-6 and not _near_full_stretch(T_pre))
+
+
 def _solved_sorted(grasps: list[Grasp], q_ref: np.ndarray) -> list[tuple[Grasp, np.ndarray]]:
-    """Solvable grasps with their pre-poses, least tilt first, then least joint motion."""
-    out = [s for s in (_solve_pair(g, q_ref) for g in grasps) if s is not None]
-    out.sort(key=lambda s: (round(s[0].tilt_rad, 6), float(np.sum(np.abs(wrap_angle(s[1] - q_ref))))))
-    return out
+    """Solvable grasps with their pre-poses: those with a full approach (and a pre-pose off full
+    stretch) first, then least tilt, then least joint motion. A straight-down grasp that only
+    fits a short approach loses to a tilted one that fits the full one: near the edge of the
+    workspace the short approach is where the arm leaves its plan and clips the block."""
+
+    def rank(s: tuple[Grasp, np.ndarray]) -> tuple:
+        g, pre = s
+        return (not _full_approach(g, pre), round(g.tilt_rad, 6), float(np.sum(np.abs(wrap_angle(pre - q_ref)))))
+
+    return sorted((s for s in (_solve_pair(g, q_ref) for g in grasps) if s is not None), key=rank)
 
 
 #: Sweep test: how far below the tcp the hand reaches, with a carried block and without (the
@@ -125,7 +167,10 @@ def _sweeps(q_a: np.ndarray, q_b: np.ndarray, obstacles: list[Obstacle], carryin
     for s in np.linspace(0.0, 1.0, n)[1:]:
         if not _links_clear(q_a + s * (q_b - q_a)):
             return True
-        f = fk_frames(q_a + s * (q_b - q_a))
+        q = q_a + s * (q_b - q_a)
+        if _links_hit(q, obstacles):
+            return True
+        f = fk_frames(q)
         tcp, wrist = f[6][:3, 3], f[4][:3, 3]
         for o in obstacles:
             if math.hypot(tcp[0] - o.x_m, tcp[1] - o.y_m) < _CLEAR_SIDEWAYS_M and tcp[2] - below < o.top_m:
@@ -160,13 +205,34 @@ def _transit(q_from: np.ndarray, q_to: np.ndarray, obstacles: list[Obstacle], ca
     return [Waypoint("C0", HOME_Q.copy()), Waypoint(name, q_to)]
 
 
-def _place_options(centre: np.ndarray, pick: Grasp, yaw_goal: float | None) -> list[Grasp]:
-    """Place grasps to try: when the yaw is free, the pick's closing directions first."""
+def _place_options(centre: np.ndarray, pick: Grasp, yaw_goal: float | None, held: np.ndarray) -> list[Grasp]:
+    """Place grasps to try (when the yaw is free, the pick's closing directions first), each
+    moved so that the block, held as it was picked (``held`` = T_tcp_block), lands centred on
+    ``centre``; those whose boards or hand would reach below the block's bottom are dropped."""
     yaw = yaw_goal if yaw_goal is not None else pick.closing_rad
     opts = grasp_candidates(centre, yaw)
     if yaw_goal is None:  # any landing yaw will do: also try the radially aligned ones
         opts += [g for g in grasp_candidates(centre, math.atan2(centre[1], centre[0])) if g.tilt_rad > 0]
-    return opts
+    out = []
+    for g in opts:
+        T = g.T_world_tcp.copy()
+        T[:3, 3] = centre - T[:3, :3] @ held[:3, 3]
+        if _lowest_of_hand(T) >= centre[2] - BLOCK_SIZE_M / 2 + _PLACE_CLEARANCE_M:
+            out.append(Grasp(T, g.tilt_rad, g.closing_rad))
+    return out
+
+
+#: The boards and the hand stay this far above the bottom of a block being set down [m].
+_PLACE_CLEARANCE_M = 0.004
+_BOARD_CORNERS = np.array([[0.0, y, z] for y in (-BOARD_HALF_M, BOARD_HALF_M) for z in (-BOARD_HALF_M, BOARD_HALF_M)])
+_HAND_CORNERS = np.array([[x, y, -HAND_BEHIND_TCP_M] for x in (-HAND_HALF_M, HAND_HALF_M) for y in (-HAND_HALF_M, HAND_HALF_M)])
+
+
+def _lowest_of_hand(T_world_tcp: np.ndarray) -> float:
+    """Height of the lowest corner of the boards (40 x 40 mm, in the tcp's y-z plane) and of the
+    hand box's front face, for the tcp at T_world_tcp [m]."""
+    pts = np.vstack([_BOARD_CORNERS, _HAND_CORNERS]) @ T_world_tcp[:3, :3].T + T_world_tcp[:3, 3]
+    return float(pts[:, 2].min())
 
 
 def plan_pick_place(
@@ -185,30 +251,46 @@ def plan_pick_place(
     pick_centre_m = np.asarray(pick_centre_m, float)
     place_centre = np.asarray(place_bottom_m, float) + [0.0, 0.0, BLOCK_SIZE_M / 2 + PLACE_DROP_M]
     R_block = block_rotation(pick_yaw_rad)
-    picks = _solved_sorted(grasp_candidates(pick_centre_m, pick_yaw_rad), q_now)
+    T_block = np.eye(4)
+    T_block[:3, :3], T_block[:3, 3] = R_block, pick_centre_m
+    target = Obstacle(float(pick_centre_m[0]), float(pick_centre_m[1]), float(pick_centre_m[2] + BLOCK_SIZE_M / 2))
+    picks = [
+        (g, pre) for g, pre in _solved_sorted(grasp_candidates(pick_centre_m, pick_yaw_rad), q_now)
+        if not (_links_hit(g.q_rad, obstacles) or _links_hit(pre, obstacles))
+    ]
+    # The first pick (in rank order) whose best place lands the block right; a pair with a
+    # full approach at both ends ends the search, else the first pair found is used.
+    best = None
     for pick, pre_pick in picks:
-        places = _solved_sorted(_place_options(place_centre, pick, place_yaw_rad), pre_pick)
-        for place, pre_place in places:
-            pg = place
-            yaw = landing_yaw(pick, R_block, pg.T_world_tcp)
+        for place, pre_place in _solved_sorted(_place_options(place_centre, pick, place_yaw_rad, np.linalg.inv(pick.T_world_tcp) @ T_block), pre_pick):
+            yaw = landing_yaw(pick, R_block, place.T_world_tcp)
             if yaw is None:
                 continue
             if place_yaw_rad is not None:
                 d = (yaw - place_yaw_rad + math.pi / 4) % (math.pi / 2) - math.pi / 4
                 if abs(d) > _YAW_TOL_RAD:
                     continue
-            target = Obstacle(float(pick_centre_m[0]), float(pick_centre_m[1]), float(pick_centre_m[2] + BLOCK_SIZE_M / 2))
-            into_pick = _transit(q_now, pre_pick, obstacles + [target], False, "C2")
-            wps = [
-                *into_pick[:-1],
-                Waypoint("C2", into_pick[-1].q_rad, slow=into_pick[-1].slow, gripper="open"),
-                Waypoint("C1", pick.q_rad, slow=True, gripper="close"),
-                Waypoint("C2", pre_pick, slow=True),
-                *_transit(pre_pick, pre_place, obstacles, True, "C4"),
-                Waypoint("C3", place.q_rad, slow=True, gripper="open"),
-                Waypoint("C4", pre_place, slow=True),
-            ]
-            return PickPlacePlan(tuple(wps), pick, place, yaw)
+            if _links_hit(place.q_rad, obstacles) or _links_hit(pre_place, obstacles):
+                continue
+            full = _full_approach(pick, pre_pick) and _full_approach(place, pre_place)
+            if best is None or full:
+                best = (pick, pre_pick, place, pre_place, yaw)
+            break
+        if best is not None and _full_approach(best[0], best[1]) and _full_approach(best[2], best[3]):
+            break
+    if best is not None:
+        pick, pre_pick, place, pre_place, yaw = best
+        into_pick = _transit(q_now, pre_pick, obstacles + [target], False, "C2")
+        wps = [
+            *into_pick[:-1],
+            Waypoint("C2", into_pick[-1].q_rad, slow=into_pick[-1].slow, gripper="open"),
+            Waypoint("C1", pick.q_rad, slow=True, gripper="close"),
+            Waypoint("C2", pre_pick, slow=True),
+            *_transit(pre_pick, pre_place, obstacles, True, "C4"),
+            Waypoint("C3", place.q_rad, slow=True, gripper="open"),
+            Waypoint("C4", pre_place, slow=True),
+        ]
+        return PickPlacePlan(tuple(wps), pick, place, yaw)
     if not picks:
         raise PlanningError(
             f"no grasp reaches the block at ({pick_centre_m[0] * 1e3:.0f}, {pick_centre_m[1] * 1e3:.0f}, "

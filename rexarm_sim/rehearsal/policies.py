@@ -18,7 +18,7 @@ from ..perception.detect import Detection
 from ..workcell import BLOCK_SIZE_M, COLOUR_NAMES
 from .types import Briefing
 
-__all__ = ["PickNStack", "StackEmHigh", "POLICIES", "policy_for", "free_spots"]
+__all__ = ["PickNStack", "StackEmHigh", "POLICIES", "policy_for", "available", "free_spots", "stack_spot", "in_shadow"]
 
 _NEAR_M = 0.025  # a detection this close (xy) to a spot is on it
 _CLEAR_M = 0.065  # a free spot has no detection within this
@@ -50,12 +50,21 @@ class _StackBuilder(Policy):
     """Shared by the stacking events: a stack at one spot, grown one verified level at a time."""
 
     def __init__(self, stack_xy: tuple[float, float]) -> None:
-        self.stack = np.array([stack_xy[0], stack_xy[1], 0.0])
         self.height = 0
-        self.stack_yaw = math.atan2(stack_xy[1], stack_xy[0]) % (math.pi / 2)  # radial: re-grasp friendly
+        self._top: Detection | None = None  # the stack's top, as last seen
+        self._set_stack(stack_xy)
+
+    def _set_stack(self, xy: tuple[float, float]) -> None:
+        self.stack = np.array([xy[0], xy[1], 0.0])
+        self.stack_yaw = math.atan2(xy[1], xy[0]) % (math.pi / 2)  # radial: re-grasp friendly
 
     def _onto_stack(self, d: Detection) -> PickPlace:
-        return PickPlace(d, self.stack + [0.0, 0.0, self.height * BLOCK_SIZE_M], self.stack_yaw,
+        """Centred on the stack's top as last seen, so placing errors do not add up into a
+        leaning stack (on the spot itself while it is empty). The yaw stays radial: a top's own
+        yaw would rule out most of the tilted grasps that reach a tall stack."""
+        top = self._top
+        xy = top.xyz_m[:2] if top is not None else self.stack[:2]
+        return PickPlace(d, np.array([xy[0], xy[1], self.height * BLOCK_SIZE_M]), self.stack_yaw,
                          f"{d.colour} onto the stack (level {self.height})")
 
     def regrasp_spots(self, seen: list[Detection]) -> list[np.ndarray]:
@@ -69,6 +78,7 @@ class _StackBuilder(Policy):
         """Re-read the stack's height from what is seen (a block may have fallen off). Returns
         the stack's top when it is the wrong colour (it must come off), else None."""
         top = _top_at(seen, self.stack)
+        self._top = top
         if top is None:
             self.height = 0
             return None
@@ -101,19 +111,66 @@ class PickNStack(_StackBuilder):
     def verify(self, action: PickPlace, seen: list[Detection]) -> bool:
         return self._stack_ok(action, seen)
 
+#: Where StackEmHigh may build (bottom centres on rings around the base) [m]: close enough to
+#: put an eight-high top within reach, far enough out for the hand to fit.
+STACK_RADII_M = (0.13, 0.12, 0.14)
+#: A stack spot keeps this far from every block seen at the start [m].
+STACK_CLEAR_M = 0.075
+#: The overhead camera cannot see behind a tall stack: about this far out from it, radially
+#: from the camera's nadir (the base), with this half-width [m].
+SHADOW_LENGTH_M, SHADOW_HALF_WIDTH_M = 0.10, 0.035
+
+
+def in_shadow(p: np.ndarray, stack: np.ndarray) -> bool:
+    """Is the point p (x, y) where a tall stack at ``stack`` hides the board from the camera?"""
+    u = np.asarray(stack[:2], float) / max(float(np.hypot(*stack[:2])), 1e-9)
+    v = np.asarray(p[:2], float) - stack[:2]
+    return bool(0.0 < v @ u < SHADOW_LENGTH_M and abs(v @ [-u[1], u[0]]) < SHADOW_HALF_WIDTH_M)
+
+
+def stack_spot(seen: list[Detection], radii=STACK_RADII_M, step_deg: float = 10.0) -> np.ndarray | None:
+    """A free spot for a tall stack: clear of every block seen, none of them in the shadow the
+    stack will cast for the camera; the one farthest from the nearest block wins."""
+    best, best_gap = None, -1.0
+    for r in radii:
+        for a in np.radians(np.arange(0.0, 360.0, step_deg)):
+            p = np.array([r * math.cos(a), r * math.sin(a)])
+            u = p / r
+            gap = min((float(np.hypot(*(d.xyz_m[:2] - p))) for d in seen), default=1.0)
+            if gap < STACK_CLEAR_M:
+                continue
+            if any(in_shadow(d.xyz_m, p) for d in seen):
+                continue
+            if gap > best_gap + 1e-9:
+                best, best_gap = np.array([p[0], p[1], 0.0]), gap
+        if best is not None:
+            return best
+    return None
+
+
 class StackEmHigh(_StackBuilder):
     """Event 4: one stack in colour order, black at the bottom. Blocks buried under others are
-    uncovered first: the top of the stack hiding them goes to a free spot."""
+    uncovered first: the top of the stack hiding them goes to a free spot. The stack's spot is
+    chosen at the first look (stack_spot); a block the growing stack hides from the camera is
+    fetched from where it was last seen."""
 
-    def __init__(self, briefing: Briefing | None = None,
-                 stack_xy: tuple[float, float] = (0.13 * math.cos(math.radians(135)), 0.13 * math.sin(math.radians(135)))) -> None:
-        super().__init__(stack_xy)
+    def __init__(self, briefing: Briefing | None = None, stack_xy: tuple[float, float] | None = None) -> None:
+        default = (0.13 * math.cos(math.radians(135)), 0.13 * math.sin(math.radians(135)))
+        super().__init__(stack_xy or default)
+        self._spot_fixed = stack_xy is not None
         self._moving_aside: PickPlace | None = None
+        self._last_seen: dict[str, Detection] = {}
+        self._recalled: set[str] = set()
 
     def _wanted(self) -> str | None:
         return COLOUR_NAMES[self.height] if self.height < len(COLOUR_NAMES) else None
 
     def next_action(self, seen: list[Detection], final: bool = False) -> PickPlace | None:
+        if not self._spot_fixed:
+            spot = stack_spot(seen)
+            if spot is not None:
+                self._set_stack((float(spot[0]), float(spot[1])))
+            self._spot_fixed = True
         wrong_top = self._resync(seen, COLOUR_NAMES)
         if wrong_top is not None:  # the stack's top is out of order: take it off first
             return self._aside(wrong_top, seen)
@@ -121,6 +178,7 @@ class StackEmHigh(_StackBuilder):
         if want is None:
             return None
         elsewhere = [d for d in seen if not _at(d, self.stack)]
+        self._last_seen.update({d.colour: d for d in elsewhere})
         found = [d for d in elsewhere if d.colour == want]
         if found:
             self._moving_aside = None
@@ -129,13 +187,21 @@ class StackEmHigh(_StackBuilder):
         if not buried_under:
             if not final:
                 raise NeedAnotherLook(f"no {want} block in view")
+            last = self._last_seen.get(want)
+            if last is not None and want not in self._recalled:  # hidden behind the stack, most likely
+                self._recalled.add(want)
+                return self._recalled_pick(last)
             raise PlanningError(f"the {want} block is nowhere to be seen (stack has {self.height} of {len(COLOUR_NAMES)})")
         return self._aside(max(buried_under, key=lambda d: d.level), seen)
 
+    def _recalled_pick(self, last: Detection) -> PickPlace:
+        a = self._onto_stack(last)
+        return PickPlace(a.block, a.place_bottom_m, a.place_yaw_rad, a.label + ", where it was last seen")
+
     def _aside(self, top: Detection, seen: list[Detection]) -> PickPlace | None:
-        spots = free_spots(seen, [self.stack], radii=(0.15, 0.19))
+        spots = [p for p in free_spots(seen, [self.stack], radii=(0.15, 0.19)) if not in_shadow(p, self.stack)]
         if not spots:
-            return None
+            raise PlanningError(f"no free spot to put the {top.colour} block aside")
         spot = min(spots, key=lambda p: float(np.hypot(*(p[:2] - top.xyz_m[:2]))))
         self._moving_aside = PickPlace(top, spot, None, f"{top.colour} off a stack, aside to "
                                        f"({spot[0] * 1e3:.0f}, {spot[1] * 1e3:.0f}) mm")
