@@ -214,25 +214,33 @@ def _place_options(centre: np.ndarray, pick: Grasp, yaw_goal: float | None, held
     if yaw_goal is None:  # any landing yaw will do: also try the radially aligned ones
         opts += [g for g in grasp_candidates(centre, math.atan2(centre[1], centre[0])) if g.tilt_rad > 0]
     out = []
+    surface = centre[2] - BLOCK_SIZE_M / 2 - PLACE_DROP_M  # what the block is set down on
     for g in opts:
         T = g.T_world_tcp.copy()
         T[:3, 3] = centre - T[:3, :3] @ held[:3, 3]
-        if _lowest_of_hand(T) >= centre[2] - BLOCK_SIZE_M / 2 + _PLACE_CLEARANCE_M:
+        pts = _HAND_POINTS @ T[:3, :3].T + T[:3, 3]
+        if surface > 1e-3:  # on a stack: only what hangs over the block below can hit it
+            pts = pts[np.hypot(pts[:, 0] - centre[0], pts[:, 1] - centre[1]) < _BLOCK_HALF_DIAG_M + 0.003]
+        # Too low: let go of it higher up, within reason (a quarter-turned block sits level
+        # with the tcp, beside it, and the boards reach ~2 mm below it).
+        extra = max(0.0, surface + _PLACE_CLEARANCE_M - pts[:, 2].min()) if len(pts) else 0.0
+        if extra <= _MAX_EXTRA_DROP_M:
+            T[2, 3] += extra
             out.append(Grasp(T, g.tilt_rad, g.closing_rad))
     return out
 
 
-#: The boards and the hand stay this far above the bottom of a block being set down [m].
-_PLACE_CLEARANCE_M = 0.004
-_BOARD_CORNERS = np.array([[0.0, y, z] for y in (-BOARD_HALF_M, BOARD_HALF_M) for z in (-BOARD_HALF_M, BOARD_HALF_M)])
-_HAND_CORNERS = np.array([[x, y, -HAND_BEHIND_TCP_M] for x in (-HAND_HALF_M, HAND_HALF_M) for y in (-HAND_HALF_M, HAND_HALF_M)])
-
-
-def _lowest_of_hand(T_world_tcp: np.ndarray) -> float:
-    """Height of the lowest corner of the boards (40 x 40 mm, in the tcp's y-z plane) and of the
-    hand box's front face, for the tcp at T_world_tcp [m]."""
-    pts = np.vstack([_BOARD_CORNERS, _HAND_CORNERS]) @ T_world_tcp[:3, :3].T + T_world_tcp[:3, 3]
-    return float(pts[:, 2].min())
+#: The boards and the hand stay this far above what a block is set down on [m].
+_PLACE_CLEARANCE_M = 0.002
+#: ... by releasing the block up to this much higher than PLACE_DROP_M [m].
+_MAX_EXTRA_DROP_M = 0.005
+_GRID = np.linspace(-1.0, 1.0, 5)
+#: Points on the boards (40 x 40 mm in the tcp's y-z plane) and on the hand box's front face
+#: (44 x 44 mm, HAND_BEHIND_TCP_M behind the tcp), in the tcp frame [m].
+_HAND_POINTS = np.array(
+    [[0.0, BOARD_HALF_M * u, BOARD_HALF_M * v] for u in _GRID for v in _GRID]
+    + [[HAND_HALF_M * u, HAND_HALF_M * v, -HAND_BEHIND_TCP_M] for u in _GRID for v in _GRID]
+)
 
 
 def plan_pick_place(
@@ -258,6 +266,8 @@ def plan_pick_place(
         (g, pre) for g, pre in _solved_sorted(grasp_candidates(pick_centre_m, pick_yaw_rad), q_now)
         if not (_links_hit(g.q_rad, obstacles) or _links_hit(pre, obstacles))
     ]
+    # The column placed onto is checked against the boards and the hand (_place_options).
+    beside = [o for o in obstacles if math.hypot(o.x_m - place_centre[0], o.y_m - place_centre[1]) > BLOCK_SIZE_M / 2]
     # The first pick (in rank order) whose best place lands the block right; a pair with a
     # full approach at both ends ends the search, else the first pair found is used.
     best = None
@@ -270,7 +280,7 @@ def plan_pick_place(
                 d = (yaw - place_yaw_rad + math.pi / 4) % (math.pi / 2) - math.pi / 4
                 if abs(d) > _YAW_TOL_RAD:
                     continue
-            if _links_hit(place.q_rad, obstacles) or _links_hit(pre_place, obstacles):
+            if _links_hit(place.q_rad, beside) or _links_hit(pre_place, beside):
                 continue
             full = _full_approach(pick, pre_pick) and _full_approach(place, pre_place)
             if best is None or full:
