@@ -266,6 +266,8 @@ def plan_pick_place(
         (g, pre) for g, pre in _solved_sorted(grasp_candidates(pick_centre_m, pick_yaw_rad), q_now)
         if not (_links_hit(g.q_rad, obstacles) or _links_hit(pre, obstacles))
     ]
+    if pick_centre_m[2] > BLOCK_SIZE_M:  # taken off a stack: what stays behind is an obstacle
+        obstacles = obstacles + [Obstacle(target.x_m, target.y_m, float(pick_centre_m[2] - BLOCK_SIZE_M / 2))]
     # The column placed onto is checked against the boards and the hand (_place_options).
     beside = [o for o in obstacles if math.hypot(o.x_m - place_centre[0], o.y_m - place_centre[1]) > BLOCK_SIZE_M / 2]
     # The first pick (in rank order) whose best place lands the block right; a pair with a
