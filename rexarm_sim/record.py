@@ -1,25 +1,33 @@
-"""The one rerun logger: everything a rehearsal shows, on a simulated-time timeline.
+"""The one rerun logger: what every command shows (rehearse, perceive, execute), on a
+simulated-time timeline.
 
 ``Recorder(path)`` writes an .rrd (atomically: into a temporary file next to it, renamed on a
 clean ``close()``; a failed run leaves no half-written recording); ``spawn=True`` streams to a
-rerun viewer; with neither it is a no-op, so callers never test for it. Timeline ``sim_time``
-[s] (``set_time``). Entities::
+rerun viewer (``ViewerUnavailable`` first when no viewer can start: no display, no ``rerun``
+executable); with neither it is a no-op, so callers never test for it. Timeline ``sim_time``
+[s] (``set_time``; the backend clock). Entities::
 
     world/kinect              Transform3D: T_world_rgbcam (the MuJoCo RGB camera frame)
     world/kinect/rgb          Pinhole (K, 640 x 480, camera_xyz RUB: MuJoCo cameras look down -z
-                              with image up +y), /image the RGB frame, /depth depth [m] in RGB pixels
-    kinect/ir_depth           the IR camera's depth [m] (2D) when no registered depth is given
+                              with image up +y), /image the RGB frame, /depth depth [m] registered
+                              to the RGB pixels (drawn over the image)
+    kinect/ir_depth           the IR camera's raw depth [m] (2D, its own pixel grid)
     world/detections          Boxes3D, one per detected block, in its colour, labelled
     world/arm/<body>          Transform3D + axes per link; world/arm/skeleton, /boxes, /cylinders
-    joints/<joint>/commanded  Scalars [rad]; joints/<joint>/measured likewise
+                              (from the twin), or world/arm/dh_<i> frames + skeleton from FK
+    joints/<joint>/planned    Scalars [rad]: the trajectory sample sent as the goal
+    joints/<joint>/measured   Scalars [rad]: present position read back
     state                     TextLog "old -> new: reason"
-    score                     TextLog of each ScoreResult; score/total Scalars
+    faults                    TextLog: the Dynamixel bridge's retries and reported servo faults
+    score                     TextLog of each ScoreResult; score/<label> Scalars
 """
 
 from __future__ import annotations
 
 import math
 import os
+import shutil
+import sys
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
@@ -31,36 +39,71 @@ import rerun.blueprint as rrb
 
 from .camera.base import DEPTH_INVALID, Frame
 from .camera.kinect import raw_to_m
-from .robot import JOINTS
+from .errors import BackendError
+from .kinematics import fk_frames
+from .robot import ARM_JOINTS, JOINTS
 from .workcell import BLOCK_COLOURS, BLOCK_SIZE_M
 
-__all__ = ["Recorder", "default_blueprint", "camera_pose", "TIMELINE"]
+__all__ = [
+    "Recorder",
+    "ViewerUnavailable",
+    "default_blueprint",
+    "camera_pose",
+    "calibration_camera_pose",
+    "require_display",
+    "rerun_viewer",
+    "TIMELINE",
+]
 
 #: The timeline every entity is logged on: simulated seconds.
 TIMELINE = "sim_time"
 _ARM_ROOT = "turntable"
 _VISUAL_GROUP = 2  # rexarm.xml: visual geoms in group 2, collision in 3
 _FLUSH_TIMEOUT_S = 30.0  # a viewer that went away must not hang close()
-_COMMANDED_RGB = (230, 140, 20)
+_PLANNED_RGB = (230, 140, 20)
 _MEASURED_RGB = (30, 110, 220)
+_RUB_FROM_RDF = np.diag([1.0, -1.0, -1.0])  # OpenCV camera axes (x right, y down, z ahead) -> MuJoCo's
+
+
+class ViewerUnavailable(BackendError):
+    """A viewer (rerun's or MuJoCo's) cannot start here: no display, or no viewer executable."""
+
+
+def require_display(what: str, instead: str) -> None:
+    """Raise ViewerUnavailable unless a desktop session is there to show a window (Linux: DISPLAY
+    or WAYLAND_DISPLAY; other systems always have one). ``instead`` says what works headless."""
+    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise ViewerUnavailable(f"{what} needs a desktop: neither DISPLAY nor WAYLAND_DISPLAY is set (headless machine); {instead}")
+
+
+def rerun_viewer() -> str:
+    """Path of the rerun viewer executable (shipped with rerun-sdk); ViewerUnavailable if none
+    is found next to this Python or on PATH, or no display is there to show it."""
+    require_display("the rerun viewer (--view)", "use --record FILE.rrd and open it later with `rerun FILE.rrd`")
+    beside = Path(sys.executable).parent / "rerun"
+    exe = str(beside) if beside.is_file() else shutil.which("rerun")
+    if exe is None:
+        raise ViewerUnavailable(f"the rerun viewer executable was not found (looked in {beside.parent} and on PATH)")
+    return exe
 
 
 def default_blueprint() -> rrb.Blueprint:
-    """3D work cell | camera image (RGB, IR depth tabs) over the joint plots | state log and
-    score."""
+    """3D work cell | camera image (RGB with registered depth over it, raw IR depth tabs) over
+    the joint plots | state log, fault log and score."""
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Spatial3DView(origin="world", name="work cell"),
             rrb.Vertical(
                 rrb.Tabs(
-                    rrb.Spatial2DView(origin="world/kinect/rgb", name="Kinect RGB"),
-                    rrb.Spatial2DView(origin="kinect/ir_depth", name="Kinect IR depth"),
+                    rrb.Spatial2DView(origin="world/kinect/rgb", name="Kinect RGB + registered depth"),
+                    rrb.Spatial2DView(origin="kinect/ir_depth", name="Kinect IR depth [m]"),
                 ),
-                rrb.TimeSeriesView(origin="joints", name="joints [rad]"),
+                rrb.TimeSeriesView(origin="joints", name="joints [rad]: planned / measured"),
                 row_shares=[3, 2],
             ),
             rrb.Vertical(
                 rrb.TextLogView(origin="state", name="state machine"),
+                rrb.TextLogView(origin="faults", name="faults"),
                 rrb.TextLogView(origin="score", name="score"),
             ),
             column_shares=[3, 3, 2],
@@ -79,6 +122,17 @@ def camera_pose(twin: Any, camera: str = "kinect_rgb") -> np.ndarray:
     return T
 
 
+def calibration_camera_pose(cal: Any) -> np.ndarray:
+    """T_world_cam (4x4, MuJoCo camera axes as ``log_frame`` expects) from a perception
+    Calibration's extrinsics (R_cam_world, t_cam_world in OpenCV axes): the pose the detector
+    believes, so a backend without a twin (replay, Kinect) still places its camera."""
+    T = np.eye(4)
+    R = np.asarray(cal.R_cam_world, dtype=float)
+    T[:3, :3] = R.T @ _RUB_FROM_RDF
+    T[:3, 3] = -R.T @ np.asarray(cal.t_cam_world, dtype=float)
+    return T
+
+
 def _quat_xyzw(R: np.ndarray) -> np.ndarray:
     q = np.empty(4)
     mujoco.mju_mat2Quat(q, np.ascontiguousarray(R, dtype=float).reshape(9))
@@ -93,8 +147,13 @@ class Recorder:
         self._tmp: Path | None = None
         self._rec: rr.RecordingStream | None = None
         self._series_styled = False
+        self._retries_seen = 0
+        self._no_bus_said = False
+        self._faults_seen: dict[str, list[str]] = {}
+        self._watched: list[Any] = []
         if self.path is None and not spawn:
             return
+        viewer = rerun_viewer() if spawn else None  # before anything is created: fail cleanly
         rec = rr.RecordingStream(application_id)
         bp = default_blueprint()
         sinks: list[Any] = []
@@ -102,8 +161,8 @@ class Recorder:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
             sinks.append(rr.FileSink(str(self._tmp)))
-        if spawn:
-            rec.spawn(connect=False, default_blueprint=bp)
+        if viewer is not None:
+            rr.spawn(connect=False, executable_path=viewer, default_blueprint=bp, recording=rec)
             sinks.append(rr.GrpcSink())
         rec.set_sinks(*sinks, default_blueprint=bp)
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
@@ -123,8 +182,8 @@ class Recorder:
     def log_frame(self, frame: Frame, K_rgb: np.ndarray, T_world_rgbcam: np.ndarray, depth_m_rgb: np.ndarray | None = None) -> None:
         """The RGB image, depth [m] and the camera. ``T_world_rgbcam`` is the MuJoCo camera frame
         (x right, y up in the image, looking along -z), e.g. from the twin's cam_xpos/cam_xmat;
-        ``depth_m_rgb`` is depth registered to the RGB pixels [m] (0 or NaN = none). Without it
-        the IR camera's raw depth is logged as a 2D image in metres."""
+        ``depth_m_rgb`` is depth registered to the RGB pixels [m] (0 or NaN = none), drawn over
+        the image. The IR camera's raw depth is always logged too, as a 2D image in metres."""
         rec = self._rec
         if rec is None:
             return
@@ -136,10 +195,9 @@ class Recorder:
         if depth_m_rgb is not None:
             d = np.nan_to_num(np.asarray(depth_m_rgb, dtype=np.float32), nan=0.0)
             rec.log("world/kinect/rgb/depth", rr.DepthImage(d, meter=1.0))
-        else:
-            raw = frame.depth_raw
-            d = np.where(raw == DEPTH_INVALID, 0.0, raw_to_m(raw)).astype(np.float32)
-            rec.log("kinect/ir_depth", rr.DepthImage(d, meter=1.0))
+        raw = frame.depth_raw
+        d = np.where(raw == DEPTH_INVALID, 0.0, raw_to_m(raw)).astype(np.float32)
+        rec.log("kinect/ir_depth", rr.DepthImage(d, meter=1.0))
 
     def log_detections(self, dets: Iterable[Any]) -> None:
         """Detected blocks (perception Detection or rehearsal BlockPose: colour, xyz_m of the top
@@ -202,24 +260,88 @@ class Recorder:
             ),
         )
 
-    def log_joints(self, commanded_rad: Sequence[float] | np.ndarray | None, measured_rad: Sequence[float] | np.ndarray | None) -> None:
-        """Commanded and measured joint angles [rad], robot.JOINTS order (6 or 7 values; None
-        skips that series)."""
+    def log_arm_frames(self, q_rad: Sequence[float] | np.ndarray) -> None:
+        """The arm from forward kinematics (any backend, no twin needed): the DH frames
+        world/arm/dh_0 .. dh_6 (dh_6 = tcp) with axes, and the skeleton through them."""
+        rec = self._rec
+        if rec is None:
+            return
+        frames = fk_frames(np.asarray(q_rad, dtype=float)[: len(ARM_JOINTS)])
+        for i, T in enumerate(frames):
+            rec.log(f"world/arm/dh_{i}", rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]), rr.TransformAxes3D(0.03))
+        rec.log("world/arm/skeleton", rr.LineStrips3D([[T[:3, 3] for T in frames]], radii=0.003, colors=[(60, 60, 60)]))
+
+    def log_joints(self, planned_rad: Sequence[float] | np.ndarray | None, measured_rad: Sequence[float] | np.ndarray | None) -> None:
+        """Planned (the trajectory sample sent as the goal) and measured joint angles [rad],
+        robot.JOINTS order (6 or 7 values; None skips that series)."""
         rec = self._rec
         if rec is None:
             return
         if not self._series_styled:
             for j in JOINTS:
-                rec.log(f"joints/{j}/commanded", rr.SeriesLines(colors=[_COMMANDED_RGB], names=[f"{j} commanded"]), static=True)
+                rec.log(f"joints/{j}/planned", rr.SeriesLines(colors=[_PLANNED_RGB], names=[f"{j} planned"]), static=True)
                 rec.log(f"joints/{j}/measured", rr.SeriesLines(colors=[_MEASURED_RGB], names=[f"{j} measured"]), static=True)
             self._series_styled = True
-        for kind, q in (("commanded", commanded_rad), ("measured", measured_rad)):
+        for kind, q in (("planned", planned_rad), ("measured", measured_rad)):
             if q is None:
                 continue
             for j, v in zip(JOINTS, np.asarray(q, dtype=float).reshape(-1)):
                 rec.log(f"joints/{j}/{kind}", rr.Scalars([float(v)]))
 
+    def watch(self, arm: Any, twin: Any = None) -> None:
+        """Log every feedback read of ``arm`` from now until ``close()``: planned (goal) and
+        measured joints, new fault-log entries, and the arm itself (the twin's links when a twin
+        is given, else the DH frames) at most every 0.1 s. For commands that drive an Arm through
+        code with no hook of its own (``execute_waypoints``)."""
+        if self._rec is None:
+            return
+        read = arm.feedback
+        last = [-math.inf]
+
+        def feedback() -> Any:
+            fb = read()
+            self.set_time(fb.t_s)
+            self.log_joints(arm.goals(), fb.positions_rad)
+            self.log_faults(arm)
+            if fb.t_s - last[0] >= 0.1:
+                self.log_arm(twin) if twin is not None else self.log_arm_frames(fb.positions_rad)
+                last[0] = fb.t_s
+            return fb
+
+        arm.feedback = feedback
+        self._watched.append(arm)
+
     # --- text -----------------------------------------------------------------------------
+    def log_faults(self, arm: Any) -> None:
+        """New entries of the fault log of an arm on the Dynamixel bridge (``arm.bridge``): each
+        retried transaction and why (bridge.retry_log), and each change in the faults the servos
+        report in their status packets. An arm without a bridge (the twin's actuators) has none:
+        one line says so."""
+        rec, bridge = self._rec, getattr(arm, "bridge", None)
+        if rec is None:
+            return
+        if bridge is None:
+            if not self._no_bus_said:
+                rec.log("faults", rr.TextLog(f"backend {getattr(arm, 'backend', '?')}: no servo bus, no faults to report", level="INFO"))
+                self._no_bus_said = True
+            return
+        new = bridge.stats["retries"] - self._retries_seen
+        if new > 0:
+            for line in bridge.retry_log[-min(new, len(bridge.retry_log)):]:
+                rec.log("faults", rr.TextLog(f"retry: {line}", level="WARN"))
+            self._retries_seen = bridge.stats["retries"]
+        state = getattr(arm, "last_state", None)
+        faults = dict(state.faults) if state is not None else {}
+        if faults != self._faults_seen:
+            text = bridge.describe_faults(faults) if faults else "servos report no fault"
+            rec.log("faults", rr.TextLog(f"status: {text}", level="ERROR" if faults else "INFO"))
+            self._faults_seen = faults
+
+    def log_fault(self, text: str) -> None:
+        """One fault-log line from the caller (e.g. the error that stopped a run)."""
+        if self._rec is not None:
+            self._rec.log("faults", rr.TextLog(text, level="ERROR"))
+
     def log_state(self, old: str, new: str, reason: str = "") -> None:
         """A state-machine transition as text."""
         if self._rec is not None:
@@ -239,6 +361,7 @@ class Recorder:
     # --- end ------------------------------------------------------------------------------
     def close(self) -> None:
         """Finish: flush and move the recording into place. Safe to call twice."""
+        self._unwatch()
         rec, self._rec = self._rec, None
         if rec is None:
             return
@@ -250,12 +373,18 @@ class Recorder:
 
     def abort(self) -> None:
         """Stop without keeping anything: the temporary file is removed, ``path`` untouched."""
+        self._unwatch()
         rec, self._rec = self._rec, None
         if rec is not None:
             rec.disconnect()
         if self._tmp is not None:
             self._tmp.unlink(missing_ok=True)
             self._tmp = None
+
+    def _unwatch(self) -> None:
+        for arm in self._watched:
+            del arm.feedback  # the instance attribute set by watch(): the class's method again
+        self._watched.clear()
 
     def __enter__(self) -> Recorder:
         return self

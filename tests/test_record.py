@@ -68,7 +68,7 @@ def test_recording_opens_with_rerun_and_holds_every_entity(tmp_path, scene):
         "/world/kinect", "/world/kinect/rgb", "/world/kinect/rgb/image", "/world/kinect/rgb/depth", "/kinect/ir_depth",
         "/world/detections", "/world/arm/turntable", "/world/arm/hand", "/world/arm/skeleton", "/world/arm/boxes",
         "/state", "/score", "/score/ground_truth",
-    } | {f"/joints/{j}/{k}" for j in JOINTS for k in ("commanded", "measured")}
+    } | {f"/joints/{j}/{k}" for j in JOINTS for k in ("planned", "measured")}
     assert expected <= entities, sorted(expected - entities)
     indexes = stats.stdout.split("Num chunks per index")[1].split("Num chunks per component")[0]
     assert f"{TIMELINE}:" in indexes

@@ -11,11 +11,11 @@ import sys
 from collections.abc import Sequence
 
 from ..errors import RexarmError
-from . import bus, calibrate, execute, hw, perceive, rehearse
+from . import bus, calibrate, execute, hw, perceive, plot, rehearse, view
 
 __all__ = ["main"]
 
-_COMMANDS = (rehearse, execute, calibrate, perceive, bus, hw)
+_COMMANDS = (rehearse, execute, calibrate, perceive, bus, hw, view, plot)
 
 
 def build_parser() -> argparse.ArgumentParser:

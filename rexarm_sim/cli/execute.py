@@ -14,6 +14,7 @@ from ..robot import ARM_JOINTS
 from ..trajectory import ALPHA
 from ..waypoints import load_waypoints
 from .common import add_backend_option, open_arm, write_json
+from .view import add_seeing_options, check_seeing_options, recorder_for
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -23,6 +24,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--speed-deg-s", type=float, help="override the file's speed_deg_s (fastest joint's peak speed)")
     p.add_argument("--profile", choices=sorted(ALPHA), help="override the file's trajectory profile")
     p.add_argument("--json", metavar="FILE", help="also write the tracking report as JSON")
+    add_seeing_options(p, "rerun recording of the planned and measured joints, the arm and the fault log")
     p.set_defaults(run=run)
 
 
@@ -34,11 +36,15 @@ def run(args: argparse.Namespace) -> int:
         wf = type(wf)(wf.path, wf.waypoints, math.radians(args.speed_deg_s), wf.profile, wf.pause_s)
     if args.profile is not None:
         wf = type(wf)(wf.path, wf.waypoints, wf.speed_rad_s, args.profile, wf.pause_s)
-    with open_arm(args) as arm:
+    check_seeing_options(args)
+    with open_arm(args) as arm, recorder_for(args) as rec:
         n = len(wf.waypoints)
+        twin = getattr(arm, "twin", None) or getattr(getattr(arm, "bus", None), "twin", None)
+        rec.watch(arm, twin)
 
         def progress(i: int, name: str) -> None:
             print(f"  [{i + 1}/{n}] {name}", file=sys.stderr, flush=True)
+            rec.log_state(wf.waypoints[i - 1].name if i else "start", name, f"waypoint {i + 1}/{n}")
 
         report = execute_waypoints(arm, wf, on_waypoint=progress)
     mx, rms = np.degrees(report.max_abs_error_rad()), np.degrees(report.rms_error_rad())

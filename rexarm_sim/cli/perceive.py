@@ -9,14 +9,17 @@ from pathlib import Path
 import numpy as np
 
 from ..camera import make_camera
+from ..camera.base import Frame
 from ..camera.replay import FrameWriter
 from ..errors import FileFormatError
 from ..layout import load_layout
 from ..perception import BlockDetector, load_calibration
 from ..perception.evaluate import compare
+from ..record import Recorder, calibration_camera_pose
 from ..twin import Twin
 from ..workcell import COLOUR_NAMES, HW_CALIBRATION, TWIN_CALIBRATION
 from .common import write_json
+from .view import add_seeing_options, check_seeing_options, recorder_for
 
 SETTLE_S = 0.3  # let the placed blocks come to rest before the first frame
 
@@ -31,6 +34,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-noise", action="store_true", help="sim camera without sensor noise and lens distortion")
     p.add_argument("--save-frames", metavar="DIR", help="also write the frames (for --camera replay later)")
     p.add_argument("--json", metavar="FILE", help='write {"blocks": [...]} (and the ground-truth comparison)')
+    add_seeing_options(p, "rerun recording of the frames, depth and detections")
     p.set_defaults(run=run)
 
 
@@ -42,8 +46,10 @@ def run(args: argparse.Namespace) -> int:
         raise FileFormatError("--camera sim needs --layout (what to place in the twin)")
     if args.camera == "replay" and not args.replay:
         raise FileFormatError("--camera replay needs --replay DIR")
+    check_seeing_options(args)
     cal_path = Path(args.calibration) if args.calibration else (TWIN_CALIBRATION if args.camera == "sim" else HW_CALIBRATION)
     detector = BlockDetector(load_calibration(cal_path))
+    twin = None
 
     if args.camera == "sim":
         twin = Twin(blocks=layout.twin_blocks())
@@ -61,6 +67,8 @@ def run(args: argparse.Namespace) -> int:
         for f in frames:
             writer.write(f)
     dets = detector.detect(frames)
+    with recorder_for(args) as rec:
+        _record(rec, detector, frames, dets, twin)
 
     print(f"{len(dets)} blocks ({args.frames} frame{'s' if args.frames > 1 else ''} fused)")
     print(f"{'color':<8}{'x_mm':>9}{'y_mm':>9}{'z_mm':>8}{'yaw_deg':>9}{'level':>6}{'conf':>6}")
@@ -85,3 +93,18 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         write_json(args.json, doc)
     return 0
+
+
+def _record(rec: Recorder, detector: BlockDetector, frames: list[Frame], dets: list, twin: Twin | None) -> None:
+    """Every frame with its registered depth, at its own time; the detections at the last one;
+    the arm from the twin when there is one. The camera pose is the calibration's (where the
+    detector believes the camera is), so replayed and Kinect frames are placed too."""
+    if not rec.enabled:
+        return
+    T = calibration_camera_pose(detector.cal)
+    for f in frames:
+        rec.set_time(f.t_s)
+        rec.log_frame(f, detector.cal.K, T, detector.mapper.registered_depth_m(detector.cal.raw_to_m(f.depth_raw)))
+    rec.log_detections(dets)
+    if twin is not None:
+        rec.log_arm(twin)

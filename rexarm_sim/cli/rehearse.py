@@ -13,6 +13,7 @@ from ..rehearsal.layouts import check_reach
 from ..rehearsal.spec import load_task
 from ..rehearsal.types import StartState
 from .common import write_json
+from .view import add_seeing_options, check_seeing_options, recorder_for
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -26,7 +27,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="sim: the twin's actuators; hw: the Dynamixel bridge over --port virtual (a bus on the same twin)")
     p.add_argument("--port", help="with --backend hw: 'virtual' (an in-process virtual bus on the twin the camera sees)")
     p.add_argument("--faults", default="", help="with --port virtual: fault injection, as `rexarm bus serve --faults`")
-    p.add_argument("--record", metavar="FILE.rrd", help="rerun recording (several seeds: FILE_seedN.rrd)")
+    add_seeing_options(p, "rerun recording (several seeds: FILE_seedN.rrd)")
     p.add_argument("--json", metavar="FILE", help="write the runs as JSON")
     p.set_defaults(run=run)
 
@@ -53,9 +54,7 @@ def run(args: argparse.Namespace) -> int:
         )
     if args.backend == "sim" and (args.port or args.faults):
         raise FileFormatError("--port and --faults are for --backend hw")
-    if args.record and not Path(args.record).parent.resolve().is_dir():
-        raise FileFormatError(f"--record: folder {Path(args.record).parent} does not exist")
-    from ..record import Recorder
+    check_seeing_options(args)
     from ..rehearsal.run import rehearse
 
     what = "MuJoCo twin" if args.backend == "sim" else "Dynamixel bridge over an in-process virtual bus on the twin"
@@ -64,15 +63,9 @@ def run(args: argparse.Namespace) -> int:
     runs = []
     for seed in seeds:
         print(f"  ... seed {seed}", end="\r", file=sys.stderr, flush=True)
-        rec = Recorder(_record_path(args.record, seed, len(seeds) > 1)) if args.record else None
-        try:
-            r = rehearse(spec, seed, start=start, recorder=rec, backend=args.backend, faults=args.faults)
-        except BaseException:
-            if rec is not None:
-                rec.abort()
-            raise
-        if rec is not None:
-            rec.close()
+        rec = recorder_for(args, _record_path(args.record, seed, len(seeds) > 1) if args.record else None)
+        with rec:
+            r = rehearse(spec, seed, start=start, recorder=rec if rec.enabled else None, backend=args.backend, faults=args.faults)
         runs.append(r)
         d = r.as_dict()
         print(f"{seed:>5} {'yes' if d['success'] else 'no':>3} {d['score']:>6.1f} / {d['max_score']:<4g} {d['camera_score']:>8.1f} "

@@ -105,6 +105,7 @@ def run_episode(
         t = arm.now()
         recorder.set_time(t)
         recorder.log_joints(arm.goals(), arm.feedback().positions_rad)
+        recorder.log_faults(arm)
         if t - last_logged[0] >= 0.1:
             recorder.log_arm(twin)
             last_logged[0] = t
