@@ -148,7 +148,7 @@ class Recorder:
         self._rec: rr.RecordingStream | None = None
         self._series_styled = False
         self._retries_seen = 0
-        self._no_bus_said = False
+        self._fault_log_started = False
         self._faults_seen: dict[str, list[str]] = {}
         self._watched: list[Any] = []
         if self.path is None and not spawn:
@@ -315,15 +315,16 @@ class Recorder:
     def log_faults(self, arm: Any) -> None:
         """New entries of the fault log of an arm on the Dynamixel bridge (``arm.bridge``): each
         retried transaction and why (bridge.retry_log), and each change in the faults the servos
-        report in their status packets. An arm without a bridge (the twin's actuators) has none:
-        one line says so."""
+        report in their status packets. The first call logs which bus the log is of (an arm
+        without a bridge, the twin's actuators, has none)."""
         rec, bridge = self._rec, getattr(arm, "bridge", None)
         if rec is None:
             return
+        if not self._fault_log_started:
+            where = f"Dynamixel bus {bridge.port_name}" if bridge is not None else "no servo bus, no faults to report"
+            rec.log("faults", rr.TextLog(f"fault log: backend {getattr(arm, 'backend', '?')} ({where})", level="INFO"))
+            self._fault_log_started = True
         if bridge is None:
-            if not self._no_bus_said:
-                rec.log("faults", rr.TextLog(f"backend {getattr(arm, 'backend', '?')}: no servo bus, no faults to report", level="INFO"))
-                self._no_bus_said = True
             return
         new = bridge.stats["retries"] - self._retries_seen
         if new > 0:

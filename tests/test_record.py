@@ -125,3 +125,101 @@ def test_pinhole_rub_convention_matches_the_rendered_image(scene):
         nearest = min(BLOCK_COLOURS, key=lambda c: np.linalg.norm(px - BLOCK_COLOURS[c]))
         assert nearest == b.colour and np.linalg.norm(px - want) < 40, (b.colour, px)
     assert math.isclose(np.linalg.det(T[:3, :3]), 1.0, rel_tol=1e-9)
+
+
+# --- the commands' recordings, read back with rerun's own reader ---------------------------
+def _contents(path: Path) -> dict[str, tuple[set[str], set[str]]]:
+    """entity -> (archetypes, timelines) of every chunk in the file, from `rerun rrd print -vv`
+    (each chunk's header names its entity, its index columns and its components' archetypes)."""
+    dump = _rerun("rrd", "print", "-vv", str(path))
+    assert dump.returncode == 0, dump.stderr
+    out: dict[str, tuple[set[str], set[str]]] = {}
+    for block in dump.stdout.split("\nChunk(")[1:]:
+        entity = block.split(" - ", 1)[1].split(" ", 1)[0].strip()
+        arch, times = out.setdefault(entity, (set(), set()))
+        arch.update(a.strip(" │┆") for a in _after(block, "archetype: "))
+        times.update(t.strip(" │┆") for t in _after(block, "index_name: "))
+    return out
+
+
+def _after(text: str, key: str) -> list[str]:
+    return [piece.split("┆")[0].split("│")[0].split()[0] for piece in text.split(key)[1:]]
+
+
+#: What every command's recording holds: entity -> archetype, all on the sim_time timeline.
+CAMERA = {
+    "/world/kinect": "Transform3D", "/world/kinect/rgb": "Pinhole", "/world/kinect/rgb/image": "Image",
+    "/world/kinect/rgb/depth": "DepthImage", "/kinect/ir_depth": "DepthImage", "/world/detections": "Boxes3D",
+}
+ARM = {"/world/arm/turntable": "Transform3D", "/world/arm/hand": "Transform3D", "/world/arm/skeleton": "LineStrips3D",
+       "/world/arm/boxes": "Boxes3D", "/world/arm/cylinders": "Cylinders3D"}
+JOINT_SERIES = {f"/joints/{j}/{k}": "Scalars" for j in JOINTS for k in ("planned", "measured")}
+TEXT = {"/state": "TextLog", "/faults": "TextLog"}
+
+
+def _check(path: Path, expected: dict[str, str]) -> dict[str, tuple[set[str], set[str]]]:
+    assert _rerun("rrd", "verify", str(path)).returncode == 0
+    got = _contents(path)
+    missing = sorted(set(expected) - set(got))
+    assert not missing, missing
+    for entity, archetype in expected.items():
+        arch, times = got[entity]
+        assert archetype in arch, (entity, arch)
+        assert TIMELINE in times, (entity, times)
+    return got
+
+
+@pytest.mark.skipif(not RERUN.exists(), reason="rerun CLI not installed with rerun-sdk")
+def test_rehearse_record_holds_every_entity(tmp_path):
+    from rexarm_sim.cli import main
+
+    path = tmp_path / "rehearse.rrd"
+    assert main(["rehearse", str(ROOT / "tasks" / "pick_n_stack.toml"), "--seed", "3", "--record", str(path)]) == 0
+    got = _check(path, CAMERA | ARM | JOINT_SERIES | TEXT | {"/score": "TextLog", "/score/ground_truth": "Scalars"})
+    assert "SeriesLines" in got["/joints/base/planned"][0]  # styled: planned and measured differ in colour
+
+
+@pytest.mark.skipif(not RERUN.exists(), reason="rerun CLI not installed with rerun-sdk")
+def test_perceive_record_holds_camera_detections_and_arm(tmp_path):
+    from rexarm_sim.cli import main
+
+    path = tmp_path / "perceive.rrd"
+    assert main(["perceive", "--layout", str(ROOT / "examples" / "stacks_layout.toml"), "--frames", "2", "--record", str(path)]) == 0
+    _check(path, CAMERA | ARM)
+
+
+@pytest.mark.skipif(not RERUN.exists(), reason="rerun CLI not installed with rerun-sdk")
+@pytest.mark.parametrize("backend", [["--backend", "sim"], ["--backend", "hw", "--port", "virtual"]])
+def test_execute_record_holds_joints_arm_states_and_fault_log(tmp_path, backend):
+    from rexarm_sim.cli import main
+
+    wf = tmp_path / "w.toml"
+    wf.write_text('[settings]\nspeed_deg_s = 120\n\n[[waypoint]]\nname = "out"\nq_deg = [20, 10, 10, 0, 0, 0]\n\n'
+                  '[[waypoint]]\nname = "back"\nq_deg = [0, 0, 0, 0, 0, 0]\n')
+    path = tmp_path / "execute.rrd"
+    assert main(["execute", str(wf), *backend, "--record", str(path)]) == 0
+    _check(path, ARM | JOINT_SERIES | TEXT)
+    dump = _rerun("rrd", "print", "-vvv", str(path)).stdout
+    assert "out -> back: waypoint 2/2" in dump
+    assert "fault log: backend " + backend[1] in dump
+
+
+def test_fault_log_records_the_bridges_retries(tmp_path):
+    """Dropped status packets on a virtual bus: each retry the bridge made is a faults line."""
+    from rexarm_sim.arm.dynamixel import VIRTUAL, DynamixelArm
+    from rexarm_sim.control.follow import follow
+    from rexarm_sim.trajectory import plan_segment
+
+    path = tmp_path / "hw.rrd"
+    with DynamixelArm(VIRTUAL, faults="drop=0.1,seed=1") as arm, Recorder(path) as rec:
+        rec.watch(arm)
+        follow(arm, plan_segment(np.zeros(6), np.full(6, 0.2), 1.0))
+        retries = arm.bridge.stats["retries"]
+        assert arm.feedback.__name__ == "feedback" and "feedback" in vars(arm)
+    assert "feedback" not in vars(arm), "close() puts the arm's own feedback back"
+    assert retries > 0
+    got = _check(path, JOINT_SERIES | {"/faults": "TextLog", "/world/arm/dh_6": "Transform3D"})
+    assert "/world/arm/dh_0" in got
+    lines = [ln for ln in _rerun("rrd", "print", "-vvv", str(path)).stdout.splitlines() if "[retry: " in ln]
+    assert len(lines) == retries, "every retry is logged once"
+    assert all("There is no status packet" in ln for ln in lines)

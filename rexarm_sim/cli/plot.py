@@ -33,7 +33,7 @@ GOAL_Q_RAD = np.array([1.0, 0.8, 1.0, 0.5, 1.0, 0.0])
 #: The seed's low and high v_max (it writes "m/s"; they are joint speeds [rad/s]).
 LOW_RAD_S, HIGH_RAD_S = 0.3, 0.8
 _TAIL_S = 1.0  # read on this long after the planned duration, so both runs come to rest
-_ARRIVED_RAD = math.radians(1.0)
+_ARRIVED_RAD = math.radians(2.0)  # the shoulder sags ~1.1 deg under gravity at rest (twin servo model)
 
 
 @dataclass(frozen=True)
@@ -49,7 +49,7 @@ class Run:
     tcp_m: np.ndarray
 
     def arrival_s(self) -> np.ndarray:
-        """Per moving joint: the first time it stays within 1 deg of the goal [s] (NaN if it
+        """Per moving joint: the first time it stays within 2 deg of the goal [s] (NaN if it
         never does, or does not move)."""
         out = np.full(len(ARM_JOINTS), np.nan)
         far = np.abs(self.q_rad - GOAL_Q_RAD) > _ARRIVED_RAD

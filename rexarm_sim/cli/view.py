@@ -77,8 +77,10 @@ def _probe_window() -> None:
     opens its window with) first, so that this fails as one line instead of the viewer's exit."""
     import warnings
 
-    import glfw
-
+    try:
+        import glfw
+    except ImportError as e:  # the GLFW library itself is missing
+        raise ViewerUnavailable(f"cannot open a window: GLFW is not usable here ({e})") from e
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         ok = glfw.init()
