@@ -7,7 +7,8 @@ rerun viewer (``ViewerUnavailable`` first when no viewer can start: no display, 
 executable); with neither it is a no-op, so callers never test for it. Timeline ``sim_time``
 [s] (``set_time``; the backend clock). Entities::
 
-    world/kinect              Transform3D: T_world_rgbcam (the MuJoCo RGB camera frame)
+    world/kinect              Transform3D: T_world_rgbcam, MuJoCo camera axes (rehearse: the twin's
+                              camera; perceive: where the calibration puts it)
     world/kinect/rgb          Pinhole (K, 640 x 480, camera_xyz RUB: MuJoCo cameras look down -z
                               with image up +y), /image the RGB frame, /depth depth [m] registered
                               to the RGB pixels (drawn over the image)
@@ -361,16 +362,26 @@ class Recorder:
 
     # --- end ------------------------------------------------------------------------------
     def close(self) -> None:
-        """Finish: flush and move the recording into place. Safe to call twice."""
+        """Finish: flush and move the recording into place. Safe to call twice. A live viewer
+        that is gone by then (closed, or it could not start: e.g. a GPU without the features
+        it needs) is a ViewerUnavailable, raised after the file is in place."""
         self._unwatch()
         rec, self._rec = self._rec, None
         if rec is None:
             return
-        rec.flush(timeout_sec=_FLUSH_TIMEOUT_S)
+        try:
+            rec.flush(timeout_sec=_FLUSH_TIMEOUT_S)
+            lost = None
+        except RuntimeError as e:  # the gRPC sink: the viewer was closed, or never came up
+            lost = e
         rec.disconnect()
+        kept = ""
         if self._tmp is not None and self.path is not None:
             os.replace(self._tmp, self.path)
             self._tmp = None
+            kept = f"; the recording is complete in {self.path}"
+        if lost is not None:
+            raise ViewerUnavailable(f"the rerun viewer went away or could not start ({str(lost).splitlines()[0]}){kept}") from lost
 
     def abort(self) -> None:
         """Stop without keeping anything: the temporary file is removed, ``path`` untouched."""

@@ -223,3 +223,18 @@ def test_fault_log_records_the_bridges_retries(tmp_path):
     lines = [ln for ln in _rerun("rrd", "print", "-vvv", str(path)).stdout.splitlines() if "[retry: " in ln]
     assert len(lines) == retries, "every retry is logged once"
     assert all("There is no status packet" in ln for ln in lines)
+
+
+def test_calibration_camera_pose_is_the_twins_camera(scene):
+    """perceive places the camera where the calibration says (OpenCV axes turned into MuJoCo's):
+    for the twin's own calibration that is the MJCF camera, to a few mm and under a degree."""
+    from rexarm_sim.perception import load_calibration
+    from rexarm_sim.record import calibration_camera_pose
+    from rexarm_sim.workcell import TWIN_CALIBRATION
+
+    _, _, twin, _ = scene
+    T_cal = calibration_camera_pose(load_calibration(TWIN_CALIBRATION))
+    T_sim = camera_pose(twin)
+    assert np.linalg.norm(T_cal[:3, 3] - T_sim[:3, 3]) < 0.01
+    angle = math.degrees(math.acos(np.clip((np.trace(T_cal[:3, :3].T @ T_sim[:3, :3]) - 1) / 2, -1, 1)))
+    assert angle < 1.0, angle

@@ -75,3 +75,24 @@ def test_viewer_found_beside_python_or_on_path(tmp_path, monkeypatch):
     monkeypatch.setattr(sys, "executable", str(tmp_path / "elsewhere" / "python"))
     monkeypatch.setenv("PATH", str(exe.parent))
     assert record.rerun_viewer() == str(exe)
+
+
+def test_viewer_gone_at_close_is_one_error_and_the_file_is_kept(tmp_path, monkeypatch):
+    """A live viewer that was closed, or died at start (a GPU it cannot use), breaks the gRPC
+    sink: close() still puts the recording in place, then says so as one ViewerUnavailable."""
+    path = tmp_path / "r.rrd"
+    rec = Recorder(path)
+    rec.set_time(0.0)
+    rec.log_state("idle", "detect", "")
+
+    def severed(**_: object) -> None:
+        raise RuntimeError("gRPC connection severed: Failed to send messages\nmore detail")
+
+    monkeypatch.setattr(rec._rec, "flush", severed)
+    with pytest.raises(ViewerUnavailable, match=r"went away or could not start \(gRPC connection severed: Failed to send messages\); the recording is complete in"):
+        rec.close()
+    assert path.is_file() and [p.name for p in tmp_path.iterdir()] == ["r.rrd"]
+    rerun = Path(sys.executable).parent / "rerun"
+    if rerun.exists():
+        v = subprocess.run([str(rerun), "rrd", "verify", str(path)], capture_output=True, text=True, timeout=60)
+        assert v.returncode == 0, v.stderr
