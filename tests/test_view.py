@@ -46,6 +46,15 @@ def test_no_display_is_one_line_and_exit_2(tmp_path, name):
     assert p.stdout == "", "the check comes before any work"
 
 
+@pytest.mark.parametrize("args, message", [
+    (["view", "--scene", "/no/such/scene.xml"], "scene file not found"),
+    (["view", "--layout", "/no/such/layout.toml"], "cannot read layout file"),
+])
+def test_bad_view_input_is_named_before_the_display(tmp_path, args, message):
+    p = _rexarm(args, _headless_env(), tmp_path)
+    assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1 and message in p.stderr, p.stderr
+
+
 def test_display_that_is_not_there_is_one_line(tmp_path):
     p = _rexarm(["view"], _headless_env(DISPLAY=":97"), tmp_path)  # no X server answers on :97
     assert p.returncode == 2, (p.stdout, p.stderr)
