@@ -1,17 +1,28 @@
-"""Options and helpers shared by the sub-commands."""
+"""Options and helpers shared by the sub-commands: the backend option, atomic writes, and the
+E-stop key that every motion command watches."""
 
 from __future__ import annotations
 
 import argparse
+import ctypes
 import json
 import os
+import select
+import sys
 import tempfile
+import termios
+import threading
+import tty
 from pathlib import Path
 
 from ..arm import Arm, backend_names, make_arm
 from ..errors import BackendError
 
-__all__ = ["add_backend_option", "open_arm", "write_json"]
+__all__ = ["add_backend_option", "open_arm", "write_json", "write_text", "EStopped", "EStopKey", "ESTOP_KEYS"]
+
+#: Keys that stop the arm while a motion command runs on a terminal (besides Ctrl-C).
+ESTOP_KEYS = "e "
+_POLL_S = 0.05  # how often the key thread looks at its stop flag [s] (wall clock)
 
 
 def add_backend_option(p: argparse.ArgumentParser) -> None:
@@ -24,25 +35,123 @@ def add_backend_option(p: argparse.ArgumentParser) -> None:
                    "or 'virtual' (a virtual bus in this process)")
 
 
-def open_arm(args: argparse.Namespace) -> Arm:
+def open_arm(args: argparse.Namespace, **kwargs: object) -> Arm:
     """Create the chosen backend and print which one is active (always, on stdout)."""
     port = getattr(args, "port", None)
     if port is not None and args.backend != "hw":
         raise BackendError(f"--port is only for --backend hw, got --backend {args.backend}")
-    arm = make_arm(args.backend, **({"port": port} if port is not None else {}))
+    arm = make_arm(args.backend, **({"port": port} if port is not None else {}), **kwargs)
     print(f"backend: {arm.describe()}", flush=True)
     return arm
 
 
-def write_json(path: str | Path, doc: dict) -> None:
-    """Write JSON atomically: a failed run never leaves a half-written file."""
+def write_text(path: str | Path, text: str) -> None:
+    """Write a text file atomically: a failed or interrupted run never leaves a half-written file."""
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".", prefix=f".{path.name}.")
     try:
         with os.fdopen(fd, "w") as f:
-            json.dump(doc, f, indent=2)
-            f.write("\n")
+            f.write(text)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def write_json(path: str | Path, doc: dict) -> None:
+    """Write JSON atomically."""
+    write_text(path, json.dumps(doc, indent=2) + "\n")
+
+
+class EStopped(KeyboardInterrupt):
+    """The E-stop key was pressed. A KeyboardInterrupt, so it takes Ctrl-C's path: the arm's
+    context manager releases torque and the command exits 130."""
+
+
+def _raise_in_main(exc: type[BaseException] | None) -> None:
+    """Have the main thread raise exc at its next bytecode (None: cancel one not yet raised)."""
+    ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(threading.main_thread().ident), ctypes.py_object(exc) if exc else None)
+
+
+class EStopKey:
+    """While active (a context manager), a background thread reads single keys from a terminal
+    and, on any of ESTOP_KEYS, stops the arm: ``arm.estop()`` where the backend has one (the hw
+    backend releases torque within one control cycle, from any thread), then EStopped is raised
+    in the main thread, so the motion in progress ends and the arm's context releases torque
+    (the sim backend within one trajectory sample).
+
+    Active only when ``fd`` (default stdin) is a terminal and this is the main thread; ``fd``
+    may be any readable descriptor (a pipe in tests). The terminal is in cbreak mode meanwhile
+    (keys arrive one by one, unechoed) and restored on exit. A key pressed while the context
+    exits still raises EStopped from it.
+    """
+
+    def __init__(self, arm: Arm | None = None, fd: int | None = None, *, announce: bool = True) -> None:
+        self.arm = arm
+        self.announce = announce
+        if fd is None:
+            try:
+                fd = sys.stdin.fileno() if sys.stdin is not None and sys.stdin.isatty() else None
+            except (ValueError, OSError):  # stdin closed or replaced (pytest's capture)
+                fd = None
+        self.fd = fd
+        self.pressed: str | None = None
+        self._stop = threading.Event()
+        self._lock = threading.Lock()
+        self._thread: threading.Thread | None = None
+        self._tty_attrs: list | None = None
+
+    def __enter__(self) -> EStopKey:
+        if self.fd is None or threading.current_thread() is not threading.main_thread():
+            return self
+        if os.isatty(self.fd):
+            self._tty_attrs = termios.tcgetattr(self.fd)
+            tty.setcbreak(self.fd, termios.TCSANOW)
+        self._thread = threading.Thread(target=self._watch, name="estop-key", daemon=True)
+        self._thread.start()
+        if self.announce:
+            print("E-stop: press 'e' or space (or Ctrl-C) to stop the arm", file=sys.stderr, flush=True)
+        return self
+
+    def __exit__(self, exc_type: object, exc: BaseException | None, tb: object) -> None:
+        if self._thread is None:
+            return
+        try:
+            with self._lock:
+                self._stop.set()
+                if self.pressed is not None:
+                    _raise_in_main(None)  # not raised yet: raised below instead
+            self._thread.join()
+        finally:
+            self._thread = None
+            if self._tty_attrs is not None:
+                termios.tcsetattr(self.fd, termios.TCSADRAIN, self._tty_attrs)
+        if self.pressed is not None and not isinstance(exc, EStopped):
+            raise EStopped(f"E-stop key {self.pressed!r}") from exc
+
+    def _watch(self) -> None:
+        while not self._stop.is_set():
+            ready, _, _ = select.select([self.fd], [], [], _POLL_S)
+            if not ready:
+                continue
+            try:
+                key = os.read(self.fd, 1).decode(errors="replace")
+            except OSError:
+                return
+            if not key:  # end of input: nothing more to watch
+                return
+            if key in ESTOP_KEYS:
+                self.press(key)
+                return
+
+    def press(self, key: str = "e") -> None:
+        """Stop the arm now (what the key does; callable from any thread)."""
+        with self._lock:
+            if self._stop.is_set() or self.pressed is not None:
+                return
+            self.pressed = key
+            print(f"E-stop ({key!r} pressed): stopping the arm, torque released", file=sys.stderr, flush=True)
+            stop = getattr(self.arm, "estop", None)
+            if callable(stop):
+                stop()
+            _raise_in_main(EStopped)

@@ -13,7 +13,7 @@ from ..errors import FileFormatError
 from ..robot import ARM_JOINTS
 from ..trajectory import ALPHA
 from ..waypoints import load_waypoints
-from .common import add_backend_option, open_arm, write_json
+from .common import EStopKey, add_backend_option, open_arm, write_json
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -34,7 +34,7 @@ def run(args: argparse.Namespace) -> int:
         wf = type(wf)(wf.path, wf.waypoints, math.radians(args.speed_deg_s), wf.profile, wf.pause_s)
     if args.profile is not None:
         wf = type(wf)(wf.path, wf.waypoints, wf.speed_rad_s, args.profile, wf.pause_s)
-    with open_arm(args) as arm:
+    with open_arm(args) as arm, EStopKey(arm):
         n = len(wf.waypoints)
 
         def progress(i: int, name: str) -> None:

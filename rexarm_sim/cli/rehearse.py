@@ -12,7 +12,7 @@ from ..layout import load_layout
 from ..rehearsal.layouts import check_reach
 from ..rehearsal.spec import load_task
 from ..rehearsal.types import StartState
-from .common import write_json
+from .common import EStopKey, write_json
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -66,7 +66,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"  ... seed {seed}", end="\r", file=sys.stderr, flush=True)
         rec = Recorder(_record_path(args.record, seed, len(seeds) > 1)) if args.record else None
         try:
-            r = rehearse(spec, seed, start=start, recorder=rec, backend=args.backend, faults=args.faults)
+            with EStopKey():  # the arm lives inside rehearse(): its context releases torque
+                r = rehearse(spec, seed, start=start, recorder=rec, backend=args.backend, faults=args.faults)
         except BaseException:
             if rec is not None:
                 rec.abort()
