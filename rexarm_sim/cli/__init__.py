@@ -11,11 +11,11 @@ import sys
 from collections.abc import Sequence
 
 from ..errors import RexarmError
-from . import bus, calibrate, execute, hw, perceive, rehearse
+from . import bus, calibrate, execute, grab, hw, perceive, rehearse, teach
 
 __all__ = ["main"]
 
-_COMMANDS = (rehearse, execute, calibrate, perceive, bus, hw)
+_COMMANDS = (rehearse, execute, teach, grab, calibrate, perceive, bus, hw)
 
 
 def build_parser() -> argparse.ArgumentParser:
