@@ -228,6 +228,13 @@ def grab_at(arm: Arm, detector: BlockDetector, frames: list[Frame], click: Click
             f"{target.colour} block at {_mm(target.xyz_m)}, {d * 1e3:.0f} mm away"
         )
     centre = target.xyz_m - [0.0, 0.0, BLOCK_SIZE_M / 2]
+    # Face the block first (at home the arm is vertical: turning the base moves nothing over the
+    # board). The planner solves IK nearest its start; from all-zero joints that can be the
+    # branch reaching backwards over the base (blocks near the y axis), which sags off target.
+    face = HOME_Q.copy()
+    face[0] = math.atan2(target.xyz_m[1], target.xyz_m[0])
+    if np.allclose(q_cmd, HOME_Q, atol=1e-6):
+        q_cmd = run_waypoints(arm, [Waypoint("face the block", face)], q_start=q_cmd)
     try:  # the pick half of a plan that would put it back: any held grasp can be placed again
         plan = plan_pick_place(centre, target.yaw_rad, target.xyz_m - [0.0, 0.0, BLOCK_SIZE_M], q_cmd,
                                obstacles=_obstacles(dets, target))
