@@ -7,7 +7,9 @@ import numpy as np
 import pytest
 
 from rexarm_sim.arm.sim import SimArm
+from rexarm_sim.arm.dynamixel import VIRTUAL, DynamixelArm
 from rexarm_sim.cli import main
+from rexarm_sim.cli.teach import Teacher, limp_arm
 from rexarm_sim.control import execute_waypoints
 from rexarm_sim.waypoints import load_waypoints
 
@@ -88,10 +90,34 @@ def test_bad_teach_input_is_one_line_and_writes_nothing(tmp_path, monkeypatch, c
     assert out.read_text() == "old"  # untouched
 
 
-def test_teach_estop_command_and_hw_refuses_typed_joints(tmp_path, monkeypatch, capsys):
+def test_teach_estop_command_and_the_hw_backend(tmp_path, monkeypatch, capsys):
     out = tmp_path / "t.toml"
     rc, _, err = teach(monkeypatch, capsys, [str(out)], "base=20\nr\ne\nq\n")
     assert rc == 130 and "E-stop ('e')" in err and not out.exists()
-    rc, text, err = teach(monkeypatch, capsys, [str(out), "--backend", "hw", "--port", "virtual"], "base=20\n")
+    hw = [str(out), "--backend", "hw", "--port", "virtual"]
+    rc, text, err = teach(monkeypatch, capsys, hw, "base=20\n")
     assert rc == 2 and "on the real arm move the joints by hand" in err
     assert "arm joints limp (torque limit 0)" in text
+    rc, text, _ = teach(monkeypatch, capsys, hw, "r open\ng\nr shut\nq\n")  # limp arm, live gripper
+    assert rc == 0 and "backend: hw" in text
+    wf = load_waypoints(out)
+    assert [(w.name, w.gripper_rad > 0) for w in wf.waypoints] == [("open", False), ("shut", True)]
+
+
+def test_on_hw_the_arm_follows_the_hand_and_the_gripper_still_closes():
+    arm = DynamixelArm(VIRTUAL)
+    with arm:
+        limp_arm(arm)
+        teacher = Teacher(arm, 1.0, typed=False)
+        q0 = arm.feedback().positions_rad.copy()
+        twin = arm.bus.twin
+        twin.data.qfrc_applied[twin.dof_adr[1]] = 0.3  # a hand pushing the shoulder [N m]
+        arm.wait(0.5)
+        twin.data.qfrc_applied[:] = 0.0
+        moved = np.degrees(arm.feedback().positions_rad[1] - q0[1])
+        assert moved > 10.0  # a servo holding at 0.5 of its 2.5 N m stall torque would not yield
+        teacher.command("g")
+        assert np.degrees(arm.feedback().positions_rad[6]) > 140.0  # the empty gripper closed
+        teacher.command("r")
+    name, q_deg, gripper = teacher.recorded[0]
+    assert gripper == "closed" and q_deg[1] - np.degrees(q0[1]) > 10.0  # recorded where the hand left it

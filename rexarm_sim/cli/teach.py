@@ -89,6 +89,12 @@ def waypoint_text(recorded: list[tuple[str, np.ndarray, str]], speed_deg_s: floa
     return "\n".join(lines) + "\n"
 
 
+def limp_arm(arm: Arm) -> None:
+    """Torque limit 0 on the six arm joints (they hold nothing and follow the hand), the
+    gripper's kept (it must close on a block)."""
+    arm.set_torque_limits(np.r_[np.zeros(_N), DEFAULT_TORQUE_LIMIT])
+
+
 class Teacher:
     """The teach session on one arm: moves (twin), the gripper, and what has been recorded."""
 
@@ -152,8 +158,8 @@ def run(args: argparse.Namespace) -> int:
     with open_arm(args) as arm:
         source = arm.describe()
         typed = args.backend != "hw"
-        if not typed:  # limp arm joints, a live gripper
-            arm.set_torque_limits(np.r_[np.zeros(_N), DEFAULT_TORQUE_LIMIT])
+        if not typed:
+            limp_arm(arm)
             print("arm joints limp (torque limit 0): move the arm by hand; the gripper keeps its torque")
         teacher = Teacher(arm, math.radians(args.speed_deg_s), typed=typed)
         print(f"{teacher.show()}\n'h' lists the commands; 'q' writes {out}", flush=True)
