@@ -13,7 +13,7 @@ from ..errors import FileFormatError
 from ..robot import ARM_JOINTS
 from ..trajectory import ALPHA
 from ..waypoints import load_waypoints
-from .common import add_backend_option, open_arm, write_json
+from .common import EStopKey, add_backend_option, open_arm, write_json
 from .view import add_seeing_options, check_seeing_options, recorder_for
 
 
@@ -37,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
     if args.profile is not None:
         wf = type(wf)(wf.path, wf.waypoints, wf.speed_rad_s, args.profile, wf.pause_s)
     check_seeing_options(args)
-    with open_arm(args) as arm, recorder_for(args) as rec:
+    with open_arm(args) as arm, recorder_for(args) as rec, EStopKey(arm):
         n = len(wf.waypoints)
         twin = getattr(arm, "twin", None) or getattr(getattr(arm, "bus", None), "twin", None)
         rec.watch(arm, twin)

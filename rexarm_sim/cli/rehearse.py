@@ -12,7 +12,7 @@ from ..layout import load_layout
 from ..rehearsal.layouts import check_reach
 from ..rehearsal.spec import load_task
 from ..rehearsal.types import StartState
-from .common import write_json
+from .common import EStopKey, write_json
 from .view import add_seeing_options, check_seeing_options, recorder_for
 
 
@@ -64,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
     for seed in seeds:
         print(f"  ... seed {seed}", end="\r", file=sys.stderr, flush=True)
         rec = recorder_for(args, _record_path(args.record, seed, len(seeds) > 1) if args.record else None)
-        with rec:
+        with rec, EStopKey():  # the arm lives inside rehearse(): its context releases torque
             r = rehearse(spec, seed, start=start, recorder=rec if rec.enabled else None, backend=args.backend, faults=args.faults)
         runs.append(r)
         d = r.as_dict()

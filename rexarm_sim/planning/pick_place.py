@@ -19,9 +19,12 @@ from ..errors import PlanningError, UnreachableError
 from ..kinematics import fk_frames, ik, wrap_angle
 from ..robot import L0_M, L1_M, L2_M, L3_M
 from ..workcell import BLOCK_SIZE_M
-from .grasps import BOARD_HALF_M, HAND_BEHIND_TCP_M, HAND_HALF_M, Grasp, block_rotation, grasp_candidates, landing_yaw, solve
+from .grasps import (
+    BOARD_HALF_M, CLAMP_CENTRE_X_M, HAND_BEHIND_TCP_M, HAND_HALF_M, Grasp, block_rotation, grasp_candidates, grasp_lift_m,
+    landing_yaw, solve,
+)
 
-__all__ = ["Waypoint", "PickPlacePlan", "Obstacle", "plan_pick_place", "APPROACH_M", "HOME_Q"]
+__all__ = ["Waypoint", "PickPlacePlan", "Obstacle", "plan_pick_place", "plan_place", "held_block", "APPROACH_M", "HOME_Q"]
 
 #: Heights of the pre-grasp / pre-place poses above the grasp, tried in order [m]: high on a
 #: tall stack the arm cannot rise the full 60 mm.
@@ -259,8 +262,6 @@ def plan_pick_place(
     pick_centre_m = np.asarray(pick_centre_m, float)
     place_centre = np.asarray(place_bottom_m, float) + [0.0, 0.0, BLOCK_SIZE_M / 2 + PLACE_DROP_M]
     R_block = block_rotation(pick_yaw_rad)
-    T_block = np.eye(4)
-    T_block[:3, :3], T_block[:3, 3] = R_block, pick_centre_m
     target = Obstacle(float(pick_centre_m[0]), float(pick_centre_m[1]), float(pick_centre_m[2] + BLOCK_SIZE_M / 2))
     picks = [
         (g, pre) for g, pre in _solved_sorted(grasp_candidates(pick_centre_m, pick_yaw_rad), q_now)
@@ -274,7 +275,7 @@ def plan_pick_place(
     # full approach at both ends ends the search, else the first pair found is used.
     best = None
     for pick, pre_pick in picks:
-        for place, pre_place in _solved_sorted(_place_options(place_centre, pick, place_yaw_rad, np.linalg.inv(pick.T_world_tcp) @ T_block), pre_pick):
+        for place, pre_place in _solved_sorted(_place_options(place_centre, pick, place_yaw_rad, held_block(pick, pick_yaw_rad)), pre_pick):
             yaw = landing_yaw(pick, R_block, place.T_world_tcp)
             if yaw is None:
                 continue
@@ -324,4 +325,38 @@ def plan_pick_place(
     raise PlanningError(
         f"no place grasp for ({place_bottom_m[0] * 1e3:.0f}, {place_bottom_m[1] * 1e3:.0f}, {place_bottom_m[2] * 1e3:.0f}) mm "
         "that lands the block face down from any reachable pick grasp, and no re-grasp spot works"
+    )
+
+
+def held_block(pick: Grasp, pick_yaw_rad: float) -> np.ndarray:
+    """T_tcp_block of a block picked with this grasp (grasps.grasp_pose, inverted)."""
+    T = np.eye(4)
+    T[:3, :3] = block_rotation(pick_yaw_rad)
+    T[:3, 3] = pick.T_world_tcp[:3, 3] + CLAMP_CENTRE_X_M * pick.T_world_tcp[:3, 0] - [0.0, 0.0, grasp_lift_m(pick.tilt_rad)]
+    return np.linalg.inv(pick.T_world_tcp) @ T
+
+
+def plan_place(
+    pick: Grasp,
+    pick_yaw_rad: float,
+    place_bottom_m: np.ndarray,
+    q_now: np.ndarray,
+    *,
+    obstacles: list[Obstacle] | None = None,
+) -> list[Waypoint]:
+    """The place half of plan_pick_place for a block already in the gripper (picked with
+    ``pick``, solved): transit, set down on place_bottom_m, back to the pre-place. IK branches
+    are taken nearest the pick's configuration. Raises PlanningError."""
+    obstacles = obstacles or []
+    centre = np.asarray(place_bottom_m, float) + [0.0, 0.0, BLOCK_SIZE_M / 2 + PLACE_DROP_M]
+    R_block = block_rotation(pick_yaw_rad)
+    beside = [o for o in obstacles if math.hypot(o.x_m - centre[0], o.y_m - centre[1]) > BLOCK_SIZE_M / 2]
+    for place, pre_place in _solved_sorted(_place_options(centre, pick, None, held_block(pick, pick_yaw_rad)), pick.q_rad):
+        if landing_yaw(pick, R_block, place.T_world_tcp) is None or _links_hit(place.q_rad, beside) or _links_hit(pre_place, beside):
+            continue
+        return [*_transit(q_now, pre_place, obstacles, True, "C4"),
+                Waypoint("C3", place.q_rad, slow=True, gripper="open"), Waypoint("C4", pre_place, slow=True)]
+    raise PlanningError(
+        f"no place grasp reaches ({place_bottom_m[0] * 1e3:.0f}, {place_bottom_m[1] * 1e3:.0f}, {place_bottom_m[2] * 1e3:.0f}) mm "
+        "and lands the held block face down (tried straight down and tilted)"
     )
