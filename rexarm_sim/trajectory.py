@@ -8,12 +8,13 @@ equals v_max exactly: a cubic's peak speed is 1.5 dq / T, so alpha = 0.75; a qui
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import CommandError
+from .errors import CommandError, UnreachableError
 
 __all__ = ["Trajectory", "ALPHA", "SAMPLE_DT_S", "segment_duration_s", "plan_segment", "plan_path", "plan_line"]
 
@@ -109,6 +110,11 @@ def plan_path(
     return Trajectory(np.concatenate(ts), np.concatenate(qs), np.concatenate(qds))
 
 
+#: Most any joint may turn between two samples of a straight line [rad]: more means the
+#: nearest IK solution jumped to another branch.
+LINE_MAX_STEP_RAD = math.radians(10.0)
+
+
 def plan_line(
     T_from: np.ndarray,
     T_to: np.ndarray,
@@ -137,6 +143,12 @@ def plan_line(
         Tk = np.array(T_to, dtype=float)
         Tk[:3, 3] = p0 + sk * (p1 - p0)
         qs.append(ik_fn(Tk, qs[-1]))
+        jump = float(np.max(np.abs(qs[-1] - qs[-2])))
+        if jump > LINE_MAX_STEP_RAD:  # the IK branch ends here (a joint limit): no straight line
+            raise UnreachableError(
+                f"the straight line leaves its IK branch {sk * dist * 1e3:.0f} mm along "
+                f"(a joint would turn {math.degrees(jump):.0f} deg in one sample)"
+            )
     q = np.array(qs)
     qd = np.zeros_like(q)
     qd[1:-1] = (q[2:] - q[:-2]) / (t[2:] - t[:-2])[:, None]
