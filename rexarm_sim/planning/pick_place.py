@@ -141,15 +141,23 @@ def _full_approach(g: Grasp, pre: np.ndarray) -> bool:
     return bool(T_pre[2, 3] - g.T_world_tcp[2, 3] >= FULL_APPROACH_M - 1e-6 and not _near_full_stretch(T_pre))
 
 
+def _reaches_back(q: np.ndarray) -> bool:
+    """Is the arm reaching back over its base (elbow on the far side from the tcp)? Such
+    branches sag the other way and put the boards off target."""
+    f = fk_frames(q)
+    return bool(f[2][:2, 3] @ f[6][:2, 3] < 0.0)
+
+
 def _solved_sorted(grasps: list[Grasp], q_ref: np.ndarray) -> list[tuple[Grasp, np.ndarray]]:
     """Solvable grasps with their pre-poses: those with a full approach (and a pre-pose off full
-    stretch) first, then least tilt, then least joint motion. A straight-down grasp that only
+    stretch) first, then those not reaching back over the base, then least tilt, then least
+    joint motion. A straight-down grasp that only
     fits a short approach loses to a tilted one that fits the full one: near the edge of the
     workspace the short approach is where the arm leaves its plan and clips the block."""
 
     def rank(s: tuple[Grasp, np.ndarray]) -> tuple:
         g, pre = s
-        return (not _full_approach(g, pre), round(g.tilt_rad, 6), float(np.sum(np.abs(wrap_angle(pre - q_ref)))))
+        return (not _full_approach(g, pre), _reaches_back(g.q_rad), round(g.tilt_rad, 6), float(np.sum(np.abs(wrap_angle(pre - q_ref)))))
 
     return sorted((s for s in (_solve_pair(g, q_ref) for g in grasps) if s is not None), key=rank)
 

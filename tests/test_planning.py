@@ -1,0 +1,110 @@
+"""The pick-and-place planner's choices: full approaches first, the held block landing where it
+was meant to, links kept off stacks, straight lines that stay on one IK branch, stack spots."""
+
+import math
+
+import numpy as np
+import pytest
+
+from rexarm_sim.errors import UnreachableError
+from rexarm_sim.kinematics import fk, fk_frames, ik
+from rexarm_sim.perception.detect import Detection
+from rexarm_sim.planning import pick_place as pp
+from rexarm_sim.planning.grasps import grasp_candidates
+from rexarm_sim.rehearsal.policies import in_shadow, stack_spot
+from rexarm_sim.trajectory import plan_line
+from rexarm_sim.workcell import BLOCK_SIZE_M
+
+HALF = BLOCK_SIZE_M / 2
+
+
+def _pre_height(plan: pp.PickPlacePlan, name: str) -> float:
+    """How far the pre-pose before the first `name` waypoint is above it [m]."""
+    names = [w.name for w in plan.waypoints]
+    i = names.index(name)
+    return float(fk(plan.waypoints[i - 1].q_rad)[2, 3] - fk(plan.waypoints[i].q_rad)[2, 3])
+
+
+def test_a_far_pick_takes_a_tilted_grasp_with_the_full_approach():
+    # 206 mm out, straight down only fits a 25 mm approach near full stretch: the open boards
+    # would arrive lower than the block's top. A 15 deg lean fits the full 60 mm.
+    centre = np.array([0.2042, 0.0249, HALF])
+    straight = [g for g in grasp_candidates(centre, math.radians(26.7)) if g.tilt_rad == 0.0]
+    solved = [pp._solve_pair(g, np.zeros(6)) for g in straight]
+    assert any(s is not None for s in solved)
+    assert all(s is None or not pp._full_approach(*s) for s in solved)
+    plan = pp.plan_pick_place(centre, math.radians(26.7), np.array([-0.13, 0.0, 2 * BLOCK_SIZE_M]), np.zeros(6),
+                              place_yaw_rad=0.0)
+    assert plan.pick.tilt_rad > 0.0
+    assert _pre_height(plan, "C1") >= pp.FULL_APPROACH_M - 1e-6
+
+
+def test_a_quarter_turned_place_puts_the_block_centre_on_target():
+    # Picked straight down, set down with the hand horizontal on top of a seven-high stack: the
+    # block sits beside the tcp then, not under it. Its centre must still land on the target.
+    pick_c = np.array([0.0, -0.15, HALF])
+    place_bottom = np.array([0.125, -0.032, 7 * BLOCK_SIZE_M])
+    plan = pp.plan_pick_place(pick_c, 0.0, place_bottom, np.zeros(6), place_yaw_rad=math.atan2(-0.032, 0.125) % (math.pi / 2))
+    assert math.degrees(plan.pick.tilt_rad) == pytest.approx(0.0)
+    assert math.degrees(plan.place.tilt_rad) == pytest.approx(90.0)
+    T_block = plan.place.T_world_tcp @ pp.held_block(plan.pick, 0.0)
+    np.testing.assert_allclose(T_block[:2, 3], place_bottom[:2], atol=1e-6)
+    drop = T_block[2, 3] - HALF - place_bottom[2]
+    assert pp.PLACE_DROP_M - 1e-9 <= drop <= pp.PLACE_DROP_M + pp._MAX_EXTRA_DROP_M + 1e-9
+    # ... and nothing of the hand over the stack's footprint reaches below its top.
+    pts = pp._HAND_POINTS @ plan.place.T_world_tcp[:3, :3].T + plan.place.T_world_tcp[:3, 3]
+    over = np.hypot(pts[:, 0] - place_bottom[0], pts[:, 1] - place_bottom[1]) < pp._BLOCK_HALF_DIAG_M
+    assert pts[over, 2].min() >= place_bottom[2] + pp._PLACE_CLEARANCE_M - 1e-9
+
+
+def test_the_forearm_is_kept_off_a_stack_between_the_base_and_the_block():
+    q = pp.plan_pick_place(np.array([0.19, 0.0, HALF]), 0.0, np.array([-0.13, 0.0, 0.0]), np.zeros(6)).pick.q_rad
+    f = fk_frames(q)
+    mid = 0.5 * (f[2][:3, 3] + f[4][:3, 3])  # the forearm's middle
+    under = pp.Obstacle(float(mid[0]), float(mid[1]), float(mid[2]))  # a stack as tall as the forearm there
+    assert pp._links_hit(q, [under])
+    assert not pp._links_hit(q, [pp.Obstacle(-0.15, 0.1, 0.3)])  # far away: no matter how tall
+
+
+def test_a_pick_off_a_stack_leaves_the_column_below_as_an_obstacle():
+    # The camera sees only the top; the carry must not sweep through the two blocks under it.
+    pick_c = np.array([0.132, 0.188, 2 * BLOCK_SIZE_M + HALF])
+    plan = pp.plan_pick_place(pick_c, math.radians(62.0), np.array([0.146, 0.122, 0.0]), np.zeros(6))
+    below = [pp.Obstacle(0.132, 0.188, 2 * BLOCK_SIZE_M)]
+    names = [w.name for w in plan.waypoints]
+    carry = plan.waypoints[names.index("C1") + 1:]
+    for a, b in zip(carry, carry[1:]):
+        if not b.slow:  # transits (slow ones are vertical lines, checked on their own)
+            assert not pp._sweeps(a.q_rad, b.q_rad, below, carrying=True)
+
+
+def test_a_straight_line_that_would_jump_ik_branch_is_refused():
+    T_a = fk(np.radians([0.0, 30.0, 60.0, 0.0, 60.0, 0.0]))
+    T_b = T_a.copy()
+    T_b[2, 3] -= 0.05
+    calls = []
+
+    def flipping_ik(T, q_ref):  # a branch ending half-way: the next branch is far away
+        calls.append(1)
+        q = ik(T, q_ref)[0]
+        return q if len(calls) < 10 else q + np.radians([0.0, 0.0, 0.0, 0.0, 0.0, 90.0])
+
+    with pytest.raises(UnreachableError, match="leaves its IK branch"):
+        plan_line(T_a, T_b, ik(T_a, np.zeros(6))[0], 0.15, flipping_ik)
+    traj = plan_line(T_a, T_b, ik(T_a, np.zeros(6))[0], 0.15, lambda T, q: ik(T, q)[0])
+    assert np.max(np.abs(np.diff(traj.q_rad, axis=0))) < math.radians(10.0)
+
+
+def _det(x: float, y: float, level: int = 0) -> Detection:
+    return Detection("red", np.array([x, y, (level + 1) * BLOCK_SIZE_M]), 0.0, level, 0.9, (0.0, 0.0), 1.0)
+
+
+def test_the_stack_spot_is_clear_of_blocks_and_of_the_shadow_it_will_cast():
+    seen = [_det(-0.092, 0.092), _det(0.13, 0.0), _det(0.0, -0.13), _det(-0.13, -0.02), _det(0.02, 0.13)]
+    spot = stack_spot(seen)
+    assert spot is not None
+    assert min(np.hypot(*(d.xyz_m[:2] - spot[:2])) for d in seen) >= 0.075
+    assert not any(in_shadow(d.xyz_m, spot) for d in seen)
+    # A block just behind a spot, seen from the camera over the base, is in its shadow.
+    assert in_shadow(np.array([0.0, 0.18]), np.array([0.0, 0.13]))
+    assert not in_shadow(np.array([0.0, 0.08]), np.array([0.0, 0.13]))
