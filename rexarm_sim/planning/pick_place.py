@@ -141,23 +141,15 @@ def _full_approach(g: Grasp, pre: np.ndarray) -> bool:
     return bool(T_pre[2, 3] - g.T_world_tcp[2, 3] >= FULL_APPROACH_M - 1e-6 and not _near_full_stretch(T_pre))
 
 
-def _reaches_back(q: np.ndarray) -> bool:
-    """Is the arm reaching back over its base (elbow on the far side from the tcp)? Such
-    branches sag the other way and put the boards off target."""
-    f = fk_frames(q)
-    return bool(f[2][:2, 3] @ f[6][:2, 3] < 0.0)
-
-
 def _solved_sorted(grasps: list[Grasp], q_ref: np.ndarray) -> list[tuple[Grasp, np.ndarray]]:
     """Solvable grasps with their pre-poses: those with a full approach (and a pre-pose off full
-    stretch) first, then those not reaching back over the base, then least tilt, then least
-    joint motion. A straight-down grasp that only
+    stretch) first, then least tilt, then least joint motion. A straight-down grasp that only
     fits a short approach loses to a tilted one that fits the full one: near the edge of the
     workspace the short approach is where the arm leaves its plan and clips the block."""
 
     def rank(s: tuple[Grasp, np.ndarray]) -> tuple:
         g, pre = s
-        return (not _full_approach(g, pre), _reaches_back(g.q_rad), round(g.tilt_rad, 6), float(np.sum(np.abs(wrap_angle(pre - q_ref)))))
+        return (not _full_approach(g, pre), round(g.tilt_rad, 6), float(np.sum(np.abs(wrap_angle(pre - q_ref)))))
 
     return sorted((s for s in (_solve_pair(g, q_ref) for g in grasps) if s is not None), key=rank)
 
@@ -263,9 +255,13 @@ def plan_pick_place(
     place_yaw_rad: float | None = None,
     obstacles: list[Obstacle] | None = None,
     regrasp_spots: list[np.ndarray] | None = None,
+    full_only: bool = False,
 ) -> PickPlacePlan:
     """Plan moving the block whose centre is pick_centre_m to stand on place_bottom_m (the
-    centre of its bottom face there). Raises PlanningError saying why when nothing works."""
+    centre of its bottom face there). Raises PlanningError saying why when nothing works.
+
+    A direct plan with a short approach at either end is used only when no re-grasp plan has
+    full approaches at all four ends (``full_only``: refuse short approaches)."""
     obstacles = obstacles or []
     pick_centre_m = np.asarray(pick_centre_m, float)
     place_centre = np.asarray(place_bottom_m, float) + [0.0, 0.0, BLOCK_SIZE_M / 2 + PLACE_DROP_M]
@@ -299,6 +295,14 @@ def plan_pick_place(
             break
         if best is not None and _full_approach(best[0], best[1]) and _full_approach(best[2], best[3]):
             break
+    if best is not None and full_only and not (_full_approach(best[0], best[1]) and _full_approach(best[2], best[3])):
+        best = None
+    if best is not None and regrasp_spots and not (_full_approach(best[0], best[1]) and _full_approach(best[2], best[3])):
+        via = _via_regrasp(pick_centre_m, pick_yaw_rad, place_bottom_m, q_now, place_yaw_rad, obstacles,
+                           sorted(regrasp_spots, key=lambda p: math.hypot(p[0] - pick_centre_m[0], p[1] - pick_centre_m[1]))[:_SHORT_REGRASP_SPOTS],
+                           full_only=True)
+        if via is not None:
+            return via
     if best is not None:
         pick, pre_pick, place, pre_place, yaw = best
         into_pick = _transit(q_now, pre_pick, obstacles + [target], False, "C2")
@@ -317,23 +321,36 @@ def plan_pick_place(
             f"no grasp reaches the block at ({pick_centre_m[0] * 1e3:.0f}, {pick_centre_m[1] * 1e3:.0f}, "
             f"{pick_centre_m[2] * 1e3:.0f}) mm (tried straight down and tilted up to horizontal)"
         )
-    for spot in regrasp_spots or []:  # the seed's fix: put it down somewhere both halves work
-        spot = np.asarray(spot, float)
-        # Set it down aligned with the spot's radial direction first: that allows tilted re-grasps.
-        for yaw_at_spot in (math.atan2(spot[1], spot[0]), None):
-            try:
-                first = plan_pick_place(pick_centre_m, pick_yaw_rad, spot, q_now, place_yaw_rad=yaw_at_spot, obstacles=obstacles)
-                second = plan_pick_place(
-                    spot + [0.0, 0.0, BLOCK_SIZE_M / 2], first.place_yaw_rad, place_bottom_m,
-                    first.waypoints[-1].q_rad, place_yaw_rad=place_yaw_rad, obstacles=obstacles,
-                )
-            except PlanningError:
-                continue
-            return PickPlacePlan(first.waypoints + second.waypoints, first.pick, second.place, second.place_yaw_rad, spot)
+    via = _via_regrasp(pick_centre_m, pick_yaw_rad, place_bottom_m, q_now, place_yaw_rad, obstacles, regrasp_spots or [], full_only)
+    if via is not None:
+        return via
     raise PlanningError(
         f"no place grasp for ({place_bottom_m[0] * 1e3:.0f}, {place_bottom_m[1] * 1e3:.0f}, {place_bottom_m[2] * 1e3:.0f}) mm "
         "that lands the block face down from any reachable pick grasp, and no re-grasp spot works"
     )
+
+
+#: When the direct plan has a short approach, this many re-grasp spots are tried first.
+_SHORT_REGRASP_SPOTS = 8
+
+
+def _via_regrasp(pick_centre_m, pick_yaw_rad, place_bottom_m, q_now, place_yaw_rad, obstacles, spots, full_only):
+    """The seed's fix: put the block down at a spot from which both halves work; None if none."""
+    for spot in spots:
+        spot = np.asarray(spot, float)
+        # Set it down aligned with the spot's radial direction first: that allows tilted re-grasps.
+        for yaw_at_spot in (math.atan2(spot[1], spot[0]), None):
+            try:
+                first = plan_pick_place(pick_centre_m, pick_yaw_rad, spot, q_now, place_yaw_rad=yaw_at_spot,
+                                        obstacles=obstacles, full_only=full_only)
+                second = plan_pick_place(
+                    spot + [0.0, 0.0, BLOCK_SIZE_M / 2], first.place_yaw_rad, place_bottom_m,
+                    first.waypoints[-1].q_rad, place_yaw_rad=place_yaw_rad, obstacles=obstacles, full_only=full_only,
+                )
+            except PlanningError:
+                continue
+            return PickPlacePlan(first.waypoints + second.waypoints, first.pick, second.place, second.place_yaw_rad, spot)
+    return None
 
 
 def held_block(pick: Grasp, pick_yaw_rad: float) -> np.ndarray:
