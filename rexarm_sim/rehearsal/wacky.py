@@ -1,0 +1,209 @@
+"""Event 2, wacky pick n' place: each pair's block from its source pocket into its target pocket,
+turned to the target's yaw (REFERENCE.md 6.2).
+
+The pockets' 10 mm walls leave 2 mm around the cube, so two things differ from a plain pick
+and place:
+
+* The boards must stay above the walls. Every grasp is planned on a block centre raised by
+  GRIP_RAISE_M, which lifts the whole grasp (the boards grip the cube's upper part); the block
+  then hangs that much lower in the hand than the planner thinks. Where the place grasp turns
+  the block relative to the pick grasp (a straight-down pick and a horizontal place), that
+  offset turns with it, into a sideways one. The policy plans each move itself first (the
+  planner is a pure function of what the state machine will give it) and moves the place
+  target against the offset, so the cube itself lands on the pocket's centre.
+* A pocket's pose comes from the camera when frames are given to ``observe`` (see
+  perception/pockets.py); until then, from the briefing (where staff were told to put it).
+
+Moves the planner can only make through a re-grasp are split in two verified moves (aside,
+then into the pocket), each from a fresh detection, so that an error of the first half does
+not carry into the second.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+
+from ..camera.base import Frame
+from ..control.state_machine import NeedAnotherLook, PickPlace, Policy
+from ..errors import PlanningError
+from ..perception.detect import BlockDetector, Detection
+from ..perception.pockets import Pocket, match_pockets, pockets_in_frames
+from ..planning.pick_place import HOME_Q, Obstacle, plan_pick_place
+from ..workcell import BLOCK_SIZE_M
+from .layouts import POCKET_HEIGHT_M, POCKET_OUTER_HALF_M, POCKET_WALL_M
+from .policies import free_spots
+from .types import Briefing, Fixture
+
+__all__ = ["WackyPickNPlace", "GRIP_RAISE_M", "IN_POCKET_M", "IN_POCKET_YAW_RAD"]
+
+#: Grasps are planned this far above the block's centre [m]: the boards' lower edge then
+#: stays ~17 mm above the board (planning/grasps.py: 7 mm at a plain grasp), over the 10 mm
+#: walls with room for the arm's ~5 mm sag at full reach.
+GRIP_RAISE_M = 0.010
+#: A place into a pocket is planned no lower than this above the board [m] (the boards' edge
+#: 10 mm above that, so 18 mm up), even when the cube hangs level with the planner's idea.
+MIN_PLACE_RAISE_M = 0.008
+#: A block counts as in its pocket, as the camera sees it, within these (the scorer allows 5
+#: mm and 5 deg; a block resting on a wall is off by more).
+IN_POCKET_M = 0.0035
+IN_POCKET_YAW_RAD = math.radians(4.0)
+#: A block set aside counts as there within this of the spot [m].
+_ASIDE_TOL_M = 0.025
+#: A measured pocket is taken for the briefed one within this [m].
+_MATCH_M = 0.020
+_SAME_BLOCK_M = 0.010
+#: A cube resting flat shows its top this close to 37.6 mm up (37.4-37.8 seen); one tipped
+#: onto a wall ~4 mm higher [m].
+_FLAT_TOL_M = 0.0025
+#: After a place that missed, the next try aims against the miss seen: this fraction of a
+#: flat cube's miss, at most _AIM_MAX_M; for a cube tipped onto a wall, _AIM_MAX_M towards
+#: where its top leans (its foot fell short the other way) [m].
+_AIM_GAIN = 0.7
+_AIM_MAX_M = 0.003
+
+
+def _yaw_diff(a: float, b: float) -> float:
+    return abs((a - b + math.pi / 4) % (math.pi / 2) - math.pi / 4)
+
+
+class WackyPickNPlace(Policy):
+    """Three pairs: the pair's colour goes from wherever it is seen into its target pocket."""
+
+    def __init__(self, briefing: Briefing) -> None:
+        self.targets: dict[int, Fixture] = {f.pair: f for f in briefing.fixtures if f.role == "target"}
+        missing = sorted(set(briefing.pair_colours) ^ set(self.targets))
+        if not self.targets or missing:
+            raise PlanningError(f"the briefing needs a target pocket and a colour per pair (pairs without both: {missing})")
+        self.colours = dict(briefing.pair_colours)
+        self.fixtures = tuple(briefing.fixtures)
+        #: Pocket name -> (x, y) [m], yaw [rad]: the briefing's until measured.
+        self.pockets = {f.name: (np.array([f.x_m, f.y_m]), f.yaw_rad) for f in self.fixtures}
+        self.measured: dict[str, Pocket] = {}
+        self._aside: PickPlace | None = None
+        self._aim = {pair: np.zeros(2) for pair in self.targets}  # correction learnt from misses [m]
+
+    # --- the camera's view of the pockets -------------------------------------------------
+    def observe(self, frames: list[Frame], detector: BlockDetector) -> None:
+        """Measure the pockets in the first look's frames (all targets empty then)."""
+        if self.measured:
+            return
+        seen = pockets_in_frames(frames, detector, wall_height_m=POCKET_HEIGHT_M,
+                                 outer_side_m=2 * POCKET_OUTER_HALF_M, wall_m=POCKET_WALL_M)
+        self.measured = match_pockets({n: xy for n, (xy, _) in self.pockets.items()}, seen, _MATCH_M) if seen else {}
+        for name, p in self.measured.items():
+            self.pockets[name] = (p.xy_m.copy(), p.yaw_rad)
+
+    def _target(self, pair: int) -> tuple[np.ndarray, float]:
+        return self.pockets[self.targets[pair].name]
+
+    # --- Policy ---------------------------------------------------------------------------
+    def _in_target(self, pair: int, d: Detection) -> bool:
+        xy, yaw = self._target(pair)
+        return (d.level == 0 and abs(float(d.xyz_m[2]) - BLOCK_SIZE_M) < _FLAT_TOL_M
+                and float(np.hypot(*(d.xyz_m[:2] - xy))) < IN_POCKET_M and _yaw_diff(d.yaw_rad, yaw) < IN_POCKET_YAW_RAD)
+
+    def next_action(self, seen: list[Detection], final: bool = False) -> PickPlace | None:
+        todo, unseen = [], []
+        for pair in sorted(self.targets):
+            d = max((d for d in seen if d.colour == self.colours[pair]), key=lambda d: d.confidence, default=None)
+            if d is None:
+                unseen.append(self.colours[pair])
+            elif not self._in_target(pair, d):
+                todo.append((pair, d))
+        if unseen:
+            if not final:
+                raise NeedAnotherLook(f"no {'/'.join(unseen)} block in view")
+            raise PlanningError(f"the {'/'.join(unseen)} block(s) are nowhere to be seen")
+        if not todo:
+            return None
+        errors = []
+        for pair, d in sorted(todo, key=lambda t: float(np.hypot(*(t[1].xyz_m[:2] - self._target(t[0])[0])))):
+            try:
+                return self._into_pocket(pair, d, seen)
+            except PlanningError as e:
+                errors.append(f"{d.colour}: {e}")
+        pair, d = todo[0]
+        return self._set_aside(pair, d, seen, "; ".join(errors))
+
+    def verify(self, action: PickPlace, seen: list[Detection]) -> bool:
+        near = [d for d in seen if d.colour == action.block.colour]
+        if action is self._aside:
+            spot = action.place_bottom_m[:2]
+            return any(d.level == 0 and float(np.hypot(*(d.xyz_m[:2] - spot))) < _ASIDE_TOL_M for d in near)
+        pair = next(p for p, c in self.colours.items() if c == action.block.colour)
+        if any(self._in_target(pair, d) for d in near):
+            return True
+        xy, _ = self._target(pair)
+        if near:  # aim the next try against the miss
+            d = max(near, key=lambda d: d.confidence)
+            miss = d.xyz_m[:2] - xy
+            n = float(np.linalg.norm(miss))
+            if 1e-4 < n < 4 * _AIM_MAX_M:
+                if abs(float(d.xyz_m[2]) - BLOCK_SIZE_M) < _FLAT_TOL_M:  # flat: it is where it shows
+                    self._aim[pair] -= _AIM_GAIN * miss * min(1.0, _AIM_MAX_M / (_AIM_GAIN * n))
+                else:  # on a wall: it fell short of the top's shift, which leans away from that wall
+                    self._aim[pair] += _AIM_MAX_M * miss / n
+        return False
+
+    def completed(self, action: PickPlace, seen: list[Detection]) -> None:
+        self._aside = None
+
+    def obstacles(self, seen: list[Detection], moving: Detection) -> list[Obstacle]:
+        """Other blocks (their tops) and every pocket's walls."""
+        out = [Obstacle(float(d.xyz_m[0]), float(d.xyz_m[1]), float(d.xyz_m[2])) for d in seen
+               if not (d.colour == moving.colour and float(np.hypot(*(d.xyz_m[:2] - moving.xyz_m[:2]))) < _SAME_BLOCK_M)]
+        return out + [Obstacle(float(xy[0]), float(xy[1]), POCKET_HEIGHT_M) for xy, _ in self.pockets.values()]
+
+    def regrasp_spots(self, seen: list[Detection]) -> list[np.ndarray]:
+        return []  # a re-grasp is two moves of its own here (_set_aside)
+
+    # --- moves ----------------------------------------------------------------------------
+    def _move(self, d: Detection, xy: np.ndarray, yaw: float | None, seen: list[Detection], min_raise_m: float,
+              label: str) -> PickPlace:
+        """A PickPlace whose cube lands on xy: the grasp raised by GRIP_RAISE_M, the target moved
+        against the offset that the planned grasps turn the hanging cube by. Raises
+        PlanningError when no direct plan exists."""
+        held = replace(d, xyz_m=d.xyz_m + [0.0, 0.0, GRIP_RAISE_M])
+        obstacles = self.obstacles(seen, held)
+        goal = np.array([xy[0], xy[1], min_raise_m])
+        for _ in range(4):
+            plan = plan_pick_place(held.xyz_m - [0.0, 0.0, BLOCK_SIZE_M / 2], held.yaw_rad, goal, HOME_Q,
+                                   place_yaw_rad=yaw, obstacles=obstacles)
+            R_pick, R_place = plan.pick.T_world_tcp[:3, :3], plan.place.T_world_tcp[:3, :3]
+            off = R_place @ R_pick.T @ np.array([0.0, 0.0, -GRIP_RAISE_M])  # true - planned cube centre
+            new = np.array([xy[0] - off[0], xy[1] - off[1], max(min_raise_m, -off[2])])
+            if np.linalg.norm(new - goal) < 2e-4:
+                break
+            goal = new
+        return PickPlace(held, goal, yaw, label)
+
+    def _into_pocket(self, pair: int, d: Detection, seen: list[Detection]) -> PickPlace:
+        xy, yaw = self._target(pair)
+        xy = xy + self._aim[pair]
+        name = self.targets[pair].name
+        src = "measured" if name in self.measured else "briefed"
+        return self._move(d, xy, yaw, seen, MIN_PLACE_RAISE_M,
+                          f"{d.colour} into {name} ({xy[0] * 1e3:.0f}, {xy[1] * 1e3:.0f}) mm, "
+                          f"{math.degrees(yaw):.0f} deg ({src})")
+
+    def _set_aside(self, pair: int, d: Detection, seen: list[Detection], why: str) -> PickPlace:
+        """No direct move into the pocket: put the block down first where it can go on from."""
+        avoid = [np.array([xy[0], xy[1], 0.0]) for xy, _ in self.pockets.values()]
+        spots = sorted(free_spots(seen, avoid), key=lambda p: float(np.hypot(*(p[:2] - d.xyz_m[:2]))))
+        xy_t, yaw_t = self._target(pair)
+        for spot in spots:
+            for yaw_at in (math.atan2(spot[1], spot[0]), None):
+                try:
+                    first = self._move(d, spot[:2], yaw_at, seen, 0.0, f"{d.colour} aside to "
+                                       f"({spot[0] * 1e3:.0f}, {spot[1] * 1e3:.0f}) mm (no direct move: re-grasp)")
+                    landed = replace(d, xyz_m=np.array([spot[0], spot[1], BLOCK_SIZE_M]),
+                                     yaw_rad=yaw_at % (math.pi / 2) if yaw_at is not None else d.yaw_rad)
+                    self._move(landed, xy_t, yaw_t, [s for s in seen if s is not d], MIN_PLACE_RAISE_M, "")
+                except PlanningError:
+                    continue
+                self._aside = first
+                return first
+        raise PlanningError(f"no move of the {d.colour} block into its pocket, directly ({why}) or via any free spot")

@@ -1,0 +1,138 @@
+"""Wacky pick n' place: pocket detection against the twin's fixtures, the policy's moves, and
+full rehearsals on fixed seeds (with the briefing's pockets, and with measured ones)."""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import rexarm_sim.rehearsal.run as run_mod
+from rexarm_sim.camera.sim import SimKinect
+from rexarm_sim.errors import PerceptionError, PlanningError
+from rexarm_sim.perception import BlockDetector, load_calibration
+from rexarm_sim.perception.pockets import match_pockets, pockets_in_frames
+from rexarm_sim.rehearsal.fixtures import build_twin
+from rexarm_sim.rehearsal.layouts import POCKET_HEIGHT_M, POCKET_OUTER_HALF_M, POCKET_WALL_M
+from rexarm_sim.rehearsal.spec import load_task
+from rexarm_sim.rehearsal.types import Briefing
+from rexarm_sim.rehearsal.wacky import GRIP_RAISE_M, WackyPickNPlace
+from rexarm_sim.workcell import TWIN_CALIBRATION
+
+ROOT = Path(__file__).resolve().parents[1]
+WACKY = ROOT / "tasks" / "wacky_pick_n_place.toml"
+
+
+@pytest.fixture(scope="module")
+def detector():
+    return BlockDetector(load_calibration(TWIN_CALIBRATION))
+
+
+def _frames(start, seed, n=3):
+    twin = build_twin(start)
+    twin.step(int(0.3 / twin.timestep_s))
+    cam = SimKinect(twin, seed=seed)
+    return [cam.grab() for _ in range(n)]
+
+
+def _found(start, seed, detector):
+    seen = pockets_in_frames(_frames(start, seed), detector, wall_height_m=POCKET_HEIGHT_M,
+                             outer_side_m=2 * POCKET_OUTER_HALF_M, wall_m=POCKET_WALL_M)
+    return match_pockets({f.name: np.array([f.x_m, f.y_m]) for f in start.fixtures}, seen, 0.02)
+
+
+def test_empty_pockets_are_measured_to_about_a_millimetre_and_a_degree(detector):
+    """Every (empty) target pocket of seeds 0-4 is found; measured on 0-11 in development:
+    max 1.07 mm, 0.94 deg over 36 targets."""
+    spec = load_task(WACKY)
+    errs, yaw_errs = [], []
+    for seed in range(5):
+        start = spec.start(seed)
+        found = _found(start, seed, detector)
+        for f in start.fixtures:
+            if f.role != "target":
+                continue
+            assert f.name in found, (seed, f.name)
+            p = found[f.name]
+            errs.append(float(np.hypot(*(p.xy_m - [f.x_m, f.y_m]))))
+            yaw_errs.append(abs((p.yaw_rad - f.yaw_rad + math.pi / 4) % (math.pi / 2) - math.pi / 4))
+            assert p.side_m == pytest.approx(2 * POCKET_OUTER_HALF_M, abs=0.003)
+    assert max(errs) < 0.0015 and np.mean(errs) < 0.0009, np.round(np.array(errs) * 1e3, 2)
+    assert math.degrees(max(yaw_errs)) < 1.5
+
+
+def test_pockets_holding_a_block_when_found_are_within_two_millimetres(detector):
+    """A source pocket's walls touch its block in the depth; when one is found it is still
+    accurate (development: 28 of 36 found on seeds 0-11, max 1.9 mm, 2.8 deg)."""
+    spec = load_task(WACKY)
+    start = spec.start(0)
+    found = _found(start, 0, detector)
+    sources = [f for f in start.fixtures if f.role == "source" and f.name in found]
+    assert sources
+    for f in sources:
+        assert np.hypot(*(found[f.name].xy_m - [f.x_m, f.y_m])) < 0.002
+
+
+def test_no_pockets_in_an_empty_scene(detector):
+    from rexarm_sim.rehearsal.types import StartState
+
+    start = load_task(WACKY).start(0)
+    bare = StartState(start.layout)  # the blocks, no fixtures
+    seen = pockets_in_frames(_frames(bare, 0), detector, wall_height_m=POCKET_HEIGHT_M,
+                             outer_side_m=2 * POCKET_OUTER_HALF_M, wall_m=POCKET_WALL_M)
+    assert seen == []
+    with pytest.raises(PerceptionError, match="no fixture pocket seen"):
+        match_pockets({"target0": np.zeros(2)}, seen, 0.02)
+
+
+def test_policy_moves_each_block_to_its_target_and_needs_every_colour(detector):
+    spec = load_task(WACKY)
+    start = spec.start(2)
+    frames = _frames(start, 2)
+    policy = WackyPickNPlace(Briefing.of(spec.event, start))
+    policy.observe(frames, detector)
+    assert {n for n in policy.measured if n.startswith("target")} == {"target0", "target1", "target2"}
+    seen = detector.detect(frames)
+    action = policy.next_action(seen)
+    target = next(f for f in start.fixtures if f.role == "target" and Briefing.of(spec.event, start).pair_colours[f.pair] == action.block.colour)
+    assert np.hypot(*(action.place_bottom_m[:2] - [target.x_m, target.y_m])) < 0.015  # plus the hanging offset
+    assert action.place_yaw_rad == pytest.approx(policy.pockets[target.name][1])
+    assert action.block.xyz_m[2] == pytest.approx(next(d for d in seen if d.colour == action.block.colour).xyz_m[2] + GRIP_RAISE_M)
+    assert "measured" in action.label
+    assert not policy.verify(action, seen)  # it has not moved
+    walls = [o for o in policy.obstacles(seen, action.block) if o.top_m == pytest.approx(POCKET_HEIGHT_M)]
+    assert len(walls) == 6
+    with pytest.raises(PlanningError, match="nowhere to be seen"):
+        policy.next_action([d for d in seen if d.colour != "red"], final=True)
+
+
+@pytest.mark.parametrize("seed", [5, 8])
+def test_wacky_rehearsal_succeeds_with_the_briefed_pockets(seed):
+    r = run_mod.rehearse(load_task(WACKY), seed)
+    assert r.score.success, r.as_dict()
+    assert r.score.breakdown == {"pick": 75, "place": 75}
+    assert r.camera_score.score == pytest.approx(r.score.score)
+
+
+def test_wacky_rehearsal_succeeds_with_measured_pockets(monkeypatch):
+    """The state machine gives a policy detections, not frames: here its on_frames hook also
+    hands the frames to the policy, so the target poses come from the camera."""
+    real = run_mod.StateMachine
+
+    class Observing(real):
+        def __init__(self, arm, camera, detector, policy, **kw):
+            hook = kw.get("on_frames")
+
+            def on_frames(frames):
+                if hook is not None:
+                    hook(frames)
+                policy.observe(frames, detector)
+
+            kw["on_frames"] = on_frames
+            super().__init__(arm, camera, detector, policy, **kw)
+
+    monkeypatch.setattr(run_mod, "StateMachine", Observing)
+    r = run_mod.rehearse(load_task(WACKY), 5)
+    labels = [t.reason for t in r.episode.transitions if t.new.value == "pick"]
+    assert labels and all("(measured)" in s for s in labels if " into " in s)
+    assert r.score.success, r.as_dict()
