@@ -52,6 +52,12 @@ IN_POCKET_M = 0.0035
 IN_POCKET_YAW_RAD = math.radians(4.0)
 #: A block set aside counts as there within this of the spot [m].
 _ASIDE_TOL_M = 0.025
+#: A block farther than this from its target is first set down beside it, STAGE_M from the
+#: pocket's centre (a pocket's corner is 34 mm out, a cube's 27 mm) and within STAGE_RADII_M
+#: of the base (reach with a straight-down grasp) [m].
+_NEAR_TARGET_M = 0.085
+STAGE_M = 0.068
+STAGE_RADII_M = (0.10, 0.215)
 #: A measured pocket is taken for the briefed one within this [m].
 _MATCH_M = 0.020
 _SAME_BLOCK_M = 0.010
@@ -84,6 +90,7 @@ class WackyPickNPlace(Policy):
         self.measured: dict[str, Pocket] = {}
         self._aside: PickPlace | None = None
         self._aim = {pair: np.zeros(2) for pair in self.targets}  # correction learnt from misses [m]
+        self._restage: set[int] = set()  # pairs whose last try missed: out to the side again first
 
     # --- the camera's view of the pockets -------------------------------------------------
     def observe(self, frames: list[Frame], detector: BlockDetector) -> None:
@@ -121,6 +128,10 @@ class WackyPickNPlace(Policy):
             return None
         errors = []
         for pair, d in sorted(todo, key=lambda t: float(np.hypot(*(t[1].xyz_m[:2] - self._target(t[0])[0])))):
+            if pair in self._restage or float(np.hypot(*(d.xyz_m[:2] - self._target(pair)[0]))) > _NEAR_TARGET_M:
+                staged = self._stage(pair, d, seen)
+                if staged is not None:
+                    return staged
             try:
                 return self._into_pocket(pair, d, seen)
             except PlanningError as e:
@@ -137,6 +148,7 @@ class WackyPickNPlace(Policy):
         if any(self._in_target(pair, d) for d in near):
             return True
         xy, _ = self._target(pair)
+        self._restage.add(pair)
         if near:  # aim the next try against the miss
             d = max(near, key=lambda d: d.confidence)
             miss = d.xyz_m[:2] - xy
@@ -149,6 +161,8 @@ class WackyPickNPlace(Policy):
         return False
 
     def completed(self, action: PickPlace, seen: list[Detection]) -> None:
+        if action is self._aside:
+            self._restage.discard(next(p for p, c in self.colours.items() if c == action.block.colour))
         self._aside = None
 
     def obstacles(self, seen: list[Detection], moving: Detection) -> list[Obstacle]:
@@ -175,6 +189,7 @@ class WackyPickNPlace(Policy):
             R_pick, R_place = plan.pick.T_world_tcp[:3, :3], plan.place.T_world_tcp[:3, :3]
             off = R_place @ R_pick.T @ np.array([0.0, 0.0, -GRIP_RAISE_M])  # true - planned cube centre
             new = np.array([xy[0] - off[0], xy[1] - off[1], max(min_raise_m, -off[2])])
+            self.last_plan = plan
             if np.linalg.norm(new - goal) < 2e-4:
                 break
             goal = new
@@ -188,6 +203,29 @@ class WackyPickNPlace(Policy):
         return self._move(d, xy, yaw, seen, MIN_PLACE_RAISE_M,
                           f"{d.colour} into {name} ({xy[0] * 1e3:.0f}, {xy[1] * 1e3:.0f}) mm, "
                           f"{math.degrees(yaw):.0f} deg ({src})")
+
+    def _stage(self, pair: int, d: Detection, seen: list[Detection]) -> PickPlace | None:
+        """Set the block down beside its target first, turned to the target's yaw: the move into
+        the pocket then starts from nearly the arm pose it ends in, and the arm's pose-dependent
+        errors (its sag, mostly) cancel between the pick and the place. None when no spot
+        beside the target is free and reachable."""
+        xy_t, yaw_t = self._target(pair)
+        others = [o.xyz_m[:2] for o in seen if o is not d] + [xy for xy, _ in self.pockets.values()]
+        r_t = float(np.hypot(*xy_t))
+        spots = []
+        for a in np.radians(np.arange(0.0, 360.0, 15.0)):
+            p = xy_t + STAGE_M * np.array([math.cos(a), math.sin(a)])
+            r = float(np.hypot(*p))
+            if STAGE_RADII_M[0] <= r <= STAGE_RADII_M[1] and all(np.hypot(*(p - o)) >= STAGE_M - 1e-9 for o in others):
+                spots.append((abs(r - r_t), float(np.hypot(*(p - d.xyz_m[:2]))), p))
+        for _, _, p in sorted(spots, key=lambda t: (round(t[0], 2), t[1])):
+            try:
+                self._aside = self._move(d, p, yaw_t, seen, 0.0, f"{d.colour} beside {self.targets[pair].name}, to "
+                                         f"({p[0] * 1e3:.0f}, {p[1] * 1e3:.0f}) mm at the pocket's yaw")
+            except PlanningError:
+                continue
+            return self._aside
+        return None
 
     def _set_aside(self, pair: int, d: Detection, seen: list[Detection], why: str) -> PickPlace:
         """No direct move into the pocket: put the block down first where it can go on from."""
