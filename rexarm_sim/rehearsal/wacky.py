@@ -46,6 +46,12 @@ GRIP_RAISE_M = 0.010
 #: A place into a pocket is planned no lower than this above the board [m] (the boards' edge
 #: 10 mm above that, so 18 mm up), even when the cube hangs level with the planner's idea.
 MIN_PLACE_RAISE_M = 0.008
+#: Pockets are obstacles this much higher than their walls [m]: a carried cube arrived low
+#: enough at a pocket to catch its walls on the way in (seed 0), the arm sagging under it.
+WALL_MARGIN_M = 0.015
+#: A place into a pocket releases the cube this much higher than a plain place [m]: the arm
+#: ends lower than planned (~10 mm seen at 200 mm reach) and a cube pressed onto a wall tips.
+POCKET_RELEASE_M = 0.005
 #: A block counts as in its pocket, as the camera sees it, within these (the scorer allows 5
 #: mm and 5 deg; a block resting on a wall is off by more).
 IN_POCKET_M = 0.0035
@@ -166,29 +172,31 @@ class WackyPickNPlace(Policy):
         self._aside = None
 
     def obstacles(self, seen: list[Detection], moving: Detection) -> list[Obstacle]:
-        """Other blocks (their tops) and every pocket's walls."""
+        """Other blocks (their tops) and every pocket's walls (with a margin)."""
         out = [Obstacle(float(d.xyz_m[0]), float(d.xyz_m[1]), float(d.xyz_m[2])) for d in seen
                if not (d.colour == moving.colour and float(np.hypot(*(d.xyz_m[:2] - moving.xyz_m[:2]))) < _SAME_BLOCK_M)]
-        return out + [Obstacle(float(xy[0]), float(xy[1]), POCKET_HEIGHT_M) for xy, _ in self.pockets.values()]
+        top = POCKET_HEIGHT_M + WALL_MARGIN_M
+        return out + [Obstacle(float(xy[0]), float(xy[1]), top) for xy, _ in self.pockets.values()]
 
     def regrasp_spots(self, seen: list[Detection]) -> list[np.ndarray]:
         return []  # a re-grasp is two moves of its own here (_set_aside)
 
     # --- moves ----------------------------------------------------------------------------
-    def _move(self, d: Detection, xy: np.ndarray, yaw: float | None, seen: list[Detection], min_raise_m: float,
-              label: str) -> PickPlace:
-        """A PickPlace whose cube lands on xy: the grasp raised by GRIP_RAISE_M, the target moved
-        against the offset that the planned grasps turn the hanging cube by. Raises
+    def _move(self, d: Detection, xy: np.ndarray, yaw: float | None, seen: list[Detection], label: str,
+              floor_m: float = 0.0, lift_m: float = 0.0) -> PickPlace:
+        """A PickPlace whose cube lands on xy, released lift_m higher than a plain place: the
+        grasp raised by GRIP_RAISE_M, the target moved against the offset that the planned
+        grasps turn the hanging cube by, and planned no lower than floor_m. Raises
         PlanningError when no direct plan exists."""
         held = replace(d, xyz_m=d.xyz_m + [0.0, 0.0, GRIP_RAISE_M])
         obstacles = self.obstacles(seen, held)
-        goal = np.array([xy[0], xy[1], min_raise_m])
+        goal = np.array([xy[0], xy[1], max(floor_m, lift_m + GRIP_RAISE_M)])
         for _ in range(4):
             plan = plan_pick_place(held.xyz_m - [0.0, 0.0, BLOCK_SIZE_M / 2], held.yaw_rad, goal, HOME_Q,
                                    place_yaw_rad=yaw, obstacles=obstacles)
             R_pick, R_place = plan.pick.T_world_tcp[:3, :3], plan.place.T_world_tcp[:3, :3]
             off = R_place @ R_pick.T @ np.array([0.0, 0.0, -GRIP_RAISE_M])  # true - planned cube centre
-            new = np.array([xy[0] - off[0], xy[1] - off[1], max(min_raise_m, -off[2])])
+            new = np.array([xy[0] - off[0], xy[1] - off[1], max(floor_m, lift_m - off[2])])
             self.last_plan = plan
             if np.linalg.norm(new - goal) < 2e-4:
                 break
@@ -200,9 +208,8 @@ class WackyPickNPlace(Policy):
         xy = xy + self._aim[pair]
         name = self.targets[pair].name
         src = "measured" if name in self.measured else "briefed"
-        return self._move(d, xy, yaw, seen, MIN_PLACE_RAISE_M,
-                          f"{d.colour} into {name} ({xy[0] * 1e3:.0f}, {xy[1] * 1e3:.0f}) mm, "
-                          f"{math.degrees(yaw):.0f} deg ({src})")
+        return self._move(d, xy, yaw, seen, f"{d.colour} into {name} ({xy[0] * 1e3:.0f}, {xy[1] * 1e3:.0f}) mm, "
+                          f"{math.degrees(yaw):.0f} deg ({src})", MIN_PLACE_RAISE_M, POCKET_RELEASE_M)
 
     def _stage(self, pair: int, d: Detection, seen: list[Detection]) -> PickPlace | None:
         """Set the block down beside its target first, turned to the target's yaw: the move into
@@ -220,7 +227,7 @@ class WackyPickNPlace(Policy):
                 spots.append((abs(r - r_t), float(np.hypot(*(p - d.xyz_m[:2]))), p))
         for _, _, p in sorted(spots, key=lambda t: (round(t[0], 2), t[1])):
             try:
-                self._aside = self._move(d, p, yaw_t, seen, 0.0, f"{d.colour} beside {self.targets[pair].name}, to "
+                self._aside = self._move(d, p, yaw_t, seen, f"{d.colour} beside {self.targets[pair].name}, to "
                                          f"({p[0] * 1e3:.0f}, {p[1] * 1e3:.0f}) mm at the pocket's yaw")
             except PlanningError:
                 continue
@@ -235,11 +242,11 @@ class WackyPickNPlace(Policy):
         for spot in spots:
             for yaw_at in (math.atan2(spot[1], spot[0]), None):
                 try:
-                    first = self._move(d, spot[:2], yaw_at, seen, 0.0, f"{d.colour} aside to "
+                    first = self._move(d, spot[:2], yaw_at, seen, f"{d.colour} aside to "
                                        f"({spot[0] * 1e3:.0f}, {spot[1] * 1e3:.0f}) mm (no direct move: re-grasp)")
                     landed = replace(d, xyz_m=np.array([spot[0], spot[1], BLOCK_SIZE_M]),
                                      yaw_rad=yaw_at % (math.pi / 2) if yaw_at is not None else d.yaw_rad)
-                    self._move(landed, xy_t, yaw_t, [s for s in seen if s is not d], MIN_PLACE_RAISE_M, "")
+                    self._move(landed, xy_t, yaw_t, [s for s in seen if s is not d], "", MIN_PLACE_RAISE_M, POCKET_RELEASE_M)
                 except PlanningError:
                     continue
                 self._aside = first
