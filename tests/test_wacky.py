@@ -2,6 +2,7 @@
 full rehearsals on fixed seeds (with the briefing's pockets, and with measured ones)."""
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -16,8 +17,8 @@ from rexarm_sim.rehearsal.fixtures import build_twin
 from rexarm_sim.rehearsal.layouts import POCKET_HEIGHT_M, POCKET_OUTER_HALF_M, POCKET_WALL_M
 from rexarm_sim.rehearsal.spec import load_task
 from rexarm_sim.rehearsal.types import Briefing
-from rexarm_sim.rehearsal.wacky import GRIP_RAISE_M, WackyPickNPlace
-from rexarm_sim.workcell import TWIN_CALIBRATION
+from rexarm_sim.rehearsal.wacky import GRIP_RAISE_M, STAGE_M, WALL_MARGIN_M, WackyPickNPlace
+from rexarm_sim.workcell import BLOCK_SIZE_M, TWIN_CALIBRATION
 
 ROOT = Path(__file__).resolve().parents[1]
 WACKY = ROOT / "tasks" / "wacky_pick_n_place.toml"
@@ -85,25 +86,42 @@ def test_no_pockets_in_an_empty_scene(detector):
         match_pockets({"target0": np.zeros(2)}, seen, 0.02)
 
 
-def test_policy_moves_each_block_to_its_target_and_needs_every_colour(detector):
+def test_policy_sets_each_block_down_beside_its_target_then_puts_it_in(detector):
     spec = load_task(WACKY)
     start = spec.start(2)
     frames = _frames(start, 2)
-    policy = WackyPickNPlace(Briefing.of(spec.event, start))
+    briefing = Briefing.of(spec.event, start)
+    policy = WackyPickNPlace(briefing)
     policy.observe(frames, detector)
     assert {n for n in policy.measured if n.startswith("target")} == {"target0", "target1", "target2"}
     seen = detector.detect(frames)
-    action = policy.next_action(seen)
-    target = next(f for f in start.fixtures if f.role == "target" and Briefing.of(spec.event, start).pair_colours[f.pair] == action.block.colour)
-    assert np.hypot(*(action.place_bottom_m[:2] - [target.x_m, target.y_m])) < 0.015  # plus the hanging offset
-    assert action.place_yaw_rad == pytest.approx(policy.pockets[target.name][1])
-    assert action.block.xyz_m[2] == pytest.approx(next(d for d in seen if d.colour == action.block.colour).xyz_m[2] + GRIP_RAISE_M)
-    assert "measured" in action.label
-    assert not policy.verify(action, seen)  # it has not moved
-    walls = [o for o in policy.obstacles(seen, action.block) if o.top_m == pytest.approx(POCKET_HEIGHT_M)]
+    stage = policy.next_action(seen)
+    d = next(o for o in seen if o.colour == stage.block.colour)
+    pair = next(p for p, c in briefing.pair_colours.items() if c == d.colour)
+    xy, yaw = policy.pockets[f"target{pair}"]
+    assert "beside" in stage.label
+    assert np.hypot(*(stage.place_bottom_m[:2] - xy)) == pytest.approx(STAGE_M, abs=0.012)  # plus the hanging offset
+    assert stage.place_yaw_rad == pytest.approx(yaw)
+    assert stage.block.xyz_m[2] == pytest.approx(d.xyz_m[2] + GRIP_RAISE_M)  # gripped above the walls
+    walls = [o for o in policy.obstacles(seen, stage.block) if o.top_m == pytest.approx(POCKET_HEIGHT_M + WALL_MARGIN_M)]
     assert len(walls) == 6
+    assert not policy.verify(stage, seen)  # it has not moved
+
+    landed = replace(d, xyz_m=np.array([*stage.place_bottom_m[:2], BLOCK_SIZE_M]), yaw_rad=yaw % (math.pi / 2))
+    seen = [landed if o is d else o for o in seen]
+    assert policy.verify(stage, seen)
+    policy.completed(stage, seen)
+    into = policy.next_action(seen)
+    assert into.block.colour == d.colour and f"into target{pair}" in into.label and "(measured)" in into.label
+    assert np.hypot(*(into.place_bottom_m[:2] - xy)) < 0.012
+    assert not policy.verify(into, seen)
+
+    in_pocket = replace(landed, xyz_m=np.array([*xy, BLOCK_SIZE_M]))
+    assert policy.verify(into, [in_pocket if o is landed else o for o in seen])
+    tipped = replace(in_pocket, xyz_m=np.array([*xy, BLOCK_SIZE_M + 0.004]))  # resting on a wall
+    assert not policy.verify(into, [tipped if o is landed else o for o in seen])
     with pytest.raises(PlanningError, match="nowhere to be seen"):
-        policy.next_action([d for d in seen if d.colour != "red"], final=True)
+        policy.next_action([o for o in seen if o.colour != "red"], final=True)
 
 
 @pytest.mark.parametrize("seed", [5, 8])

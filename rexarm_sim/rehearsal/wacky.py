@@ -1,8 +1,7 @@
 """Event 2, wacky pick n' place: each pair's block from its source pocket into its target pocket,
 turned to the target's yaw (REFERENCE.md 6.2).
 
-The pockets' 10 mm walls leave 2 mm around the cube, so two things differ from a plain pick
-and place:
+The pockets' 10 mm walls leave 2 mm around the cube, so a plain pick and place does not do:
 
 * The boards must stay above the walls. Every grasp is planned on a block centre raised by
   GRIP_RAISE_M, which lifts the whole grasp (the boards grip the cube's upper part); the block
@@ -11,12 +10,16 @@ and place:
   offset turns with it, into a sideways one. The policy plans each move itself first (the
   planner is a pure function of what the state machine will give it) and moves the place
   target against the offset, so the cube itself lands on the pocket's centre.
+* The arm's own errors (sag under load, mostly) are a few mm where the pocket allows 2: a
+  cube carried from afar landed on a wall about half the time. So each block is first set
+  down beside its target, at the target's yaw (a verified move of its own), and goes into the
+  pocket from there: pick and place then share nearly one arm pose and its errors cancel.
+  After a miss the block goes out beside the pocket and in again, aimed against the miss.
 * A pocket's pose comes from the camera when frames are given to ``observe`` (see
   perception/pockets.py); until then, from the briefing (where staff were told to put it).
 
-Moves the planner can only make through a re-grasp are split in two verified moves (aside,
-then into the pocket), each from a fresh detection, so that an error of the first half does
-not carry into the second.
+Moves the planner can only make through a re-grasp are likewise split in two verified moves
+(aside, then on), each from a fresh detection.
 """
 
 from __future__ import annotations
@@ -60,10 +63,11 @@ IN_POCKET_YAW_RAD = math.radians(4.0)
 _ASIDE_TOL_M = 0.025
 #: A block farther than this from its target is first set down beside it, STAGE_M from the
 #: pocket's centre (a pocket's corner is 34 mm out, a cube's 27 mm) and within STAGE_RADII_M
-#: of the base (reach with a straight-down grasp) [m].
+#: of the base (the generator's pockets reach 220 mm) [m].
 _NEAR_TARGET_M = 0.085
 STAGE_M = 0.068
-STAGE_RADII_M = (0.10, 0.215)
+STAGE_RADII_M = (0.10, 0.23)
+_STAGE_CANDIDATES = 6
 #: A measured pocket is taken for the briefed one within this [m].
 _MATCH_M = 0.020
 _SAME_BLOCK_M = 0.010
@@ -197,7 +201,7 @@ class WackyPickNPlace(Policy):
             R_pick, R_place = plan.pick.T_world_tcp[:3, :3], plan.place.T_world_tcp[:3, :3]
             off = R_place @ R_pick.T @ np.array([0.0, 0.0, -GRIP_RAISE_M])  # true - planned cube centre
             new = np.array([xy[0] - off[0], xy[1] - off[1], max(floor_m, lift_m - off[2])])
-            self.last_plan = plan
+            self.last_plan = plan  # what the state machine will plan for this move
             if np.linalg.norm(new - goal) < 2e-4:
                 break
             goal = new
@@ -225,14 +229,26 @@ class WackyPickNPlace(Policy):
             r = float(np.hypot(*p))
             if STAGE_RADII_M[0] <= r <= STAGE_RADII_M[1] and all(np.hypot(*(p - o)) >= STAGE_M - 1e-9 for o in others):
                 spots.append((abs(r - r_t), float(np.hypot(*(p - d.xyz_m[:2]))), p))
+        best: tuple[float, PickPlace] | None = None
+        tried = 0
         for _, _, p in sorted(spots, key=lambda t: (round(t[0], 2), t[1])):
             try:
-                self._aside = self._move(d, p, yaw_t, seen, f"{d.colour} beside {self.targets[pair].name}, to "
-                                         f"({p[0] * 1e3:.0f}, {p[1] * 1e3:.0f}) mm at the pocket's yaw")
+                move = self._move(d, p, yaw_t, seen, f"{d.colour} beside {self.targets[pair].name}, to "
+                                  f"({p[0] * 1e3:.0f}, {p[1] * 1e3:.0f}) mm at the pocket's yaw")
             except PlanningError:
                 continue
-            return self._aside
-        return None
+            # Tilted grasps land less accurately and have wedged the hand: the least tilted of
+            # the first few spots that work.
+            tilt = max(self.last_plan.pick.tilt_rad, self.last_plan.place.tilt_rad)
+            if best is None or tilt < best[0] - 1e-6:
+                best = (tilt, move)
+            tried += 1
+            if tilt < 1e-6 or tried >= _STAGE_CANDIDATES:
+                break
+        if best is None:
+            return None
+        self._aside = best[1]
+        return self._aside
 
     def _set_aside(self, pair: int, d: Detection, seen: list[Detection], why: str) -> PickPlace:
         """No direct move into the pocket: put the block down first where it can go on from."""
