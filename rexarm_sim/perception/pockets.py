@@ -1,12 +1,14 @@
 """Fixture pockets (wacky pick n' place): low square walls around a cube's footprint, found in
-the registered depth as a ring of pixels standing a wall's height off the board.
+the registered RGB + depth.
 
-The walls are thin (3 mm: under 2 px at the board) and render almost as light as the board,
-so colour says little; their height says a lot (10 mm, well above the depth noise at the board
-and well below a cube). Each ring's pixels are put on the plane of the wall tops and fitted
-with OpenCV's minimum-area rectangle: its centre is the pocket's, its angle the pocket's yaw.
-The centre is refined as the middle between the ring's inner and outer outlines, which the
-depth's smearing at edges widens alike on both sides.
+The depth finds them: a ring of pixels a wall's height (10 mm) off the board, well above the
+board's depth noise and well below a cube. The RGB then outlines them: the walls are thin
+(3 mm: under 2 px at the board) and render almost as light as the board but bluer (the
+pocket grey has more blue than red, the white board less), which is sharper than the depth
+and has no registration offset. The walls' pixels, put on the plane of the wall tops, are
+fitted with OpenCV's minimum-area rectangle for the yaw; the centre comes from the wall edges
+that project true (the walls' visible sides fall short of their place, towards the camera).
+Measured in the twin: empty pockets within 1.1 mm and 0.9 deg (seeds 0-11, tests/test_wacky.py).
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from ..errors import PerceptionError
 from .detect import BlockDetector
 from .registration import fuse_frames
 
-__all__ = ["Pocket", "find_pockets", "pockets_in_frames", "match_pockets"]
+__all__ = ["Pocket", "wall_mask", "find_pockets", "pockets_in_frames", "match_pockets"]
 
 #: Pocket walls seen between these heights above the board [m] (10 mm walls; the board's depth
 #: noise is ~1 mm, a cube's top is 37.6 mm up).

@@ -40,7 +40,7 @@ from .layouts import POCKET_HEIGHT_M, POCKET_OUTER_HALF_M, POCKET_WALL_M
 from .policies import free_spots
 from .types import Briefing, Fixture
 
-__all__ = ["WackyPickNPlace", "GRIP_RAISE_M", "IN_POCKET_M", "IN_POCKET_YAW_RAD"]
+__all__ = ["WackyPickNPlace", "GRIP_RAISE_M", "IN_POCKET_M", "IN_POCKET_YAW_RAD", "STAGE_M", "WALL_MARGIN_M"]
 
 #: Grasps are planned this far above the block's centre [m]: the boards' lower edge then
 #: stays ~17 mm above the board (planning/grasps.py: 7 mm at a plain grasp), over the 10 mm
