@@ -43,8 +43,9 @@ def _found(start, seed, detector):
 
 
 def test_empty_pockets_are_measured_to_about_a_millimetre_and_a_degree(detector):
-    """Every (empty) target pocket of seeds 0-4 is found; measured on 0-11 in development:
-    max 1.07 mm, 0.94 deg over 36 targets."""
+    """Every (empty) target pocket of seeds 0-4 is found. In development, on seeds 0-11: 35 of
+    36 targets found (seed 9's target1 is not; the policy keeps its briefed pose), within
+    1.07 mm (mean 0.53) and 0.94 deg."""
     spec = load_task(WACKY)
     errs, yaw_errs = [], []
     for seed in range(5):
@@ -64,7 +65,7 @@ def test_empty_pockets_are_measured_to_about_a_millimetre_and_a_degree(detector)
 
 def test_pockets_holding_a_block_when_found_are_within_two_millimetres(detector):
     """A source pocket's walls touch its block in the depth; when one is found it is still
-    accurate (development: 28 of 36 found on seeds 0-11, max 1.9 mm, 2.8 deg)."""
+    accurate (development, seeds 0-11: 31 of 36 found, within 1.9 mm and 2.8 deg)."""
     spec = load_task(WACKY)
     start = spec.start(0)
     found = _found(start, 0, detector)

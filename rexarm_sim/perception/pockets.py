@@ -8,7 +8,8 @@ pocket grey has more blue than red, the white board less), which is sharper than
 and has no registration offset. The walls' pixels, put on the plane of the wall tops, are
 fitted with OpenCV's minimum-area rectangle for the yaw; the centre comes from the wall edges
 that project true (the walls' visible sides fall short of their place, towards the camera).
-Measured in the twin: empty pockets within 1.1 mm and 0.9 deg (seeds 0-11, tests/test_wacky.py).
+Measured in the twin, seeds 0-11: 35 of 36 empty pockets found, within 1.1 mm and 0.9 deg;
+31 of 36 holding a block (its sides touch the walls in the depth), within 1.9 mm and 2.8 deg.
 """
 
 from __future__ import annotations
