@@ -1,0 +1,157 @@
+"""Wacky pick n' place: pocket detection against the twin's fixtures, the policy's moves, and
+full rehearsals on fixed seeds (with the briefing's pockets, and with measured ones)."""
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import rexarm_sim.rehearsal.run as run_mod
+from rexarm_sim.camera.sim import SimKinect
+from rexarm_sim.errors import PerceptionError, PlanningError
+from rexarm_sim.perception import BlockDetector, load_calibration
+from rexarm_sim.perception.pockets import match_pockets, pockets_in_frames
+from rexarm_sim.rehearsal.fixtures import build_twin
+from rexarm_sim.rehearsal.layouts import POCKET_HEIGHT_M, POCKET_OUTER_HALF_M, POCKET_WALL_M
+from rexarm_sim.rehearsal.spec import load_task
+from rexarm_sim.rehearsal.types import Briefing
+from rexarm_sim.rehearsal.wacky import GRIP_RAISE_M, STAGE_M, WALL_MARGIN_M, WackyPickNPlace
+from rexarm_sim.workcell import BLOCK_SIZE_M, TWIN_CALIBRATION
+
+ROOT = Path(__file__).resolve().parents[1]
+WACKY = ROOT / "tasks" / "wacky_pick_n_place.toml"
+
+
+@pytest.fixture(scope="module")
+def detector():
+    return BlockDetector(load_calibration(TWIN_CALIBRATION))
+
+
+def _frames(start, seed, n=3):
+    twin = build_twin(start)
+    twin.step(int(0.3 / twin.timestep_s))
+    cam = SimKinect(twin, seed=seed)
+    return [cam.grab() for _ in range(n)]
+
+
+def _found(start, seed, detector):
+    seen = pockets_in_frames(_frames(start, seed), detector, wall_height_m=POCKET_HEIGHT_M,
+                             outer_side_m=2 * POCKET_OUTER_HALF_M, wall_m=POCKET_WALL_M)
+    return match_pockets({f.name: np.array([f.x_m, f.y_m]) for f in start.fixtures}, seen, 0.02)
+
+
+def test_empty_pockets_are_measured_to_about_a_millimetre_and_a_degree(detector):
+    """Every (empty) target pocket of seeds 0-4 is found. In development, on seeds 0-11: 35 of
+    36 targets found (seed 9's target1 is not; the policy keeps its briefed pose), within
+    1.07 mm (mean 0.53) and 0.94 deg."""
+    spec = load_task(WACKY)
+    errs, yaw_errs = [], []
+    for seed in range(5):
+        start = spec.start(seed)
+        found = _found(start, seed, detector)
+        for f in start.fixtures:
+            if f.role != "target":
+                continue
+            assert f.name in found, (seed, f.name)
+            p = found[f.name]
+            errs.append(float(np.hypot(*(p.xy_m - [f.x_m, f.y_m]))))
+            yaw_errs.append(abs((p.yaw_rad - f.yaw_rad + math.pi / 4) % (math.pi / 2) - math.pi / 4))
+            assert p.side_m == pytest.approx(2 * POCKET_OUTER_HALF_M, abs=0.003)
+    assert max(errs) < 0.0015 and np.mean(errs) < 0.0009, np.round(np.array(errs) * 1e3, 2)
+    assert math.degrees(max(yaw_errs)) < 1.5
+
+
+def test_pockets_holding_a_block_when_found_are_within_two_millimetres(detector):
+    """A source pocket's walls touch its block in the depth; when one is found it is still
+    accurate (development, seeds 0-11: 31 of 36 found, within 1.9 mm and 2.8 deg)."""
+    spec = load_task(WACKY)
+    start = spec.start(0)
+    found = _found(start, 0, detector)
+    sources = [f for f in start.fixtures if f.role == "source" and f.name in found]
+    assert sources
+    for f in sources:
+        assert np.hypot(*(found[f.name].xy_m - [f.x_m, f.y_m])) < 0.002
+
+
+def test_no_pockets_in_an_empty_scene(detector):
+    from rexarm_sim.rehearsal.types import StartState
+
+    start = load_task(WACKY).start(0)
+    bare = StartState(start.layout)  # the blocks, no fixtures
+    seen = pockets_in_frames(_frames(bare, 0), detector, wall_height_m=POCKET_HEIGHT_M,
+                             outer_side_m=2 * POCKET_OUTER_HALF_M, wall_m=POCKET_WALL_M)
+    assert seen == []
+    with pytest.raises(PerceptionError, match="no fixture pocket seen"):
+        match_pockets({"target0": np.zeros(2)}, seen, 0.02)
+
+
+def test_policy_sets_each_block_down_beside_its_target_then_puts_it_in(detector):
+    spec = load_task(WACKY)
+    start = spec.start(2)
+    frames = _frames(start, 2)
+    briefing = Briefing.of(spec.event, start)
+    policy = WackyPickNPlace(briefing)
+    policy.observe(frames, detector)
+    assert {n for n in policy.measured if n.startswith("target")} == {"target0", "target1", "target2"}
+    seen = detector.detect(frames)
+    stage = policy.next_action(seen)
+    d = next(o for o in seen if o.colour == stage.block.colour)
+    pair = next(p for p, c in briefing.pair_colours.items() if c == d.colour)
+    xy, yaw = policy.pockets[f"target{pair}"]
+    assert "beside" in stage.label
+    assert np.hypot(*(stage.place_bottom_m[:2] - xy)) == pytest.approx(STAGE_M, abs=0.012)  # plus the hanging offset
+    assert stage.place_yaw_rad == pytest.approx(yaw)
+    assert stage.block.xyz_m[2] == pytest.approx(d.xyz_m[2] + GRIP_RAISE_M)  # gripped above the walls
+    walls = [o for o in policy.obstacles(seen, stage.block) if o.top_m == pytest.approx(POCKET_HEIGHT_M + WALL_MARGIN_M)]
+    assert len(walls) == 6
+    assert not policy.verify(stage, seen)  # it has not moved
+
+    landed = replace(d, xyz_m=np.array([*stage.place_bottom_m[:2], BLOCK_SIZE_M]), yaw_rad=yaw % (math.pi / 2))
+    seen = [landed if o is d else o for o in seen]
+    assert policy.verify(stage, seen)
+    policy.completed(stage, seen)
+    into = policy.next_action(seen)
+    assert into.block.colour == d.colour and f"into target{pair}" in into.label and "(measured)" in into.label
+    assert np.hypot(*(into.place_bottom_m[:2] - xy)) < 0.012
+    assert not policy.verify(into, seen)
+
+    in_pocket = replace(landed, xyz_m=np.array([*xy, BLOCK_SIZE_M]))
+    assert policy.verify(into, [in_pocket if o is landed else o for o in seen])
+    tipped = replace(in_pocket, xyz_m=np.array([*xy, BLOCK_SIZE_M + 0.004]))  # resting on a wall
+    assert not policy.verify(into, [tipped if o is landed else o for o in seen])
+    with pytest.raises(PlanningError, match="nowhere to be seen"):
+        policy.next_action([o for o in seen if o.colour != "red"], final=True)
+
+
+@pytest.mark.parametrize("seed", [5, 8])
+def test_wacky_rehearsal_succeeds_with_the_briefed_pockets(seed):
+    r = run_mod.rehearse(load_task(WACKY), seed)
+    assert r.score.success, r.as_dict()
+    assert r.score.breakdown == {"pick": 75, "place": 75}
+    assert r.camera_score.score == pytest.approx(r.score.score)
+
+
+def test_wacky_rehearsal_succeeds_with_measured_pockets(monkeypatch):
+    """The state machine gives a policy detections, not frames: here its on_frames hook also
+    hands the frames to the policy, so the target poses come from the camera."""
+    real = run_mod.StateMachine
+
+    class Observing(real):
+        def __init__(self, arm, camera, detector, policy, **kw):
+            hook = kw.get("on_frames")
+
+            def on_frames(frames):
+                if hook is not None:
+                    hook(frames)
+                policy.observe(frames, detector)
+
+            kw["on_frames"] = on_frames
+            super().__init__(arm, camera, detector, policy, **kw)
+
+    monkeypatch.setattr(run_mod, "StateMachine", Observing)
+    r = run_mod.rehearse(load_task(WACKY), 5)
+    labels = [t.reason for t in r.episode.transitions if t.new.value == "pick"]
+    assert labels and all("(measured)" in s for s in labels if " into " in s)
+    assert r.score.success, r.as_dict()
