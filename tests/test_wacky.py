@@ -126,32 +126,12 @@ def test_policy_sets_each_block_down_beside_its_target_then_puts_it_in(detector)
 
 
 @pytest.mark.parametrize("seed", [5, 8])
-def test_wacky_rehearsal_succeeds_with_the_briefed_pockets(seed):
+def test_wacky_rehearsal_succeeds_with_pockets_measured_by_the_camera(seed):
+    """The state machine hands every look's frames to the policy: target poses come from the
+    camera, and both scorers agree."""
     r = run_mod.rehearse(load_task(WACKY), seed)
-    assert r.score.success, r.as_dict()
-    assert r.score.breakdown == {"pick": 75, "place": 75}
-    assert r.camera_score.score == pytest.approx(r.score.score)
-
-
-def test_wacky_rehearsal_succeeds_with_measured_pockets(monkeypatch):
-    """The state machine gives a policy detections, not frames: here its on_frames hook also
-    hands the frames to the policy, so the target poses come from the camera."""
-    real = run_mod.StateMachine
-
-    class Observing(real):
-        def __init__(self, arm, camera, detector, policy, **kw):
-            hook = kw.get("on_frames")
-
-            def on_frames(frames):
-                if hook is not None:
-                    hook(frames)
-                policy.observe(frames, detector)
-
-            kw["on_frames"] = on_frames
-            super().__init__(arm, camera, detector, policy, **kw)
-
-    monkeypatch.setattr(run_mod, "StateMachine", Observing)
-    r = run_mod.rehearse(load_task(WACKY), 5)
     labels = [t.reason for t in r.episode.transitions if t.new.value == "pick"]
     assert labels and all("(measured)" in s for s in labels if " into " in s)
     assert r.score.success, r.as_dict()
+    assert r.score.breakdown == {"pick": 75, "place": 75}
+    assert r.camera_score.score == pytest.approx(r.score.score)

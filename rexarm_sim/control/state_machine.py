@@ -94,6 +94,10 @@ class Policy(ABC):
     def verify(self, action: PickPlace, seen: list[Detection]) -> bool:
         """Did the last move end as intended?"""
 
+    def observe(self, frames: list, detector: BlockDetector) -> None:
+        """Called with the raw frames of every look, before detection (e.g. to measure the
+        event's fixtures, which are not blocks)."""
+
     def obstacles(self, seen: list[Detection], moving: Detection) -> list[Obstacle]:
         return [Obstacle(float(d.xyz_m[0]), float(d.xyz_m[1]), float(d.xyz_m[2])) for d in seen if d is not moving]
 
@@ -299,6 +303,7 @@ class StateMachine:
             frames.append(self.camera.grab())
         if self.on_frames is not None:
             self.on_frames(frames)
+        self.policy.observe(frames, self.detector)
         seen = self.detector.detect(frames)
         self.outcome.observations.append((self.arm.now(), seen))
         if self.on_detections is not None:
