@@ -74,7 +74,8 @@ def tcp_rotation(x: float, y: float, tilt_rad: float, closing_rad: float, outwar
     if (lean @ [math.cos(_radial(x, y)), math.sin(_radial(x, y)), 0.0] < 0) == outward:
         lean = -lean
     z = math.sin(tilt_rad) * lean + math.cos(tilt_rad) * np.array([0.0, 0.0, -1.0])
-    return np.column_stack([xa, np.cross(z, xa), z])
+    y = np.array([z[1] * xa[2] - z[2] * xa[1], z[2] * xa[0] - z[0] * xa[2], z[0] * xa[1] - z[1] * xa[0]])  # z x xa
+    return np.column_stack([xa, y, z])
 
 
 def grasp_lift_m(tilt_rad: float) -> float:

@@ -10,6 +10,7 @@ proposal).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -120,8 +121,22 @@ def _near_full_stretch(T: np.ndarray) -> bool:
 FULL_APPROACH_M = 0.04
 
 
+#: _solve_pair's answers by (grasp pose, q_ref): re-grasp searches ask the same ones per spot.
+_SOLVED: dict[bytes, tuple[Grasp, np.ndarray] | None] = {}
+_SOLVED_MAX = 4096
+
+
 def _solve_pair(g: Grasp, q_ref: np.ndarray) -> tuple[Grasp, np.ndarray] | None:
     """A grasp and its pre-pose solved on one IK branch (nearest to q_ref), or None."""
+    key = np.ascontiguousarray(g.T_world_tcp).tobytes() + np.asarray(q_ref, float).tobytes() + np.float64(g.tilt_rad).tobytes() + np.float64(g.closing_rad).tobytes()
+    if key not in _SOLVED:
+        if len(_SOLVED) >= _SOLVED_MAX:
+            _SOLVED.clear()
+        _SOLVED[key] = _solve_pair_uncached(g, q_ref)
+    return _SOLVED[key]
+
+
+def _solve_pair_uncached(g: Grasp, q_ref: np.ndarray) -> tuple[Grasp, np.ndarray] | None:
     if _near_full_stretch(g.T_world_tcp):
         return None
     for up in APPROACH_M:
@@ -208,14 +223,20 @@ def _transit(q_from: np.ndarray, q_to: np.ndarray, obstacles: list[Obstacle], ca
     return [Waypoint("C0", HOME_Q.copy()), Waypoint(name, q_to)]
 
 
+@functools.lru_cache(maxsize=256)
+def _candidates(centre: tuple[float, float, float], yaw: float) -> tuple[Grasp, ...]:
+    """grasp_candidates, remembered: a plan asks for the same place's candidates per pick."""
+    return tuple(grasp_candidates(np.array(centre), yaw))
+
+
 def _place_options(centre: np.ndarray, pick: Grasp, yaw_goal: float | None, held: np.ndarray) -> list[Grasp]:
     """Place grasps to try (when the yaw is free, the pick's closing directions first), each
     moved so that the block, held as it was picked (``held`` = T_tcp_block), lands centred on
     ``centre``; those whose boards or hand would reach below the block's bottom are dropped."""
     yaw = yaw_goal if yaw_goal is not None else pick.closing_rad
-    opts = grasp_candidates(centre, yaw)
+    opts = list(_candidates(tuple(centre), yaw))
     if yaw_goal is None:  # any landing yaw will do: also try the radially aligned ones
-        opts += [g for g in grasp_candidates(centre, math.atan2(centre[1], centre[0])) if g.tilt_rad > 0]
+        opts += [g for g in _candidates(tuple(centre), math.atan2(centre[1], centre[0])) if g.tilt_rad > 0]
     out = []
     surface = centre[2] - BLOCK_SIZE_M / 2 - PLACE_DROP_M  # what the block is set down on
     for g in opts:
@@ -279,14 +300,18 @@ def plan_pick_place(
     # full approach at both ends ends the search, else the first pair found is used.
     best = None
     for pick, pre_pick in picks:
-        for place, pre_place in _solved_sorted(_place_options(place_centre, pick, place_yaw_rad, held_block(pick, pick_yaw_rad)), pre_pick):
-            yaw = landing_yaw(pick, R_block, place.T_world_tcp)
+        landing = []  # place options that land the block right (cheap), before any IK
+        for opt in _place_options(place_centre, pick, place_yaw_rad, held_block(pick, pick_yaw_rad)):
+            yaw = landing_yaw(pick, R_block, opt.T_world_tcp)
             if yaw is None:
                 continue
             if place_yaw_rad is not None:
                 d = (yaw - place_yaw_rad + math.pi / 4) % (math.pi / 2) - math.pi / 4
                 if abs(d) > _YAW_TOL_RAD:
                     continue
+            landing.append(opt)
+        for place, pre_place in _solved_sorted(landing, pre_pick):
+            yaw = landing_yaw(pick, R_block, place.T_world_tcp)
             if _links_hit(place.q_rad, beside) or _links_hit(pre_place, beside):
                 continue
             full = _full_approach(pick, pre_pick) and _full_approach(place, pre_place)
@@ -376,8 +401,9 @@ def plan_place(
     centre = np.asarray(place_bottom_m, float) + [0.0, 0.0, BLOCK_SIZE_M / 2 + PLACE_DROP_M]
     R_block = block_rotation(pick_yaw_rad)
     beside = [o for o in obstacles if math.hypot(o.x_m - centre[0], o.y_m - centre[1]) > BLOCK_SIZE_M / 2]
-    for place, pre_place in _solved_sorted(_place_options(centre, pick, None, held_block(pick, pick_yaw_rad)), pick.q_rad):
-        if landing_yaw(pick, R_block, place.T_world_tcp) is None or _links_hit(place.q_rad, beside) or _links_hit(pre_place, beside):
+    opts = [o for o in _place_options(centre, pick, None, held_block(pick, pick_yaw_rad)) if landing_yaw(pick, R_block, o.T_world_tcp) is not None]
+    for place, pre_place in _solved_sorted(opts, pick.q_rad):
+        if _links_hit(place.q_rad, beside) or _links_hit(pre_place, beside):
             continue
         return [*_transit(q_now, pre_place, obstacles, True, "C4"),
                 Waypoint("C3", place.q_rad, slow=True, gripper="open"), Waypoint("C4", pre_place, slow=True)]
