@@ -211,7 +211,8 @@ def raised(q_ref: np.ndarray, T: np.ndarray, heights: tuple[float, ...]):
 
 def _transit(q_from: np.ndarray, q_to: np.ndarray, obstacles: list[Obstacle], carrying: bool, name: str) -> list[Waypoint]:
     """Waypoints of a transit ending at q_to: direct when it sweeps nothing, else via a point
-    straight above q_to's tcp (then a vertical line down), from home if need be."""
+    straight above q_to's tcp (then a vertical line down), from home if need be. Raises
+    PlanningError when every one of those sweeps."""
     if not _sweeps(q_from, q_to, obstacles, carrying):
         return [Waypoint(name, q_to)]
     T = fk_frames(q_to)[6]
@@ -220,7 +221,7 @@ def _transit(q_from: np.ndarray, q_to: np.ndarray, obstacles: list[Obstacle], ca
             if not _sweeps(start, q_high, obstacles, carrying):
                 via = [Waypoint("C0", HOME_Q.copy())] if start is HOME_Q else []
                 return via + [Waypoint(name + "+", q_high), Waypoint(name, q_to, slow=True)]
-    return [Waypoint("C0", HOME_Q.copy()), Waypoint(name, q_to)]
+    raise PlanningError("every way into the pose sweeps through a block or stack")
 
 
 @functools.lru_cache(maxsize=256)
@@ -296,51 +297,64 @@ def plan_pick_place(
         obstacles = obstacles + [Obstacle(target.x_m, target.y_m, float(pick_centre_m[2] - BLOCK_SIZE_M / 2))]
     # The column placed onto is checked against the boards and the hand (_place_options).
     beside = [o for o in obstacles if math.hypot(o.x_m - place_centre[0], o.y_m - place_centre[1]) > BLOCK_SIZE_M / 2]
-    # The first pick (in rank order) whose best place lands the block right; a pair with a
-    # full approach at both ends ends the search, else the first pair found is used.
-    best = None
-    for pick, pre_pick in picks:
-        landing = []  # place options that land the block right (cheap), before any IK
-        for opt in _place_options(place_centre, pick, place_yaw_rad, held_block(pick, pick_yaw_rad)):
-            yaw = landing_yaw(pick, R_block, opt.T_world_tcp)
-            if yaw is None:
-                continue
-            if place_yaw_rad is not None:
-                d = (yaw - place_yaw_rad + math.pi / 4) % (math.pi / 2) - math.pi / 4
-                if abs(d) > _YAW_TOL_RAD:
+
+    def pairs():
+        """Per pick (in rank order), its best place that lands the block right."""
+        for pick, pre_pick in picks:
+            landing = []  # place options that land the block right (cheap), before any IK
+            for opt in _place_options(place_centre, pick, place_yaw_rad, held_block(pick, pick_yaw_rad)):
+                yaw = landing_yaw(pick, R_block, opt.T_world_tcp)
+                if yaw is None:
                     continue
-            landing.append(opt)
-        for place, pre_place in _solved_sorted(landing, pre_pick):
-            yaw = landing_yaw(pick, R_block, place.T_world_tcp)
-            if _links_hit(place.q_rad, beside) or _links_hit(pre_place, beside):
-                continue
-            full = _full_approach(pick, pre_pick) and _full_approach(place, pre_place)
-            if best is None or full:
-                best = (pick, pre_pick, place, pre_place, yaw)
-            break
-        if best is not None and _full_approach(best[0], best[1]) and _full_approach(best[2], best[3]):
-            break
-    if best is not None and full_only and not (_full_approach(best[0], best[1]) and _full_approach(best[2], best[3])):
-        best = None
-    if best is not None and regrasp_spots and not (_full_approach(best[0], best[1]) and _full_approach(best[2], best[3])):
-        via = _via_regrasp(pick_centre_m, pick_yaw_rad, place_bottom_m, q_now, place_yaw_rad, obstacles,
-                           sorted(regrasp_spots, key=lambda p: math.hypot(p[0] - pick_centre_m[0], p[1] - pick_centre_m[1]))[:_SHORT_REGRASP_SPOTS],
-                           full_only=True)
-        if via is not None:
-            return via
-    if best is not None:
-        pick, pre_pick, place, pre_place, yaw = best
-        into_pick = _transit(q_now, pre_pick, obstacles + [target], False, "C2")
+                if place_yaw_rad is not None:
+                    d = (yaw - place_yaw_rad + math.pi / 4) % (math.pi / 2) - math.pi / 4
+                    if abs(d) > _YAW_TOL_RAD:
+                        continue
+                landing.append(opt)
+            for place, pre_place in _solved_sorted(landing, pre_pick):
+                if not (_links_hit(place.q_rad, beside) or _links_hit(pre_place, beside)):
+                    yield pick, pre_pick, place, pre_place, landing_yaw(pick, R_block, place.T_world_tcp)
+                    break
+
+    def build(pair) -> PickPlacePlan | None:
+        """The pair's waypoints, or None when no transit into or between them is clear."""
+        pick, pre_pick, place, pre_place, yaw = pair
+        try:
+            into_pick = _transit(q_now, pre_pick, obstacles + [target], False, "C2")
+            carry = _transit(pre_pick, pre_place, obstacles, True, "C4")
+        except PlanningError:
+            return None
         wps = [
             *into_pick[:-1],
             Waypoint("C2", into_pick[-1].q_rad, slow=into_pick[-1].slow, gripper="open"),
             Waypoint("C1", pick.q_rad, slow=True, gripper="close"),
             Waypoint("C2", pre_pick, slow=True),
-            *_transit(pre_pick, pre_place, obstacles, True, "C4"),
+            *carry,
             Waypoint("C3", place.q_rad, slow=True, gripper="open"),
             Waypoint("C4", pre_place, slow=True),
         ]
         return PickPlacePlan(tuple(wps), pick, place, yaw)
+
+    # The first pair with a full approach at both ends wins; pairs with a short one are kept
+    # in order and used only if no re-grasp plan has full approaches everywhere.
+    short = []
+    for pair in pairs():
+        if _full_approach(pair[0], pair[1]) and _full_approach(pair[2], pair[3]):
+            plan = build(pair)
+            if plan is not None:
+                return plan
+        elif not full_only:
+            short.append(pair)
+    if short and regrasp_spots:
+        near = sorted(regrasp_spots, key=lambda p: math.hypot(p[0] - pick_centre_m[0], p[1] - pick_centre_m[1]))
+        via = _via_regrasp(pick_centre_m, pick_yaw_rad, place_bottom_m, q_now, place_yaw_rad, obstacles,
+                           near[:_SHORT_REGRASP_SPOTS], full_only=True)
+        if via is not None:
+            return via
+    for pair in short:
+        plan = build(pair)
+        if plan is not None:
+            return plan
     if not picks:
         raise PlanningError(
             f"no grasp reaches the block at ({pick_centre_m[0] * 1e3:.0f}, {pick_centre_m[1] * 1e3:.0f}, "
@@ -351,7 +365,7 @@ def plan_pick_place(
         return via
     raise PlanningError(
         f"no place grasp for ({place_bottom_m[0] * 1e3:.0f}, {place_bottom_m[1] * 1e3:.0f}, {place_bottom_m[2] * 1e3:.0f}) mm "
-        "that lands the block face down from any reachable pick grasp, and no re-grasp spot works"
+        "that lands the block face down from any reachable pick grasp with a clear way in, and no re-grasp spot works"
     )
 
 
