@@ -1,7 +1,7 @@
 """Event 3, line 'em up (REFERENCE.md 6.3): the eight blocks in colour order on one straight line.
 
-The line is chosen once, from the first look: a chord of the board at 120-130 mm from the base
-(every slot within ~195 mm, where straight-down grasps reach, and clear of the patch by the base
+The line is chosen once, from the first look: a chord of the board at 115-125 mm from the base
+(every slot within 200 mm, where straight-down grasps reach, and clear of the patch by the base
 that the arm at home hides from the camera), turned to where the fewest blocks stand in its way.
 Slots are a block side plus a small gap apart, each block placed square to the line.
 
@@ -15,14 +15,14 @@ line. Blocks standing in the line's way are moved aside first.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from ..control.state_machine import NeedAnotherLook, PickPlace, Policy
 from ..errors import PlanningError
 from ..perception.detect import Detection
-from ..planning.pick_place import HOME_Q, PickPlacePlan, plan_pick_place
+from ..planning.pick_place import HOME_Q, Obstacle, PickPlacePlan, plan_pick_place
 from ..workcell import BLOCK_SIZE_M
 from .policies import free_spots
 from .types import Briefing
@@ -35,19 +35,31 @@ ORDER = ("black", "red", "orange", "yellow", "green", "blue", "violet", "pink")
 #: a few mm towards the base (the stretched arm sags), which is along the line near its ends.
 GAP_M = 0.006
 #: Distances of the line from the base tried, and the directions of its normal [m, rad].
-LINE_DIST_M = (0.115, 0.12, 0.13)
+LINE_DIST_M = (0.115, 0.12, 0.125)
 LINE_NORMALS_RAD = tuple(np.radians(np.arange(0.0, 360.0, 5.0)))
 #: The corridor kept free around the line: half its width (the open boards reach 34 mm from a
 #: held block's centre, plus half a turned block beside them) and how far past the end slots [m].
 CORRIDOR_HALF_M = 0.062
 CORRIDOR_END_M = 0.045
-#: A block this close (xy) to a slot stands on it; within PLACE_TOL_M of its centre it counts as placed [m].
+#: A block this close (xy) to a slot stands on it; a move to a slot is verified within
+#: PLACE_TOL_M of where it was put, and a block stays placed within PLACE_TOL_M of the line and
+#: ALONG_TOL_M of its slot (its neighbours go a pitch from where it is) [m].
 ON_SLOT_M = 0.025
 PLACE_TOL_M = 0.005
+ALONG_TOL_M = 0.010
+#: Neighbours' faces further apart than this are not both placed (the handout allows 10 mm) [m].
+MAX_GAP_M = 0.009
 #: A detection this close (xy) to an aside spot is the block put there [m].
 ON_SPOT_M = 0.025
 #: Aside spots: rings a straight-down grasp reaches [m].
 ASIDE_RADII_M = (0.13, 0.155, 0.18)
+#: A pick the planner would reach only by its last resort, a transit from home straight to the
+#: pre-grasp pose that nothing checks for sweeps (far out, on a tall stack), swings the open hand
+#: into the stack. Aimed this much nearer the base, the same pick gets a checked approach;
+#: after a missed grasp the next offset is tried first [m].
+PICK_SHIFTS_M = (0.0, 0.004, 0.008)
+#: A block seen within this of where it was (or was aimed at) has not moved [m].
+_SAME_PLACE_M = 0.015
 #: Yaws tried for a block set down to be re-grasped across the line [rad].
 TURN_YAWS_RAD = tuple(np.radians((0.0, 45.0, 22.5, 67.5)))
 
@@ -111,6 +123,18 @@ def choose_line(seen: list[Detection], n: int = len(ORDER)) -> Line:
     return best[1]
 
 
+def _blind(plan: PickPlacePlan) -> bool:
+    """Does the plan enter its pick by the planner's unchecked transit (home, then the pre-grasp)?"""
+    return [w.name for w in plan.waypoints[:2]] == ["C0", "C2"]
+
+
+def _nearer_base(d: Detection, by_m: float) -> Detection:
+    if by_m == 0.0:
+        return d
+    xy = d.xyz_m[:2]
+    return replace(d, xyz_m=np.array([*(xy * (1.0 - by_m / float(np.hypot(*xy)))), d.xyz_m[2]]))
+
+
 def _plan(action: PickPlace, policy: Policy, seen: list[Detection]) -> PickPlacePlan:
     """The plan the state machine will make for ``action`` (it plans from home)."""
     return plan_pick_place(
@@ -127,6 +151,8 @@ class LineEmUp(Policy):
         self.order = tuple(order)
         self.line: Line | None = None
         self._kind: dict[int, str] = {}  # id(action) -> "slot" / "aside"
+        self._last: PickPlace | None = None  # the last move, until verified
+        self._misses: list[tuple[str, np.ndarray, int]] = []  # (colour, xy, 1) per missed grasp
 
     # --- what is where ----------------------------------------------------------------------
     def _occupant(self, seen: list[Detection], i: int) -> Detection | None:
@@ -134,14 +160,33 @@ class LineEmUp(Policy):
         return max(here, key=lambda d: d.xyz_m[2]) if here else None
 
     def _placed(self, seen: list[Detection]) -> dict[int, Detection]:
-        """Slots holding their block, alone, on the board, within PLACE_TOL_M of the centre."""
-        out = {}
+        """Slots holding their block, alone on the board, within PLACE_TOL_M of the line and
+        ALONG_TOL_M of the slot's centre, no more than MAX_GAP_M from a placed neighbour (of two
+        too far apart, the outer one does not count: it is the one placed again)."""
+        out, off = {}, {}
         for i, colour in enumerate(self.order):
             d = self._occupant(seen, i)
-            if (d is not None and d.colour == colour and d.level == 0
-                    and np.hypot(*(d.xyz_m[:2] - self.line.slot(i)[:2])) < PLACE_TOL_M):
-                out[i] = d
+            if d is not None and d.colour == colour and d.level == 0:
+                along, across = self.line.along_across(d.xyz_m)
+                off[i] = abs(along - self.line.along_across(self.line.slot(i))[0])
+                if across < PLACE_TOL_M and off[i] < ALONG_TOL_M:
+                    out[i] = d
+        mid = (self.line.n - 1) / 2
+        for i in sorted(range(self.line.n - 1), key=lambda i: abs(i + 0.5 - mid)):  # from the middle out
+            if i in out and i + 1 in out:
+                gap = self.line.along_across(out[i + 1].xyz_m)[0] - self.line.along_across(out[i].xyz_m)[0] - BLOCK_SIZE_M
+                if gap > MAX_GAP_M:
+                    del out[i if i < mid else i + 1]
         return out
+
+    def _target(self, i: int, placed: dict[int, Detection]) -> np.ndarray:
+        """Where slot i's block goes: on the line, a pitch from the placed neighbours (their
+        mean), else at the slot's centre."""
+        alongs = [self.line.along_across(placed[j].xyz_m)[0] + (i - j) * self.line.pitch_m for j in (i - 1, i + 1) if j in placed]
+        if not alongs:
+            return self.line.slot(i)
+        xy = self.line.centre_m + float(np.mean(alongs)) * self.line.dir_xy
+        return np.array([xy[0], xy[1], 0.0])
 
     def _slot_clear(self, loose: list[Detection], i: int, moving: Detection) -> bool:
         """No block but the moving one (and those placed in their slots) within a block's
@@ -149,14 +194,11 @@ class LineEmUp(Policy):
         c = self.line.slot(i)[:2]
         return all(d is moving or np.hypot(*(d.xyz_m[:2] - c)) >= BLOCK_SIZE_M * math.sqrt(2) for d in loose)
 
-    def _neighbours_empty(self, seen: list[Detection], i: int, moving: Detection) -> bool:
-        """No block along the line within reach of boards closing along it at slot i."""
-        s_i = (i - (self.line.n - 1) / 2) * self.line.pitch_m
+    def _boards_clear(self, seen: list[Detection], xy: np.ndarray, moving: Detection) -> bool:
+        """No block but the moving one where open boards closing along the line at xy would come down."""
         for d in seen:
-            if d is moving:
-                continue
-            s, off = self.line.along_across(d.xyz_m)
-            if off < BLOCK_SIZE_M and abs(s - s_i) < BLOCK_SIZE_M + 0.02:
+            v = d.xyz_m[:2] - xy[:2]
+            if d is not moving and abs(float(v @ self.line.normal_xy)) < BLOCK_SIZE_M and abs(float(v @ self.line.dir_xy)) < BLOCK_SIZE_M + 0.02:
                 return False
         return True
 
@@ -166,14 +208,16 @@ class LineEmUp(Policy):
         mid = (self.line.n - 1) / 2
         return abs(i - mid) < 1 or (i + 1 if i < mid else i - 1) not in placed
 
-    def _closes_across(self, plan: PickPlacePlan) -> bool:
-        c = plan.place.closing_rad
+    def _across(self, closing_rad: float) -> bool:
+        """Is a closing axis at this angle across the line (nearer its normal than its direction)?"""
+        c = closing_rad
         return abs(math.cos(c) * self.line.dir_xy[0] + math.sin(c) * self.line.dir_xy[1]) < math.cos(math.radians(45))
 
     # --- the policy ---------------------------------------------------------------------------
     def next_action(self, seen: list[Detection], final: bool = False) -> PickPlace | None:
         if self.line is None:
             self.line = choose_line(seen, len(self.order))
+        self._note_miss(seen)
         placed = self._placed(seen)
         if len(placed) == len(self.order):
             return None
@@ -185,13 +229,12 @@ class LineEmUp(Policy):
             i = self.order.index(d.colour) if d.colour in self.order else -1
             if i < 0 or i in placed or not self._slot_clear(loose, i, d):
                 continue
-            act = PickPlace(d, self.line.slot(i), self.line.yaw_rad, f"{d.colour} to slot {i}")
             try:
-                plan = _plan(act, self, seen)
+                act, plan = self._planned(PickPlace(d, self._target(i, placed), self.line.yaw_rad, f"{d.colour} to slot {i}"), seen)
             except PlanningError:
                 continue
             safe = self._inner_free(placed, i)
-            ok = self._closes_across(plan) or self._neighbours_empty(seen, i, d)
+            ok = self._across(plan.place.closing_rad) or self._boards_clear(seen, act.place_bottom_m, d)
             (fits if ok else turn).append((safe, act))
         outer_first = lambda sa: (not sa[0], -abs(self.order.index(sa[1].block.colour) - (len(self.order) - 1) / 2))  # noqa: E731
         fits.sort(key=outer_first)
@@ -222,6 +265,14 @@ class LineEmUp(Policy):
             act = self._aside(d, seen, None)
             if act is not None:
                 return act
+        # A block in the line that open boards cannot reach between its neighbours: a
+        # neighbour goes aside (it is placed again later).
+        for d in in_way:
+            for nb in placed.values():
+                if not self._boards_clear([nb], d.xyz_m, d):
+                    act = self._aside(nb, seen, None)
+                    if act is not None:
+                        return act
         missing = [c for i, c in enumerate(self.order) if i not in placed and all(d.colour != c for d in loose)]
         if missing and not final:
             raise NeedAnotherLook(f"{', '.join(missing)} not in view")
@@ -236,9 +287,8 @@ class LineEmUp(Policy):
 
     def _aside(self, d: Detection, seen: list[Detection], yaw: float | None) -> PickPlace | None:
         for spot in self._spots(seen, d.xyz_m)[:6]:
-            act = PickPlace(d, spot, yaw, f"{d.colour} aside to ({spot[0] * 1e3:.0f}, {spot[1] * 1e3:.0f}) mm")
             try:
-                _plan(act, self, seen)
+                act, _ = self._planned(PickPlace(d, spot, yaw, f"{d.colour} aside to ({spot[0] * 1e3:.0f}, {spot[1] * 1e3:.0f}) mm"), seen)
             except PlanningError:
                 continue
             return self._remember(act, "aside")
@@ -254,7 +304,7 @@ class LineEmUp(Policy):
                 first = PickPlace(d, spot, yaw, f"{d.colour} set down turned at ({spot[0] * 1e3:.0f}, {spot[1] * 1e3:.0f}) mm "
                                   "to be grasped across the line")
                 try:
-                    p1 = _plan(first, self, seen)
+                    first, p1 = self._planned(first, seen)
                 except PlanningError:
                     continue
                 there = Detection(d.colour, spot + [0.0, 0.0, BLOCK_SIZE_M], p1.place_yaw_rad, 0, d.confidence, d.pixel, d.area_ratio)
@@ -263,13 +313,56 @@ class LineEmUp(Policy):
                     p2 = _plan(PickPlace(there, act.place_bottom_m, act.place_yaw_rad), self, after)
                 except PlanningError:
                     continue
-                if self._closes_across(p2):
+                if self._across(p2.place.closing_rad):
                     return self._remember(first, "aside")
         return None
 
+    def _planned(self, act: PickPlace, seen: list[Detection]) -> tuple[PickPlace, PickPlacePlan]:
+        """The move (its pick aimed nearer the base where that avoids a blind approach, see
+        PICK_SHIFTS_M) and its plan; raises PlanningError when no aim can be planned."""
+        d = act.block
+        k = self._missed(d) % len(PICK_SHIFTS_M)
+        fallback: tuple[PickPlace, PickPlacePlan] | None = None
+        for shift in PICK_SHIFTS_M[k:] + PICK_SHIFTS_M[:k]:
+            aimed = replace(act, block=_nearer_base(d, shift))
+            try:
+                plan = _plan(aimed, self, seen)
+            except PlanningError:
+                continue
+            if not (self._across(plan.pick.closing_rad) or self._boards_clear(seen, d.xyz_m, d)):
+                continue  # the open boards would come down on a neighbour in the line
+            if not _blind(plan):
+                return aimed, plan
+            fallback = fallback or (aimed, plan)
+        if fallback is None:
+            raise PlanningError(f"no plan picks the {d.colour} block")
+        return fallback
+
+    def _missed(self, d: Detection) -> int:
+        """Grasps missed so far on this block where it stands."""
+        return sum(n for colour, xy, n in self._misses if colour == d.colour and np.hypot(*(xy - d.xyz_m[:2])) < _SAME_PLACE_M)
+
+    def obstacles(self, seen: list[Detection], moving: Detection) -> list[Obstacle]:
+        """Every block seen but the moving one (which may be aimed at a few mm off its detection)."""
+        return [Obstacle(float(d.xyz_m[0]), float(d.xyz_m[1]), float(d.xyz_m[2])) for d in seen
+                if not (d.colour == moving.colour and np.hypot(*(d.xyz_m[:2] - moving.xyz_m[:2])) < _SAME_PLACE_M)]
+
     def _remember(self, act: PickPlace, kind: str) -> PickPlace:
         self._kind = {id(act): kind}
+        self._last = act
         return act
+
+    def _note_miss(self, seen: list[Detection]) -> None:
+        """The last move was not verified: if its block is still where it was, the grasp missed."""
+        last, self._last = self._last, None
+        if last is None:
+            return
+        was = last.block.xyz_m[:2]
+        if any(d.colour == last.block.colour and np.hypot(*(d.xyz_m[:2] - was)) < _SAME_PLACE_M for d in seen):
+            self._misses.append((last.block.colour, was.copy(), 1))
+
+    def completed(self, action: PickPlace, seen: list[Detection]) -> None:
+        self._last = None
 
     def verify(self, action: PickPlace, seen: list[Detection]) -> bool:
         target = action.place_bottom_m[:2]

@@ -1,0 +1,109 @@
+"""Line 'em up (event 3): the line and slot choice on hand-made detections, the controller's
+next move in a few set scenes, and full rehearsals on two fixed seeds."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rexarm_sim.control.state_machine import NeedAnotherLook, PickPlace
+from rexarm_sim.errors import PlanningError
+from rexarm_sim.perception.detect import Detection
+from rexarm_sim.rehearsal.line_up import CORRIDOR_HALF_M, GAP_M, ORDER, PLACE_TOL_M, LineEmUp, choose_line
+from rexarm_sim.rehearsal.run import rehearse
+from rexarm_sim.rehearsal.spec import load_task
+from rexarm_sim.workcell import BLOCK_SIZE_M
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _det(colour: str, x: float, y: float, level: int = 0, yaw_deg: float = 20.0) -> Detection:
+    return Detection(colour, np.array([x, y, (level + 1) * BLOCK_SIZE_M]), math.radians(yaw_deg), level, 1.0, (0.0, 0.0), 1.0)
+
+
+def _columns(*cols: tuple[float, float, int]) -> list[Detection]:
+    """The tops of columns (x [m], y [m], height), as the camera sees them."""
+    return [_det(ORDER[k], x, y, h - 1) for k, (x, y, h) in enumerate(cols)]
+
+
+def test_line_keeps_clear_of_the_columns_and_every_slot_in_reach():
+    seen = _columns((0.13, 0.02, 3), (-0.05, 0.15, 2), (-0.12, -0.09, 2), (0.06, -0.19, 1))
+    line = choose_line(seen)
+    slots = np.array([p[:2] for p in line.slots()])
+    assert not any(line.in_corridor(d.xyz_m) for d in seen)
+    r = np.hypot(slots[:, 0], slots[:, 1])
+    assert r.min() > 0.11 and r.max() < 0.20  # outside the patch the arm hides; top-down reach
+    steps = np.diff(slots, axis=0)
+    assert np.allclose(np.hypot(steps[:, 0], steps[:, 1]), BLOCK_SIZE_M + GAP_M)
+    assert np.allclose(steps, steps[0])  # one straight line, slot 0 to 7 in one direction
+    quarters = (math.atan2(line.dir_xy[1], line.dir_xy[0]) - line.yaw_rad) / (math.pi / 2)
+    assert abs(quarters - round(quarters)) < 1e-9  # blocks square to the line
+
+
+def test_line_goes_where_fewest_blocks_are_in_its_way():
+    # A ring of columns at 125 mm leaves no clear chord: the chosen line has the fewest (and
+    # lowest) columns in its corridor of all the candidates.
+    ring = [(0.125 * math.cos(a), 0.125 * math.sin(a), 1 + (k % 2)) for k, a in enumerate(np.radians(np.arange(0, 360, 60)))]
+    seen = _columns(*ring)
+    line = choose_line(seen)
+    in_way = [d for d in seen if line.in_corridor(d.xyz_m)]
+    assert sum(d.level + 1 for d in in_way) <= 2
+    assert all(d.level == 0 for d in in_way)
+
+
+def _policy_with_line() -> LineEmUp:
+    pol = LineEmUp()
+    pol.line = choose_line([])
+    return pol
+
+
+def test_a_full_line_is_done_and_a_missing_block_asks_for_another_look():
+    pol = _policy_with_line()
+    placed = [_det(c, *pol.line.slot(i)[:2], yaw_deg=math.degrees(pol.line.yaw_rad)) for i, c in enumerate(ORDER)]
+    assert pol.next_action(placed) is None
+    with pytest.raises(NeedAnotherLook, match="pink not in view"):
+        pol.next_action(placed[:-1])
+    with pytest.raises(PlanningError, match="7 of 8 blocks in the line.*pink nowhere to be seen"):
+        pol.next_action(placed[:-1], final=True)
+
+
+def test_blocks_in_each_others_slots_are_moved_aside_off_the_line():
+    pol = _policy_with_line()
+    ln = pol.line
+    seen = [_det("yellow", *ln.slot(4)[:2]), _det("green", *ln.slot(3)[:2]), _det("black", 0.0, -0.2)]
+    act = pol.next_action(seen)
+    if act.block.colour == "black":  # black to its own slot first is fine too; then the pair
+        seen = [seen[0], seen[1], _det("black", *ln.slot(0)[:2], yaw_deg=math.degrees(ln.yaw_rad))]
+        pol.verify(act, seen)
+        pol.completed(act, seen)
+        act = pol.next_action(seen)
+    assert act.block.colour in ("yellow", "green") and "aside" in act.label
+    _, off = ln.along_across(act.place_bottom_m)
+    assert off > CORRIDOR_HALF_M
+
+
+def test_a_slot_counts_as_placed_only_within_its_tolerance():
+    pol = _policy_with_line()
+    ln = pol.line
+    slot = ln.slot(2)
+    act = PickPlace(_det("orange", 0.0, -0.15), slot, ln.yaw_rad, "orange to slot 2")
+    pol._remember(act, "slot")
+    near = slot[:2] + 0.6 * PLACE_TOL_M * ln.dir_xy
+    far = slot[:2] + 1.6 * PLACE_TOL_M * ln.dir_xy
+    assert pol.verify(act, [_det("orange", *near)])
+    assert not pol.verify(act, [_det("orange", *far)])
+    assert not pol.verify(act, [_det("red", *near)])
+    assert not pol.verify(act, [_det("orange", *near, level=1)])
+
+
+@pytest.mark.parametrize("seed", [2, 3])
+def test_line_em_up_rehearsal_gets_full_points(seed):
+    spec = load_task(ROOT / "tasks" / "line_em_up.toml")
+    r = rehearse(spec, seed)
+    assert r.score.success, r.as_dict()
+    assert r.score.score == pytest.approx(150.0)
+    assert r.camera_score.score == pytest.approx(150.0)
+    assert r.episode.sim_time_s < spec.time_limit_s
