@@ -12,7 +12,9 @@ import pytest
 from rexarm_sim.control.state_machine import NeedAnotherLook, PickPlace
 from rexarm_sim.errors import PlanningError
 from rexarm_sim.perception.detect import Detection
-from rexarm_sim.rehearsal.line_up import CORRIDOR_HALF_M, GAP_M, ORDER, PLACE_TOL_M, LineEmUp, choose_line
+from rexarm_sim.rehearsal.line_up import (
+    ALONG_TOL_M, CORRIDOR_HALF_M, GAP_M, MAX_GAP_M, ORDER, PLACE_TOL_M, LineEmUp, choose_line,
+)
 from rexarm_sim.rehearsal.run import rehearse
 from rexarm_sim.rehearsal.spec import load_task
 from rexarm_sim.workcell import BLOCK_SIZE_M
@@ -85,18 +87,31 @@ def test_blocks_in_each_others_slots_are_moved_aside_off_the_line():
     assert off > CORRIDOR_HALF_M
 
 
-def test_a_slot_counts_as_placed_only_within_its_tolerance():
+def test_a_slot_counts_as_placed_only_within_its_tolerances():
     pol = _policy_with_line()
     ln = pol.line
     slot = ln.slot(2)
     act = PickPlace(_det("orange", 0.0, -0.15), slot, ln.yaw_rad, "orange to slot 2")
     pol._remember(act, "slot")
-    near = slot[:2] + 0.6 * PLACE_TOL_M * ln.dir_xy
-    far = slot[:2] + 1.6 * PLACE_TOL_M * ln.dir_xy
-    assert pol.verify(act, [_det("orange", *near)])
-    assert not pol.verify(act, [_det("orange", *far)])
-    assert not pol.verify(act, [_det("red", *near)])
-    assert not pol.verify(act, [_det("orange", *near, level=1)])
+    yaw = math.degrees(ln.yaw_rad)
+
+    def at(colour, along_m=0.0, across_m=0.0, level=0, slot_xy=slot[:2]):
+        return _det(colour, *(slot_xy + along_m * ln.dir_xy + across_m * ln.normal_xy), level=level, yaw_deg=yaw)
+
+    assert pol.verify(act, [at("orange", along_m=0.6 * ALONG_TOL_M, across_m=0.6 * PLACE_TOL_M)])
+    assert not pol.verify(act, [at("orange", across_m=1.4 * PLACE_TOL_M)])
+    assert not pol.verify(act, [at("orange", along_m=1.2 * ALONG_TOL_M)])
+    assert not pol.verify(act, [at("red")])
+    assert not pol.verify(act, [at("orange", level=1)])
+    # Next to a placed neighbour the gap decides: of a pair too far apart, the outer block is out.
+    assert sorted(pol._placed([at("red", slot_xy=ln.slot(1)[:2]), at("orange", along_m=0.002)])) == [1, 2]
+    too_far = MAX_GAP_M - GAP_M + 0.001
+    assert sorted(pol._placed([at("red", along_m=-too_far, slot_xy=ln.slot(1)[:2]), at("orange")])) == [2]
+    violet = PickPlace(_det("violet", 0.0, -0.15), ln.slot(6), ln.yaw_rad, "violet to slot 6")
+    pol._remember(violet, "slot")
+    pair = [at("blue", slot_xy=ln.slot(5)[:2]), at("violet", along_m=too_far, slot_xy=ln.slot(6)[:2])]
+    assert sorted(pol._placed(pair)) == [5]
+    assert not pol.verify(violet, pair)
 
 
 @pytest.mark.parametrize("seed", [2, 3])

@@ -34,6 +34,9 @@ ORDER = ("black", "red", "orange", "yellow", "green", "blue", "violet", "pink")
 #: Gap between neighbours' faces [m]: the handout allows 10 mm. Far out, a landing block swings
 #: a few mm towards the base (the stretched arm sags), which is along the line near its ends.
 GAP_M = 0.006
+#: An end block lands this much further from its placed neighbour: from home the planner picks
+#: it closing along the line, so once its neighbour stands there it cannot be picked again [m].
+END_EXTRA_GAP_M = 0.002
 #: Distances of the line from the base tried, and the directions of its normal [m, rad].
 LINE_DIST_M = (0.115, 0.12, 0.125)
 LINE_NORMALS_RAD = tuple(np.radians(np.arange(0.0, 360.0, 5.0)))
@@ -41,9 +44,8 @@ LINE_NORMALS_RAD = tuple(np.radians(np.arange(0.0, 360.0, 5.0)))
 #: held block's centre, plus half a turned block beside them) and how far past the end slots [m].
 CORRIDOR_HALF_M = 0.062
 CORRIDOR_END_M = 0.045
-#: A block this close (xy) to a slot stands on it; a move to a slot is verified within
-#: PLACE_TOL_M of where it was put, and a block stays placed within PLACE_TOL_M of the line and
-#: ALONG_TOL_M of its slot (its neighbours go a pitch from where it is) [m].
+#: A block this close (xy) to a slot stands on it; it counts as placed within PLACE_TOL_M of the
+#: line and ALONG_TOL_M of its slot (its neighbours go a pitch from where it is) [m].
 ON_SLOT_M = 0.025
 PLACE_TOL_M = 0.005
 ALONG_TOL_M = 0.010
@@ -58,6 +60,10 @@ ASIDE_RADII_M = (0.13, 0.155, 0.18)
 #: into the stack. Aimed this much nearer the base, the same pick gets a checked approach;
 #: after a missed grasp the next offset is tried first [m].
 PICK_SHIFTS_M = (0.0, 0.004, 0.008)
+#: A block in the line whose pick would close along it (the planner's choice, by least joint
+#: motion) is aimed at these few degrees off its yaw, which tips the choice across the line; the
+#: closing boards turn the block square to them [rad].
+PICK_YAW_NUDGES_RAD = tuple(np.radians((4.0, -4.0, 8.0, -8.0)))
 #: A block seen within this of where it was (or was aimed at) has not moved [m].
 _SAME_PLACE_M = 0.015
 #: Yaws tried for a block set down to be re-grasped across the line [rad].
@@ -182,7 +188,9 @@ class LineEmUp(Policy):
     def _target(self, i: int, placed: dict[int, Detection]) -> np.ndarray:
         """Where slot i's block goes: on the line, a pitch from the placed neighbours (their
         mean), else at the slot's centre."""
-        alongs = [self.line.along_across(placed[j].xyz_m)[0] + (i - j) * self.line.pitch_m for j in (i - 1, i + 1) if j in placed]
+        end = i in (0, self.line.n - 1)  # picked closing along the line: no second try once placed
+        alongs = [self.line.along_across(placed[j].xyz_m)[0] + (i - j) * (self.line.pitch_m + END_EXTRA_GAP_M * end)
+                  for j in (i - 1, i + 1) if j in placed]
         if not alongs:
             return self.line.slot(i)
         xy = self.line.centre_m + float(np.mean(alongs)) * self.line.dir_xy
@@ -322,14 +330,18 @@ class LineEmUp(Policy):
         PICK_SHIFTS_M) and its plan; raises PlanningError when no aim can be planned."""
         d = act.block
         k = self._missed(d) % len(PICK_SHIFTS_M)
+        aims = [(shift, 0.0) for shift in PICK_SHIFTS_M[k:] + PICK_SHIFTS_M[:k]]
+        boards_free = self._boards_clear(seen, d.xyz_m, d)
+        if not boards_free:
+            aims += [(0.0, dyaw) for dyaw in PICK_YAW_NUDGES_RAD]
         fallback: tuple[PickPlace, PickPlacePlan] | None = None
-        for shift in PICK_SHIFTS_M[k:] + PICK_SHIFTS_M[:k]:
-            aimed = replace(act, block=_nearer_base(d, shift))
+        for shift, dyaw in aims:
+            aimed = replace(act, block=replace(_nearer_base(d, shift), yaw_rad=(d.yaw_rad + dyaw) % (math.pi / 2)))
             try:
                 plan = _plan(aimed, self, seen)
             except PlanningError:
                 continue
-            if not (self._across(plan.pick.closing_rad) or self._boards_clear(seen, d.xyz_m, d)):
+            if not (boards_free or self._across(plan.pick.closing_rad)):
                 continue  # the open boards would come down on a neighbour in the line
             if not _blind(plan):
                 return aimed, plan
@@ -371,7 +383,7 @@ class LineEmUp(Policy):
         if top is None or top.colour != action.block.colour or top.level != 0:
             return False
         if self._kind.get(id(action)) == "slot":
-            return float(np.hypot(*(top.xyz_m[:2] - target))) < PLACE_TOL_M
+            return self.order.index(top.colour) in self._placed(seen)
         return True
 
     def regrasp_spots(self, seen: list[Detection]) -> list[np.ndarray]:
