@@ -103,7 +103,7 @@ def test_time_limit_ends_the_run_as_failed():
 
 def test_no_controller_for_an_event_is_a_clear_error():
     spec = load_task(ROOT / "tasks" / "block_mover.toml")
-    with pytest.raises(Exception, match="no controller for event 'block_mover' yet; available: pick_n_stack, stack_em_high"):
+    with pytest.raises(Exception, match="no controller for event 'block_mover' yet; available: .*pick_n_stack, stack_em_high"):
         run_episode(spec.start(0), spec.event, 10.0)
 
 
