@@ -1,15 +1,20 @@
 """Event 3, line 'em up (REFERENCE.md 6.3): the eight blocks in colour order on one straight line.
 
-The line is chosen once, from the first look: a chord of the board at 115-125 mm from the base
+The line is chosen once, from the first look: a chord of the board 115-125 mm from the base
 (every slot within 200 mm, where straight-down grasps reach, and clear of the patch by the base
 that the arm at home hides from the camera), turned to where the fewest blocks stand in its way.
-Slots are a block side plus a small gap apart, each block placed square to the line.
+Slots are a block side plus a small gap apart, each block placed square to the line; a block
+goes a pitch from the placed neighbours it lands next to, so their gaps stay even.
 
 Slots fill in whatever order the blocks come free: a block on top of a column goes straight to
-its slot. The open gripper boards stand 7-15 mm beyond the block's faces along the closing
-axis, so a block whose place grasp would close along the line may not land next to a block
-already there: it goes to a free spot first, turned so that its next grasp closes across the
-line. Blocks standing in the line's way are moved aside first.
+its slot, outer slots before their inner neighbours (a block landing far out swings towards the
+base, which near the ends is towards the middle). The open gripper boards stand 7-15 mm beyond
+the block's faces along the closing axis, so no grasp in the line may close along it next to a
+neighbour: a block whose place grasp would goes to a free spot first, turned so that its next
+grasp closes across the line, and a pick in the line is aimed a few degrees off the block's yaw
+to tip the planner's choice across. Blocks standing in the line's way are moved aside first.
+The planner's choices are read from its own plan for each candidate move, made from home as
+the state machine makes it.
 """
 
 from __future__ import annotations
@@ -23,20 +28,17 @@ from ..control.state_machine import NeedAnotherLook, PickPlace, Policy
 from ..errors import PlanningError
 from ..perception.detect import Detection
 from ..planning.pick_place import HOME_Q, Obstacle, PickPlacePlan, plan_pick_place
-from ..workcell import BLOCK_SIZE_M
+from ..workcell import BLOCK_SIZE_M, COLOUR_NAMES
 from .policies import free_spots
 from .types import Briefing
 
-__all__ = ["Line", "LineEmUp", "choose_line", "ORDER", "GAP_M"]
+__all__ = ["Line", "LineEmUp", "choose_line", "ORDER", "GAP_M", "PLACE_TOL_M", "ALONG_TOL_M", "MAX_GAP_M", "CORRIDOR_HALF_M"]
 
-#: The handout's order along the line.
-ORDER = ("black", "red", "orange", "yellow", "green", "blue", "violet", "pink")
+#: The handout's order along the line: black, red, orange, yellow, green, blue, violet, pink.
+ORDER = COLOUR_NAMES
 #: Gap between neighbours' faces [m]: the handout allows 10 mm. Far out, a landing block swings
 #: a few mm towards the base (the stretched arm sags), which is along the line near its ends.
 GAP_M = 0.006
-#: An end block lands this much further from its placed neighbour: from home the planner picks
-#: it closing along the line, so once its neighbour stands there it cannot be picked again [m].
-END_EXTRA_GAP_M = 0.002
 #: Distances of the line from the base tried, and the directions of its normal [m, rad].
 LINE_DIST_M = (0.115, 0.12, 0.125)
 LINE_NORMALS_RAD = tuple(np.radians(np.arange(0.0, 360.0, 5.0)))
@@ -49,22 +51,22 @@ CORRIDOR_END_M = 0.045
 ON_SLOT_M = 0.025
 PLACE_TOL_M = 0.005
 ALONG_TOL_M = 0.010
-#: Neighbours' faces further apart than this are not both placed (the handout allows 10 mm) [m].
-MAX_GAP_M = 0.009
+#: Neighbours' faces further apart than this are not both placed: the handout allows 10 mm, and
+#: a dark or turned block is seen up to ~3 mm off [m].
+MAX_GAP_M = 0.008
 #: A detection this close (xy) to an aside spot is the block put there [m].
 ON_SPOT_M = 0.025
 #: Aside spots: rings a straight-down grasp reaches [m].
 ASIDE_RADII_M = (0.13, 0.155, 0.18)
 #: A pick the planner would reach only by its last resort, a transit from home straight to the
 #: pre-grasp pose that nothing checks for sweeps (far out, on a tall stack), swings the open hand
-#: into the stack. Aimed this much nearer the base, the same pick gets a checked approach;
-#: after a missed grasp the next offset is tried first [m].
+#: into the stack. Aimed this much nearer the base, the same pick gets a checked approach [m].
 PICK_SHIFTS_M = (0.0, 0.004, 0.008)
 #: A block in the line whose pick would close along it (the planner's choice, by least joint
 #: motion) is aimed at these few degrees off its yaw, which tips the choice across the line; the
 #: closing boards turn the block square to them [rad].
 PICK_YAW_NUDGES_RAD = tuple(np.radians((4.0, -4.0, 8.0, -8.0)))
-#: A block seen within this of where it was (or was aimed at) has not moved [m].
+#: A detection this close (xy) to a move's aim is the block it moves [m].
 _SAME_PLACE_M = 0.015
 #: Yaws tried for a block set down to be re-grasped across the line [rad].
 TURN_YAWS_RAD = tuple(np.radians((0.0, 45.0, 22.5, 67.5)))
@@ -108,25 +110,20 @@ class Line:
         return off < CORRIDOR_HALF_M and abs(s) < end
 
 
-def _column_height(d: Detection) -> int:
-    return d.level + 1
-
-
 def choose_line(seen: list[Detection], n: int = len(ORDER)) -> Line:
     """The line in the way of the fewest blocks (counted by column height: each must be moved
     aside), then nearest the base; slot 0 at the end turned clockwise seen from above."""
-    best: tuple[tuple, Line] | None = None
-    for d_m in LINE_DIST_M:
+    def cost(line: Line) -> tuple[int, int]:
+        in_way = sum(d.level + 1 for d in seen if line.in_corridor(d.xyz_m))
+        near = sum(1 for d in seen if line.along_across(d.xyz_m)[1] < 2 * CORRIDOR_HALF_M)
+        return in_way, near
+
+    lines = []
+    for d_m in LINE_DIST_M:  # nearest the base first: min keeps the first of equal costs
         for th in LINE_NORMALS_RAD:
             nrm = np.array([math.cos(th), math.sin(th)])
-            line = Line(d_m * nrm, np.array([nrm[1], -nrm[0]]), n)
-            in_way = sum(_column_height(d) for d in seen if line.in_corridor(d.xyz_m))
-            near = sum(1 for d in seen if line.along_across(d.xyz_m)[1] < 2 * CORRIDOR_HALF_M)
-            key = (in_way, near, d_m)
-            if best is None or key < best[0]:
-                best = (key, line)
-    assert best is not None
-    return best[1]
+            lines.append(Line(d_m * nrm, np.array([nrm[1], -nrm[0]]), n))
+    return min(lines, key=cost)
 
 
 def _blind(plan: PickPlacePlan) -> bool:
@@ -157,8 +154,6 @@ class LineEmUp(Policy):
         self.order = tuple(order)
         self.line: Line | None = None
         self._kind: dict[int, str] = {}  # id(action) -> "slot" / "aside"
-        self._last: PickPlace | None = None  # the last move, until verified
-        self._misses: list[tuple[str, np.ndarray, int]] = []  # (colour, xy, 1) per missed grasp
 
     # --- what is where ----------------------------------------------------------------------
     def _occupant(self, seen: list[Detection], i: int) -> Detection | None:
@@ -188,9 +183,7 @@ class LineEmUp(Policy):
     def _target(self, i: int, placed: dict[int, Detection]) -> np.ndarray:
         """Where slot i's block goes: on the line, a pitch from the placed neighbours (their
         mean), else at the slot's centre."""
-        end = i in (0, self.line.n - 1)  # picked closing along the line: no second try once placed
-        alongs = [self.line.along_across(placed[j].xyz_m)[0] + (i - j) * (self.line.pitch_m + END_EXTRA_GAP_M * end)
-                  for j in (i - 1, i + 1) if j in placed]
+        alongs = [self.line.along_across(placed[j].xyz_m)[0] + (i - j) * self.line.pitch_m for j in (i - 1, i + 1) if j in placed]
         if not alongs:
             return self.line.slot(i)
         xy = self.line.centre_m + float(np.mean(alongs)) * self.line.dir_xy
@@ -225,28 +218,12 @@ class LineEmUp(Policy):
     def next_action(self, seen: list[Detection], final: bool = False) -> PickPlace | None:
         if self.line is None:
             self.line = choose_line(seen, len(self.order))
-        self._note_miss(seen)
         placed = self._placed(seen)
         if len(placed) == len(self.order):
             return None
         done = {id(d) for d in placed.values()}
         loose = [d for d in seen if id(d) not in done]
-        fits: list[tuple[bool, PickPlace]] = []  # (safe, move) straight to a slot
-        turn: list[tuple[bool, PickPlace]] = []  # ... that must be set down turned first
-        for d in loose:
-            i = self.order.index(d.colour) if d.colour in self.order else -1
-            if i < 0 or i in placed or not self._slot_clear(loose, i, d):
-                continue
-            try:
-                act, plan = self._planned(PickPlace(d, self._target(i, placed), self.line.yaw_rad, f"{d.colour} to slot {i}"), seen)
-            except PlanningError:
-                continue
-            safe = self._inner_free(placed, i)
-            ok = self._across(plan.place.closing_rad) or self._boards_clear(seen, act.place_bottom_m, d)
-            (fits if ok else turn).append((safe, act))
-        outer_first = lambda sa: (not sa[0], -abs(self.order.index(sa[1].block.colour) - (len(self.order) - 1) / 2))  # noqa: E731
-        fits.sort(key=outer_first)
-        turn.sort(key=outer_first)
+        fits, turn = self._slot_moves(seen, placed, loose)
         in_way = sorted((d for d in loose if self.line.in_corridor(d.xyz_m)), key=lambda d: -d.level)
         stacked = sorted((d for d in loose if d.level > 0), key=lambda d: -d.level)
         for safe in (True, False):
@@ -258,7 +235,7 @@ class LineEmUp(Policy):
             # Blocks standing in the line's way go aside.
             if safe:
                 for d in in_way:
-                    act = self._aside(d, seen, None)
+                    act = self._aside(d, seen)
                     if act is not None:
                         return act
             # A block that would land closing along the line, next to a neighbour: set it down
@@ -270,7 +247,7 @@ class LineEmUp(Policy):
                         return turned
         # Uncover: the top of the highest column goes aside.
         for d in stacked:
-            act = self._aside(d, seen, None)
+            act = self._aside(d, seen)
             if act is not None:
                 return act
         # A block in the line that open boards cannot reach between its neighbours: a
@@ -278,7 +255,7 @@ class LineEmUp(Policy):
         for d in in_way:
             for nb in placed.values():
                 if not self._boards_clear([nb], d.xyz_m, d):
-                    act = self._aside(nb, seen, None)
+                    act = self._aside(nb, seen)
                     if act is not None:
                         return act
         missing = [c for i, c in enumerate(self.order) if i not in placed and all(d.colour != c for d in loose)]
@@ -289,14 +266,36 @@ class LineEmUp(Policy):
             + (f" ({', '.join(missing)} nowhere to be seen)" if missing else "")
         )
 
+    def _slot_moves(self, seen: list[Detection], placed: dict[int, Detection], loose: list[Detection]
+                    ) -> tuple[list[tuple[bool, PickPlace]], list[tuple[bool, PickPlace]]]:
+        """Moves of loose blocks to their slots, as (safe, move): those that can land now and
+        those that must be set down turned first; safe when the slot's inner neighbour is not
+        there yet. Outer slots first."""
+        fits, turn = [], []
+        for d in loose:
+            i = self.order.index(d.colour) if d.colour in self.order else -1
+            if i < 0 or i in placed or not self._slot_clear(loose, i, d):
+                continue
+            try:
+                act, plan = self._planned(PickPlace(d, self._target(i, placed), self.line.yaw_rad, f"{d.colour} to slot {i}"), seen)
+            except PlanningError:
+                continue
+            ok = self._across(plan.place.closing_rad) or self._boards_clear(seen, act.place_bottom_m, d)
+            (fits if ok else turn).append((self._inner_free(placed, i), act))
+        mid = (len(self.order) - 1) / 2
+        for moves in (fits, turn):
+            moves.sort(key=lambda m: (not m[0], -abs(self.order.index(m[1].block.colour) - mid)))
+        return fits, turn
+
     def _spots(self, seen: list[Detection], near: np.ndarray) -> list[np.ndarray]:
         spots = [p for p in free_spots(seen, self.line.slots(), radii=ASIDE_RADII_M) if not self.line.in_corridor(p)]
         return sorted(spots, key=lambda p: float(np.hypot(*(p[:2] - near[:2]))))
 
-    def _aside(self, d: Detection, seen: list[Detection], yaw: float | None) -> PickPlace | None:
+    def _aside(self, d: Detection, seen: list[Detection]) -> PickPlace | None:
+        """A move of d to the nearest free spot off the line that can be planned, or None."""
         for spot in self._spots(seen, d.xyz_m)[:6]:
             try:
-                act, _ = self._planned(PickPlace(d, spot, yaw, f"{d.colour} aside to ({spot[0] * 1e3:.0f}, {spot[1] * 1e3:.0f}) mm"), seen)
+                act, _ = self._planned(PickPlace(d, spot, None, f"{d.colour} aside to ({spot[0] * 1e3:.0f}, {spot[1] * 1e3:.0f}) mm"), seen)
             except PlanningError:
                 continue
             return self._remember(act, "aside")
@@ -326,11 +325,11 @@ class LineEmUp(Policy):
         return None
 
     def _planned(self, act: PickPlace, seen: list[Detection]) -> tuple[PickPlace, PickPlacePlan]:
-        """The move (its pick aimed nearer the base where that avoids a blind approach, see
-        PICK_SHIFTS_M) and its plan; raises PlanningError when no aim can be planned."""
+        """The move and its plan, its pick aimed nearer the base where that avoids a blind
+        approach (PICK_SHIFTS_M) and off the block's yaw where the open boards would otherwise
+        come down on a neighbour (PICK_YAW_NUDGES_RAD); raises PlanningError when no aim works."""
         d = act.block
-        k = self._missed(d) % len(PICK_SHIFTS_M)
-        aims = [(shift, 0.0) for shift in PICK_SHIFTS_M[k:] + PICK_SHIFTS_M[:k]]
+        aims = [(shift, 0.0) for shift in PICK_SHIFTS_M]
         boards_free = self._boards_clear(seen, d.xyz_m, d)
         if not boards_free:
             aims += [(0.0, dyaw) for dyaw in PICK_YAW_NUDGES_RAD]
@@ -350,10 +349,6 @@ class LineEmUp(Policy):
             raise PlanningError(f"no plan picks the {d.colour} block")
         return fallback
 
-    def _missed(self, d: Detection) -> int:
-        """Grasps missed so far on this block where it stands."""
-        return sum(n for colour, xy, n in self._misses if colour == d.colour and np.hypot(*(xy - d.xyz_m[:2])) < _SAME_PLACE_M)
-
     def obstacles(self, seen: list[Detection], moving: Detection) -> list[Obstacle]:
         """Every block seen but the moving one (which may be aimed at a few mm off its detection)."""
         return [Obstacle(float(d.xyz_m[0]), float(d.xyz_m[1]), float(d.xyz_m[2])) for d in seen
@@ -361,20 +356,8 @@ class LineEmUp(Policy):
 
     def _remember(self, act: PickPlace, kind: str) -> PickPlace:
         self._kind = {id(act): kind}
-        self._last = act
         return act
 
-    def _note_miss(self, seen: list[Detection]) -> None:
-        """The last move was not verified: if its block is still where it was, the grasp missed."""
-        last, self._last = self._last, None
-        if last is None:
-            return
-        was = last.block.xyz_m[:2]
-        if any(d.colour == last.block.colour and np.hypot(*(d.xyz_m[:2] - was)) < _SAME_PLACE_M for d in seen):
-            self._misses.append((last.block.colour, was.copy(), 1))
-
-    def completed(self, action: PickPlace, seen: list[Detection]) -> None:
-        self._last = None
 
     def verify(self, action: PickPlace, seen: list[Detection]) -> bool:
         target = action.place_bottom_m[:2]
