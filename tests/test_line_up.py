@@ -112,6 +112,11 @@ def test_a_slot_counts_as_placed_only_within_its_tolerances():
     pair = [at("blue", slot_xy=ln.slot(5)[:2]), at("violet", along_m=too_far, slot_xy=ln.slot(6)[:2])]
     assert sorted(pol._placed(pair)) == [5]
     assert not pol.verify(violet, pair)
+    # Of the middle pair, the one further off its slot goes again, a pitch from the other.
+    middle = [at("yellow", slot_xy=ln.slot(3)[:2]), at("green", along_m=too_far, slot_xy=ln.slot(4)[:2])]
+    placed = pol._placed(middle)
+    assert sorted(placed) == [3]
+    assert np.allclose(pol._target(4, placed), ln.slot(4))
 
 
 @pytest.mark.parametrize("seed", [2, 3])

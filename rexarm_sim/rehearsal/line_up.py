@@ -162,8 +162,9 @@ class LineEmUp(Policy):
 
     def _placed(self, seen: list[Detection]) -> dict[int, Detection]:
         """Slots holding their block, alone on the board, within PLACE_TOL_M of the line and
-        ALONG_TOL_M of the slot's centre, no more than MAX_GAP_M from a placed neighbour (of two
-        too far apart, the outer one does not count: it is the one placed again)."""
+        ALONG_TOL_M of the slot's centre, no more than MAX_GAP_M from a placed neighbour: pairs
+        are checked from the middle out, and of a pair too far apart the outer block does not
+        count (of the middle pair, the one further off its slot); it is placed again."""
         out, off = {}, {}
         for i, colour in enumerate(self.order):
             d = self._occupant(seen, i)
@@ -173,20 +174,28 @@ class LineEmUp(Policy):
                 if across < PLACE_TOL_M and off[i] < ALONG_TOL_M:
                     out[i] = d
         mid = (self.line.n - 1) / 2
-        for i in sorted(range(self.line.n - 1), key=lambda i: abs(i + 0.5 - mid)):  # from the middle out
+        for i in sorted(range(self.line.n - 1), key=lambda i: abs(i + 0.5 - mid)):
             if i in out and i + 1 in out:
                 gap = self.line.along_across(out[i + 1].xyz_m)[0] - self.line.along_across(out[i].xyz_m)[0] - BLOCK_SIZE_M
                 if gap > MAX_GAP_M:
-                    del out[i if i < mid else i + 1]
+                    middle = abs(i + 0.5 - mid) < 0.5
+                    del out[(i if off[i] > off[i + 1] else i + 1) if middle else (i if i < mid else i + 1)]
         return out
 
+    def _inner(self, i: int) -> int:
+        """The neighbour of slot i towards the line's middle (of the middle two, each other)."""
+        mid = (self.line.n - 1) / 2
+        return i + 1 if i < mid else i - 1
+
     def _target(self, i: int, placed: dict[int, Detection]) -> np.ndarray:
-        """Where slot i's block goes: on the line, a pitch from the placed neighbours (their
-        mean), else at the slot's centre."""
-        alongs = [self.line.along_across(placed[j].xyz_m)[0] + (i - j) * self.line.pitch_m for j in (i - 1, i + 1) if j in placed]
-        if not alongs:
+        """Where slot i's block goes: on the line, a pitch from its inner neighbour where that is
+        placed, else from its outer one, else at the slot's centre."""
+        inner = self._inner(i)
+        outer = 2 * i - inner
+        j = inner if inner in placed else outer if outer in placed else None
+        if j is None:
             return self.line.slot(i)
-        xy = self.line.centre_m + float(np.mean(alongs)) * self.line.dir_xy
+        xy = self.line.centre_m + (self.line.along_across(placed[j].xyz_m)[0] + (i - j) * self.line.pitch_m) * self.line.dir_xy
         return np.array([xy[0], xy[1], 0.0])
 
     def _slot_clear(self, loose: list[Detection], i: int, moving: Detection) -> bool:
@@ -206,8 +215,7 @@ class LineEmUp(Policy):
     def _inner_free(self, placed: dict[int, Detection], i: int) -> bool:
         """Slot i's neighbour towards the line's middle is empty, or i is a middle slot (a
         block landing near an end swings towards the middle, on to that neighbour)."""
-        mid = (self.line.n - 1) / 2
-        return abs(i - mid) < 1 or (i + 1 if i < mid else i - 1) not in placed
+        return abs(i - (self.line.n - 1) / 2) < 1 or self._inner(i) not in placed
 
     def _across(self, closing_rad: float) -> bool:
         """Is a closing axis at this angle across the line (nearer its normal than its direction)?"""
