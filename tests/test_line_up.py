@@ -76,12 +76,11 @@ def test_blocks_in_each_others_slots_are_moved_aside_off_the_line():
     pol = _policy_with_line()
     ln = pol.line
     seen = [_det("yellow", *ln.slot(4)[:2]), _det("green", *ln.slot(3)[:2]), _det("black", 0.0, -0.2)]
+    act = pol.next_action(seen)  # a block that can go straight to its slot goes first
+    assert act.block.colour == "black" and np.allclose(act.place_bottom_m, ln.slot(0))
+    seen[2] = _det("black", *ln.slot(0)[:2], yaw_deg=math.degrees(ln.yaw_rad))
+    assert pol.verify(act, seen)
     act = pol.next_action(seen)
-    if act.block.colour == "black":  # black to its own slot first is fine too; then the pair
-        seen = [seen[0], seen[1], _det("black", *ln.slot(0)[:2], yaw_deg=math.degrees(ln.yaw_rad))]
-        pol.verify(act, seen)
-        pol.completed(act, seen)
-        act = pol.next_action(seen)
     assert act.block.colour in ("yellow", "green") and "aside" in act.label
     _, off = ln.along_across(act.place_bottom_m)
     assert off > CORRIDOR_HALF_M
