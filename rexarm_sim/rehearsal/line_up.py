@@ -131,6 +131,11 @@ def _blind(plan: PickPlacePlan) -> bool:
     return [w.name for w in plan.waypoints[:2]] == ["C0", "C2"]
 
 
+def _same(a: Detection, b: Detection) -> bool:
+    """Is b the block a (b may be a aimed at a few mm or degrees off)?"""
+    return a.colour == b.colour and float(np.hypot(*(a.xyz_m[:2] - b.xyz_m[:2]))) < _SAME_PLACE_M
+
+
 def _nearer_base(d: Detection, by_m: float) -> Detection:
     if by_m == 0.0:
         return d
@@ -202,13 +207,13 @@ class LineEmUp(Policy):
         """No block but the moving one (and those placed in their slots) within a block's
         diagonal of slot i's centre."""
         c = self.line.slot(i)[:2]
-        return all(d is moving or np.hypot(*(d.xyz_m[:2] - c)) >= BLOCK_SIZE_M * math.sqrt(2) for d in loose)
+        return all(_same(d, moving) or np.hypot(*(d.xyz_m[:2] - c)) >= BLOCK_SIZE_M * math.sqrt(2) for d in loose)
 
     def _boards_clear(self, seen: list[Detection], xy: np.ndarray, moving: Detection) -> bool:
         """No block but the moving one where open boards closing along the line at xy would come down."""
         for d in seen:
             v = d.xyz_m[:2] - xy[:2]
-            if d is not moving and abs(float(v @ self.line.normal_xy)) < BLOCK_SIZE_M and abs(float(v @ self.line.dir_xy)) < BLOCK_SIZE_M + 0.02:
+            if not _same(d, moving) and abs(float(v @ self.line.normal_xy)) < BLOCK_SIZE_M and abs(float(v @ self.line.dir_xy)) < BLOCK_SIZE_M + 0.02:
                 return False
         return True
 
@@ -323,7 +328,7 @@ class LineEmUp(Policy):
                 except PlanningError:
                     continue
                 there = Detection(d.colour, spot + [0.0, 0.0, BLOCK_SIZE_M], p1.place_yaw_rad, 0, d.confidence, d.pixel, d.area_ratio)
-                after = [there if o is d else o for o in seen]
+                after = [there if _same(o, d) else o for o in seen]
                 try:
                     p2 = _plan(PickPlace(there, act.place_bottom_m, act.place_yaw_rad), self, after)
                 except PlanningError:
@@ -360,7 +365,7 @@ class LineEmUp(Policy):
     def obstacles(self, seen: list[Detection], moving: Detection) -> list[Obstacle]:
         """Every block seen but the moving one (which may be aimed at a few mm off its detection)."""
         return [Obstacle(float(d.xyz_m[0]), float(d.xyz_m[1]), float(d.xyz_m[2])) for d in seen
-                if not (d.colour == moving.colour and np.hypot(*(d.xyz_m[:2] - moving.xyz_m[:2])) < _SAME_PLACE_M)]
+                if not _same(d, moving)]
 
     def _remember(self, act: PickPlace, kind: str) -> PickPlace:
         self._kind = {id(act): kind}
