@@ -1,0 +1,386 @@
+"""Event 3, line 'em up (REFERENCE.md 6.3): the eight blocks in colour order on one straight line.
+
+The line is chosen once, from the first look: a chord of the board 115-125 mm from the base
+(every slot within 200 mm, where straight-down grasps reach, and clear of the patch by the base
+that the arm at home hides from the camera), turned to where the fewest blocks stand in its way.
+Slots are a block side plus a small gap apart, each block placed square to the line; a block
+goes a pitch from the placed neighbours it lands next to, so their gaps stay even.
+
+Slots fill in whatever order the blocks come free: a block on top of a column goes straight to
+its slot, outer slots before their inner neighbours (a block landing far out swings towards the
+base, which near the ends is towards the middle). The open gripper boards stand 7-15 mm beyond
+the block's faces along the closing axis, so no grasp in the line may close along it next to a
+neighbour: a block whose place grasp would goes to a free spot first, turned so that its next
+grasp closes across the line, and a pick in the line is aimed a few degrees off the block's yaw
+to tip the planner's choice across. Blocks standing in the line's way are moved aside first.
+The planner's choices are read from its own plan for each candidate move, made from home as
+the state machine makes it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..control.state_machine import NeedAnotherLook, PickPlace, Policy
+from ..errors import PlanningError
+from ..perception.detect import Detection
+from ..planning.pick_place import HOME_Q, Obstacle, PickPlacePlan, plan_pick_place
+from ..workcell import BLOCK_SIZE_M, COLOUR_NAMES
+from .policies import free_spots
+from .types import Briefing
+
+__all__ = ["Line", "LineEmUp", "choose_line", "ORDER", "GAP_M", "PLACE_TOL_M", "ALONG_TOL_M", "MAX_GAP_M", "CORRIDOR_HALF_M"]
+
+#: The handout's order along the line: black, red, orange, yellow, green, blue, violet, pink.
+ORDER = COLOUR_NAMES
+#: Gap between neighbours' faces [m]: the handout allows 10 mm. Far out, a landing block swings
+#: a few mm towards the base (the stretched arm sags), which is along the line near its ends.
+GAP_M = 0.006
+#: Distances of the line from the base tried, and the directions of its normal [m, rad].
+LINE_DIST_M = (0.115, 0.12, 0.125)
+LINE_NORMALS_RAD = tuple(np.radians(np.arange(0.0, 360.0, 5.0)))
+#: The corridor kept free around the line: half its width (the open boards reach 34 mm from a
+#: held block's centre, plus half a turned block beside them) and how far past the end slots [m].
+CORRIDOR_HALF_M = 0.062
+CORRIDOR_END_M = 0.045
+#: A block this close (xy) to a slot stands on it; it counts as placed within PLACE_TOL_M of the
+#: line and ALONG_TOL_M of its slot (its neighbours go a pitch from where it is) [m].
+ON_SLOT_M = 0.025
+PLACE_TOL_M = 0.005
+ALONG_TOL_M = 0.010
+#: Neighbours' faces further apart than this are not both placed: the handout allows 10 mm, and
+#: a dark or turned block is seen up to ~3 mm off [m].
+MAX_GAP_M = 0.008
+#: A detection this close (xy) to an aside spot is the block put there [m].
+ON_SPOT_M = 0.025
+#: Aside spots: rings a straight-down grasp reaches [m].
+ASIDE_RADII_M = (0.13, 0.155, 0.18)
+#: A pick the planner would reach only by its last resort, a transit from home straight to the
+#: pre-grasp pose that nothing checks for sweeps (far out, on a tall stack), swings the open hand
+#: into the stack. Aimed this much nearer the base, the same pick gets a checked approach [m].
+PICK_SHIFTS_M = (0.0, 0.004, 0.008)
+#: A block in the line whose pick would close along it (the planner's choice, by least joint
+#: motion) is aimed at these few degrees off its yaw, which tips the choice across the line; the
+#: closing boards turn the block square to them [rad].
+PICK_YAW_NUDGES_RAD = tuple(np.radians((4.0, -4.0, 8.0, -8.0)))
+#: A detection this close (xy) to a move's aim is the block it moves [m].
+_SAME_PLACE_M = 0.015
+#: Yaws tried for a block set down to be re-grasped across the line [rad].
+TURN_YAWS_RAD = tuple(np.radians((0.0, 45.0, 22.5, 67.5)))
+
+
+@dataclass(frozen=True)
+class Line:
+    """Slots along a straight line: the middle (x, y), the unit direction from slot 0 on, the
+    slot count and the pitch between centres [m]."""
+
+    centre_m: np.ndarray
+    dir_xy: np.ndarray
+    n: int = len(ORDER)
+    pitch_m: float = BLOCK_SIZE_M + GAP_M
+
+    @property
+    def normal_xy(self) -> np.ndarray:
+        return np.array([-self.dir_xy[1], self.dir_xy[0]])
+
+    @property
+    def yaw_rad(self) -> float:
+        """A block square to the line has this yaw (modulo 90 deg)."""
+        return math.atan2(self.dir_xy[1], self.dir_xy[0]) % (math.pi / 2)
+
+    def slot(self, i: int) -> np.ndarray:
+        """Bottom-face centre of slot i on the board [m]."""
+        xy = self.centre_m + (i - (self.n - 1) / 2) * self.pitch_m * self.dir_xy
+        return np.array([xy[0], xy[1], 0.0])
+
+    def slots(self) -> list[np.ndarray]:
+        return [self.slot(i) for i in range(self.n)]
+
+    def along_across(self, xy: np.ndarray) -> tuple[float, float]:
+        """Position of xy along the line (0 = its middle) and its distance from it [m]."""
+        v = np.asarray(xy[:2], float) - self.centre_m
+        return float(v @ self.dir_xy), abs(float(v @ self.normal_xy))
+
+    def in_corridor(self, xy: np.ndarray) -> bool:
+        s, off = self.along_across(xy)
+        end = (self.n - 1) / 2 * self.pitch_m + CORRIDOR_END_M
+        return off < CORRIDOR_HALF_M and abs(s) < end
+
+
+def choose_line(seen: list[Detection], n: int = len(ORDER)) -> Line:
+    """The line in the way of the fewest blocks (counted by column height: each must be moved
+    aside), then nearest the base; slot 0 at the end turned clockwise seen from above."""
+    def cost(line: Line) -> tuple[int, int]:
+        in_way = sum(d.level + 1 for d in seen if line.in_corridor(d.xyz_m))
+        near = sum(1 for d in seen if line.along_across(d.xyz_m)[1] < 2 * CORRIDOR_HALF_M)
+        return in_way, near
+
+    lines = []
+    for d_m in LINE_DIST_M:  # nearest the base first: min keeps the first of equal costs
+        for th in LINE_NORMALS_RAD:
+            nrm = np.array([math.cos(th), math.sin(th)])
+            lines.append(Line(d_m * nrm, np.array([nrm[1], -nrm[0]]), n))
+    return min(lines, key=cost)
+
+
+def _blind(plan: PickPlacePlan) -> bool:
+    """Does the plan enter its pick by the planner's unchecked transit (home, then the pre-grasp)?"""
+    return [w.name for w in plan.waypoints[:2]] == ["C0", "C2"]
+
+
+def _same(a: Detection, b: Detection) -> bool:
+    """Is b the block a (b may be a aimed at a few mm or degrees off)?"""
+    return a.colour == b.colour and float(np.hypot(*(a.xyz_m[:2] - b.xyz_m[:2]))) < _SAME_PLACE_M
+
+
+def _nearer_base(d: Detection, by_m: float) -> Detection:
+    if by_m == 0.0:
+        return d
+    xy = d.xyz_m[:2]
+    return replace(d, xyz_m=np.array([*(xy * (1.0 - by_m / float(np.hypot(*xy)))), d.xyz_m[2]]))
+
+
+def _plan(action: PickPlace, policy: Policy, seen: list[Detection]) -> PickPlacePlan:
+    """The plan the state machine will make for ``action`` (it plans from home)."""
+    return plan_pick_place(
+        action.block.xyz_m - [0.0, 0.0, BLOCK_SIZE_M / 2], action.block.yaw_rad, action.place_bottom_m, HOME_Q,
+        place_yaw_rad=action.place_yaw_rad, obstacles=policy.obstacles(seen, action.block),
+        regrasp_spots=policy.regrasp_spots(seen),
+    )
+
+
+class LineEmUp(Policy):
+    """Event 3: black, red, orange, yellow, green, blue, violet, pink along one line."""
+
+    def __init__(self, briefing: Briefing | None = None, order: tuple[str, ...] = ORDER) -> None:
+        self.order = tuple(order)
+        self.line: Line | None = None
+        self._kind: dict[int, str] = {}  # id(action) -> "slot" / "aside"
+
+    # --- what is where ----------------------------------------------------------------------
+    def _occupant(self, seen: list[Detection], i: int) -> Detection | None:
+        here = [d for d in seen if np.hypot(*(d.xyz_m[:2] - self.line.slot(i)[:2])) < ON_SLOT_M]
+        return max(here, key=lambda d: d.xyz_m[2]) if here else None
+
+    def _placed(self, seen: list[Detection]) -> dict[int, Detection]:
+        """Slots holding their block, alone on the board, within PLACE_TOL_M of the line and
+        ALONG_TOL_M of the slot's centre, no more than MAX_GAP_M from a placed neighbour: pairs
+        are checked from the middle out, and of a pair too far apart the outer block does not
+        count (of the middle pair, the one further off its slot); it is placed again."""
+        out, off = {}, {}
+        for i, colour in enumerate(self.order):
+            d = self._occupant(seen, i)
+            if d is not None and d.colour == colour and d.level == 0:
+                along, across = self.line.along_across(d.xyz_m)
+                off[i] = abs(along - self.line.along_across(self.line.slot(i))[0])
+                if across < PLACE_TOL_M and off[i] < ALONG_TOL_M:
+                    out[i] = d
+        mid = (self.line.n - 1) / 2
+        for i in sorted(range(self.line.n - 1), key=lambda i: abs(i + 0.5 - mid)):
+            if i in out and i + 1 in out:
+                gap = self.line.along_across(out[i + 1].xyz_m)[0] - self.line.along_across(out[i].xyz_m)[0] - BLOCK_SIZE_M
+                if gap > MAX_GAP_M:
+                    middle = abs(i + 0.5 - mid) < 0.5
+                    del out[(i if off[i] > off[i + 1] else i + 1) if middle else (i if i < mid else i + 1)]
+        return out
+
+    def _inner(self, i: int) -> int:
+        """The neighbour of slot i towards the line's middle (of the middle two, each other)."""
+        mid = (self.line.n - 1) / 2
+        return i + 1 if i < mid else i - 1
+
+    def _target(self, i: int, placed: dict[int, Detection]) -> np.ndarray:
+        """Where slot i's block goes: on the line, a pitch from its inner neighbour where that is
+        placed, else from its outer one, else at the slot's centre."""
+        inner = self._inner(i)
+        outer = 2 * i - inner
+        j = inner if inner in placed else outer if outer in placed else None
+        if j is None:
+            return self.line.slot(i)
+        xy = self.line.centre_m + (self.line.along_across(placed[j].xyz_m)[0] + (i - j) * self.line.pitch_m) * self.line.dir_xy
+        return np.array([xy[0], xy[1], 0.0])
+
+    def _slot_clear(self, loose: list[Detection], i: int, moving: Detection) -> bool:
+        """No block but the moving one (and those placed in their slots) within a block's
+        diagonal of slot i's centre."""
+        c = self.line.slot(i)[:2]
+        return all(_same(d, moving) or np.hypot(*(d.xyz_m[:2] - c)) >= BLOCK_SIZE_M * math.sqrt(2) for d in loose)
+
+    def _boards_clear(self, seen: list[Detection], xy: np.ndarray, moving: Detection) -> bool:
+        """No block but the moving one where open boards closing along the line at xy would come down."""
+        for d in seen:
+            v = d.xyz_m[:2] - xy[:2]
+            if not _same(d, moving) and abs(float(v @ self.line.normal_xy)) < BLOCK_SIZE_M and abs(float(v @ self.line.dir_xy)) < BLOCK_SIZE_M + 0.02:
+                return False
+        return True
+
+    def _inner_free(self, placed: dict[int, Detection], i: int) -> bool:
+        """Slot i's neighbour towards the line's middle is empty, or i is a middle slot (a
+        block landing near an end swings towards the middle, on to that neighbour)."""
+        return abs(i - (self.line.n - 1) / 2) < 1 or self._inner(i) not in placed
+
+    def _across(self, closing_rad: float) -> bool:
+        """Is a closing axis at this angle across the line (nearer its normal than its direction)?"""
+        c = closing_rad
+        return abs(math.cos(c) * self.line.dir_xy[0] + math.sin(c) * self.line.dir_xy[1]) < math.cos(math.radians(45))
+
+    # --- the policy ---------------------------------------------------------------------------
+    def next_action(self, seen: list[Detection], final: bool = False) -> PickPlace | None:
+        if self.line is None:
+            self.line = choose_line(seen, len(self.order))
+        placed = self._placed(seen)
+        if len(placed) == len(self.order):
+            return None
+        done = {id(d) for d in placed.values()}
+        loose = [d for d in seen if id(d) not in done]
+        fits, turn = self._slot_moves(seen, placed, loose)
+        in_way = sorted((d for d in loose if self.line.in_corridor(d.xyz_m)), key=lambda d: -d.level)
+        stacked = sorted((d for d in loose if d.level > 0), key=lambda d: -d.level)
+        for safe in (True, False):
+            # A block free on top goes straight to its slot; first where its inner neighbour
+            # is not there yet (it would land on it), outer slots first.
+            for s, act in fits:
+                if s == safe:
+                    return self._remember(act, "slot")
+            # Blocks standing in the line's way go aside.
+            if safe:
+                for d in in_way:
+                    act = self._aside(d, seen)
+                    if act is not None:
+                        return act
+            # A block that would land closing along the line, next to a neighbour: set it down
+            # turned, so that it is grasped across the line next time.
+            for s, act in turn:
+                if s == safe:
+                    turned = self._turn(act, seen)
+                    if turned is not None:
+                        return turned
+        # Uncover: the top of the highest column goes aside.
+        for d in stacked:
+            act = self._aside(d, seen)
+            if act is not None:
+                return act
+        # A block in the line that open boards cannot reach between its neighbours: a
+        # neighbour goes aside (it is placed again later).
+        for d in in_way:
+            for nb in placed.values():
+                if not self._boards_clear([nb], d.xyz_m, d):
+                    act = self._aside(nb, seen)
+                    if act is not None:
+                        return act
+        missing = [c for i, c in enumerate(self.order) if i not in placed and all(d.colour != c for d in loose)]
+        if missing and not final:
+            raise NeedAnotherLook(f"{', '.join(missing)} not in view")
+        raise PlanningError(
+            f"{len(placed)} of {len(self.order)} blocks in the line and no move left"
+            + (f" ({', '.join(missing)} nowhere to be seen)" if missing else "")
+        )
+
+    def _slot_moves(self, seen: list[Detection], placed: dict[int, Detection], loose: list[Detection]
+                    ) -> tuple[list[tuple[bool, PickPlace]], list[tuple[bool, PickPlace]]]:
+        """Moves of loose blocks to their slots, as (safe, move): those that can land now and
+        those that must be set down turned first; safe when the slot's inner neighbour is not
+        there yet. Outer slots first."""
+        fits, turn = [], []
+        for d in loose:
+            i = self.order.index(d.colour) if d.colour in self.order else -1
+            if i < 0 or i in placed or not self._slot_clear(loose, i, d):
+                continue
+            try:
+                act, plan = self._planned(PickPlace(d, self._target(i, placed), self.line.yaw_rad, f"{d.colour} to slot {i}"), seen)
+            except PlanningError:
+                continue
+            ok = self._across(plan.place.closing_rad) or self._boards_clear(seen, act.place_bottom_m, d)
+            (fits if ok else turn).append((self._inner_free(placed, i), act))
+        mid = (len(self.order) - 1) / 2
+        for moves in (fits, turn):
+            moves.sort(key=lambda m: (not m[0], -abs(self.order.index(m[1].block.colour) - mid)))
+        return fits, turn
+
+    def _spots(self, seen: list[Detection], near: np.ndarray) -> list[np.ndarray]:
+        spots = [p for p in free_spots(seen, self.line.slots(), radii=ASIDE_RADII_M) if not self.line.in_corridor(p)]
+        return sorted(spots, key=lambda p: float(np.hypot(*(p[:2] - near[:2]))))
+
+    def _aside(self, d: Detection, seen: list[Detection]) -> PickPlace | None:
+        """A move of d to the nearest free spot off the line that can be planned, or None."""
+        for spot in self._spots(seen, d.xyz_m)[:6]:
+            try:
+                act, _ = self._planned(PickPlace(d, spot, None, f"{d.colour} aside to ({spot[0] * 1e3:.0f}, {spot[1] * 1e3:.0f}) mm"), seen)
+            except PlanningError:
+                continue
+            return self._remember(act, "aside")
+        return None
+
+    def _turn(self, act: PickPlace, seen: list[Detection]) -> PickPlace | None:
+        """A move to a free spot, at a yaw from which the block's move to its slot closes across
+        the line; None when no tried spot and yaw does."""
+        d = act.block
+        for spot in self._spots(seen, d.xyz_m)[:4]:
+            for dyaw in TURN_YAWS_RAD:
+                yaw = (self.line.yaw_rad + dyaw) % (math.pi / 2)
+                first = PickPlace(d, spot, yaw, f"{d.colour} set down turned at ({spot[0] * 1e3:.0f}, {spot[1] * 1e3:.0f}) mm "
+                                  "to be grasped across the line")
+                try:
+                    first, p1 = self._planned(first, seen)
+                except PlanningError:
+                    continue
+                there = Detection(d.colour, spot + [0.0, 0.0, BLOCK_SIZE_M], p1.place_yaw_rad, 0, d.confidence, d.pixel, d.area_ratio)
+                after = [there if _same(o, d) else o for o in seen]
+                try:
+                    p2 = _plan(PickPlace(there, act.place_bottom_m, act.place_yaw_rad), self, after)
+                except PlanningError:
+                    continue
+                if self._across(p2.place.closing_rad):
+                    return self._remember(first, "aside")
+        return None
+
+    def _planned(self, act: PickPlace, seen: list[Detection]) -> tuple[PickPlace, PickPlacePlan]:
+        """The move and its plan, its pick aimed nearer the base where that avoids a blind
+        approach (PICK_SHIFTS_M) and off the block's yaw where the open boards would otherwise
+        come down on a neighbour (PICK_YAW_NUDGES_RAD); raises PlanningError when no aim works."""
+        d = act.block
+        aims = [(shift, 0.0) for shift in PICK_SHIFTS_M]
+        boards_free = self._boards_clear(seen, d.xyz_m, d)
+        if not boards_free:
+            aims += [(0.0, dyaw) for dyaw in PICK_YAW_NUDGES_RAD]
+        fallback: tuple[PickPlace, PickPlacePlan] | None = None
+        for shift, dyaw in aims:
+            aimed = replace(act, block=replace(_nearer_base(d, shift), yaw_rad=(d.yaw_rad + dyaw) % (math.pi / 2)))
+            try:
+                plan = _plan(aimed, self, seen)
+            except PlanningError:
+                continue
+            if not (boards_free or self._across(plan.pick.closing_rad)):
+                continue  # the open boards would come down on a neighbour in the line
+            if not _blind(plan):
+                return aimed, plan
+            fallback = fallback or (aimed, plan)
+        if fallback is None:
+            raise PlanningError(f"no plan picks the {d.colour} block")
+        return fallback
+
+    def obstacles(self, seen: list[Detection], moving: Detection) -> list[Obstacle]:
+        """Every block seen but the moving one (which may be aimed at a few mm off its detection)."""
+        return [Obstacle(float(d.xyz_m[0]), float(d.xyz_m[1]), float(d.xyz_m[2])) for d in seen
+                if not _same(d, moving)]
+
+    def _remember(self, act: PickPlace, kind: str) -> PickPlace:
+        self._kind = {id(act): kind}
+        return act
+
+
+    def verify(self, action: PickPlace, seen: list[Detection]) -> bool:
+        target = action.place_bottom_m[:2]
+        here = [d for d in seen if np.hypot(*(d.xyz_m[:2] - target)) < ON_SPOT_M]
+        top = max(here, key=lambda d: d.xyz_m[2]) if here else None
+        if top is None or top.colour != action.block.colour or top.level != 0:
+            return False
+        if self._kind.get(id(action)) == "slot":
+            return self.order.index(top.colour) in self._placed(seen)
+        return True
+
+    def regrasp_spots(self, seen: list[Detection]) -> list[np.ndarray]:
+        return self._spots(seen, np.zeros(3)) if self.line is not None else []
