@@ -26,8 +26,9 @@ from ..planning.pick_place import HOME_Q, Obstacle, PickPlacePlan, Waypoint, pla
 from ..workcell import BLOCK_SIZE_M
 from .follow import Aborted
 from .skills import GraspMissed, go_home, resync, retreat_up, run_waypoints, split_plan
+from .slide import Slide, Slider
 
-__all__ = ["State", "Transition", "PickPlace", "Policy", "StateMachine", "Outcome", "NeedAnotherLook", "FRAME_PERIOD_S"]
+__all__ = ["State", "Transition", "PickPlace", "Slide", "Policy", "StateMachine", "Outcome", "NeedAnotherLook", "FRAME_PERIOD_S"]
 
 #: Kinect v1 frame period [s] (30 Hz).
 FRAME_PERIOD_S = 1.0 / 30.0
@@ -86,12 +87,12 @@ class Policy(ABC):
     """What an event wants done next, from what the camera sees."""
 
     @abstractmethod
-    def next_action(self, seen: list[Detection], final: bool = False) -> PickPlace | None:
-        """The next move, or None when the event is complete. May raise NeedAnotherLook when
+    def next_action(self, seen: list[Detection], final: bool = False) -> PickPlace | Slide | None:
+        """The next move (a pick-and-place, or a slide along the board), or None when the event is complete. May raise NeedAnotherLook when
         blocks it expects are missing (not when ``final``: then it fails with PlanningError)."""
 
     @abstractmethod
-    def verify(self, action: PickPlace, seen: list[Detection]) -> bool:
+    def verify(self, action: PickPlace | Slide, seen: list[Detection]) -> bool:
         """Did the last move end as intended?"""
 
     def obstacles(self, seen: list[Detection], moving: Detection) -> list[Obstacle]:
@@ -129,6 +130,7 @@ class StateMachine:
         on_grasp: Callable[[PickPlace], None] | None = None,
         on_frames: Callable[[list], None] | None = None,
         step_hook: Callable[[], None] | None = None,
+        on_slide_sample: Callable[[float, np.ndarray], None] | None = None,
     ) -> None:
         self.arm, self.camera, self.detector, self.policy = arm, camera, detector, policy
         self.time_limit_s = time_limit_s
@@ -136,6 +138,7 @@ class StateMachine:
         self.on_transition, self.on_detections, self.on_grasp = on_transition, on_detections, on_grasp
         self.step_hook = step_hook  # called before every trajectory sample and between states
         self.on_frames = on_frames
+        self.on_slide_sample = on_slide_sample  # (t, (x, y)) of a sliding block, as the camera saw it
         self.state = State.IDLE
         self.outcome = Outcome(State.IDLE, "")
         self._estop_reason: str | None = None
@@ -176,7 +179,7 @@ class StateMachine:
     # --- the loop -------------------------------------------------------------------------
     def run(self) -> Outcome:
         seen: list[Detection] = []
-        action: PickPlace | None = None
+        action: PickPlace | Slide | None = None
         plan: PickPlacePlan | None = None
         q_cmd: np.ndarray | None = None
         self._go(State.CALIBRATE, "start")
@@ -206,6 +209,11 @@ class StateMachine:
                     if action is None:
                         self._go(State.DONE, "event complete")
                         break
+                    if isinstance(action, Slide):  # pick = the pusher against it, place = the slide
+                        slider = Slider(self.arm, action, lambda: self._perceive(at_home=False), self._stopping, self.on_slide_sample)
+                        self._go(State.PICK, f"{action.label} (pushed, a look every "
+                                 f"{slider.step_m * 1e3:.0f} mm)")
+                        continue
                     try:
                         plan = plan_pick_place(
                             action.block.xyz_m - [0.0, 0.0, BLOCK_SIZE_M / 2], action.block.yaw_rad, action.place_bottom_m,
@@ -219,6 +227,12 @@ class StateMachine:
                     self._go(State.PICK, f"{action.label} (pick tilt {np.degrees(plan.pick.tilt_rad):.0f} deg, "
                              f"place tilt {np.degrees(plan.place.tilt_rad):.0f} deg"
                              + (", via a re-grasp" if plan.regrasp_at is not None else "") + ")")
+                elif self.state is State.PICK and isinstance(action, Slide):
+                    q_cmd = slider.engage(q_cmd if q_cmd is not None else self.arm.feedback().positions_rad[:6])
+                    self._go(State.PLACE, f"pushing the {action.block.colour} block")
+                elif self.state is State.PLACE and isinstance(action, Slide):
+                    q_cmd = go_home(self.arm, slider.slide(q_cmd), abort=self._stopping)
+                    self._go(State.VERIFY, "slid")
                 elif self.state is State.PICK:
                     first, rest = split_plan(plan)
                     try:

@@ -122,10 +122,13 @@ def run_episode(
             recorder.set_time(tr.t_s)
             recorder.log_state(tr.old.value, tr.new.value, tr.reason)
 
+    def on_slide_sample(t: float, xy: np.ndarray) -> None:  # the camera's view of a sliding block
+        log.slid_path_m.append(np.asarray(xy, dtype=float).copy())
+
     machine = StateMachine(
         arm, cam, detector, policy, time_limit_s=time_limit_s, frames=frames,
         on_transition=on_transition, on_detections=on_detections, on_grasp=on_grasp,
-        on_frames=on_frames, step_hook=step_hook,
+        on_frames=on_frames, step_hook=step_hook, on_slide_sample=on_slide_sample,
     )
     wall0 = time.perf_counter()
     with arm, cam:

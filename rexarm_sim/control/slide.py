@@ -1,0 +1,383 @@
+"""Sliding a block (or a stack) along straight board lines by pushing it, watched by the camera.
+
+Why push and not grip: the path's corners are 283 mm from the base, and a cube square to the
+board axes can only be gripped with the closing axis on a face normal, so the approach can
+lean only perpendicular to that axis, never radially; at a corner that leaves the wrist
+centre ~7 mm past the arm's reach at every tilt. A push needs less: one flat board square
+against the block's trailing face. Two pushers cover a whole side of the square:
+
+- "cage": the block between the open boards, the trailing board's inner face on it; the tcp
+  sits 11 mm ahead of the block, which reaches the side's far-off start corner;
+- "heel": the gripper behind the block, the leading board's outer face on it; the tcp sits
+  53 mm behind, which reaches the side's end corner.
+
+Either way the tool leans away from the base, perpendicular to the push, and keeps its world
+orientation for the whole stroke (tcp lines, trajectory.plan_line), its boards a few mm above
+the board: the block is never lifted and the board square on its face keeps it from turning;
+a stack rides on its bottom block, pushed low. The hand stays beside the block, so the camera
+sees its top all along: the slide goes in steps of at most STEP_M with a look after each, and
+the block's camera position is the path sample (and where the next step starts from).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..arm.base import Arm
+from ..errors import PlanningError, UnreachableError
+from ..kinematics import fk, ik, wrap_angle
+from ..perception.detect import Detection
+from ..planning.grasps import BOARD_CLEARANCE_M, BOARD_HALF_M
+from ..planning.pick_place import Obstacle, _links_clear, _near_full_stretch, _transit
+from ..trajectory import Trajectory, plan_line
+from ..workcell import BLOCK_SIZE_M
+from .follow import follow
+from .skills import HOLD_ITERATIONS, HOLD_MAX_CORRECTION_RAD, HOLD_SPEED_RAD_S, HOLD_TOL_RAD, HOLD_WAIT_S, run_waypoints
+
+__all__ = [
+    "Slide", "Pusher", "PUSHERS", "Stroke", "Slider", "push_pose", "plan_stroke", "track", "STEP_M", "PUSH_M_S", "max_gap_m",
+]
+
+#: Longest push between two looks [m]: the scorer reads samples more than 40 mm apart as a
+#: lift, so a step plus the camera's error must stay well under that.
+STEP_M = 0.025
+#: Peak tcp speed of a push step [m/s]: a 25 mm step takes 0.6 s, peak acceleration
+#: 0.4 m/s^2, far below what the blocks' friction (0.6 g) holds a stack against.
+PUSH_M_S = 0.06
+#: A side's push stops this short of its end corner [m]: the corner counts within 20 mm, and
+#: the next side's first push (the block beyond the corner's 283 mm) is then within reach.
+CORNER_CUT_M = 0.008
+#: A stroke ends when the block is this close to its end along the push [m].
+ARRIVE_M = 0.003
+#: The pusher backs off this far from the block's face before each look [m].
+GAP_M = 0.004
+#: It comes down this far off the face, the first that is reachable (then closes the gap in the
+#: first step) [m]: coming down, the tool lags its line by a few mm.
+ENTRY_GAPS_M = (0.012, 0.008, GAP_M)
+#: The tool comes down to a stroke, and rises after it, from this high above its push height
+#: [m]. Straight down is free: the boards come down beside the block's faces across the push
+#: and the hand beside the block towards the base (lateral offset >= 0), never over it.
+ABOVE_M = 0.04
+#: Before each look the tool backs off GAP_M and moves this much further towards the base [m]:
+#: next to the block, the hand's plate (taller than a block) merges with its top in the depth
+#: image and the detector misses it.
+PEEK_M = 0.016
+#: Sideways correction per step, as a fraction of the step: the board's friction (1.0)
+#: carries the block with it, which brings a block drifting off the side's line back.
+STEER = 0.4
+#: A block seen further than this from where a step should have left it is not the one moved.
+TRACK_RADIUS_M = 0.030
+#: Speed of the moves into and out of a stroke, and down to it [m/s].
+ENTER_M_S = 0.10
+DOWN_M_S = 0.05
+#: How many looks in a row may miss the block before the slide gives up.
+MAX_MISSES = 2
+#: Board half-thickness and the card pad on the +x board (rexarm.xml): the boards' inner
+#: faces of the open gripper are at -30 mm and +26 mm along the tcp x axis, the outer faces
+#: at -34 and +34 mm.
+_OPEN_INNER_MINUS_M = 0.030
+_OUTER_PLUS_M = 0.034
+_H = BLOCK_SIZE_M / 2
+
+
+@dataclass(frozen=True)
+class Slide:
+    """Slide the column whose top is ``block`` through ``path_m`` ((x, y) of its centre [m],
+    the first point where it stands now) without lifting or turning it."""
+
+    block: Detection
+    path_m: tuple[tuple[float, float], ...]
+    label: str = ""
+
+
+@dataclass(frozen=True)
+class Pusher:
+    """A flat face of the open gripper square to the push: where the tcp sits along the push
+    direction from the block's centre, when that face touches the block's trailing face [m],
+    and the tool tilts from straight down it may use [rad], in order of preference (steep
+    tilts keep the hand low beside the block rather than over it)."""
+
+    name: str
+    tcp_ahead_m: float
+    tilts_rad: tuple[float, ...]
+
+
+_STEEP_FIRST = tuple(math.radians(a) for a in (75, 70, 65, 60, 55, 50, 45, 40, 35, 30))
+PUSHERS = {
+    # The cage's hand is right beside the block: below 50 deg it comes over its top.
+    "cage": Pusher("cage", _OPEN_INNER_MINUS_M - _H, _STEEP_FIRST[:6]),
+    "heel": Pusher("heel", -(_OUTER_PLUS_M + _H), _STEEP_FIRST),
+}
+
+#: Lateral offsets of the tcp towards the base [m] tried for a stroke, in order of preference.
+_LATERALS_M = (0.008, 0.014, 0.0)
+
+
+def _lean(xy: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """Horizontal unit vector perpendicular to the push d, pointing away from the base at xy."""
+    n = np.array([-d[1], d[0], 0.0])
+    return n if n[:2] @ xy >= 0 else -n
+
+
+def push_height_m(tilt_rad: float) -> float:
+    """tcp height with the tilted boards' lowest corner BOARD_CLEARANCE_M above the board."""
+    return BOARD_CLEARANCE_M + BOARD_HALF_M * (math.cos(tilt_rad) + math.sin(tilt_rad))
+
+
+def push_pose(block_xy: np.ndarray, d: np.ndarray, pusher: Pusher, tilt_rad: float, lateral_m: float,
+              lean: np.ndarray | None = None) -> np.ndarray:
+    """T_world_tcp with the pusher's face on the trailing face of the block centred at
+    block_xy, pushing along the horizontal unit vector d: closing axis along d, approach tilted
+    by tilt_rad from straight down towards ``lean`` (default: away from the base), the tcp
+    lateral_m towards the base from the block's centre line."""
+    d3 = np.array([d[0], d[1], 0.0])
+    n = _lean(np.asarray(block_xy), d) if lean is None else lean
+    z = math.sin(tilt_rad) * n - math.cos(tilt_rad) * np.array([0.0, 0.0, 1.0])
+    T = np.eye(4)
+    T[:3, 0], T[:3, 1], T[:3, 2] = d3, np.cross(z, d3), z
+    T[:3, 3] = np.r_[block_xy, 0.0] + pusher.tcp_ahead_m * d3 - lateral_m * n + [0.0, 0.0, push_height_m(tilt_rad)]
+    return T
+
+
+#: Largest joint change between neighbouring poses of one stroke [rad]: more is another IK
+#: branch, which the arm would swing to through the block.
+_BRANCH_JUMP_RAD = math.radians(25.0)
+
+
+def _solve(T: np.ndarray, q_ref: np.ndarray, same_branch: bool = True, margin: bool = True) -> np.ndarray | None:
+    """IK nearest q_ref (on its branch, when same_branch), reachable (with the planner's margin
+    for sag, when margin: a pose held still, its sag measured, needs none), links clear."""
+    if margin and _near_full_stretch(T):
+        return None
+    try:
+        q = ik(T, q_ref)[0]
+    except UnreachableError:
+        return None
+    if same_branch and np.max(np.abs(wrap_angle(q - q_ref))) > _BRANCH_JUMP_RAD:
+        return None
+    return q if _links_clear(q) else None
+
+
+@dataclass(frozen=True)
+class Stroke:
+    """One push: pusher, tool tilt [rad] and lateral offset [m], direction d, where the block's
+    centre should end (x, y) [m], and the IK of the raised sideways entry."""
+
+    pusher: Pusher
+    tilt_rad: float
+    lateral_m: float
+    d: np.ndarray
+    lean: np.ndarray
+    end_xy: np.ndarray
+    q_entry: np.ndarray
+    gap_m: float = GAP_M
+
+    def pose(self, xy: np.ndarray, up_m: float = 0.0, side_m: float = 0.0) -> np.ndarray:
+        """The tool on the block at xy, raised by up_m, moved side_m further towards the base."""
+        T = push_pose(xy, self.d, self.pusher, self.tilt_rad, self.lateral_m + side_m, self.lean)
+        T[2, 3] += up_m
+        return T
+
+
+def plan_stroke(start_xy: np.ndarray, end_xy: np.ndarray, sample_m: float = 0.01) -> Stroke | None:
+    """The stroke that pushes the block from start_xy furthest towards end_xy on one IK branch
+    (the arm facing the block: reaching over its back the wrist servos sag several degrees):
+    over both pushers and every tilt and lateral offset, each sample of the stroke, the way up
+    from it and the look aside reachable with the links clear of the board. None when none
+    moves it at all."""
+    q_ref = np.array([math.atan2(start_xy[1], start_xy[0]), 0.0, 0.0, 0.0, 0.0, 0.0])
+    span = float(np.linalg.norm(end_xy - start_xy))
+    d = (end_xy - start_xy) / span
+    lean = _lean((start_xy + end_xy) / 2, d)
+    n = max(1, int(math.ceil(span / sample_m)))
+    best: Stroke | None = None
+    for pusher in PUSHERS.values():
+        for tilt in pusher.tilts_rad:
+            for lat in _LATERALS_M:
+                st = Stroke(pusher, tilt, lat, d, lean, end_xy, np.zeros(6))
+                for gap in ENTRY_GAPS_M:  # the entry: straight down to gap off the block
+                    q_entry = _solve(st.pose(start_xy - gap * d, up_m=ABOVE_M), q_ref, same_branch=False)
+                    q = None if q_entry is None else _solve(st.pose(start_xy - gap * d), q_entry, margin=False)
+                    if q is not None:
+                        break
+                else:
+                    continue
+                k = -1
+                while q is not None and k < n:
+                    at = start_xy + min(1.0, (k + 1) / n) * (end_xy - start_xy)
+                    q_next = _solve(st.pose(at), q)
+                    back = at - GAP_M * d
+                    if q_next is not None and any(_solve(T, q_next) is None for T in (
+                        st.pose(back, up_m=ABOVE_M),  # the way up
+                        st.pose(back, side_m=PEEK_M),  # aside to look
+                    )):
+                        q_next = None
+                    if q_next is not None:
+                        k += 1
+                    q = q_next
+                if k >= 1 and (best is None or k / n > float((best.end_xy - start_xy) @ d) / span + 1e-9):
+                    best = Stroke(pusher, tilt, lat, d, lean, start_xy + (k / n) * (end_xy - start_xy), q_entry, gap)
+                if best is not None and k == n:
+                    return best
+    return best
+
+
+def track(seen: Sequence[Detection], colour: str, level: int, expect_xy: np.ndarray,
+          radius_m: float = TRACK_RADIUS_M) -> Detection | None:
+    """The moved column's top among detections: its colour and level, nearest to where it is
+    expected and within radius_m of it; None when the camera does not see it there."""
+    same = [d for d in seen if d.colour == colour and d.level == level]
+    if not same:
+        return None
+    best = min(same, key=lambda d: float(np.hypot(*(d.xyz_m[:2] - expect_xy))))
+    return best if float(np.hypot(*(best.xyz_m[:2] - expect_xy))) <= radius_m else None
+
+
+def max_gap_m(samples: Sequence[np.ndarray]) -> float:
+    """Largest distance between consecutive (x, y) samples [m] (0 for fewer than two)."""
+    xy = np.asarray(samples, dtype=float).reshape(-1, 2)
+    return float(np.max(np.hypot(*np.diff(xy, axis=0).T))) if len(xy) > 1 else 0.0
+
+
+def _ik_near(T: np.ndarray, q_ref: np.ndarray) -> np.ndarray:
+    return ik(T, q_ref)[0]
+
+
+class Slider:
+    """Runs one Slide: strokes along the path's sides (a cage stroke to each side's point
+    nearest the base, then a heel stroke to its end), each entered sideways, pushed in steps
+    with a look after each, and left sideways. ``look`` returns the camera's detections with
+    the arm where it is; ``on_sample(t, xy)`` receives each camera position of the block."""
+
+    step_m = STEP_M
+
+    def __init__(self, arm: Arm, action: Slide, look: Callable[[], list[Detection]],
+                 abort: Callable[[], bool] | None = None,
+                 on_sample: Callable[[float, np.ndarray], None] | None = None) -> None:
+        if len(action.path_m) < 2:
+            raise PlanningError(f"{action.label or 'slide'}: a path needs at least two points, got {len(action.path_m)}")
+        self.arm, self.action, self.look, self.abort, self.on_sample = arm, action, look, abort, on_sample
+        self.xy = np.asarray(action.block.xyz_m[:2], dtype=float).copy()
+        self.samples: list[np.ndarray] = []
+
+    def engage(self, q_cmd: np.ndarray) -> np.ndarray:
+        """Bring the first stroke's pusher against the block (no grip, nothing lifted); returns
+        the last commanded configuration."""
+        self._sample()
+        self._side = 0
+        return self._enter(q_cmd)
+
+    def slide(self, q_cmd: np.ndarray) -> np.ndarray:
+        """Push along every side (the first stroke entered by engage()), a new stroke where the
+        last one's reach ends, leaving the last one sideways; returns the last commanded
+        configuration (the tool beside the block, clear of it, above the board)."""
+        q = q_cmd
+        while True:
+            q = self._push(q)
+            if self._side_done():
+                self._side += 1
+            if self._side == len(self.action.path_m) - 1:
+                return q
+            q = self._enter(q)
+
+    def _side_end(self, k: int) -> np.ndarray:
+        """Where side k's push ends: its end corner, short by CORNER_CUT_M unless it is the last."""
+        a, b = (np.asarray(p, dtype=float) for p in self.action.path_m[k : k + 2])
+        cut = CORNER_CUT_M if k + 2 < len(self.action.path_m) else 0.0
+        return b - cut * (b - a) / np.linalg.norm(b - a)
+
+    def _side_done(self) -> bool:
+        return float((self._side_end(self._side) - self.xy) @ self._stroke.d) <= ARRIVE_M
+
+    # --- one stroke ---------------------------------------------------------------------------
+    def _enter(self, q: np.ndarray) -> np.ndarray:
+        """Plan the next stroke from where the block is, transit to above its sideways entry,
+        come down, then move in until the pusher's face is GAP_M off the block's trailing face."""
+        a = np.asarray(self.action.path_m[self._side], dtype=float)
+        b = self._side_end(self._side)
+        d = (b - a) / np.linalg.norm(b - a)
+        st = plan_stroke(self.xy, self.xy + float((b - self.xy) @ d) * d)
+        if st is None:
+            raise PlanningError(
+                f"no push reaches the block at ({self.xy[0] * 1e3:.0f}, {self.xy[1] * 1e3:.0f}) mm "
+                f"towards ({b[0] * 1e3:.0f}, {b[1] * 1e3:.0f}) mm (tried the cage and the heel, tilts 30-75 deg)")
+        self._stroke = st
+        back = self.xy - st.gap_m * d
+        # The planner's transit: direct unless it would sweep the hand onto the column, else
+        # via a point above the entry (and home if need be).
+        column = Obstacle(float(self.xy[0]), float(self.xy[1]), float(self.action.block.xyz_m[2]))
+        q = run_waypoints(self.arm, _transit(q, st.q_entry, [column], False, "slide entry"), q_start=q,
+                          check_grasp=False, abort=self.abort)
+        self._bias = np.zeros(6)
+        self._hold(q)  # settle, and measure the sag, before coming down beside the block
+        q = self._line(q, st.pose(back), DOWN_M_S)
+        self._hold(q)
+        return q
+
+    def _push(self, q: np.ndarray) -> np.ndarray:
+        """Push in steps, looking after each, until the block is at the stroke's end; then back
+        off, leave sideways and rise."""
+        st = self._stroke
+        a = np.asarray(self.action.path_m[self._side], dtype=float)
+        n = np.array([-st.d[1], st.d[0]])
+        misses = 0
+        while (togo := float((st.end_xy - self.xy) @ st.d)) > ARRIVE_M:
+            step = min(STEP_M, togo)
+            off = float((self.xy - a) @ n)  # how far the block is off the side's line
+            to = self.xy + step * st.d - float(np.clip(off, -STEER * step, STEER * step)) * n
+            if any(_solve(T, q) is None for T in (st.pose(to), st.pose(to - GAP_M * st.d, side_m=PEEK_M))):
+                to = self.xy + step * st.d  # no room to steer here
+            q = self._line(q, st.pose(to), PUSH_M_S)
+            q = self._line(q, st.pose(to - GAP_M * st.d), ENTER_M_S)
+            q = self._line(q, st.pose(to - GAP_M * st.d, side_m=PEEK_M), ENTER_M_S)
+            self._hold(q)
+            seen = self._sample(expect=to)
+            q = self._line(q, st.pose(self.xy - GAP_M * st.d), ENTER_M_S)
+            if seen:
+                misses = 0
+            else:
+                misses += 1
+                if misses > MAX_MISSES:
+                    raise PlanningError(f"lost sight of the {self.action.block.colour} block while sliding it "
+                                        f"(last seen at ({self.xy[0] * 1e3:.0f}, {self.xy[1] * 1e3:.0f}) mm)")
+        back = self.xy - GAP_M * st.d
+        q = self._line(q, st.pose(back), ENTER_M_S)
+        return self._line(q, st.pose(back, ABOVE_M), ENTER_M_S)
+
+    def _hold(self, q: np.ndarray) -> None:
+        """Settle on q as skills.hold_at does, keeping the correction: the servos' sag there
+        biases every sample of the next lines (it changes little over a stroke)."""
+        self.arm.set_speeds(np.full(6, HOLD_SPEED_RAD_S))
+        for _ in range(HOLD_ITERATIONS):
+            self.arm.wait(HOLD_WAIT_S)
+            err = q - self.arm.feedback().positions_rad[:6]
+            if np.max(np.abs(err)) < HOLD_TOL_RAD:
+                break
+            self._bias = np.clip(self._bias + err, -HOLD_MAX_CORRECTION_RAD, HOLD_MAX_CORRECTION_RAD)
+            self.arm.set_positions(q + self._bias)
+
+    def _line(self, q: np.ndarray, T_to: np.ndarray, v_m_s: float) -> np.ndarray:
+        """A straight tcp line from q's pose (the sag last measured added to every sample);
+        returns the nominal configuration reached."""
+        traj = plan_line(fk(q), T_to, q, v_m_s, _ik_near)
+        if len(traj) > 1 and np.max(np.abs(np.diff(traj.q_rad, axis=0))) > _BRANCH_JUMP_RAD:
+            raise PlanningError(f"a slide line to ({T_to[0, 3] * 1e3:.0f}, {T_to[1, 3] * 1e3:.0f}) mm would flip the "
+                                "arm to another IK branch next to the block")
+        follow(self.arm, Trajectory(traj.t_s, traj.q_rad + self._bias, traj.qd_rad_s), abort=self.abort)
+        return traj.q_rad[-1]
+
+    def _sample(self, expect: np.ndarray | None = None) -> bool:
+        """Look; when the block is seen near where it should be, record it and move on from it."""
+        top = self.action.block
+        seen = track(self.look(), top.colour, top.level, self.xy if expect is None else expect)
+        if seen is None:
+            return False
+        self.xy = np.asarray(seen.xyz_m[:2], dtype=float).copy()
+        self.samples.append(self.xy.copy())
+        if self.on_sample is not None:
+            self.on_sample(self.arm.now(), self.xy.copy())
+        return True
