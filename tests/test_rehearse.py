@@ -101,10 +101,13 @@ def test_time_limit_ends_the_run_as_failed():
     assert ep.outcome.state is State.FAILED and "time limit of 5 s" in ep.outcome.reason
 
 
-def test_no_controller_for_an_event_is_a_clear_error():
-    spec = load_task(ROOT / "tasks" / "block_mover.toml")
-    with pytest.raises(Exception, match="no controller for event 'block_mover' yet; available: pick_n_stack, stack_em_high"):
-        run_episode(spec.start(0), spec.event, 10.0)
+def test_no_controller_for_an_event_is_a_clear_error(monkeypatch):
+    from rexarm_sim.rehearsal import policies
+
+    monkeypatch.setitem(policies.POLICIES, "fake_event", f"{policies.__package__}.no_such_module:Nothing")
+    spec = load_task(PICK_N_STACK)
+    with pytest.raises(Exception, match=r"no controller for event 'fake_event' yet; available: .*block_mover, pick_n_stack"):
+        run_episode(spec.start(0), "fake_event", 10.0)
 
 
 def test_landing_check_allows_quarter_turns_and_refuses_tilted_landings():

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -32,11 +32,11 @@ from ..errors import PlanningError, UnreachableError
 from ..kinematics import fk, ik, wrap_angle
 from ..perception.detect import Detection
 from ..planning.grasps import BOARD_CLEARANCE_M, BOARD_HALF_M
-from ..planning.pick_place import Obstacle, _links_clear, _near_full_stretch, _transit
-from ..trajectory import Trajectory, plan_line
+from ..planning.pick_place import HOME_Q, _links_clear, _near_full_stretch
+from ..trajectory import Trajectory, plan_line, plan_segment
 from ..workcell import BLOCK_SIZE_M
 from .follow import follow
-from .skills import HOLD_ITERATIONS, HOLD_MAX_CORRECTION_RAD, HOLD_SPEED_RAD_S, HOLD_TOL_RAD, HOLD_WAIT_S, run_waypoints
+from .skills import HOLD_ITERATIONS, HOLD_MAX_CORRECTION_RAD, HOLD_SPEED_RAD_S, HOLD_TOL_RAD, HOLD_WAIT_S
 
 __all__ = [
     "Slide", "Pusher", "PUSHERS", "Stroke", "Slider", "push_pose", "plan_stroke", "track", "STEP_M", "PUSH_M_S", "max_gap_m",
@@ -51,26 +51,56 @@ PUSH_M_S = 0.06
 #: A side's push stops this short of its end corner [m]: the corner counts within 20 mm, and
 #: the next side's first push (the block beyond the corner's 283 mm) is then within reach.
 CORNER_CUT_M = 0.008
-#: A stroke ends when the block is this close to its end along the push [m].
-ARRIVE_M = 0.003
+#: A stroke ends when the block is this close to its end along the push [m] ...
+ARRIVE_M = 0.004
+#: ... or after MAX_STALLS steps in a row moved it less than MIN_PROGRESS_M; a step pushes at
+#: least MIN_STEP_M (less is lost in the tool's lag) [m].
+MAX_STALLS = 2
+MIN_PROGRESS_M = 0.0015
+MIN_STEP_M = 0.008
+#: Wait after each push line, the tool finishing its last mm [s].
+PUSH_SETTLE_S = 0.15
 #: The pusher backs off this far from the block's face before each look [m].
 GAP_M = 0.004
 #: It comes down this far off the face, the first that is reachable (then closes the gap in the
 #: first step) [m]: coming down, the tool lags its line by a few mm.
 ENTRY_GAPS_M = (0.012, 0.008, GAP_M)
-#: The tool comes down to a stroke, and rises after it, from this high above its push height
-#: [m]. Straight down is free: the boards come down beside the block's faces across the push
-#: and the hand beside the block towards the base (lateral offset >= 0), never over it.
+#: The tool comes down to a stroke, and rises after it, from at least this high above its
+#: push height [m], and from high enough that the tcp is COLUMN_CLEAR_M above the column's top
+#: (the tilted boards reach 28 mm below the tcp): the transit between strokes then passes over
+#: the column. Straight down is free: the boards come down beside the block's faces across
+#: the push and the hand beside the block towards the base (lateral offset >= 0), never over it.
 ABOVE_M = 0.04
+COLUMN_CLEAR_M = 0.045
+#: Where straight down from over the column is out of reach, the tool comes down this much
+#: further towards the base, beside the column, and moves in sideways [m].
+SIDES_M = (0.0, 0.03, 0.045, 0.06)
+#: Near the base, where rising or moving towards it folds the elbow past its limit, the heel
+#: comes down this far behind the block (its hand then clears the column) and moves in [m].
+BACKS_M = (0.04,)
 #: Before each look the tool backs off GAP_M and moves this much further towards the base [m]:
 #: next to the block, the hand's plate (taller than a block) merges with its top in the depth
 #: image and the detector misses it.
 PEEK_M = 0.016
+#: A column whose top is higher than this stands clear above the hand: no need to look aside.
+PEEK_BELOW_M = 0.08
+
+
+def peek_m(top_m: float) -> float:
+    """How far the tool moves aside for a look at a column top_m high [m]."""
+    return PEEK_M if top_m < PEEK_BELOW_M else 0.0
+#: A tall column is steered up to BOW_M outwards of a side's line (the scorer allows 30 mm),
+#: ramping over BOW_RAMP_M from each corner [m]: it keeps the folded arm's elbow off its limit.
+BOW_M = 0.024
+BOW_RAMP_M = 0.08
 #: Sideways correction per step, as a fraction of the step: the board's friction (1.0)
 #: carries the block with it, which brings a block drifting off the side's line back.
 STEER = 0.4
 #: A block seen further than this from where a step should have left it is not the one moved.
 TRACK_RADIUS_M = 0.030
+#: Peak joint speed of the transits between strokes [rad/s]: half the pick-and-place one, so
+#: the arm tracks the path checked clear of the column.
+TRANSIT_RAD_S = 1.5
 #: Speed of the moves into and out of a stroke, and down to it [m/s].
 ENTER_M_S = 0.10
 DOWN_M_S = 0.05
@@ -108,13 +138,17 @@ class Pusher:
 
 _STEEP_FIRST = tuple(math.radians(a) for a in (75, 70, 65, 60, 55, 50, 45, 40, 35, 30))
 PUSHERS = {
-    # The cage's hand is right beside the block: below 50 deg it comes over its top.
-    "cage": Pusher("cage", _OPEN_INNER_MINUS_M - _H, _STEEP_FIRST[:6]),
+    "cage": Pusher("cage", _OPEN_INNER_MINUS_M - _H, _STEEP_FIRST),
     "heel": Pusher("heel", -(_OUTER_PLUS_M + _H), _STEEP_FIRST),
 }
 
 #: Lateral offsets of the tcp towards the base [m] tried for a stroke, in order of preference.
+#: A tall column also gets a wider one: near the base its hand must stay clear of the column.
 _LATERALS_M = (0.008, 0.014, 0.0)
+_TALL_LATERALS_M = _LATERALS_M + (0.026,)
+#: Beside a single block the cage stays steep: below 50 deg its hand comes over the block's
+#: top and hides it from the camera, and the off-centre board turns it.
+_LOW_CAGE_MIN_TILT_RAD = math.radians(50)
 
 
 def _lean(xy: np.ndarray, d: np.ndarray) -> np.ndarray:
@@ -175,6 +209,12 @@ class Stroke:
     end_xy: np.ndarray
     q_entry: np.ndarray
     gap_m: float = GAP_M
+    up_m: float = ABOVE_M  # entry and exit: this high above the push height,
+    off_m: tuple[float, float] = (0.0, 0.0)  # ... moved this far (towards the base, back along d)
+
+    def approach(self, xy: np.ndarray, up_m: float) -> np.ndarray:
+        """The entry's (and exit's) pose for the block at xy: up_m up and moved by off_m."""
+        return self.pose(xy - self.off_m[1] * self.d, up_m, self.off_m[0])
 
     def pose(self, xy: np.ndarray, up_m: float = 0.0, side_m: float = 0.0) -> np.ndarray:
         """The tool on the block at xy, raised by up_m, moved side_m further towards the base."""
@@ -183,46 +223,127 @@ class Stroke:
         return T
 
 
-def plan_stroke(start_xy: np.ndarray, end_xy: np.ndarray, sample_m: float = 0.01) -> Stroke | None:
+#: The hand's collision box in the tcp frame (rexarm.xml): 84 x 44 mm across the boards'
+#: plane, 24-44 mm behind the tcp; a grid of its points [m].
+_HAND_PTS = np.array([[x, y, z, 1.0] for x in (-0.042, 0.0, 0.042) for y in (-0.022, 0.0, 0.022) for z in (-0.044, -0.034, -0.024)])
+#: ... and the open boards' (40 x 40 mm, centre planes 32 mm either side of the tcp).
+_TOOL_PTS = np.vstack([_HAND_PTS, [[x, y, z, 1.0] for x in (-0.032, 0.032) for y in (-0.02, 0.0, 0.02) for z in (-0.02, 0.0, 0.02)]])
+#: The hand keeps this clear of the column's sides and top, and the whole tool in a transit [m].
+HAND_CLEAR_M = 0.005
+TRANSIT_CLEAR_M = 0.012
+
+
+def hand_clear(T: np.ndarray, column_xy: np.ndarray, top_m: float, pts: np.ndarray = _HAND_PTS,
+               clear_m: float = HAND_CLEAR_M) -> bool:
+    """Are these tool points (default: the hand; the boards come down beside the block's
+    faces by design) at tcp pose T clear of a column square to the board axes at column_xy,
+    top_m high?"""
+    p = (T @ pts.T)[:3].T
+    rel = np.abs(p[:, :2] - column_xy)
+    inside = (rel[:, 0] < _H + clear_m) & (rel[:, 1] < _H + clear_m) & (p[:, 2] < top_m + clear_m)
+    return not bool(inside.any())
+
+
+def transit_clear(q_a: np.ndarray, q_b: np.ndarray, column_xy: np.ndarray, top_m: float, n: int = 24) -> bool:
+    """Does the joint-space move q_a -> q_b keep the hand and the boards off the column?"""
+    return all(hand_clear(fk(q_a + s * (q_b - q_a)), column_xy, top_m, _TOOL_PTS, TRANSIT_CLEAR_M)
+               for s in np.linspace(0.0, 1.0, n))
+
+
+def transit(q_a: np.ndarray, q_b: np.ndarray, column_xy: np.ndarray, top_m: float) -> list[np.ndarray] | None:
+    """Configurations of a transit clear of the column: direct, else via home; None if neither."""
+    if transit_clear(q_a, q_b, column_xy, top_m):
+        return [q_b]
+    if transit_clear(q_a, HOME_Q, column_xy, top_m) and transit_clear(HOME_Q, q_b, column_xy, top_m):
+        return [HOME_Q.copy(), q_b]
+    return None
+
+
+def _walk(q: np.ndarray, T_to: np.ndarray, step_m: float = 0.01, margin: bool = True) -> np.ndarray | None:
+    """The configuration at T_to reached from q along a straight tcp line (same orientation)
+    on one IK branch, checked every step_m; None when some point of it is not."""
+    T = fk(q)
+    p0, p1 = T[:3, 3], T_to[:3, 3]
+    n = max(1, int(math.ceil(float(np.linalg.norm(p1 - p0)) / step_m)))
+    for k in range(1, n + 1):
+        T_k = T_to.copy()
+        T_k[:3, 3] = p0 + (k / n) * (p1 - p0)
+        q = _solve(T_k, q, margin=margin or k < n)
+        if q is None:
+            return None
+    return q
+
+
+def _entries(st: Stroke, start_xy: np.ndarray, top_m: float, q_from: np.ndarray):
+    """(offset, up, gap, q at the top of the entry, q at its foot) of each way the tool can come
+    down to push the block at start_xy, best first: from the transit's end (up over the push
+    height, side further towards the base; highest first, straight down before sideways, a
+    transit from q_from clear of the column) straight down, then in sideways, the hand clear
+    of the column all the way; the foot gap off the face, the widest reachable first."""
+    clear_up = max(ABOVE_M, top_m + COLUMN_CLEAR_M - push_height_m(st.tilt_rad))
+    q_ref = np.array([math.atan2(start_xy[1], start_xy[0]), 0.0, 0.0, 0.0, 0.0, 0.0])
+    ups = [clear_up] + [u for u in (0.10, 0.08, 0.06, ABOVE_M) if u < clear_up]
+    offs = [(side, 0.0) for side in SIDES_M] + ([(0.0, b) for b in BACKS_M] if st.pusher.name == "heel" else [])
+    for up in ups:
+        for off in offs:
+            sto = replace(st, off_m=off)
+            for gap in ENTRY_GAPS_M:
+                foot = start_xy - gap * st.d
+                if not all(hand_clear(sto.approach(foot, h), start_xy, top_m) for h in np.linspace(0.0, up, 5)):
+                    continue
+                q_top = _solve(sto.approach(foot, up), q_ref, same_branch=False)
+                if q_top is None or transit(q_from, q_top, start_xy, top_m) is None:
+                    continue
+                q_low = q_top if off == (0.0, 0.0) else _walk(q_top, sto.approach(foot, 0.0))
+                q_foot = None if q_low is None else _walk(q_low, st.pose(foot), margin=False)
+                if q_foot is not None:
+                    yield off, up, gap, q_top, q_foot
+
+
+def plan_stroke(start_xy: np.ndarray, end_xy: np.ndarray, top_m: float, q_from: np.ndarray,
+                sample_m: float = 0.01) -> Stroke | None:
     """The stroke that pushes the block from start_xy furthest towards end_xy on one IK branch
     (the arm facing the block: reaching over its back the wrist servos sag several degrees):
-    over both pushers and every tilt and lateral offset, each sample of the stroke, the way up
-    from it and the look aside reachable with the links clear of the board. None when none
-    moves it at all."""
-    q_ref = np.array([math.atan2(start_xy[1], start_xy[0]), 0.0, 0.0, 0.0, 0.0, 0.0])
+    over both pushers and every tilt and lateral offset, the entry (_entries), each sample of
+    the stroke, the exit from it (the entry's way, reversed) and the look aside reachable with
+    the links clear of the board, the hand clear of the column. None when none moves it at
+    all. top_m: the column's height; q_from: where the transit to the stroke starts."""
     span = float(np.linalg.norm(end_xy - start_xy))
     d = (end_xy - start_xy) / span
     lean = _lean((start_xy + end_xy) / 2, d)
     n = max(1, int(math.ceil(span / sample_m)))
     best: Stroke | None = None
     for pusher in PUSHERS.values():
+        tall = top_m >= PEEK_BELOW_M
         for tilt in pusher.tilts_rad:
-            for lat in _LATERALS_M:
+            if not tall and pusher.name == "cage" and tilt < _LOW_CAGE_MIN_TILT_RAD - 1e-9:
+                continue
+            for lat in _TALL_LATERALS_M if tall else _LATERALS_M:
                 st = Stroke(pusher, tilt, lat, d, lean, end_xy, np.zeros(6))
-                for gap in ENTRY_GAPS_M:  # the entry: straight down to gap off the block
-                    q_entry = _solve(st.pose(start_xy - gap * d, up_m=ABOVE_M), q_ref, same_branch=False)
-                    q = None if q_entry is None else _solve(st.pose(start_xy - gap * d), q_entry, margin=False)
-                    if q is not None:
-                        break
-                else:
-                    continue
-                k = -1
-                while q is not None and k < n:
-                    at = start_xy + min(1.0, (k + 1) / n) * (end_xy - start_xy)
-                    q_next = _solve(st.pose(at), q)
-                    back = at - GAP_M * d
-                    if q_next is not None and any(_solve(T, q_next) is None for T in (
-                        st.pose(back, up_m=ABOVE_M),  # the way up
-                        st.pose(back, side_m=PEEK_M),  # aside to look
-                    )):
-                        q_next = None
-                    if q_next is not None:
-                        k += 1
-                    q = q_next
-                if k >= 1 and (best is None or k / n > float((best.end_xy - start_xy) @ d) / span + 1e-9):
-                    best = Stroke(pusher, tilt, lat, d, lean, start_xy + (k / n) * (end_xy - start_xy), q_entry, gap)
-                if best is not None and k == n:
-                    return best
+                for off, up, gap, q_top, q in _entries(st, start_xy, top_m, q_from):
+                    sto = replace(st, off_m=off)
+                    k = -1
+                    while q is not None and k < n:
+                        at = start_xy + min(1.0, (k + 1) / n) * (end_xy - start_xy)
+                        q_next = _solve(st.pose(at), q)
+                        if not hand_clear(st.pose(at), at, top_m):
+                            q_next = None
+                        back = at - GAP_M * d
+                        if q_next is not None:
+                            q_out = _walk(q_next, sto.approach(back, 0.0)) if off != (0.0, 0.0) else q_next
+                            if (q_out is None or _walk(q_out, sto.approach(back, up)) is None  # the way out
+                                    or (peek_m(top_m) and _walk(q_next, st.pose(back, 0.0, peek_m(top_m))) is None)):
+                                q_next = None
+                        if q_next is not None:
+                            k += 1
+                        q = q_next
+                    if k >= 1 and (best is None or k / n > float((best.end_xy - start_xy) @ d) / span + 1e-9):
+                        best = Stroke(pusher, tilt, lat, d, lean, start_xy + (k / n) * (end_xy - start_xy),
+                                      q_top, gap, up, off)
+                    if best is not None and k == n:
+                        return best
+                    break  # only the best entry of each tool pose is tried along the stroke
+    return best
     return best
 
 
@@ -300,21 +421,23 @@ class Slider:
         a = np.asarray(self.action.path_m[self._side], dtype=float)
         b = self._side_end(self._side)
         d = (b - a) / np.linalg.norm(b - a)
-        st = plan_stroke(self.xy, self.xy + float((b - self.xy) @ d) * d)
+        top = float(self.action.block.xyz_m[2])
+        st = plan_stroke(self.xy, self.xy + float((b - self.xy) @ d) * d, top, q)
         if st is None:
             raise PlanningError(
                 f"no push reaches the block at ({self.xy[0] * 1e3:.0f}, {self.xy[1] * 1e3:.0f}) mm "
                 f"towards ({b[0] * 1e3:.0f}, {b[1] * 1e3:.0f}) mm (tried the cage and the heel, tilts 30-75 deg)")
         self._stroke = st
-        back = self.xy - st.gap_m * d
-        # The planner's transit: direct unless it would sweep the hand onto the column, else
-        # via a point above the entry (and home if need be).
-        column = Obstacle(float(self.xy[0]), float(self.xy[1]), float(self.action.block.xyz_m[2]))
-        q = run_waypoints(self.arm, _transit(q, st.q_entry, [column], False, "slide entry"), q_start=q,
-                          check_grasp=False, abort=self.abort)
+        foot = self.xy - st.gap_m * d
+        for q_next in transit(q, st.q_entry, self.xy, top):  # plan_stroke checked it exists
+            follow(self.arm, plan_segment(q, q_next, TRANSIT_RAD_S), abort=self.abort)
+            q = q_next
         self._bias = np.zeros(6)
         self._hold(q)  # settle, and measure the sag, before coming down beside the block
-        q = self._line(q, st.pose(back), DOWN_M_S)
+        if st.off_m != (0.0, 0.0):
+            q = self._line(q, st.approach(foot, 0.0), DOWN_M_S)
+            self._hold(q)
+        q = self._line(q, st.pose(foot), DOWN_M_S)
         self._hold(q)
         return q
 
@@ -324,29 +447,48 @@ class Slider:
         st = self._stroke
         a = np.asarray(self.action.path_m[self._side], dtype=float)
         n = np.array([-st.d[1], st.d[0]])
-        misses = 0
-        while (togo := float((st.end_xy - self.xy) @ st.d)) > ARRIVE_M:
-            step = min(STEP_M, togo)
-            off = float((self.xy - a) @ n)  # how far the block is off the side's line
+        misses = stalls = 0
+        start = self.xy.copy()
+        peek = peek_m(float(self.action.block.xyz_m[2]))
+        while (togo := float((st.end_xy - self.xy) @ st.d)) > ARRIVE_M and stalls < MAX_STALLS:
+            step = min(STEP_M, max(togo, MIN_STEP_M))
+            was = self.xy.copy()
+            off = float((self.xy - a) @ n) - self._bow(a)  # how far the block is off its line
             to = self.xy + step * st.d - float(np.clip(off, -STEER * step, STEER * step)) * n
-            if any(_solve(T, q) is None for T in (st.pose(to), st.pose(to - GAP_M * st.d, side_m=PEEK_M))):
+            if any(_solve(T, q) is None for T in (st.pose(to), st.pose(to - GAP_M * st.d, 0.0, peek))):
                 to = self.xy + step * st.d  # no room to steer here
             q = self._line(q, st.pose(to), PUSH_M_S)
+            self.arm.wait(PUSH_SETTLE_S)  # the tool lags its line: let it finish the push
             q = self._line(q, st.pose(to - GAP_M * st.d), ENTER_M_S)
-            q = self._line(q, st.pose(to - GAP_M * st.d, side_m=PEEK_M), ENTER_M_S)
+            q = self._line(q, st.pose(to - GAP_M * st.d, 0.0, peek), ENTER_M_S)
             self._hold(q)
             seen = self._sample(expect=to)
             q = self._line(q, st.pose(self.xy - GAP_M * st.d), ENTER_M_S)
             if seen:
                 misses = 0
+                stalls = stalls + 1 if float((self.xy - was) @ st.d) < MIN_PROGRESS_M else 0
             else:
                 misses += 1
                 if misses > MAX_MISSES:
                     raise PlanningError(f"lost sight of the {self.action.block.colour} block while sliding it "
                                         f"(last seen at ({self.xy[0] * 1e3:.0f}, {self.xy[1] * 1e3:.0f}) mm)")
+        if float((self.xy - start) @ st.d) < MIN_PROGRESS_M:
+            raise PlanningError(f"the {self.action.block.colour} block does not move when pushed at "
+                                f"({self.xy[0] * 1e3:.0f}, {self.xy[1] * 1e3:.0f}) mm")
         back = self.xy - GAP_M * st.d
         q = self._line(q, st.pose(back), ENTER_M_S)
-        return self._line(q, st.pose(back, ABOVE_M), ENTER_M_S)
+        if st.off_m != (0.0, 0.0):
+            q = self._line(q, st.approach(back, 0.0), ENTER_M_S)
+        return self._line(q, st.approach(back, st.up_m), ENTER_M_S)
+
+    def _bow(self, a: np.ndarray) -> float:
+        """How far outwards of the side's line (from corner a) a tall column is steered where
+        the block now is [m]: near the base the arm cannot push it beside its hand."""
+        if float(self.action.block.xyz_m[2]) < PEEK_BELOW_M:
+            return 0.0
+        b = np.asarray(self.action.path_m[self._side + 1], dtype=float)
+        s = float((self.xy - a) @ self._stroke.d)
+        return BOW_M * float(np.clip(min(s, float(np.linalg.norm(b - a)) - s) / BOW_RAMP_M, 0.0, 1.0))
 
     def _hold(self, q: np.ndarray) -> None:
         """Settle on q as skills.hold_at does, keeping the correction: the servos' sag there

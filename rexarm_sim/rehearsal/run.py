@@ -2,7 +2,9 @@
 policy) seeing only camera frames and arm feedback, then scoring.
 
 Ground truth is read from the simulator only to fill the run log's "picked" list (a block left
-the board while held) and for the ground-truth scorer; the controller never sees it.
+the board while held; for the block mover, a block that rose off what it stood on) and for the
+ground-truth scorer; the controller never sees it. The block mover's path (RunLog.slid_path_m)
+is the camera's: the positions of the slid block at the controller's looks.
 """
 
 from __future__ import annotations
@@ -27,7 +29,11 @@ from .scoring import score_camera, score_ground_truth
 from .spec import TaskSpec
 from .types import BlockPose, Briefing, Observation, RunLog, ScoreResult, StartState
 
-__all__ = ["Episode", "RunRecord", "run_episode", "rehearse"]
+__all__ = ["Episode", "RunRecord", "run_episode", "rehearse", "LIFT_M"]
+
+#: Scoring only (block mover): a block whose centre rises this far above where it stood at
+#: the start counts as lifted (ground truth; a tipped cube's centre rises ~1.5 mm per 5 deg) [m].
+LIFT_M = 0.005
 
 
 @dataclass
@@ -98,8 +104,17 @@ def run_episode(
             recorder.log_frame(fr[-1], detector.cal.K, T, z_rgb)
 
     last_logged = [-1.0]
+    seat_z = [float(twin.body_pose(n)[2, 3]) for n in names]
+
+    def watch_lifts() -> None:  # scoring only: a slid block must never leave what it stands on
+        for i, n in enumerate(names):
+            colour = start.layout.blocks[i].colour
+            if colour not in log.picked and twin.body_pose(n)[2, 3] - seat_z[i] > LIFT_M:
+                log.picked.append(colour)
 
     def step_hook() -> None:  # every trajectory sample: joints at 20 Hz, the arm at 10 Hz
+        if start.path_m:
+            watch_lifts()
         if recorder is None:
             return
         t = arm.now()

@@ -1,0 +1,112 @@
+"""Event 5, block mover: the slide rehearsed end to end, and the pieces of control/slide.py
+and rehearsal/block_mover.py that decide where to push and what the camera path holds."""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rexarm_sim.control.slide import (
+    PUSHERS, Slide, Slider, hand_clear, max_gap_m, plan_stroke, push_pose, track,
+)
+from rexarm_sim.control.state_machine import State
+from rexarm_sim.errors import PlanningError
+from rexarm_sim.perception.detect import Detection
+from rexarm_sim.rehearsal.block_mover import BlockMover, remaining_path
+from rexarm_sim.rehearsal.rules import columns
+from rexarm_sim.rehearsal.run import rehearse
+from rexarm_sim.rehearsal.scoring import scene_from_twin
+from rexarm_sim.rehearsal.spec import load_task
+from rexarm_sim.rehearsal.types import Briefing
+from rexarm_sim.workcell import BLOCK_SIZE_M
+
+ROOT = Path(__file__).resolve().parents[1]
+SQUARE = np.array([[-0.2, 0.2], [0.2, 0.2], [0.2, -0.2], [-0.2, -0.2]])
+
+
+def _det(colour, x, y, level=0):
+    return Detection(colour, np.array([x, y, (level + 1) * BLOCK_SIZE_M]), 0.0, level, 0.9, (0.0, 0.0), 1.0)
+
+
+def test_one_block_is_slid_round_the_square_for_full_points():
+    spec = load_task(ROOT / "tasks" / "block_mover.toml")
+    r = rehearse(spec, 0)
+    assert r.score.success and r.score.score == spec.max_score, r.as_dict()
+    assert r.camera_score.score == spec.max_score, r.as_dict()
+    path = r.episode.log.slid_path_m
+    assert len(path) > 30 and max_gap_m(path) < 0.04  # the camera's samples, never a jump
+    assert r.episode.log.picked == []  # never lifted (ground truth)
+    states = [t.new for t in r.episode.transitions]
+    assert states[-1] is State.DONE and State.PICK in states and State.VERIFY in states
+
+
+def test_the_stack_slides_intact_and_unlifted():
+    """The stack of three: pushed at its bottom two blocks, it stays one upright column, never
+    lifted, its top followed by the camera without a gap; it does not yet get round the
+    square (the first side's stretch nearest the base is out of the pushers' reach)."""
+    spec = load_task(ROOT / "tasks" / "block_mover_stack.toml")
+    start = spec.start(0)
+    r = rehearse(spec, 0)
+    cols = columns(scene_from_twin(start, r.episode.twin))
+    assert len(cols) == 1 and len(cols[0]) == 3 and all(b.upright for b in cols[0]), r.as_dict()
+    assert [b.colour for b in cols[0]] == ["red", "green", "blue"]
+    assert r.episode.log.picked == []
+    path = np.array(r.episode.log.slid_path_m)
+    assert max_gap_m(path) < 0.04
+    assert path[-1][0] - path[0][0] > 0.15  # well along the first side
+
+
+def test_track_takes_the_moved_columns_top_near_where_it_should_be():
+    seen = [_det("blue", 0.10, 0.20), _det("blue", 0.30, 0.20), _det("red", 0.101, 0.2), _det("blue", 0.102, 0.2, 1)]
+    got = track(seen, "blue", 0, np.array([0.105, 0.2]))
+    assert got is seen[0]
+    assert track(seen, "blue", 0, np.array([0.2, 0.2])) is None  # nothing within 30 mm
+    assert track(seen, "green", 0, np.array([0.1, 0.2])) is None
+    assert track(seen, "blue", 1, np.array([0.1, 0.2])) is seen[3]  # a stack's top keeps its level
+
+
+def test_max_gap_is_the_largest_step_between_samples():
+    assert max_gap_m([]) == 0.0 and max_gap_m([np.zeros(2)]) == 0.0
+    assert max_gap_m([np.array([0.0, 0.0]), np.array([0.03, 0.04]), np.array([0.03, 0.05])]) == pytest.approx(0.05)
+
+
+def test_remaining_path_follows_the_side_the_block_is_on():
+    assert remaining_path(SQUARE, np.array([-0.2, 0.2])) == tuple(map(tuple, SQUARE[1:]))
+    assert remaining_path(SQUARE, np.array([0.05, 0.21])) == tuple(map(tuple, SQUARE[1:]))
+    assert remaining_path(SQUARE, np.array([0.195, 0.196])) == tuple(map(tuple, SQUARE[2:]))  # on corner 1
+    assert remaining_path(SQUARE, np.array([0.21, -0.1])) == tuple(map(tuple, SQUARE[2:]))
+    assert remaining_path(SQUARE, np.array([-0.195, -0.2])) == ()
+
+
+def test_block_mover_slides_the_column_on_the_first_corner_and_checks_the_end():
+    policy = BlockMover(Briefing("block_mover", path_m=tuple(map(tuple, SQUARE))))
+    seen = [_det("red", -0.2, 0.2, 0), _det("blue", -0.2, 0.2, 2), _det("black", 0.1, 0.0)]
+    action = policy.next_action(seen)
+    assert isinstance(action, Slide) and action.block is seen[1] and action.path_m[1:] == tuple(map(tuple, SQUARE[1:]))
+    assert not policy.verify(action, seen)
+    done = [_det("blue", -0.196, -0.203, 2)]
+    assert policy.verify(action, done) and policy.next_action(done) is None
+    with pytest.raises(PlanningError, match="no column"):
+        policy.next_action([_det("black", 0.1, 0.0)], final=True)
+
+
+@pytest.mark.parametrize("pusher,ahead_mm", [("cage", 11.2), ("heel", -52.8)])
+def test_push_pose_puts_a_board_square_on_the_trailing_face(pusher, ahead_mm):
+    xy, d = np.array([0.0, 0.2]), np.array([1.0, 0.0])
+    T = push_pose(xy, d, PUSHERS[pusher], math.radians(60), 0.0)
+    np.testing.assert_allclose(T[:3, 0], [1.0, 0.0, 0.0], atol=1e-12)  # the boards square to the push
+    assert T[0, 3] - xy[0] == pytest.approx(ahead_mm / 1e3)
+    assert T[2, 2] < 0 and T[1, 2] > 0  # approaching down, leaning away from the base
+    assert hand_clear(T, xy, BLOCK_SIZE_M)
+
+
+def test_the_far_corner_is_pushed_from_the_cage_and_the_stroke_stays_on_one_branch():
+    st = plan_stroke(SQUARE[0], SQUARE[1], BLOCK_SIZE_M, np.zeros(6))
+    assert st is not None and st.pusher.name == "cage"
+    assert 0.05 < st.end_xy[0] - SQUARE[0][0] < 0.4  # reaches some way, not necessarily the end
+
+
+def test_a_slide_needs_a_path():
+    with pytest.raises(PlanningError, match="at least two points"):
+        Slider(None, Slide(_det("blue", -0.2, 0.2), ((-0.2, 0.2),)), lambda: [])
