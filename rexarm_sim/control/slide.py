@@ -14,9 +14,17 @@ against the block's trailing face. Two pushers cover a whole side of the square:
 Either way the tool leans away from the base, perpendicular to the push, and keeps its world
 orientation for the whole stroke (tcp lines, trajectory.plan_line), its boards a few mm above
 the board: the block is never lifted and the board square on its face keeps it from turning;
-a stack rides on its bottom block, pushed low. The hand stays beside the block, so the camera
-sees its top all along: the slide goes in steps of at most STEP_M with a look after each, and
-the block's camera position is the path sample (and where the next step starts from).
+a stack is pushed at its two lower blocks. A stroke goes as far as one tool pose reaches
+(plan_stroke), then the next is planned from where the camera sees the block; the tool comes
+down over or beside the column, the hand always clear of it, and transits between strokes
+are checked clear of it. The hand stays beside the block, so the camera sees its top: the
+slide goes in steps of at most STEP_M with a look after each (for a single block with the
+tool moved aside, its hand's plate would merge with the block's top in the depth image), and
+the block's camera position is the path sample and where the next step starts from.
+
+Known limit: a stack of three is not pushed past the middle of a side: there, 200 mm from the
+base, the folded arm's elbow limit leaves no tool pose that keeps the hand clear of the
+column and can come down to it.
 """
 
 from __future__ import annotations
@@ -39,7 +47,8 @@ from .follow import follow
 from .skills import HOLD_ITERATIONS, HOLD_MAX_CORRECTION_RAD, HOLD_SPEED_RAD_S, HOLD_TOL_RAD, HOLD_WAIT_S
 
 __all__ = [
-    "Slide", "Pusher", "PUSHERS", "Stroke", "Slider", "push_pose", "plan_stroke", "track", "STEP_M", "PUSH_M_S", "max_gap_m",
+    "Slide", "Pusher", "PUSHERS", "Stroke", "Slider", "push_pose", "push_height_m", "plan_stroke", "hand_clear",
+    "transit", "track", "max_gap_m", "peek_m", "STEP_M", "PUSH_M_S",
 ]
 
 #: Longest push between two looks [m]: the scorer reads samples more than 40 mm apart as a
@@ -84,11 +93,6 @@ BACKS_M = (0.04,)
 PEEK_M = 0.016
 #: A column whose top is higher than this stands clear above the hand: no need to look aside.
 PEEK_BELOW_M = 0.08
-
-
-def peek_m(top_m: float) -> float:
-    """How far the tool moves aside for a look at a column top_m high [m]."""
-    return PEEK_M if top_m < PEEK_BELOW_M else 0.0
 #: A tall column is steered up to BOW_M outwards of a side's line (the scorer allows 30 mm),
 #: ramping over BOW_RAMP_M from each corner [m]: it keeps the folded arm's elbow off its limit.
 BOW_M = 0.024
@@ -151,6 +155,11 @@ _TALL_LATERALS_M = _LATERALS_M + (0.026,)
 _LOW_CAGE_MIN_TILT_RAD = math.radians(50)
 
 
+def peek_m(top_m: float) -> float:
+    """How far the tool moves aside for a look at a column top_m high [m]."""
+    return PEEK_M if top_m < PEEK_BELOW_M else 0.0
+
+
 def _lean(xy: np.ndarray, d: np.ndarray) -> np.ndarray:
     """Horizontal unit vector perpendicular to the push d, pointing away from the base at xy."""
     n = np.array([-d[1], d[0], 0.0])
@@ -198,8 +207,10 @@ def _solve(T: np.ndarray, q_ref: np.ndarray, same_branch: bool = True, margin: b
 
 @dataclass(frozen=True)
 class Stroke:
-    """One push: pusher, tool tilt [rad] and lateral offset [m], direction d, where the block's
-    centre should end (x, y) [m], and the IK of the raised sideways entry."""
+    """One push: pusher, tool tilt [rad] and lateral offset [m], direction d, lean (the unit
+    vector the approach tilts towards), where the block's centre should end (x, y) [m], the
+    IK at the top of the entry (where the transit ends), and how the tool comes down (gap off
+    the face, height and offset of the entry's top)."""
 
     pusher: Pusher
     tilt_rad: float

@@ -88,8 +88,9 @@ class Policy(ABC):
 
     @abstractmethod
     def next_action(self, seen: list[Detection], final: bool = False) -> PickPlace | Slide | None:
-        """The next move (a pick-and-place, or a slide along the board), or None when the event is complete. May raise NeedAnotherLook when
-        blocks it expects are missing (not when ``final``: then it fails with PlanningError)."""
+        """The next move (a pick-and-place, or a slide along the board), or None when the event
+        is complete. May raise NeedAnotherLook when blocks it expects are missing (not when
+        ``final``: then it fails with PlanningError)."""
 
     @abstractmethod
     def verify(self, action: PickPlace | Slide, seen: list[Detection]) -> bool:
@@ -210,9 +211,9 @@ class StateMachine:
                         self._go(State.DONE, "event complete")
                         break
                     if isinstance(action, Slide):  # pick = the pusher against it, place = the slide
-                        slider = Slider(self.arm, action, lambda: self._perceive(at_home=False), self._stopping, self.on_slide_sample)
-                        self._go(State.PICK, f"{action.label} (pushed, a look every "
-                                 f"{slider.step_m * 1e3:.0f} mm)")
+                        slider = Slider(self.arm, action, lambda: self._perceive(at_home=False), self._stopping,
+                                        self.on_slide_sample)
+                        self._go(State.PICK, f"{action.label} (pushed, a look every {slider.step_m * 1e3:.0f} mm)")
                         continue
                     try:
                         plan = plan_pick_place(
@@ -229,7 +230,7 @@ class StateMachine:
                              + (", via a re-grasp" if plan.regrasp_at is not None else "") + ")")
                 elif self.state is State.PICK and isinstance(action, Slide):
                     q_cmd = slider.engage(q_cmd if q_cmd is not None else self.arm.feedback().positions_rad[:6])
-                    self._go(State.PLACE, f"pushing the {action.block.colour} block")
+                    self._go(State.PLACE, f"pushing the {action.block.colour} {'stack' if action.block.level else 'block'}")
                 elif self.state is State.PLACE and isinstance(action, Slide):
                     q_cmd = go_home(self.arm, slider.slide(q_cmd), abort=self._stopping)
                     self._go(State.VERIFY, "slid")
