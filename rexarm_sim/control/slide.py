@@ -471,7 +471,8 @@ class Slider:
             q = self._line(q, st.pose(to), PUSH_M_S)
             self.arm.wait(PUSH_SETTLE_S)  # the tool lags its line: let it finish the push
             q = self._line(q, st.pose(to - GAP_M * st.d), ENTER_M_S)
-            q = self._line(q, st.pose(to - GAP_M * st.d, 0.0, peek), ENTER_M_S)
+            if peek:  # aside to look, unless that line would leave the IK branch here
+                q = self._line(q, st.pose(to - GAP_M * st.d, 0.0, peek), ENTER_M_S, strict=False)
             self._hold(q)
             seen = self._sample(expect=to)
             q = self._line(q, st.pose(self.xy - GAP_M * st.d), ENTER_M_S)
@@ -513,11 +514,19 @@ class Slider:
             self._bias = np.clip(self._bias + err, -HOLD_MAX_CORRECTION_RAD, HOLD_MAX_CORRECTION_RAD)
             self.arm.set_positions(q + self._bias)
 
-    def _line(self, q: np.ndarray, T_to: np.ndarray, v_m_s: float) -> np.ndarray:
+    def _line(self, q: np.ndarray, T_to: np.ndarray, v_m_s: float, strict: bool = True) -> np.ndarray:
         """A straight tcp line from q's pose (the sag last measured added to every sample);
-        returns the nominal configuration reached."""
-        traj = plan_line(fk(q), T_to, q, v_m_s, _ik_near)
+        returns the nominal configuration reached. A line that leaves the workspace or q's IK
+        branch is not started: PlanningError, or (not strict) the arm stays at q."""
+        try:
+            traj = plan_line(fk(q), T_to, q, v_m_s, _ik_near)
+        except UnreachableError as e:
+            if strict:
+                raise PlanningError(f"a slide line leaves the workspace: {e}") from e
+            return q
         if len(traj) > 1 and np.max(np.abs(np.diff(traj.q_rad, axis=0))) > _BRANCH_JUMP_RAD:
+            if not strict:
+                return q
             raise PlanningError(f"a slide line to ({T_to[0, 3] * 1e3:.0f}, {T_to[1, 3] * 1e3:.0f}) mm would flip the "
                                 "arm to another IK branch next to the block")
         follow(self.arm, Trajectory(traj.t_s, traj.q_rad + self._bias, traj.qd_rad_s), abort=self.abort)
