@@ -233,7 +233,9 @@ def _candidates(centre: tuple[float, float, float], yaw: float) -> tuple[Grasp, 
 def _place_options(centre: np.ndarray, pick: Grasp, yaw_goal: float | None, held: np.ndarray) -> list[Grasp]:
     """Place grasps to try (when the yaw is free, the pick's closing directions first), each
     moved so that the block, held as it was picked (``held`` = T_tcp_block), lands centred on
-    ``centre``; those whose boards or hand would reach below the block's bottom are dropped."""
+    ``centre``. Where the boards or the hand would come within _PLACE_CLEARANCE_M of what the
+    block is set down on, the block is let go higher, by up to _MAX_EXTRA_DROP_M; options that
+    need more are dropped."""
     yaw = yaw_goal if yaw_goal is not None else pick.closing_rad
     opts = list(_candidates(tuple(centre), yaw))
     if yaw_goal is None:  # any landing yaw will do: also try the radially aligned ones
