@@ -31,6 +31,7 @@ bench: setup
 	$(BIN)/python bench/bench_bus.py
 	$(BIN)/python bench/bench_camera.py
 	$(BIN)/python bench/bench_rehearse.py
+	$(BIN)/python bench/bench_planning.py
 	$(BIN)/rexarm calibrate --eval --out /tmp/rexarm_twin_calibration.toml
 
 clean:
