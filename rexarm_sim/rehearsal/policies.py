@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import importlib
 import math
+from dataclasses import replace
 from collections.abc import Callable
 
 import numpy as np
@@ -190,15 +191,12 @@ class StackEmHigh(_StackBuilder):
             last = self._last_seen.get(want)
             if last is not None and want not in self._recalled:  # hidden behind the stack, most likely
                 self._recalled.add(want)
-                return self._recalled_pick(last)
+                move = self._onto_stack(last)
+                return replace(move, label=f"{move.label}, where it was last seen")
             raise PlanningError(f"the {want} block is nowhere to be seen (stack has {self.height} of {len(COLOUR_NAMES)})")
         return self._aside(max(buried_under, key=lambda d: d.level), seen)
 
-    def _recalled_pick(self, last: Detection) -> PickPlace:
-        a = self._onto_stack(last)
-        return PickPlace(a.block, a.place_bottom_m, a.place_yaw_rad, a.label + ", where it was last seen")
-
-    def _aside(self, top: Detection, seen: list[Detection]) -> PickPlace | None:
+    def _aside(self, top: Detection, seen: list[Detection]) -> PickPlace:
         spots = [p for p in free_spots(seen, [self.stack], radii=(0.15, 0.19)) if not in_shadow(p, self.stack)]
         if not spots:
             raise PlanningError(f"no free spot to put the {top.colour} block aside")
