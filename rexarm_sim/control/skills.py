@@ -17,7 +17,7 @@ from ..arm.base import Arm
 from ..errors import RexarmError, UnreachableError
 from ..kinematics import fk, ik
 from ..planning.pick_place import HOME_Q, PickPlacePlan, Waypoint, raised
-from ..robot import ARM_JOINTS, GRIPPER_CLOSED_RAD
+from ..robot import ARM_JOINTS, GRIPPER_CLOSED_RAD, GRIPPER_OPEN_RAD
 from ..trajectory import plan_line, plan_segment
 from .follow import follow
 
@@ -33,6 +33,11 @@ APPROACH_RAD_S = 0.8
 GRIPPER_RAD_S = 6.0
 GRIPPER_ACT_S = 0.6
 _OPEN_TOL_RAD = math.radians(5.0)
+#: The gripper counts as done once it is this close to its goal, or has not moved by more than
+#: GRIPPER_STILL_RAD in a GRIPPER_POLL_S (closed on a block, or blocked) [rad, s].
+GRIPPER_DONE_RAD = math.radians(3.0)
+GRIPPER_STILL_RAD = math.radians(0.5)
+GRIPPER_POLL_S = 0.05
 #: A closed gripper past this angle holds nothing: a 37.6 mm cube stops it near 137 deg, a
 #: 40 mm one near 119 deg (the slider geometry), an empty one at 150 deg.
 EMPTY_GRIP_RAD = GRIPPER_CLOSED_RAD - math.radians(4.0)
@@ -89,18 +94,19 @@ def run_waypoints(
     for wp in waypoints:
         _segment(arm, q_cmd, wp.q_rad, wp.slow, abort)
         q_cmd = wp.q_rad
-        if wp.gripper is not None:
+        opening = wp.gripper == "open" and arm.feedback().positions_rad[6] > _OPEN_TOL_RAD
+        if opening or wp.gripper == "close":  # the gripper acts here: settle on the spot first
             hold_at(arm, wp.q_rad)
         if on_waypoint is not None:
             on_waypoint(wp)
-        if wp.gripper == "open" and arm.feedback().positions_rad[6] > _OPEN_TOL_RAD:
+        if opening:
             _gripper_speed(arm)
             arm.open_gripper()
-            arm.wait(GRIPPER_ACT_S)
+            _gripper_wait(arm, GRIPPER_OPEN_RAD)
         elif wp.gripper == "close":
             _gripper_speed(arm)
             arm.close_gripper()
-            arm.wait(GRIPPER_ACT_S)
+            _gripper_wait(arm, GRIPPER_CLOSED_RAD)
             if check_grasp and arm.feedback().positions_rad[6] > EMPTY_GRIP_RAD:
                 raise GraspMissed(f"the gripper closed on nothing at {wp.name}")
     return q_cmd
@@ -130,6 +136,18 @@ def resync(arm: Arm, speed_rad_s: float = TRANSIT_RAD_S, settle_s: float = 0.3) 
     arm.set_positions(q)
     arm.wait(settle_s)
     return arm.feedback().positions_rad[: len(ARM_JOINTS)]
+
+
+def _gripper_wait(arm: Arm, goal_rad: float) -> None:
+    """Wait until the gripper reaches goal_rad or stops (on a block), at most GRIPPER_ACT_S."""
+    t_end = arm.now() + GRIPPER_ACT_S
+    g = arm.feedback().positions_rad[6]
+    while arm.now() < t_end - 1e-9:
+        arm.wait(GRIPPER_POLL_S)
+        g_now = arm.feedback().positions_rad[6]
+        if abs(g_now - goal_rad) < GRIPPER_DONE_RAD or abs(g_now - g) < GRIPPER_STILL_RAD:
+            return
+        g = g_now
 
 
 def _gripper_speed(arm: Arm) -> None:

@@ -14,6 +14,7 @@ from collections.abc import Callable
 import numpy as np
 
 from ..control.state_machine import NeedAnotherLook, PickPlace, Policy
+from ..planning.pick_place import HOME_Q, plan_pick_place
 from ..errors import FileFormatError, PlanningError
 from ..perception.detect import Detection
 from ..workcell import BLOCK_SIZE_M, COLOUR_NAMES
@@ -89,17 +90,51 @@ class _StackBuilder(Policy):
         return None
 
 
+#: Where PickNStack may stack (bottom centres on the left half, the default first) [m].
+PNS_SPOTS_M = tuple((r * math.cos(math.radians(a)), r * math.sin(math.radians(a)))
+                    for r in (0.13, 0.16, 0.11) for a in (180, 160, 200, 140, 220))
+
+
 class PickNStack(_StackBuilder):
     """Event 1: red, green and blue start on the right half; stack them on the left."""
 
     COLOURS = ("red", "green", "blue")
 
-    def __init__(self, briefing: Briefing | None = None, stack_xy: tuple[float, float] = (-0.13, 0.0)) -> None:
-        super().__init__(stack_xy)
+    def __init__(self, briefing: Briefing | None = None, stack_xy: tuple[float, float] | None = None) -> None:
+        super().__init__(stack_xy or PNS_SPOTS_M[0])
+        self._spot_chosen = stack_xy is not None
+
+    def _choose_spot(self, todo: list[Detection]) -> None:
+        """Stack where every block, in the order they will be moved, has a direct plan with a
+        full approach at both ends: a re-grasp costs ~6 s, more than the time bonus's step's
+        worth. The first such spot of PNS_SPOTS_M, else the one with the most such moves."""
+        order = sorted(todo, key=lambda d: float(np.hypot(*d.xyz_m[:2])))
+        best, best_n = PNS_SPOTS_M[0], -1
+        for xy in PNS_SPOTS_M:
+            if any(np.hypot(*(d.xyz_m[:2] - xy)) <= _CLEAR_M for d in todo):
+                continue
+            n = 0
+            for level, d in enumerate(order):
+                try:
+                    plan_pick_place(d.xyz_m - [0.0, 0.0, BLOCK_SIZE_M / 2], d.yaw_rad, np.array([*xy, level * BLOCK_SIZE_M]),
+                                    HOME_Q, place_yaw_rad=math.atan2(xy[1], xy[0]) % (math.pi / 2),
+                                    obstacles=self.obstacles(order[level + 1:], d), full_only=True)
+                except PlanningError:
+                    continue
+                n += 1
+            if n > best_n:
+                best, best_n = xy, n
+            if n == len(order):
+                break
+        self._set_stack(best)
+        self._spot_chosen = True
 
     def next_action(self, seen: list[Detection], final: bool = False) -> PickPlace | None:
         self._resync(seen, None)
         todo = [d for d in seen if d.colour in self.COLOURS and not _at(d, self.stack)]
+        if not self._spot_chosen and todo and self.height == 0:
+            self._choose_spot(todo)
+            todo = [d for d in todo if not _at(d, self.stack)]
         if not todo:
             if self.height < len(self.COLOURS):
                 if not final:
