@@ -170,7 +170,9 @@ def ik(
         raise UnreachableError(_limit_report(candidates, lo, hi))
     inside = _dedupe([np.clip(q, lo, hi) for q, good in zip(candidates, ok) if good])
     if q_ref is not None:
-        dist = [float(np.sum(np.abs(wrap_angle(q - q_ref)))) for q in inside]
+        # Joint travel, not the wrapped difference: every joint's limits lie within +-180 deg, so
+        # a servo at 170 deg reaches -170 deg the long way round (340 deg), never across.
+        dist = [float(np.sum(np.abs(q - q_ref))) for q in inside]
         inside = [inside[i] for i in np.argsort(dist, kind="stable")]
     return inside
 

@@ -51,7 +51,7 @@ def test_nearest_first_puts_current_configuration_first(random_q):
     for q in random_q[:200]:
         sols = ik(fk(q), q)
         assert np.max(np.abs(wrap_angle(sols[0] - q))) < 1e-6
-        d = [np.sum(np.abs(wrap_angle(s - q))) for s in sols]
+        d = [np.sum(np.abs(s - q)) for s in sols]  # joint travel: no joint turns across +-180 deg
         assert d == sorted(d)
 
 

@@ -108,3 +108,36 @@ def test_the_stack_spot_is_clear_of_blocks_and_of_the_shadow_it_will_cast():
     # A block just behind a spot, seen from the camera over the base, is in its shadow.
     assert in_shadow(np.array([0.0, 0.18]), np.array([0.0, 0.13]))
     assert not in_shadow(np.array([0.0, 0.08]), np.array([0.0, 0.13]))
+
+
+def _low_grasp_q() -> np.ndarray:
+    """The arm holding a block on the board at (150, -50) mm, straight down."""
+    g, _ = pp._solved_sorted(grasp_candidates(np.array([0.15, -0.05, HALF]), 0.0), pp.HOME_Q)[0]
+    return g.q_rad
+
+
+def test_the_way_home_from_low_down_rises_first_when_the_direct_swing_would_sweep():
+    q_low = _low_grasp_q()
+    column = [pp.Obstacle(0.22, -0.06, 2 * BLOCK_SIZE_M)]
+    assert pp._sweeps(q_low, pp.HOME_Q, column, carrying=True)
+    way = pp._way_home(q_low, column, carrying=True)
+    assert [w.name for w in way] == ["C0^", "C0"]
+    assert way[0].slow and fk(way[0].q_rad)[2, 3] > fk(q_low)[2, 3] + 0.05
+    assert not pp._sweeps(way[0].q_rad, pp.HOME_Q, column, carrying=True)
+    # Nothing near: straight home.
+    assert [w.name for w in pp._way_home(q_low, [pp.Obstacle(-0.2, 0.1, BLOCK_SIZE_M)], carrying=True)] == ["C0"]
+
+
+def test_a_swing_is_checked_along_its_whole_joint_travel():
+    # The arm leaning back over its top, the base from -179 to +161 deg: the wrapped difference
+    # is 20 deg, the servo turns 340 deg the long way round, sweeping the low hand past a
+    # column half-way.
+    q_a = np.radians([-179.0, -20.0, -80.0, 0.0, -70.0, 0.0])
+    q_b = q_a.copy()
+    q_b[0] = math.radians(161.0)
+    tcp_mid = fk(0.5 * (q_a + q_b))[:3, 3]  # base at -9 deg: the hand is out at +171 deg
+    column = [pp.Obstacle(float(tcp_mid[0]), float(tcp_mid[1]), 2 * BLOCK_SIZE_M)]
+    assert fk(q_a)[2, 3] < 0.2 and pp._sweeps(q_a, q_b, column, carrying=False)
+    # ik ranks its solutions by joint travel from the reference, not by wrapped difference.
+    sols = ik(fk(q_a), q_b)
+    assert [float(np.sum(np.abs(s - q_b))) for s in sols] == sorted(float(np.sum(np.abs(s - q_b))) for s in sols)

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import PlanningError, UnreachableError
-from ..kinematics import fk_frames, ik, wrap_angle
+from ..kinematics import fk_frames, ik
 from ..robot import L0_M, L1_M, L2_M, L3_M
 from ..workcell import BLOCK_SIZE_M
 from .grasps import (
@@ -145,7 +145,7 @@ def _solve_pair_uncached(g: Grasp, q_ref: np.ndarray) -> tuple[Grasp, np.ndarray
             at = solve(g, pre)
         except UnreachableError:
             continue
-        if np.max(np.abs(wrap_angle(at.q_rad - pre))) < math.radians(60) and _links_clear(at.q_rad) and _links_clear(pre):
+        if np.max(np.abs(at.q_rad - pre)) < math.radians(60) and _links_clear(at.q_rad) and _links_clear(pre):
             return at, pre
     return None
 
@@ -164,7 +164,7 @@ def _solved_sorted(grasps: list[Grasp], q_ref: np.ndarray) -> list[tuple[Grasp, 
 
     def rank(s: tuple[Grasp, np.ndarray]) -> tuple:
         g, pre = s
-        return (not _full_approach(g, pre), round(g.tilt_rad, 6), float(np.sum(np.abs(wrap_angle(pre - q_ref)))))
+        return (not _full_approach(g, pre), round(g.tilt_rad, 6), float(np.sum(np.abs(pre - q_ref))))
 
     return sorted((s for s in (_solve_pair(g, q_ref) for g in grasps) if s is not None), key=rank)
 
@@ -178,10 +178,26 @@ _CLEAR_SIDEWAYS_M = BLOCK_SIZE_M * math.sqrt(2)
 _HIGH_APPROACH_M = (0.12, 0.09, 0.06, 0.03)
 
 
+#: The boards' corners and edge middles in the tcp frame, open (outer faces 34 mm either side)
+#: and closed on a block (23 mm), 40 x 40 mm centred on the tcp in its y-z plane [m]; in a
+#: transit they keep this clear of an obstacle's column (its footprint's circumcircle) [m].
+_BOARDS_OPEN, _BOARDS_CARRYING = (
+    np.array([[sx * x, BOARD_HALF_M * u, BOARD_HALF_M * v] for sx in (-1.0, 1.0) for u in (-1.0, 0.0, 1.0) for v in (-1.0, 0.0, 1.0)])
+    for x in (0.034, 0.023)
+)
+_BOARD_CLEAR_M = 0.005
+#: A transit is checked at least every this much of its largest joint change [rad] (a sample
+#: per 3 deg keeps the hand's sample spacing under ~15 mm at full reach).
+_SWEEP_STEP_RAD = math.radians(3.0)
+
+
 def _sweeps(q_a: np.ndarray, q_b: np.ndarray, obstacles: list[Obstacle], carrying: bool, n: int = 24) -> bool:
     """Would a joint-space move from q_a to q_b bring the hand, or a block it carries, down
-    onto an obstacle? (Sampled tcp and wrist positions; the wrist only needs to clear the top.)"""
+    onto an obstacle? (Sampled tcp and wrist positions, at least n and one per
+    _SWEEP_STEP_RAD; the wrist only needs to clear the top.)"""
     below = _BELOW_CARRYING_M if carrying else _BELOW_EMPTY_M
+    boards_tcp = _BOARDS_CARRYING if carrying else _BOARDS_OPEN
+    n = max(n, int(math.ceil(float(np.max(np.abs(q_b - q_a))) / _SWEEP_STEP_RAD)) + 1)
     for s in np.linspace(0.0, 1.0, n)[1:]:
         if not _links_clear(q_a + s * (q_b - q_a)):
             return True
@@ -190,7 +206,11 @@ def _sweeps(q_a: np.ndarray, q_b: np.ndarray, obstacles: list[Obstacle], carryin
             return True
         f = fk_frames(q)
         tcp, wrist = f[6][:3, 3], f[4][:3, 3]
+        boards = (boards_tcp @ f[6][:3, :3].T) + tcp
         for o in obstacles:
+            near = np.hypot(boards[:, 0] - o.x_m, boards[:, 1] - o.y_m) < _BLOCK_HALF_DIAG_M + _BOARD_CLEAR_M
+            if bool(np.any(near & (boards[:, 2] < o.top_m + _BOARD_CLEAR_M))):
+                return True
             if math.hypot(tcp[0] - o.x_m, tcp[1] - o.y_m) < _CLEAR_SIDEWAYS_M and tcp[2] - below < o.top_m:
                 return True
             if math.hypot(wrist[0] - o.x_m, wrist[1] - o.y_m) < _CLEAR_SIDEWAYS_M and wrist[2] < o.top_m + 0.02:
@@ -216,12 +236,28 @@ def _transit(q_from: np.ndarray, q_to: np.ndarray, obstacles: list[Obstacle], ca
     if not _sweeps(q_from, q_to, obstacles, carrying):
         return [Waypoint(name, q_to)]
     T = fk_frames(q_to)[6]
-    for start in (q_from, HOME_Q):
+    home = _way_home(q_from, obstacles, carrying)
+    for start in (q_from, HOME_Q) if home is not None else (q_from,):
         for _, q_high in raised(q_to, T, _HIGH_APPROACH_M):
             if not _sweeps(start, q_high, obstacles, carrying):
-                via = [Waypoint("C0", HOME_Q.copy())] if start is HOME_Q else []
+                via = home if start is HOME_Q else []
                 return via + [Waypoint(name + "+", q_high), Waypoint(name, q_to, slow=True)]
     raise PlanningError("every way into the pose sweeps through a block or stack")
+
+
+#: To go home from low down, the tcp first rises this much straight up (tried in order) [m].
+_RISE_HOME_M = (0.10, 0.07, 0.045)
+
+
+def _way_home(q_from: np.ndarray, obstacles: list[Obstacle], carrying: bool) -> list[Waypoint] | None:
+    """Waypoints from q_from to home (C0) that sweep nothing: straight there, or up first and
+    then there; None when neither is clear."""
+    if not _sweeps(q_from, HOME_Q, obstacles, carrying):
+        return [Waypoint("C0", HOME_Q.copy())]
+    for _, q_up in raised(q_from, fk_frames(q_from)[6], _RISE_HOME_M):
+        if not _sweeps(q_up, HOME_Q, obstacles, carrying):
+            return [Waypoint("C0^", q_up, slow=True), Waypoint("C0", HOME_Q.copy())]
+    return None
 
 
 @functools.lru_cache(maxsize=256)
