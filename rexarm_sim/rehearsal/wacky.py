@@ -79,6 +79,22 @@ _FLAT_TOL_M = 0.0025
 #: where its top leans (its foot fell short the other way) [m].
 _AIM_GAIN = 0.7
 _AIM_MAX_M = 0.003
+#: A pair whose block missed its pocket this many times waits until the others are done; after
+#: _MAX_MISSES it is given up (the state machine's retry count restarts at every verified
+#: move, and setting a block down beside its pocket is one).
+_DEFER_AFTER_MISSES = 2
+_MAX_MISSES = 5
+#: A plan is level when it moves the hanging cube's centre at most this far sideways from
+#: where the planner puts it [m] (a face-down landing allows 5 deg: 0.9 mm at GRIP_RAISE_M).
+_LEVEL_OFF_M = 0.0015
+#: A place target counts as a fixed point of plan-and-correct within this [m] ...
+_FIXED_POINT_M = 2e-4
+#: ... reached in at most this many plans.
+_SHIFT_ITERATIONS = 4
+#: A place into a pocket with no level plan is tried released this much lower, in turn [m]:
+#: lower, the wrist is nearer the shoulder and a pocket at the edge of reach gets the place
+#: at the pick's tilt (the cube is then 2-8 mm inside the walls when let go).
+_LOWER_RELEASE_M = (0.0, 0.002, 0.004, 0.006)
 
 
 def _yaw_diff(a: float, b: float) -> float:
@@ -101,6 +117,7 @@ class WackyPickNPlace(Policy):
         self._aside: PickPlace | None = None
         self._aim = {pair: np.zeros(2) for pair in self.targets}  # correction learnt from misses [m]
         self._restage: set[int] = set()  # pairs whose last try missed: out to the side again first
+        self._misses = {pair: 0 for pair in self.targets}  # tries into the pocket that missed
 
     # --- the camera's view of the pockets -------------------------------------------------
     def observe(self, frames: list[Frame], detector: BlockDetector) -> None:
@@ -136,17 +153,30 @@ class WackyPickNPlace(Policy):
             raise PlanningError(f"the {'/'.join(unseen)} block(s) are nowhere to be seen")
         if not todo:
             return None
+        given_up = [d.colour for pair, d in todo if self._misses[pair] >= _MAX_MISSES]
+        if len(given_up) == len(todo):
+            raise PlanningError(f"the {'/'.join(given_up)} block(s) missed their pockets {_MAX_MISSES} times: giving up")
         errors = []
-        for pair, d in sorted(todo, key=lambda t: float(np.hypot(*(t[1].xyz_m[:2] - self._target(t[0])[0])))):
-            if pair in self._restage or float(np.hypot(*(d.xyz_m[:2] - self._target(pair)[0]))) > _NEAR_TARGET_M:
-                staged = self._stage(pair, d, seen)
-                if staged is not None:
-                    return staged
-            try:
-                return self._into_pocket(pair, d, seen)
-            except PlanningError as e:
-                errors.append(f"{d.colour}: {e}")
-        pair, d = todo[0]
+        # Nearest its pocket first; a pair that keeps missing waits for the others.
+        for pair, d in sorted(todo, key=lambda t: (self._misses[t[0]] >= _DEFER_AFTER_MISSES,
+                                                   float(np.hypot(*(t[1].xyz_m[:2] - self._target(t[0])[0]))))):
+            if self._misses[pair] >= _MAX_MISSES:
+                continue
+            near = pair not in self._restage and float(np.hypot(*(d.xyz_m[:2] - self._target(pair)[0]))) <= _NEAR_TARGET_M
+            if near:
+                try:
+                    return self._into_pocket(pair, d, seen)
+                except PlanningError as e:  # no level move from here: set it down beside again
+                    errors.append(f"{d.colour}: {e}")
+            staged = self._stage(pair, d, seen)
+            if staged is not None:
+                return staged
+            if not near:
+                try:
+                    return self._into_pocket(pair, d, seen)
+                except PlanningError as e:
+                    errors.append(f"{d.colour}: {e}")
+        pair, d = next(t for t in todo if self._misses[t[0]] < _MAX_MISSES)
         return self._set_aside(pair, d, seen, "; ".join(errors))
 
     def verify(self, action: PickPlace, seen: list[Detection]) -> bool:
@@ -159,6 +189,7 @@ class WackyPickNPlace(Policy):
             return True
         xy, _ = self._target(pair)
         self._restage.add(pair)
+        self._misses[pair] += 1
         if near:  # aim the next try against the miss
             d = max(near, key=lambda d: d.confidence)
             miss = d.xyz_m[:2] - xy
@@ -168,6 +199,8 @@ class WackyPickNPlace(Policy):
                     self._aim[pair] -= _AIM_GAIN * miss * min(1.0, _AIM_MAX_M / (_AIM_GAIN * n))
                 else:  # on a wall: it fell short of the top's shift, which leans away from that wall
                     self._aim[pair] += _AIM_MAX_M * miss / n
+                n_aim = float(np.linalg.norm(self._aim[pair]))  # the arm's own misses are smaller than this
+                self._aim[pair] *= min(1.0, _AIM_MAX_M / max(n_aim, 1e-9))
         return False
 
     def completed(self, action: PickPlace, seen: list[Detection]) -> None:
@@ -187,25 +220,42 @@ class WackyPickNPlace(Policy):
 
     # --- moves ----------------------------------------------------------------------------
     def _move(self, d: Detection, xy: np.ndarray, yaw: float | None, seen: list[Detection], label: str,
-              floor_m: float = 0.0, lift_m: float = 0.0) -> PickPlace:
+              floor_m: float = 0.0, lift_m: float = 0.0, lower_m: tuple[float, ...] = (0.0,)) -> PickPlace:
         """A PickPlace whose cube lands on xy, released lift_m higher than a plain place: the
         grasp raised by GRIP_RAISE_M, the target moved against the offset that the planned
-        grasps turn the hanging cube by, and planned no lower than floor_m. Raises
-        PlanningError when no direct plan exists."""
+        grasps turn the hanging cube by, and planned no lower than floor_m.
+
+        The state machine plans the move again from the target given, so that target must be
+        a fixed point: the plan made for it must turn the offset by what the target allows
+        for. Near the edge of reach the planner's choice flips between a place at the pick's
+        tilt and one turned a quarter about the closing axis (the hand horizontal): the
+        latter turns the offset sideways, which moves the target, which flips the choice
+        back. A turned place is refused in any case: the cube, gripped above its centre,
+        then hangs beside the closing axis and swings about it. Where the first release
+        height gives no such plan, it is tried lower by each of ``lower_m``. Raises
+        PlanningError when no direct, level, consistent plan exists."""
         held = replace(d, xyz_m=d.xyz_m + [0.0, 0.0, GRIP_RAISE_M])
         obstacles = self.obstacles(seen, held)
-        goal = np.array([xy[0], xy[1], max(floor_m, lift_m + GRIP_RAISE_M)])
-        for _ in range(4):
-            plan = plan_pick_place(held.xyz_m - [0.0, 0.0, BLOCK_SIZE_M / 2], held.yaw_rad, goal, HOME_Q,
-                                   place_yaw_rad=yaw, obstacles=obstacles)
-            R_pick, R_place = plan.pick.T_world_tcp[:3, :3], plan.place.T_world_tcp[:3, :3]
-            off = R_place @ R_pick.T @ np.array([0.0, 0.0, -GRIP_RAISE_M])  # true - planned cube centre
-            new = np.array([xy[0] - off[0], xy[1] - off[1], max(floor_m, lift_m - off[2])])
-            self.last_plan = plan  # what the state machine will plan for this move
-            if np.linalg.norm(new - goal) < 2e-4:
-                break
-            goal = new
-        return PickPlace(held, goal, yaw, label)
+        why = ""
+        for lower in lower_m:
+            goal = np.array([xy[0], xy[1], max(floor_m, lift_m - lower + GRIP_RAISE_M)])
+            for _ in range(_SHIFT_ITERATIONS):
+                plan = plan_pick_place(held.xyz_m - [0.0, 0.0, BLOCK_SIZE_M / 2], held.yaw_rad, goal, HOME_Q,
+                                       place_yaw_rad=yaw, obstacles=obstacles)
+                R_pick, R_place = plan.pick.T_world_tcp[:3, :3], plan.place.T_world_tcp[:3, :3]
+                off = R_place @ R_pick.T @ np.array([0.0, 0.0, -GRIP_RAISE_M])  # true - planned cube centre
+                new = np.array([xy[0] - off[0], xy[1] - off[1], max(floor_m, lift_m - lower - off[2])])
+                if float(np.hypot(*off[:2])) > _LEVEL_OFF_M:
+                    why = (f"the plan places with the hand turned (pick tilt {math.degrees(plan.pick.tilt_rad):.0f} deg, "
+                           f"place tilt {math.degrees(plan.place.tilt_rad):.0f} deg)")
+                    break
+                if np.linalg.norm(new - goal) < _FIXED_POINT_M:
+                    self.last_plan = plan  # what the state machine will plan for this move
+                    return PickPlace(held, goal, yaw, label)
+                goal = new
+            else:
+                why = "the place target does not settle"
+        raise PlanningError(f"no level move of the {d.colour} block to ({xy[0] * 1e3:.0f}, {xy[1] * 1e3:.0f}) mm: {why}")
 
     def _into_pocket(self, pair: int, d: Detection, seen: list[Detection]) -> PickPlace:
         xy, yaw = self._target(pair)
@@ -213,13 +263,13 @@ class WackyPickNPlace(Policy):
         name = self.targets[pair].name
         src = "measured" if name in self.measured else "briefed"
         return self._move(d, xy, yaw, seen, f"{d.colour} into {name} ({xy[0] * 1e3:.0f}, {xy[1] * 1e3:.0f}) mm, "
-                          f"{math.degrees(yaw):.0f} deg ({src})", MIN_PLACE_RAISE_M, POCKET_RELEASE_M)
+                          f"{math.degrees(yaw):.0f} deg ({src})", MIN_PLACE_RAISE_M, POCKET_RELEASE_M, _LOWER_RELEASE_M)
 
     def _stage(self, pair: int, d: Detection, seen: list[Detection]) -> PickPlace | None:
         """Set the block down beside its target first, turned to the target's yaw: the move into
         the pocket then starts from nearly the arm pose it ends in, and the arm's pose-dependent
         errors (its sag, mostly) cancel between the pick and the place. None when no spot
-        beside the target is free and reachable."""
+        beside the target is free, reachable and has a level move on into the pocket."""
         xy_t, yaw_t = self._target(pair)
         others = [o.xyz_m[:2] for o in seen if o is not d] + [xy for xy, _ in self.pockets.values()]
         r_t = float(np.hypot(*xy_t))
@@ -238,8 +288,13 @@ class WackyPickNPlace(Policy):
             except PlanningError:
                 continue
             # Tilted grasps land less accurately and have wedged the hand: the least tilted of
-            # the first few spots that work.
+            # the first few spots that work, and from which a level move into the pocket exists.
             tilt = max(self.last_plan.pick.tilt_rad, self.last_plan.place.tilt_rad)
+            landed = replace(d, xyz_m=np.array([p[0], p[1], BLOCK_SIZE_M]), yaw_rad=yaw_t % (math.pi / 2))
+            try:
+                self._into_pocket(pair, landed, [landed if s is d else s for s in seen])
+            except PlanningError:
+                continue
             if best is None or tilt < best[0] - 1e-6:
                 best = (tilt, move)
             tried += 1
@@ -262,7 +317,7 @@ class WackyPickNPlace(Policy):
                                        f"({spot[0] * 1e3:.0f}, {spot[1] * 1e3:.0f}) mm (no direct move: re-grasp)")
                     landed = replace(d, xyz_m=np.array([spot[0], spot[1], BLOCK_SIZE_M]),
                                      yaw_rad=yaw_at % (math.pi / 2) if yaw_at is not None else d.yaw_rad)
-                    self._move(landed, xy_t, yaw_t, [s for s in seen if s is not d], "", MIN_PLACE_RAISE_M, POCKET_RELEASE_M)
+                    self._into_pocket(pair, landed, [landed if s is d else s for s in seen])
                 except PlanningError:
                     continue
                 self._aside = first
