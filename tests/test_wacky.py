@@ -12,12 +12,14 @@ import rexarm_sim.rehearsal.run as run_mod
 from rexarm_sim.camera.sim import SimKinect
 from rexarm_sim.errors import PerceptionError, PlanningError
 from rexarm_sim.perception import BlockDetector, load_calibration
+from rexarm_sim.perception.detect import Detection
 from rexarm_sim.perception.pockets import match_pockets, pockets_in_frames
+from rexarm_sim.planning.pick_place import HOME_Q, plan_pick_place
 from rexarm_sim.rehearsal.fixtures import build_twin
 from rexarm_sim.rehearsal.layouts import POCKET_HEIGHT_M, POCKET_OUTER_HALF_M, POCKET_WALL_M
 from rexarm_sim.rehearsal.spec import load_task
 from rexarm_sim.rehearsal.types import Briefing
-from rexarm_sim.rehearsal.wacky import GRIP_RAISE_M, STAGE_M, WALL_MARGIN_M, WackyPickNPlace
+from rexarm_sim.rehearsal.wacky import _DEFER_AFTER_MISSES, _MAX_MISSES, GRIP_RAISE_M, STAGE_M, WALL_MARGIN_M, WackyPickNPlace
 from rexarm_sim.workcell import BLOCK_SIZE_M, TWIN_CALIBRATION
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -125,13 +127,71 @@ def test_policy_sets_each_block_down_beside_its_target_then_puts_it_in(detector)
         policy.next_action([o for o in seen if o.colour != "red"], final=True)
 
 
-@pytest.mark.parametrize("seed", [5, 8])
+@pytest.mark.parametrize("seed", [5, 7, 8])
 def test_wacky_rehearsal_succeeds_with_pockets_measured_by_the_camera(seed):
     """The state machine hands every look's frames to the policy: target poses come from the
-    camera, and both scorers agree."""
+    camera, and both scorers agree. Seed 7 has two targets ~200 mm out (it missed them, on a
+    wall, before places were kept level)."""
     r = run_mod.rehearse(load_task(WACKY), seed)
     labels = [t.reason for t in r.episode.transitions if t.new.value == "pick"]
     assert labels and all("(measured)" in s for s in labels if " into " in s)
     assert r.score.success, r.as_dict()
     assert r.score.breakdown == {"pick": 75, "place": 75}
     assert r.camera_score.score == pytest.approx(r.score.score)
+
+
+def _at(colour, x_m, y_m, yaw_rad):
+    return Detection(colour, np.array([x_m, y_m, BLOCK_SIZE_M]), yaw_rad % (math.pi / 2), 0, 1.0, (0.0, 0.0), 1.0)
+
+
+@pytest.mark.parametrize("seed, colour, xy_mm", [
+    (7, "green", (151.1, -88.8)), (7, "green", (163.9, -104.0)), (7, "green", (176.8, -112.2)),
+    (9, "blue", (-152.1, 2.4)), (9, "blue", (-150.3, 19.4)),
+])
+def test_move_into_a_pocket_at_the_edge_of_reach_is_planned_level_by_the_state_machine(seed, colour, xy_mm):
+    """A block set down beside a pocket ~200-220 mm out (where seeds 7 and 9 missed): the state
+    machine plans the policy's move again from its target, and that plan must hold the cube as
+    the policy allowed for, hanging GRIP_RAISE_M straight below (not turned sideways by a place
+    with the hand a quarter turn about the closing axis), so that the cube lands on the pocket."""
+    spec = load_task(WACKY)
+    start = spec.start(seed)
+    policy = WackyPickNPlace(Briefing.of(spec.event, start))
+    pair = next(p for p, c in policy.colours.items() if c == colour)
+    xy, yaw = policy.pockets[f"target{pair}"]
+    seen = [_at(colour, xy_mm[0] / 1e3, xy_mm[1] / 1e3, yaw) if b.colour == colour else _at(b.colour, b.x_m, b.y_m, b.yaw_rad)
+            for b in start.layout.blocks]
+    into = policy.next_action(seen)
+    assert f"{colour} into target{pair}" in into.label
+    plan = plan_pick_place(into.block.xyz_m - [0.0, 0.0, BLOCK_SIZE_M / 2], into.block.yaw_rad, into.place_bottom_m, HOME_Q,
+                           place_yaw_rad=into.place_yaw_rad, obstacles=policy.obstacles(seen, into.block))
+    R_pick, R_place = plan.pick.T_world_tcp[:3, :3], plan.place.T_world_tcp[:3, :3]
+    hang = R_place @ R_pick.T @ np.array([0.0, 0.0, -GRIP_RAISE_M])  # the held cube's centre, from the planned one
+    assert np.hypot(*hang[:2]) < 0.0015, (np.degrees([plan.pick.tilt_rad, plan.place.tilt_rad]), hang)
+    assert np.hypot(*(into.place_bottom_m[:2] + hang[:2] - xy)) < 0.0005
+
+
+def test_a_block_that_keeps_missing_its_pocket_waits_for_the_others_then_is_given_up():
+    """Every try into the pocket is verified, and setting a block down beside it restarts the
+    state machine's retry count: the policy counts the misses itself."""
+    spec = load_task(WACKY)
+    start = spec.start(7)
+    policy = WackyPickNPlace(Briefing.of(spec.event, start))
+    xy, yaw = policy.pockets["target1"]
+    beside = _at("green", xy[0] - 0.040, xy[1], yaw)  # near enough to go straight in
+    seen = [beside if b.colour == "green" else _at(b.colour, b.x_m, b.y_m, b.yaw_rad) for b in start.layout.blocks]
+    missed = _at("green", xy[0] + 0.004, xy[1], yaw)  # flat, on the board, 4 mm off
+    for k in range(_MAX_MISSES):
+        move = policy.next_action(seen)
+        if k >= _DEFER_AFTER_MISSES:  # the others go first
+            assert move.block.colour != "green", move.label
+            move = policy._into_pocket(1, beside, seen)
+        elif k > 0:  # after a miss: out beside the pocket again, then in
+            assert move.label.startswith("green beside target1")
+            assert policy.verify(move, [_at("green", *move.place_bottom_m[:2], yaw) if d is beside else d for d in seen])
+            policy.completed(move, seen)
+            move = policy.next_action(seen)
+        assert move.label.startswith("green into target1"), move.label
+        assert not policy.verify(move, [missed if d is beside else d for d in seen])
+    done = [beside] + [_at(policy.colours[p], *policy.pockets[f"target{p}"][0], policy.pockets[f"target{p}"][1]) for p in (0, 2)]
+    with pytest.raises(PlanningError, match=f"gave up on the green block \\({_MAX_MISSES} misses of its pocket"):
+        policy.next_action(done)

@@ -5,16 +5,22 @@ The pockets' 10 mm walls leave 2 mm around the cube, so a plain pick and place d
 
 * The boards must stay above the walls. Every grasp is planned on a block centre raised by
   GRIP_RAISE_M, which lifts the whole grasp (the boards grip the cube's upper part); the block
-  then hangs that much lower in the hand than the planner thinks. Where the place grasp turns
-  the block relative to the pick grasp (a straight-down pick and a horizontal place), that
-  offset turns with it, into a sideways one. The policy plans each move itself first (the
-  planner is a pure function of what the state machine will give it) and moves the place
-  target against the offset, so the cube itself lands on the pocket's centre.
+  then hangs that much lower in the hand than the planner thinks. The policy plans each move
+  itself first (the planner is a pure function of what the state machine will give it) and
+  moves the place target against the offset, so the cube itself lands on the pocket's centre.
+  Only level plans are made, where the offset stays vertical: a place grasp turned a quarter
+  about the closing axis from the pick (a tilted pick, a near-horizontal place) turns it
+  sideways, and the cube, held above its centre in a horizontal hand, swings about the
+  closing axis. Near the edge of reach the planner offers such a place exactly where the
+  level one runs out; aiming against it flipped the plan back, and seeds 7 and 9 put cubes
+  ~11 mm off, on the walls. Where the first release height has no level plan, a lower one
+  is tried (the wrist is then nearer the shoulder).
 * The arm's own errors (sag under load, mostly) are a few mm where the pocket allows 2: a
   cube carried from afar landed on a wall about half the time. So each block is first set
   down beside its target, at the target's yaw (a verified move of its own), and goes into the
   pocket from there: pick and place then share nearly one arm pose and its errors cancel.
   After a miss the block goes out beside the pocket and in again, aimed against the miss.
+  A block that keeps missing waits for the others, and is given up after _MAX_MISSES tries.
 * A pocket's pose comes from the camera when frames are given to ``observe`` (see
   perception/pockets.py); until then, from the briefing (where staff were told to put it).
 
@@ -80,10 +86,12 @@ _FLAT_TOL_M = 0.0025
 _AIM_GAIN = 0.7
 _AIM_MAX_M = 0.003
 #: A pair whose block missed its pocket this many times waits until the others are done; after
-#: _MAX_MISSES it is given up (the state machine's retry count restarts at every verified
-#: move, and setting a block down beside its pocket is one).
+#: _MAX_MISSES, or _MAX_MOVES moves planned for it, it is given up (the state machine's retry
+#: count restarts at every verified move, and setting a block down beside its pocket is one;
+#: a pair takes two moves, and two more per miss).
 _DEFER_AFTER_MISSES = 2
 _MAX_MISSES = 5
+_MAX_MOVES = 14
 #: A plan is level when it moves the hanging cube's centre at most this far sideways from
 #: where the planner puts it [m] (a face-down landing allows 5 deg: 0.9 mm at GRIP_RAISE_M).
 _LEVEL_OFF_M = 0.0015
@@ -118,6 +126,7 @@ class WackyPickNPlace(Policy):
         self._aim = {pair: np.zeros(2) for pair in self.targets}  # correction learnt from misses [m]
         self._restage: set[int] = set()  # pairs whose last try missed: out to the side again first
         self._misses = {pair: 0 for pair in self.targets}  # tries into the pocket that missed
+        self._moves = {pair: 0 for pair in self.targets}  # moves planned (into the pocket, beside it)
 
     # --- the camera's view of the pockets -------------------------------------------------
     def observe(self, frames: list[Frame], detector: BlockDetector) -> None:
@@ -153,31 +162,42 @@ class WackyPickNPlace(Policy):
             raise PlanningError(f"the {'/'.join(unseen)} block(s) are nowhere to be seen")
         if not todo:
             return None
-        given_up = [d.colour for pair, d in todo if self._misses[pair] >= _MAX_MISSES]
-        if len(given_up) == len(todo):
-            raise PlanningError(f"the {'/'.join(given_up)} block(s) missed their pockets {_MAX_MISSES} times: giving up")
-        errors = []
+        if all(self._given_up(pair) for pair, _ in todo):
+            raise PlanningError("gave up on " + ", ".join(
+                f"the {d.colour} block ({self._misses[pair]} misses of its pocket in {self._moves[pair]} moves)" for pair, d in todo))
+        errors: list[str] = []
         # Nearest its pocket first; a pair that keeps missing waits for the others.
-        for pair, d in sorted(todo, key=lambda t: (self._misses[t[0]] >= _DEFER_AFTER_MISSES,
+        live = [t for t in todo if not self._given_up(t[0])]
+        for pair, d in sorted(live, key=lambda t: (self._misses[t[0]] >= _DEFER_AFTER_MISSES,
                                                    float(np.hypot(*(t[1].xyz_m[:2] - self._target(t[0])[0]))))):
-            if self._misses[pair] >= _MAX_MISSES:
-                continue
-            near = pair not in self._restage and float(np.hypot(*(d.xyz_m[:2] - self._target(pair)[0]))) <= _NEAR_TARGET_M
-            if near:
-                try:
-                    return self._into_pocket(pair, d, seen)
-                except PlanningError as e:  # no level move from here: set it down beside again
-                    errors.append(f"{d.colour}: {e}")
-            staged = self._stage(pair, d, seen)
-            if staged is not None:
-                return staged
-            if not near:
-                try:
-                    return self._into_pocket(pair, d, seen)
-                except PlanningError as e:
-                    errors.append(f"{d.colour}: {e}")
-        pair, d = next(t for t in todo if self._misses[t[0]] < _MAX_MISSES)
+            move = self._next_move(pair, d, seen, errors)
+            if move is not None:
+                self._moves[pair] += 1
+                return move
+        pair, d = live[0]
+        self._moves[pair] += 1
         return self._set_aside(pair, d, seen, "; ".join(errors))
+
+    def _next_move(self, pair: int, d: Detection, seen: list[Detection], errors: list[str]) -> PickPlace | None:
+        """Into the pocket when near it (and not just missed), else beside it first; None, with
+        the reasons added to errors, when neither can be planned."""
+        near = pair not in self._restage and float(np.hypot(*(d.xyz_m[:2] - self._target(pair)[0]))) <= _NEAR_TARGET_M
+        if near:
+            try:
+                return self._into_pocket(pair, d, seen)
+            except PlanningError as e:  # no level move from here: set it down beside again
+                errors.append(f"{d.colour}: {e}")
+        staged = self._stage(pair, d, seen)
+        if staged is not None or near:
+            return staged
+        try:
+            return self._into_pocket(pair, d, seen)
+        except PlanningError as e:
+            errors.append(f"{d.colour}: {e}")
+        return None
+
+    def _given_up(self, pair: int) -> bool:
+        return self._misses[pair] >= _MAX_MISSES or self._moves[pair] >= _MAX_MOVES
 
     def verify(self, action: PickPlace, seen: list[Detection]) -> bool:
         near = [d for d in seen if d.colour == action.block.colour]
@@ -223,17 +243,11 @@ class WackyPickNPlace(Policy):
               floor_m: float = 0.0, lift_m: float = 0.0, lower_m: tuple[float, ...] = (0.0,)) -> PickPlace:
         """A PickPlace whose cube lands on xy, released lift_m higher than a plain place: the
         grasp raised by GRIP_RAISE_M, the target moved against the offset that the planned
-        grasps turn the hanging cube by, and planned no lower than floor_m.
-
-        The state machine plans the move again from the target given, so that target must be
-        a fixed point: the plan made for it must turn the offset by what the target allows
-        for. Near the edge of reach the planner's choice flips between a place at the pick's
-        tilt and one turned a quarter about the closing axis (the hand horizontal): the
-        latter turns the offset sideways, which moves the target, which flips the choice
-        back. A turned place is refused in any case: the cube, gripped above its centre,
-        then hangs beside the closing axis and swings about it. Where the first release
-        height gives no such plan, it is tried lower by each of ``lower_m``. Raises
-        PlanningError when no direct, level, consistent plan exists."""
+        grasps turn the hanging cube by, and planned no lower than floor_m. The state machine
+        plans again from that target, so it must be a fixed point (the plan made for it
+        shifts the cube by what the target allows for), and the plan must be level (see the
+        module's docstring). Where the first release height has none, it is tried lower by
+        each of ``lower_m``. Raises PlanningError when no direct, level, settled plan exists."""
         held = replace(d, xyz_m=d.xyz_m + [0.0, 0.0, GRIP_RAISE_M])
         obstacles = self.obstacles(seen, held)
         why = ""
