@@ -20,6 +20,9 @@ The pockets' 10 mm walls leave 2 mm around the cube, so a plain pick and place d
   down beside its target, at the target's yaw (a verified move of its own), and goes into the
   pocket from there: pick and place then share nearly one arm pose and its errors cancel.
   After a miss the block goes out beside the pocket and in again, aimed against the miss.
+  (Measured on seed 9: on the way down into a pocket the servos lag their goals by 3-4 mm
+  sideways, so the cube comes down on a wall's edge; skills.hold_at takes the lag out at
+  the bottom, before the boards open, and the cube mostly slides in.)
   A block that keeps missing waits for the others, and is given up after _MAX_MISSES tries.
 * A pocket's pose comes from the camera when frames are given to ``observe`` (see
   perception/pockets.py); until then, from the briefing (where staff were told to put it).
