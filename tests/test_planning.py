@@ -141,3 +141,15 @@ def test_a_swing_is_checked_along_its_whole_joint_travel():
     # ik ranks its solutions by joint travel from the reference, not by wrapped difference.
     sols = ik(fk(q_a), q_b)
     assert [float(np.sum(np.abs(s - q_b))) for s in sols] == sorted(float(np.sum(np.abs(s - q_b))) for s in sols)
+
+
+def test_the_hand_box_ends_are_kept_off_a_column_beside_the_grasp():
+    # Straight down at (150, 0) mm, closing along world x: the hand box reaches 42 mm out along
+    # the closing axis, 24-44 mm above the tcp. A 2-stack 65 mm away on that axis is in its way;
+    # the same stack 65 mm away across the closing axis (the box is 22 mm wide there) is not.
+    grasps = [g for g in grasp_candidates(np.array([0.15, 0.0, HALF]), 0.0) if g.tilt_rad == 0.0]
+    g = next(g for g in grasps if abs(g.T_world_tcp[0, 0]) > 0.99)
+    q = ik(g.T_world_tcp, pp.HOME_Q)[0]
+    assert not pp._links_hit(q, [pp.Obstacle(0.15, 0.065, 2 * BLOCK_SIZE_M)])
+    assert pp._links_hit(q, [pp.Obstacle(0.215, 0.0, 2 * BLOCK_SIZE_M)])
+    assert not pp._links_hit(q, [pp.Obstacle(0.215, 0.0, BLOCK_SIZE_M)])  # a single block stays below the hand

@@ -46,6 +46,8 @@ BOARD_CLEARANCE_M = 0.007
 #: The hand's collision box (rexarm.xml): +-22 mm across the boards' plane, 24-44 mm behind the tcp.
 HAND_HALF_M = 0.022
 HAND_BEHIND_TCP_M = 0.024
+#: ... and +-42 mm along the closing axis.
+HAND_BOX_HALF_X_M = 0.042
 #: Where a gripped block's centre sits along the closing axis, from the tcp: the 4 mm card pad
 #: on the +x board (rexarm.xml) moves the clamp centre 2 mm towards -x.
 CLAMP_CENTRE_X_M = -0.002

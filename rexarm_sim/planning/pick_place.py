@@ -21,7 +21,7 @@ from ..kinematics import fk_frames, ik
 from ..robot import L0_M, L1_M, L2_M, L3_M
 from ..workcell import BLOCK_SIZE_M
 from .grasps import (
-    BOARD_HALF_M, CLAMP_CENTRE_X_M, HAND_BEHIND_TCP_M, HAND_HALF_M, Grasp, block_rotation, grasp_candidates, grasp_lift_m,
+    BOARD_HALF_M, CLAMP_CENTRE_X_M, HAND_BEHIND_TCP_M, HAND_BOX_HALF_X_M, HAND_HALF_M, Grasp, block_rotation, grasp_candidates, grasp_lift_m,
     landing_yaw, solve,
 )
 
@@ -91,6 +91,12 @@ _LINK_RADIUS_M = 0.025
 #: Hand points checked, as distances behind the tcp [m]: the hand box's centre (24-44 mm,
 #: rexarm.xml) and the wrist servos above it (the boards are the grasp checks' business).
 _HAND_POINTS_M = (0.034, 0.065, 0.095)
+#: The hand's collision box (rexarm.xml: 84 mm along the closing axis, 44 mm across, 24-44 mm
+#: behind the tcp), its corners and edge middles in the tcp frame, and the clearance they keep
+#: from a column [m]: its ends reach 42 mm sideways, past the axis points' 25 mm.
+_HAND_BOX_TCP = np.array([[x, y, -z] for x in (-HAND_BOX_HALF_X_M, 0.0, HAND_BOX_HALF_X_M) for y in (-HAND_HALF_M, 0.0, HAND_HALF_M)
+                          for z in (HAND_BEHIND_TCP_M, HAND_BEHIND_TCP_M + 0.02)])
+_HAND_BOX_CLEAR_M = 0.003
 #: Half the diagonal of a block's footprint [m].
 _BLOCK_HALF_DIAG_M = BLOCK_SIZE_M / math.sqrt(2)
 
@@ -106,8 +112,13 @@ def _links_hit(q: np.ndarray, obstacles: list[Obstacle]) -> bool:
     axis = (wrist - tcp) / np.linalg.norm(wrist - tcp)
     pts = [elbow + s * (wrist - elbow) for s in np.linspace(0.0, 1.0, 6)] + [tcp + d * axis for d in _HAND_POINTS_M]
     reach = _LINK_RADIUS_M + _BLOCK_HALF_DIAG_M
+    if any(math.hypot(p[0] - o.x_m, p[1] - o.y_m) < reach and p[2] - _LINK_RADIUS_M < o.top_m for p in pts for o in obstacles):
+        return True
+    box = _HAND_BOX_TCP @ f[6][:3, :3].T + tcp
     return any(
-        math.hypot(p[0] - o.x_m, p[1] - o.y_m) < reach and p[2] - _LINK_RADIUS_M < o.top_m for p in pts for o in obstacles
+        bool(np.any((np.hypot(box[:, 0] - o.x_m, box[:, 1] - o.y_m) < _BLOCK_HALF_DIAG_M + _HAND_BOX_CLEAR_M)
+                    & (box[:, 2] < o.top_m + _HAND_BOX_CLEAR_M)))
+        for o in obstacles
     )
 
 
@@ -299,10 +310,10 @@ _PLACE_CLEARANCE_M = 0.002
 _MAX_EXTRA_DROP_M = 0.005
 _GRID = np.linspace(-1.0, 1.0, 5)
 #: Points on the boards (40 x 40 mm in the tcp's y-z plane) and on the hand box's front face
-#: (44 x 44 mm, HAND_BEHIND_TCP_M behind the tcp), in the tcp frame [m].
+#: (84 x 44 mm, HAND_BEHIND_TCP_M behind the tcp), in the tcp frame [m].
 _HAND_POINTS = np.array(
     [[0.0, BOARD_HALF_M * u, BOARD_HALF_M * v] for u in _GRID for v in _GRID]
-    + [[HAND_HALF_M * u, HAND_HALF_M * v, -HAND_BEHIND_TCP_M] for u in _GRID for v in _GRID]
+    + [[HAND_BOX_HALF_X_M * u, HAND_HALF_M * v, -HAND_BEHIND_TCP_M] for u in _GRID for v in _GRID]
 )
 
 
