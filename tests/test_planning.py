@@ -153,3 +153,19 @@ def test_the_hand_box_ends_are_kept_off_a_column_beside_the_grasp():
     assert not pp._links_hit(q, [pp.Obstacle(0.15, 0.065, 2 * BLOCK_SIZE_M)])
     assert pp._links_hit(q, [pp.Obstacle(0.215, 0.0, 2 * BLOCK_SIZE_M)])
     assert not pp._links_hit(q, [pp.Obstacle(0.215, 0.0, BLOCK_SIZE_M)])  # a single block stays below the hand
+
+
+@pytest.mark.parametrize("level, yaw", [(3, 0.0), (6, 0.3), (6, 0.7)])
+def test_a_plan_ends_where_the_swing_home_clears_the_column_it_built(level, yaw):
+    # Onto a column at (-23, -130) mm: high up, the pre-place is short, and from it the swing
+    # home would drag the boards through the block just let go (level 6, yaw 0.7 rad: the plan
+    # then rises first, "C0^"). The last waypoint must see home clear of the column as built.
+    spot = np.array([-0.023, -0.130, level * BLOCK_SIZE_M])
+    plan = pp.plan_pick_place(np.array([0.115, -0.096, HALF]), yaw, spot, pp.HOME_Q,
+                              obstacles=[pp.Obstacle(-0.023, -0.130, level * BLOCK_SIZE_M)],
+                              place_yaw_rad=math.atan2(spot[1], spot[0]) % (math.pi / 2),
+                              regrasp_spots=[np.array([0.146, 0.122, 0.0]), np.array([0.15, 0.0, 0.0])])
+    built = pp.Obstacle(-0.023, -0.130, (level + 1) * BLOCK_SIZE_M)
+    assert not pp._sweeps(plan.waypoints[-1].q_rad, pp.HOME_Q, [built], carrying=False)
+    if (level, yaw) == (6, 0.7):
+        assert [w.name for w in plan.waypoints][-2:] == ["C4", "C0^"]

@@ -1,8 +1,10 @@
 """Pick-and-place plans: the seed's Algorithm 1 with its proposed fixes.
 
 Waypoints (seed VI-B): pre-pick C2, pick C1, C2, [home C0 only when the direct transit would
-sweep through a stack], pre-place C4, place C3, C4. Approach and retreat are vertical (C2 and
-C4 are straight above C1 and C3). Grasps are searched straight-down first, then tilted
+sweep through a stack], pre-place C4, place C3, C4, [straight up, C0^, where the swing home
+from C4 would sweep the column just built]. Approach and retreat are vertical (C2 and C4 are
+straight above C1 and C3). Every transit and the way home are checked along their joint
+travel against the columns seen (the forearm, the hand and its box, the boards). Grasps are searched straight-down first, then tilted
 (grasps.py); a pick/place pair is kept when the carried cube lands face down. When no pair
 exists, the block is put down at an intermediate spot and grasped again (the seed's second
 proposal).
@@ -346,6 +348,7 @@ def plan_pick_place(
         obstacles = obstacles + [Obstacle(target.x_m, target.y_m, float(pick_centre_m[2] - BLOCK_SIZE_M / 2))]
     # The column placed onto is checked against the boards and the hand (_place_options).
     beside = [o for o in obstacles if math.hypot(o.x_m - place_centre[0], o.y_m - place_centre[1]) > BLOCK_SIZE_M / 2]
+    placed = Obstacle(float(place_centre[0]), float(place_centre[1]), float(place_bottom_m[2] + BLOCK_SIZE_M))  # once let go
 
     def pairs():
         """Per pick (in rank order), its best place that lands the block right."""
@@ -373,6 +376,9 @@ def plan_pick_place(
             carry = _transit(pre_pick, pre_place, obstacles, True, "C4")
         except PlanningError:
             return None
+        home = _way_home(pre_place, beside + [placed], carrying=False)
+        if home is None:
+            return None
         wps = [
             *into_pick[:-1],
             Waypoint("C2", into_pick[-1].q_rad, slow=into_pick[-1].slow, gripper="open"),
@@ -381,6 +387,7 @@ def plan_pick_place(
             *carry,
             Waypoint("C3", place.q_rad, slow=True, gripper="open"),
             Waypoint("C4", pre_place, slow=True),
+            *home[:-1],  # up first, where the swing home from C4 would sweep the column just built
         ]
         return PickPlacePlan(tuple(wps), pick, place, yaw)
 
@@ -465,11 +472,15 @@ def plan_place(
     R_block = block_rotation(pick_yaw_rad)
     beside = [o for o in obstacles if math.hypot(o.x_m - centre[0], o.y_m - centre[1]) > BLOCK_SIZE_M / 2]
     opts = [o for o in _place_options(centre, pick, None, held_block(pick, pick_yaw_rad)) if landing_yaw(pick, R_block, o.T_world_tcp) is not None]
+    placed = Obstacle(float(centre[0]), float(centre[1]), float(place_bottom_m[2] + BLOCK_SIZE_M))
     for place, pre_place in _solved_sorted(opts, pick.q_rad):
         if _links_hit(place.q_rad, beside) or _links_hit(pre_place, beside):
             continue
+        home = _way_home(pre_place, beside + [placed], carrying=False)
+        if home is None:
+            continue
         return [*_transit(q_now, pre_place, obstacles, True, "C4"),
-                Waypoint("C3", place.q_rad, slow=True, gripper="open"), Waypoint("C4", pre_place, slow=True)]
+                Waypoint("C3", place.q_rad, slow=True, gripper="open"), Waypoint("C4", pre_place, slow=True), *home[:-1]]
     raise PlanningError(
         f"no place grasp reaches ({place_bottom_m[0] * 1e3:.0f}, {place_bottom_m[1] * 1e3:.0f}, {place_bottom_m[2] * 1e3:.0f}) mm "
         "and lands the held block face down (tried straight down and tilted)"

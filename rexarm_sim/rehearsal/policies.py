@@ -184,6 +184,11 @@ def stack_spot(seen: list[Detection], radii=STACK_RADII_M, step_deg: float = 10.
     return None
 
 
+#: StackEmHigh puts a block aside on the nearest of this many free spots that it reaches
+#: without a re-grasp (a re-grasp costs 6-10 s), else on the nearest.
+ASIDE_TRIES = 6
+
+
 class StackEmHigh(_StackBuilder):
     """Event 4: one stack in colour order, black at the bottom. Blocks buried under others are
     uncovered first: the top of the stack hiding them goes to a free spot. The stack's spot is
@@ -235,10 +240,20 @@ class StackEmHigh(_StackBuilder):
         spots = [p for p in free_spots(seen, [self.stack], radii=(0.15, 0.19)) if not in_shadow(p, self.stack)]
         if not spots:
             raise PlanningError(f"no free spot to put the {top.colour} block aside")
-        spot = min(spots, key=lambda p: float(np.hypot(*(p[:2] - top.xyz_m[:2]))))
+        spots.sort(key=lambda p: float(np.hypot(*(p[:2] - top.xyz_m[:2]))))
+        spot = next((p for p in spots[:ASIDE_TRIES] if self._direct(top, p, seen)), spots[0])
         self._moving_aside = PickPlace(top, spot, None, f"{top.colour} off a stack, aside to "
                                        f"({spot[0] * 1e3:.0f}, {spot[1] * 1e3:.0f}) mm")
         return self._moving_aside
+
+    def _direct(self, d: Detection, spot: np.ndarray, seen: list[Detection]) -> bool:
+        """Does moving d to spot plan without a re-grasp, with full approaches (from home)?"""
+        try:
+            plan_pick_place(d.xyz_m - [0.0, 0.0, BLOCK_SIZE_M / 2], d.yaw_rad, spot, HOME_Q,
+                            obstacles=self.obstacles(seen, d), full_only=True)
+        except PlanningError:
+            return False
+        return True
 
     def verify(self, action: PickPlace, seen: list[Detection]) -> bool:
         if action is self._moving_aside:
