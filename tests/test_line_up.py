@@ -12,12 +12,16 @@ import pytest
 from rexarm_sim.control.state_machine import NeedAnotherLook, PickPlace
 from rexarm_sim.errors import PlanningError
 from rexarm_sim.perception.detect import Detection
+from rexarm_sim.camera.sim import SimKinect
+from rexarm_sim.perception import BlockDetector, load_calibration
 from rexarm_sim.rehearsal.line_up import (
-    ALONG_TOL_M, CORRIDOR_HALF_M, GAP_M, MAX_GAP_M, ORDER, PLACE_TOL_M, LineEmUp, choose_line,
+    ALONG_TOL_M, CORRIDOR_HALF_M, GAP_BAND_M, GAP_M, HIDDEN_CLEAR_M, MAX_GAP_M, ORDER, PLACE_TOL_M, LineEmUp,
+    choose_line, hidden_points,
 )
 from rexarm_sim.rehearsal.run import rehearse
 from rexarm_sim.rehearsal.spec import load_task
-from rexarm_sim.workcell import BLOCK_SIZE_M
+from rexarm_sim.twin import Twin
+from rexarm_sim.workcell import BLOCK_SIZE_M, BOARD_SIZE_M, TWIN_CALIBRATION
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -54,6 +58,26 @@ def test_line_goes_where_fewest_blocks_are_in_its_way():
     in_way = [d for d in seen if line.in_corridor(d.xyz_m)]
     assert sum(d.level + 1 for d in in_way) <= 2
     assert all(d.level == 0 for d in in_way)
+
+
+def test_line_keeps_every_slot_clear_of_what_the_arm_at_home_hides():
+    # An empty board seen from home: the arm and its projector shadow hide a strip from the
+    # base along +x (the projector sits on the camera's -x side).
+    twin = Twin()
+    twin.step(50)
+    cam = SimKinect(twin, seed=0)
+    frames = [cam.grab() for _ in range(3)]
+    cam.close()
+    hidden = hidden_points(frames, BlockDetector(load_calibration(TWIN_CALIBRATION)))
+    assert len(hidden) > 100
+    assert np.abs(hidden).max() < BOARD_SIZE_M / 2
+    assert np.any((hidden[:, 0] > 0.09) & (np.abs(hidden[:, 1]) < 0.03))
+
+    def closest(line):
+        return min(float(np.hypot(*(hidden - p[:2]).T).min()) for p in line.slots())
+
+    assert closest(choose_line([])) < HIDDEN_CLEAR_M  # the nearest chord would run through it
+    assert closest(choose_line([], hidden=hidden)) >= HIDDEN_CLEAR_M
 
 
 def _policy_with_line() -> LineEmUp:
@@ -103,7 +127,8 @@ def test_a_slot_counts_as_placed_only_within_its_tolerances():
     assert not pol.verify(act, [at("red")])
     assert not pol.verify(act, [at("orange", level=1)])
     # Next to a placed neighbour the gap decides: of a pair too far apart, the outer block is out.
-    assert sorted(pol._placed([at("red", slot_xy=ln.slot(1)[:2]), at("orange", along_m=0.002)])) == [1, 2]
+    near = MAX_GAP_M - GAP_M - 0.0005
+    assert sorted(pol._placed([at("red", slot_xy=ln.slot(1)[:2]), at("orange", along_m=near)])) == [1, 2]
     too_far = MAX_GAP_M - GAP_M + 0.001
     assert sorted(pol._placed([at("red", along_m=-too_far, slot_xy=ln.slot(1)[:2]), at("orange")])) == [2]
     violet = PickPlace(_det("violet", 0.0, -0.15), ln.slot(6), ln.yaw_rad, "violet to slot 6")
@@ -116,6 +141,25 @@ def test_a_slot_counts_as_placed_only_within_its_tolerances():
     placed = pol._placed(middle)
     assert sorted(placed) == [3]
     assert np.allclose(pol._target(4, placed), ln.slot(4))
+
+
+def test_a_block_goes_to_its_slot_moved_to_keep_the_gaps_in_band():
+    pol = _policy_with_line()
+    ln = pol.line
+    yaw = math.degrees(ln.yaw_rad)
+
+    def at(i, along_m=0.0):
+        return _det(ORDER[i], *(ln.slot(i)[:2] + along_m * ln.dir_xy), yaw_deg=yaw)
+
+    assert np.allclose(pol._target(2, {}), ln.slot(2))
+    assert np.allclose(pol._target(2, {1: at(1)}), ln.slot(2))  # the slot's own gap is in band
+    # A neighbour 4 mm further out: the block follows it, to the band's widest gap.
+    t = pol._target(2, {1: at(1, -0.004)})
+    assert ln.along_across(t)[0] - ln.along_across(at(1, -0.004).xyz_m)[0] - BLOCK_SIZE_M == pytest.approx(GAP_BAND_M[1])
+    assert ln.along_across(t)[1] == pytest.approx(0.0, abs=1e-9)
+    # Neighbours 3 mm out on both sides: no one spot is in band for both; the slot's centre.
+    assert np.allclose(pol._target(2, {1: at(1, -0.003), 3: at(3, 0.003)}), ln.slot(2))
+    assert GAP_BAND_M[0] < GAP_M < GAP_BAND_M[1] < MAX_GAP_M < 0.010
 
 
 @pytest.mark.parametrize("seed", [2, 3])

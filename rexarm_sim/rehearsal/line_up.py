@@ -1,10 +1,13 @@
 """Event 3, line 'em up (REFERENCE.md 6.3): the eight blocks in colour order on one straight line.
 
 The line is chosen once, from the first look: a chord of the board 115-125 mm from the base
-(every slot within 200 mm, where straight-down grasps reach, and clear of the patch by the base
-that the arm at home hides from the camera), turned to where the fewest blocks stand in its way.
-Slots are a block side plus a small gap apart, each block placed square to the line; a block
-goes a pitch from the placed neighbours it lands next to, so their gaps stay even.
+(every slot within 200 mm, where straight-down grasps reach), every slot clear of the patch the
+arm at home hides from the camera (measured in that look: the arm and its projector shadow, a
+strip from the base along +x in the twin), turned to where the fewest blocks stand in its way.
+Slots are a block side plus a small gap apart, each block placed square to the line at its slot,
+moved a little where a placed neighbour stands off its own, so that every gap stays in a band
+well inside the handout's 10 mm (the camera reads a block up to ~3 mm off). After each place
+the gaps are measured again from the camera; a block whose gap is too wide goes again.
 
 Slots fill in whatever order the blocks come free: a block on top of a column goes straight to
 its slot, outer slots before their inner neighbours (a block landing far out swings towards the
@@ -22,17 +25,23 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
+import cv2
 import numpy as np
 
 from ..control.state_machine import NeedAnotherLook, PickPlace, Policy
 from ..errors import PlanningError
-from ..perception.detect import Detection
+from ..perception.detect import MAX_LEVELS, BlockDetector, Detection
+from ..perception.registration import fuse_frames
 from ..planning.pick_place import HOME_Q, Obstacle, PickPlacePlan, plan_pick_place
+from ..layout import BASE_CLEARANCE_M
 from ..workcell import BLOCK_SIZE_M, COLOUR_NAMES
 from .policies import free_spots
 from .types import Briefing
 
-__all__ = ["Line", "LineEmUp", "choose_line", "ORDER", "GAP_M", "PLACE_TOL_M", "ALONG_TOL_M", "MAX_GAP_M", "CORRIDOR_HALF_M"]
+__all__ = [
+    "Line", "LineEmUp", "choose_line", "hidden_points", "ORDER", "GAP_M", "GAP_BAND_M", "PLACE_TOL_M", "ALONG_TOL_M",
+    "MAX_GAP_M", "CORRIDOR_HALF_M", "HIDDEN_CLEAR_M",
+]
 
 #: The handout's order along the line: black, red, orange, yellow, green, blue, violet, pink.
 ORDER = COLOUR_NAMES
@@ -46,14 +55,22 @@ LINE_NORMALS_RAD = tuple(np.radians(np.arange(0.0, 360.0, 5.0)))
 #: held block's centre, plus half a turned block beside them) and how far past the end slots [m].
 CORRIDOR_HALF_M = 0.062
 CORRIDOR_END_M = 0.045
+#: A block goes to its slot, moved (along the line) to within this band of gaps to each placed
+#: neighbour's faces where one position does for both: a neighbour seen off its slot does not
+#: widen the gap, and a landing (~1 mm off in the twin) keeps the gap under MAX_GAP_M [m].
+GAP_BAND_M = (0.003, 0.0065)
 #: A block this close (xy) to a slot stands on it; it counts as placed within PLACE_TOL_M of the
-#: line and ALONG_TOL_M of its slot (its neighbours go a pitch from where it is) [m].
+#: line and ALONG_TOL_M of its slot [m].
 ON_SLOT_M = 0.025
 PLACE_TOL_M = 0.005
-ALONG_TOL_M = 0.010
-#: Neighbours' faces further apart than this are not both placed: the handout allows 10 mm, and
-#: a dark or turned block is seen up to ~3 mm off [m].
-MAX_GAP_M = 0.008
+ALONG_TOL_M = 0.006
+#: Neighbours' faces further apart than this, as the camera sees them, are not both placed: the
+#: handout allows 10 mm, and the camera reads the black block ~3 mm nearer the base (measured in
+#: the twin: its dark sides pass for its top face), others within ~1 mm [m].
+MAX_GAP_M = 0.007
+#: Every slot's centre keeps this far (xy) from the board points the camera cannot see with the
+#: arm at home: a block's half diagonal plus a margin [m].
+HIDDEN_CLEAR_M = 0.03
 #: A detection this close (xy) to an aside spot is the block put there [m].
 ON_SPOT_M = 0.025
 #: Aside spots: rings a straight-down grasp reaches [m].
@@ -68,6 +85,8 @@ PICK_SHIFTS_M = (0.0, 0.004, 0.008)
 PICK_YAW_NUDGES_RAD = tuple(np.radians((4.0, -4.0, 8.0, -8.0)))
 #: A detection this close (xy) to a move's aim is the block it moves [m].
 _SAME_PLACE_M = 0.015
+#: When no other move is left, a loose block goes aside at most this often.
+RESCUES = 2
 #: Yaws tried for a block set down to be re-grasped across the line [rad].
 TURN_YAWS_RAD = tuple(np.radians((0.0, 45.0, 22.5, 67.5)))
 
@@ -110,13 +129,32 @@ class Line:
         return off < CORRIDOR_HALF_M and abs(s) < end
 
 
-def choose_line(seen: list[Detection], n: int = len(ORDER)) -> Line:
-    """The line in the way of the fewest blocks (counted by column height: each must be moved
+def hidden_points(frames: list, detector: BlockDetector) -> np.ndarray:
+    """(N, 2) points [m] on the plane of a standing block's top face that a look from home
+    cannot see because of the arm: the patch of pixels with no depth or a height above any stack
+    (the arm, its projector shadow) that reaches the base. Empty when there is none."""
+    _, z_ir = fuse_frames(frames, detector.cal)
+    rows, cols = detector.rows, detector.cols
+    h = detector.mapper.height_map(detector.mapper.registered_depth_m(z_ir), rows, cols)
+    unseen = (~(h < (MAX_LEVELS + 0.5) * BLOCK_SIZE_M)).astype(np.uint8)  # NaN: no depth
+    _, labels = cv2.connectedComponents(unseen, connectivity=8)
+    vs, us = np.nonzero(labels)
+    xy = detector.mapper.xy_on_plane(vs + rows.start, us + cols.start, BLOCK_SIZE_M)
+    at_base = np.unique(labels[vs, us][np.hypot(xy[:, 0], xy[:, 1]) < BASE_CLEARANCE_M])
+    return xy[np.isin(labels[vs, us], at_base)]
+
+
+def choose_line(seen: list[Detection], n: int = len(ORDER), hidden: np.ndarray | None = None) -> Line:
+    """The line with the fewest slots near a point the camera cannot see (``hidden``: none, as
+    a rule), then in the way of the fewest blocks (counted by column height: each must be moved
     aside), then nearest the base; slot 0 at the end turned clockwise seen from above."""
-    def cost(line: Line) -> tuple[int, int]:
+    hidden = np.zeros((0, 2)) if hidden is None else np.asarray(hidden, float).reshape(-1, 2)
+
+    def cost(line: Line) -> tuple[int, int, int]:
+        unseen = sum(1 for p in line.slots() if len(hidden) and np.hypot(*(hidden - p[:2]).T).min() < HIDDEN_CLEAR_M)
         in_way = sum(d.level + 1 for d in seen if line.in_corridor(d.xyz_m))
         near = sum(1 for d in seen if line.along_across(d.xyz_m)[1] < 2 * CORRIDOR_HALF_M)
-        return in_way, near
+        return unseen, in_way, near
 
     lines = []
     for d_m in LINE_DIST_M:  # nearest the base first: min keeps the first of equal costs
@@ -158,7 +196,9 @@ class LineEmUp(Policy):
     def __init__(self, briefing: Briefing | None = None, order: tuple[str, ...] = ORDER) -> None:
         self.order = tuple(order)
         self.line: Line | None = None
+        self._hidden: np.ndarray | None = None  # what the first look from home could not see
         self._kind: dict[int, str] = {}  # id(action) -> "slot" / "aside"
+        self._rescues: dict[str, int] = {}  # colour -> moves aside when nothing else worked
 
     # --- what is where ----------------------------------------------------------------------
     def _occupant(self, seen: list[Detection], i: int) -> Detection | None:
@@ -167,25 +207,31 @@ class LineEmUp(Policy):
 
     def _placed(self, seen: list[Detection]) -> dict[int, Detection]:
         """Slots holding their block, alone on the board, within PLACE_TOL_M of the line and
-        ALONG_TOL_M of the slot's centre, no more than MAX_GAP_M from a placed neighbour: pairs
-        are checked from the middle out, and of a pair too far apart the outer block does not
-        count (of the middle pair, the one further off its slot); it is placed again."""
+        ALONG_TOL_M of the slot's centre, and its faces at most MAX_GAP_M from a placed
+        neighbour's: of a pair too far apart (the widest gap first), the block further off its
+        slot does not count; it is placed again."""
         out, off = {}, {}
         for i, colour in enumerate(self.order):
             d = self._occupant(seen, i)
             if d is not None and d.colour == colour and d.level == 0:
                 along, across = self.line.along_across(d.xyz_m)
-                off[i] = abs(along - self.line.along_across(self.line.slot(i))[0])
+                off[i] = abs(along - self._slot_along(i))
                 if across < PLACE_TOL_M and off[i] < ALONG_TOL_M:
                     out[i] = d
-        mid = (self.line.n - 1) / 2
-        for i in sorted(range(self.line.n - 1), key=lambda i: abs(i + 0.5 - mid)):
-            if i in out and i + 1 in out:
-                gap = self.line.along_across(out[i + 1].xyz_m)[0] - self.line.along_across(out[i].xyz_m)[0] - BLOCK_SIZE_M
-                if gap > MAX_GAP_M:
-                    middle = abs(i + 0.5 - mid) < 0.5
-                    del out[(i if off[i] > off[i + 1] else i + 1) if middle else (i if i < mid else i + 1)]
-        return out
+        while True:
+            wide = [(self._gap(out[i], out[i + 1]), i) for i in range(self.line.n - 1) if i in out and i + 1 in out]
+            wide = [w for w in wide if w[0] > MAX_GAP_M]
+            if not wide:
+                return out
+            i = max(wide)[1]
+            del out[i if off[i] > off[i + 1] else i + 1]
+
+    def _slot_along(self, i: int) -> float:
+        return self.line.along_across(self.line.slot(i))[0]
+
+    def _gap(self, a: Detection, b: Detection) -> float:
+        """Between the faces of a and b standing square on the line, b further along [m]."""
+        return self.line.along_across(b.xyz_m)[0] - self.line.along_across(a.xyz_m)[0] - BLOCK_SIZE_M
 
     def _inner(self, i: int) -> int:
         """The neighbour of slot i towards the line's middle (of the middle two, each other)."""
@@ -193,14 +239,19 @@ class LineEmUp(Policy):
         return i + 1 if i < mid else i - 1
 
     def _target(self, i: int, placed: dict[int, Detection]) -> np.ndarray:
-        """Where slot i's block goes: on the line, a pitch from its inner neighbour where that is
-        placed, else from its outer one, else at the slot's centre."""
-        inner = self._inner(i)
-        outer = 2 * i - inner
-        j = inner if inner in placed else outer if outer in placed else None
-        if j is None:
-            return self.line.slot(i)
-        xy = self.line.centre_m + (self.line.along_across(placed[j].xyz_m)[0] + (i - j) * self.line.pitch_m) * self.line.dir_xy
+        """Where slot i's block goes: on the line at the slot's centre, moved along it to the
+        nearest position within GAP_BAND_M of each placed neighbour's faces where one position
+        does for both (else the slot's centre)."""
+        lo, hi = -math.inf, math.inf
+        for j in (i - 1, i + 1):
+            if j in placed:
+                a = self.line.along_across(placed[j].xyz_m)[0]
+                ends = [a + (i - j) * (BLOCK_SIZE_M + g) for g in GAP_BAND_M]
+                lo, hi = max(lo, min(ends)), min(hi, max(ends))
+        s = self._slot_along(i)
+        if lo <= hi:
+            s = min(max(s, lo), hi)
+        xy = self.line.centre_m + s * self.line.dir_xy
         return np.array([xy[0], xy[1], 0.0])
 
     def _slot_clear(self, loose: list[Detection], i: int, moving: Detection) -> bool:
@@ -209,11 +260,13 @@ class LineEmUp(Policy):
         c = self.line.slot(i)[:2]
         return all(_same(d, moving) or np.hypot(*(d.xyz_m[:2] - c)) >= BLOCK_SIZE_M * math.sqrt(2) for d in loose)
 
-    def _boards_clear(self, seen: list[Detection], xy: np.ndarray, moving: Detection) -> bool:
-        """No block but the moving one where open boards closing along the line at xy would come down."""
+    def _boards_clear(self, seen: list[Detection], xy: np.ndarray, moving: Detection, closing_rad: float | None = None) -> bool:
+        """No block but the moving one where open boards closing at xy along ``closing_rad``
+        (default: along the line) would come down."""
+        c = self.line.dir_xy if closing_rad is None else np.array([math.cos(closing_rad), math.sin(closing_rad)])
         for d in seen:
             v = d.xyz_m[:2] - xy[:2]
-            if not _same(d, moving) and abs(float(v @ self.line.normal_xy)) < BLOCK_SIZE_M and abs(float(v @ self.line.dir_xy)) < BLOCK_SIZE_M + 0.02:
+            if not _same(d, moving) and abs(float(v @ [-c[1], c[0]])) < BLOCK_SIZE_M and abs(float(v @ c)) < BLOCK_SIZE_M + 0.02:
                 return False
         return True
 
@@ -228,9 +281,13 @@ class LineEmUp(Policy):
         return abs(math.cos(c) * self.line.dir_xy[0] + math.sin(c) * self.line.dir_xy[1]) < math.cos(math.radians(45))
 
     # --- the policy ---------------------------------------------------------------------------
+    def observe(self, frames: list, detector: BlockDetector) -> None:
+        if self._hidden is None:  # the first look, from home
+            self._hidden = hidden_points(frames, detector)
+
     def next_action(self, seen: list[Detection], final: bool = False) -> PickPlace | None:
         if self.line is None:
-            self.line = choose_line(seen, len(self.order))
+            self.line = choose_line(seen, len(self.order), self._hidden)
         placed = self._placed(seen)
         if len(placed) == len(self.order):
             return None
@@ -271,6 +328,18 @@ class LineEmUp(Policy):
                     act = self._aside(nb, seen)
                     if act is not None:
                         return act
+        # Nothing else works: a loose block goes aside, the one nearest a column first (it may
+        # stand in the way of the column's top; from the aside ring, nearer the base, its own slot
+        # move may plan), each block at most RESCUES times so that none goes back and forth.
+        def to_column(d: Detection) -> float:
+            return min((float(np.hypot(*(d.xyz_m[:2] - o.xyz_m[:2]))) for o in stacked), default=0.0)
+
+        for d in sorted((d for d in loose if d.level == 0), key=to_column):
+            if self._rescues.get(d.colour, 0) < RESCUES:
+                act = self._aside(d, seen)
+                if act is not None:
+                    self._rescues[d.colour] = self._rescues.get(d.colour, 0) + 1
+                    return act
         missing = [c for i, c in enumerate(self.order) if i not in placed and all(d.colour != c for d in loose)]
         if missing and not final:
             raise NeedAnotherLook(f"{', '.join(missing)} not in view")
@@ -293,7 +362,7 @@ class LineEmUp(Policy):
                 act, plan = self._planned(PickPlace(d, self._target(i, placed), self.line.yaw_rad, f"{d.colour} to slot {i}"), seen)
             except PlanningError:
                 continue
-            ok = self._across(plan.place.closing_rad) or self._boards_clear(seen, act.place_bottom_m, d)
+            ok = self._boards_clear(seen, act.place_bottom_m, d, plan.place.closing_rad)
             (fits if ok else turn).append((self._inner_free(placed, i), act))
         mid = (len(self.order) - 1) / 2
         for moves in (fits, turn):
@@ -340,27 +409,29 @@ class LineEmUp(Policy):
     def _planned(self, act: PickPlace, seen: list[Detection]) -> tuple[PickPlace, PickPlacePlan]:
         """The move and its plan, its pick aimed nearer the base where that avoids a blind
         approach (PICK_SHIFTS_M) and off the block's yaw where the open boards would otherwise
-        come down on a neighbour (PICK_YAW_NUDGES_RAD); raises PlanningError when no aim works."""
+        come down on a neighbour (PICK_YAW_NUDGES_RAD); raises PlanningError when no aim works.
+        Off the line, a pick whose boards come down by a neighbour is the last choice; in the
+        line it is none."""
         d = act.block
-        aims = [(shift, 0.0) for shift in PICK_SHIFTS_M]
-        boards_free = self._boards_clear(seen, d.xyz_m, d)
-        if not boards_free:
-            aims += [(0.0, dyaw) for dyaw in PICK_YAW_NUDGES_RAD]
-        fallback: tuple[PickPlace, PickPlacePlan] | None = None
-        for shift, dyaw in aims:
+        in_line = self.line.in_corridor(d.xyz_m)
+        best: tuple[tuple[bool, bool], PickPlace, PickPlacePlan] | None = None
+        for shift, dyaw in [(shift, 0.0) for shift in PICK_SHIFTS_M] + [(0.0, dyaw) for dyaw in PICK_YAW_NUDGES_RAD]:
             aimed = replace(act, block=replace(_nearer_base(d, shift), yaw_rad=(d.yaw_rad + dyaw) % (math.pi / 2)))
             try:
                 plan = _plan(aimed, self, seen)
             except PlanningError:
                 continue
-            if not (boards_free or self._across(plan.pick.closing_rad)):
+            crowded = not self._boards_clear(seen, d.xyz_m, d, plan.pick.closing_rad)
+            if crowded and in_line:
                 continue  # the open boards would come down on a neighbour in the line
-            if not _blind(plan):
+            rank = (crowded, _blind(plan))
+            if rank == (False, False):
                 return aimed, plan
-            fallback = fallback or (aimed, plan)
-        if fallback is None:
+            if best is None or rank < best[0]:
+                best = (rank, aimed, plan)
+        if best is None:
             raise PlanningError(f"no plan picks the {d.colour} block")
-        return fallback
+        return best[1], best[2]
 
     def obstacles(self, seen: list[Detection], moving: Detection) -> list[Obstacle]:
         """Every block seen but the moving one (which may be aimed at a few mm off its detection)."""
