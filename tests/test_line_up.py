@@ -157,8 +157,9 @@ def test_a_block_goes_to_its_slot_moved_to_keep_the_gaps_in_band():
     t = pol._target(2, {1: at(1, -0.004)})
     assert ln.along_across(t)[0] - ln.along_across(at(1, -0.004).xyz_m)[0] - BLOCK_SIZE_M == pytest.approx(GAP_BAND_M[1])
     assert ln.along_across(t)[1] == pytest.approx(0.0, abs=1e-9)
-    # Neighbours 3 mm out on both sides: no one spot is in band for both; the slot's centre.
-    assert np.allclose(pol._target(2, {1: at(1, -0.003), 3: at(3, 0.003)}), ln.slot(2))
+    # Neighbours 3 mm out on both sides: no one spot is in band for both; half-way between.
+    wide = {1: at(1, -0.003), 3: at(3, 0.004)}
+    assert np.allclose(pol._target(2, wide), (wide[1].xyz_m * [1, 1, 0] + wide[3].xyz_m * [1, 1, 0]) / 2)
     assert GAP_BAND_M[0] < GAP_M < GAP_BAND_M[1] < MAX_GAP_M < 0.010
 
 

@@ -45,8 +45,9 @@ __all__ = [
 
 #: The handout's order along the line: black, red, orange, yellow, green, blue, violet, pink.
 ORDER = COLOUR_NAMES
-#: Gap between neighbours' faces [m]: the handout allows 10 mm. Far out, a landing block swings
-#: a few mm towards the base (the stretched arm sags), which is along the line near its ends.
+#: Gap between neighbours' faces [m]: the handout allows 10 mm. Less, and a block set down
+#: between two neighbours (the open boards a little wider than the block, the hand tilted far
+#: out) now and then knocks one of them.
 GAP_M = 0.006
 #: Distances of the line from the base tried, and the directions of its normal [m, rad].
 LINE_DIST_M = (0.115, 0.12, 0.125)
@@ -56,18 +57,23 @@ LINE_NORMALS_RAD = tuple(np.radians(np.arange(0.0, 360.0, 5.0)))
 CORRIDOR_HALF_M = 0.062
 CORRIDOR_END_M = 0.045
 #: A block goes to its slot, moved (along the line) to within this band of gaps to each placed
-#: neighbour's faces where one position does for both: a neighbour seen off its slot does not
-#: widen the gap, and a landing (~1 mm off in the twin) keeps the gap under MAX_GAP_M [m].
-GAP_BAND_M = (0.003, 0.0065)
+#: neighbour's faces where one position does for both (else half-way between them): a neighbour
+#: seen off its slot does not widen the gap, and a landing ~1 mm off keeps it under MAX_GAP_M [m].
+GAP_BAND_M = (0.005, 0.0065)
 #: A block this close (xy) to a slot stands on it; it counts as placed within PLACE_TOL_M of the
-#: line and ALONG_TOL_M of its slot [m].
+#: line (the handout allows 10 mm off one straight line; a landing block closing across the line
+#: now and then slides 5-7 mm across it, and taking it out again disturbs its neighbours) and
+#: ALONG_TOL_M of its slot [m].
 ON_SLOT_M = 0.025
-PLACE_TOL_M = 0.005
+PLACE_TOL_M = 0.0075
 ALONG_TOL_M = 0.006
-#: Neighbours' faces further apart than this, as the camera sees them, are not both placed: the
-#: handout allows 10 mm, and the camera reads the black block ~3 mm nearer the base (measured in
-#: the twin: its dark sides pass for its top face), others within ~1 mm [m].
-MAX_GAP_M = 0.007
+#: Neighbours' faces further apart than this, as the camera sees them (DARK_BIAS_M taken off),
+#: are not both placed: the handout allows 10 mm, and the camera reads a block ~1 mm off [m].
+MAX_GAP_M = 0.008
+#: The camera reads these blocks' centres this much nearer the base than they are [m]: measured
+#: in the twin, 1.5-3.7 mm over the board (the black block's dark sides pass for its top face in
+#: the RGB outline). The policy moves what it sees of them back out by as much.
+DARK_BIAS_M = {"black": 0.0025}
 #: Every slot's centre keeps this far (xy) from the board points the camera cannot see with the
 #: arm at home: a block's half diagonal plus a margin [m].
 HIDDEN_CLEAR_M = 0.03
@@ -85,7 +91,8 @@ PICK_SHIFTS_M = (0.0, 0.004, 0.008)
 PICK_YAW_NUDGES_RAD = tuple(np.radians((4.0, -4.0, 8.0, -8.0)))
 #: A detection this close (xy) to a move's aim is the block it moves [m].
 _SAME_PLACE_M = 0.015
-#: When no other move is left, a loose block goes aside at most this often.
+#: A block goes aside when no other move is left (or as the neighbour of one that open boards
+#: cannot reach) at most this often.
 RESCUES = 2
 #: Yaws tried for a block set down to be re-grasped across the line [rad].
 TURN_YAWS_RAD = tuple(np.radians((0.0, 45.0, 22.5, 67.5)))
@@ -162,6 +169,17 @@ def choose_line(seen: list[Detection], n: int = len(ORDER), hidden: np.ndarray |
             nrm = np.array([math.cos(th), math.sin(th)])
             lines.append(Line(d_m * nrm, np.array([nrm[1], -nrm[0]]), n))
     return min(lines, key=cost)
+
+
+def _unbiased(seen: list[Detection]) -> list[Detection]:
+    """The detections with DARK_BIAS_M undone (moved out from the base)."""
+    out = []
+    for d in seen:
+        r = float(np.hypot(*d.xyz_m[:2]))
+        if d.colour in DARK_BIAS_M and r > 0.0:
+            d = replace(d, xyz_m=d.xyz_m + [*(d.xyz_m[:2] * DARK_BIAS_M[d.colour] / r), 0.0])
+        out.append(d)
+    return out
 
 
 def _blind(plan: PickPlacePlan) -> bool:
@@ -241,16 +259,14 @@ class LineEmUp(Policy):
     def _target(self, i: int, placed: dict[int, Detection]) -> np.ndarray:
         """Where slot i's block goes: on the line at the slot's centre, moved along it to the
         nearest position within GAP_BAND_M of each placed neighbour's faces where one position
-        does for both (else the slot's centre)."""
-        lo, hi = -math.inf, math.inf
+        does for both, else half-way between the two."""
+        lo, hi, nbs = -math.inf, math.inf, []
         for j in (i - 1, i + 1):
             if j in placed:
-                a = self.line.along_across(placed[j].xyz_m)[0]
-                ends = [a + (i - j) * (BLOCK_SIZE_M + g) for g in GAP_BAND_M]
+                nbs.append(self.line.along_across(placed[j].xyz_m)[0])
+                ends = [nbs[-1] + (i - j) * (BLOCK_SIZE_M + g) for g in GAP_BAND_M]
                 lo, hi = max(lo, min(ends)), min(hi, max(ends))
-        s = self._slot_along(i)
-        if lo <= hi:
-            s = min(max(s, lo), hi)
+        s = min(max(self._slot_along(i), lo), hi) if lo <= hi else sum(nbs) / 2
         xy = self.line.centre_m + s * self.line.dir_xy
         return np.array([xy[0], xy[1], 0.0])
 
@@ -286,6 +302,7 @@ class LineEmUp(Policy):
             self._hidden = hidden_points(frames, detector)
 
     def next_action(self, seen: list[Detection], final: bool = False) -> PickPlace | None:
+        seen = _unbiased(seen)
         if self.line is None:
             self.line = choose_line(seen, len(self.order), self._hidden)
         placed = self._placed(seen)
@@ -293,15 +310,22 @@ class LineEmUp(Policy):
             return None
         done = {id(d) for d in placed.values()}
         loose = [d for d in seen if id(d) not in done]
-        fits, turn = self._slot_moves(seen, placed, loose)
         in_way = sorted((d for d in loose if self.line.in_corridor(d.xyz_m)), key=lambda d: -d.level)
         stacked = sorted((d for d in loose if d.level > 0), key=lambda d: -d.level)
+        moves: dict[int, tuple[bool, PickPlace] | None] = {}  # id(block) -> its slot move, planned once
         for safe in (True, False):
             # A block free on top goes straight to its slot; first where its inner neighbour
-            # is not there yet (it would land on it), outer slots first.
-            for s, act in fits:
-                if s == safe:
-                    return self._remember(act, "slot")
+            # is not there yet (it would land on it), outer slots first. Planned in that order,
+            # up to the first that can land now.
+            turn = []
+            for d in self._slot_candidates(placed, loose, safe):
+                if id(d) not in moves:
+                    moves[id(d)] = self._slot_move(d, seen, placed)
+                if moves[id(d)] is not None:
+                    lands, act = moves[id(d)]
+                    if lands:
+                        return self._remember(act, "slot")
+                    turn.append(act)
             # Blocks standing in the line's way go aside.
             if safe:
                 for d in in_way:
@@ -310,36 +334,33 @@ class LineEmUp(Policy):
                         return act
             # A block that would land closing along the line, next to a neighbour: set it down
             # turned, so that it is grasped across the line next time.
-            for s, act in turn:
-                if s == safe:
-                    turned = self._turn(act, seen)
-                    if turned is not None:
-                        return turned
+            for act in turn:
+                turned = self._turn(act, seen)
+                if turned is not None:
+                    return turned
         # Uncover: the top of the highest column goes aside.
         for d in stacked:
             act = self._aside(d, seen)
             if act is not None:
                 return act
         # A block in the line that open boards cannot reach between its neighbours: a
-        # neighbour goes aside (it is placed again later).
+        # neighbour goes aside (it is placed again later), each at most RESCUES times.
         for d in in_way:
             for nb in placed.values():
                 if not self._boards_clear([nb], d.xyz_m, d):
-                    act = self._aside(nb, seen)
+                    act = self._rescue(nb, seen)
                     if act is not None:
                         return act
         # Nothing else works: a loose block goes aside, the one nearest a column first (it may
         # stand in the way of the column's top; from the aside ring, nearer the base, its own slot
-        # move may plan), each block at most RESCUES times so that none goes back and forth.
+        # move may plan), each at most RESCUES times so that none goes back and forth for ever.
         def to_column(d: Detection) -> float:
             return min((float(np.hypot(*(d.xyz_m[:2] - o.xyz_m[:2]))) for o in stacked), default=0.0)
 
         for d in sorted((d for d in loose if d.level == 0), key=to_column):
-            if self._rescues.get(d.colour, 0) < RESCUES:
-                act = self._aside(d, seen)
-                if act is not None:
-                    self._rescues[d.colour] = self._rescues.get(d.colour, 0) + 1
-                    return act
+            act = self._rescue(d, seen)
+            if act is not None:
+                return act
         missing = [c for i, c in enumerate(self.order) if i not in placed and all(d.colour != c for d in loose)]
         if missing and not final:
             raise NeedAnotherLook(f"{', '.join(missing)} not in view")
@@ -348,26 +369,26 @@ class LineEmUp(Policy):
             + (f" ({', '.join(missing)} nowhere to be seen)" if missing else "")
         )
 
-    def _slot_moves(self, seen: list[Detection], placed: dict[int, Detection], loose: list[Detection]
-                    ) -> tuple[list[tuple[bool, PickPlace]], list[tuple[bool, PickPlace]]]:
-        """Moves of loose blocks to their slots, as (safe, move): those that can land now and
-        those that must be set down turned first; safe when the slot's inner neighbour is not
-        there yet. Outer slots first."""
-        fits, turn = [], []
+    def _slot_candidates(self, placed: dict[int, Detection], loose: list[Detection], safe: bool) -> list[Detection]:
+        """Loose blocks whose slot is free and clear, outer slots first; ``safe``: those whose
+        slot's inner neighbour is not there yet, else the others."""
+        mid = (len(self.order) - 1) / 2
+        out = []
         for d in loose:
             i = self.order.index(d.colour) if d.colour in self.order else -1
-            if i < 0 or i in placed or not self._slot_clear(loose, i, d):
-                continue
-            try:
-                act, plan = self._planned(PickPlace(d, self._target(i, placed), self.line.yaw_rad, f"{d.colour} to slot {i}"), seen)
-            except PlanningError:
-                continue
-            ok = self._boards_clear(seen, act.place_bottom_m, d, plan.place.closing_rad)
-            (fits if ok else turn).append((self._inner_free(placed, i), act))
-        mid = (len(self.order) - 1) / 2
-        for moves in (fits, turn):
-            moves.sort(key=lambda m: (not m[0], -abs(self.order.index(m[1].block.colour) - mid)))
-        return fits, turn
+            if i >= 0 and i not in placed and self._slot_clear(loose, i, d) and self._inner_free(placed, i) == safe:
+                out.append((-abs(i - mid), d))
+        return [d for _, d in sorted(out, key=lambda m: m[0])]
+
+    def _slot_move(self, d: Detection, seen: list[Detection], placed: dict[int, Detection]) -> tuple[bool, PickPlace] | None:
+        """The move of d to its slot and whether it can land now (else it must be set down turned
+        first: its open boards would come down on a neighbour); None when it cannot be planned."""
+        i = self.order.index(d.colour)
+        try:
+            act, plan = self._planned(PickPlace(d, self._target(i, placed), self.line.yaw_rad, f"{d.colour} to slot {i}"), seen)
+        except PlanningError:
+            return None
+        return self._boards_clear(seen, act.place_bottom_m, d, plan.place.closing_rad), act
 
     def _spots(self, seen: list[Detection], near: np.ndarray) -> list[np.ndarray]:
         spots = [p for p in free_spots(seen, self.line.slots(), radii=ASIDE_RADII_M) if not self.line.in_corridor(p)]
@@ -382,6 +403,15 @@ class LineEmUp(Policy):
                 continue
             return self._remember(act, "aside")
         return None
+
+    def _rescue(self, d: Detection, seen: list[Detection]) -> PickPlace | None:
+        """d aside when nothing better is left, unless it went aside so RESCUES times already."""
+        if self._rescues.get(d.colour, 0) >= RESCUES:
+            return None
+        act = self._aside(d, seen)
+        if act is not None:
+            self._rescues[d.colour] = self._rescues.get(d.colour, 0) + 1
+        return act
 
     def _turn(self, act: PickPlace, seen: list[Detection]) -> PickPlace | None:
         """A move to a free spot, at a yaw from which the block's move to its slot closes across
@@ -444,6 +474,7 @@ class LineEmUp(Policy):
 
 
     def verify(self, action: PickPlace, seen: list[Detection]) -> bool:
+        seen = _unbiased(seen)
         target = action.place_bottom_m[:2]
         here = [d for d in seen if np.hypot(*(d.xyz_m[:2] - target)) < ON_SPOT_M]
         top = max(here, key=lambda d: d.xyz_m[2]) if here else None
