@@ -94,6 +94,10 @@ _SAME_PLACE_M = 0.015
 #: A block goes aside when no other move is left (or as the neighbour of one that open boards
 #: cannot reach) at most this often.
 RESCUES = 2
+#: A block set down next to a placed neighbour by a hand tilted more than this (the pick's tilt,
+#: from a tall stack or far out) lands a few mm off now and then and knocks the neighbour
+#: (seen at 30 deg in the twin, not at 15): it is set down at a free spot first [rad].
+MAX_BESIDE_TILT_RAD = math.radians(20.0)
 #: Yaws tried for a block set down to be re-grasped across the line [rad].
 TURN_YAWS_RAD = tuple(np.radians((0.0, 45.0, 22.5, 67.5)))
 
@@ -381,14 +385,17 @@ class LineEmUp(Policy):
         return [d for _, d in sorted(out, key=lambda m: m[0])]
 
     def _slot_move(self, d: Detection, seen: list[Detection], placed: dict[int, Detection]) -> tuple[bool, PickPlace] | None:
-        """The move of d to its slot and whether it can land now (else it must be set down turned
-        first: its open boards would come down on a neighbour); None when it cannot be planned."""
+        """The move of d to its slot and whether it can land now (else it must be set down first,
+        turned: its open boards would come down on a neighbour, or its hand would come down
+        steeply beside one); None when it cannot be planned."""
         i = self.order.index(d.colour)
         try:
             act, plan = self._planned(PickPlace(d, self._target(i, placed), self.line.yaw_rad, f"{d.colour} to slot {i}"), seen)
         except PlanningError:
             return None
-        return self._boards_clear(seen, act.place_bottom_m, d, plan.place.closing_rad), act
+        beside = any(j in placed for j in (i - 1, i + 1))
+        steep = beside and plan.place.tilt_rad > MAX_BESIDE_TILT_RAD
+        return self._boards_clear(seen, act.place_bottom_m, d, plan.place.closing_rad) and not steep, act
 
     def _spots(self, seen: list[Detection], near: np.ndarray) -> list[np.ndarray]:
         spots = [p for p in free_spots(seen, self.line.slots(), radii=ASIDE_RADII_M) if not self.line.in_corridor(p)]
@@ -432,7 +439,7 @@ class LineEmUp(Policy):
                     p2 = _plan(PickPlace(there, act.place_bottom_m, act.place_yaw_rad), self, after)
                 except PlanningError:
                     continue
-                if self._across(p2.place.closing_rad):
+                if self._across(p2.place.closing_rad) and p2.place.tilt_rad <= MAX_BESIDE_TILT_RAD:
                     return self._remember(first, "aside")
         return None
 
