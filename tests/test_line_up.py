@@ -15,8 +15,8 @@ from rexarm_sim.perception.detect import Detection
 from rexarm_sim.camera.sim import SimKinect
 from rexarm_sim.perception import BlockDetector, load_calibration
 from rexarm_sim.rehearsal.line_up import (
-    ALONG_TOL_M, CORRIDOR_HALF_M, GAP_BAND_M, GAP_M, HIDDEN_CLEAR_M, MAX_GAP_M, ORDER, PLACE_TOL_M, LineEmUp,
-    choose_line, hidden_points,
+    ALONG_TOL_M, CORRIDOR_HALF_M, DARK_BIAS_M, GAP_BAND_M, GAP_M, HIDDEN_CLEAR_M, MAX_GAP_M, ORDER, PLACE_TOL_M, LineEmUp,
+    _unbiased, choose_line, hidden_points,
 )
 from rexarm_sim.rehearsal.run import rehearse
 from rexarm_sim.rehearsal.spec import load_task
@@ -141,6 +141,25 @@ def test_a_slot_counts_as_placed_only_within_its_tolerances():
     placed = pol._placed(middle)
     assert sorted(placed) == [3]
     assert np.allclose(pol._target(4, placed), ln.slot(4))
+
+
+def test_the_black_blocks_reading_is_moved_back_out_before_the_gaps_are_measured():
+    pol = _policy_with_line()
+    ln = pol.line
+    yaw = math.degrees(ln.yaw_rad)
+    red = _det("red", *ln.slot(1)[:2], yaw_deg=yaw)
+
+    def black_at_gap(gap_m):  # the camera's reading, gap_m from red's faces
+        return _det("black", *(ln.slot(1)[:2] - (BLOCK_SIZE_M + gap_m) * ln.dir_xy), yaw_deg=yaw)
+
+    raw = black_at_gap(MAX_GAP_M - 0.001)
+    moved = _unbiased([raw, red])
+    assert np.hypot(*moved[0].xyz_m[:2]) - np.hypot(*raw.xyz_m[:2]) == pytest.approx(DARK_BIAS_M["black"])
+    assert np.allclose(moved[1].xyz_m, red.xyz_m)
+    act = PickPlace(_det("black", 0.0, -0.15), ln.slot(0), ln.yaw_rad, "black to slot 0")
+    pol._remember(act, "slot")
+    assert not pol.verify(act, [raw, red])  # read 7 mm, really ~9: black goes again
+    assert pol.verify(act, [black_at_gap(GAP_M - 0.001), red])
 
 
 def test_a_block_goes_to_its_slot_moved_to_keep_the_gaps_in_band():

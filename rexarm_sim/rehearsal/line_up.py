@@ -6,8 +6,9 @@ arm at home hides from the camera (measured in that look: the arm and its projec
 strip from the base along +x in the twin), turned to where the fewest blocks stand in its way.
 Slots are a block side plus a small gap apart, each block placed square to the line at its slot,
 moved a little where a placed neighbour stands off its own, so that every gap stays in a band
-well inside the handout's 10 mm (the camera reads a block up to ~3 mm off). After each place
-the gaps are measured again from the camera; a block whose gap is too wide goes again.
+well inside the handout's 10 mm (the camera reads a block ~1 mm off, the black one ~2.5 mm
+nearer the base, which the policy undoes). After each place the gaps are measured again from
+the camera; of a pair too far apart, the block further off its slot goes again.
 
 Slots fill in whatever order the blocks come free: a block on top of a column goes straight to
 its slot, outer slots before their inner neighbours (a block landing far out swings towards the
@@ -15,9 +16,11 @@ base, which near the ends is towards the middle). The open gripper boards stand 
 the block's faces along the closing axis, so no grasp in the line may close along it next to a
 neighbour: a block whose place grasp would goes to a free spot first, turned so that its next
 grasp closes across the line, and a pick in the line is aimed a few degrees off the block's yaw
-to tip the planner's choice across. Blocks standing in the line's way are moved aside first.
+to tip the planner's choice across. A block whose hand would come down steeply tilted beside a
+placed neighbour is set down flat at a free spot first too. Blocks standing in the line's way
+are moved aside first; when no move is left, a loose block goes aside (a few times at most).
 The planner's choices are read from its own plan for each candidate move, made from home as
-the state machine makes it.
+the state machine makes it, in priority order up to the first that will do.
 """
 
 from __future__ import annotations
@@ -30,17 +33,17 @@ import numpy as np
 
 from ..control.state_machine import NeedAnotherLook, PickPlace, Policy
 from ..errors import PlanningError
+from ..layout import BASE_CLEARANCE_M
 from ..perception.detect import MAX_LEVELS, BlockDetector, Detection
 from ..perception.registration import fuse_frames
 from ..planning.pick_place import HOME_Q, Obstacle, PickPlacePlan, plan_pick_place
-from ..layout import BASE_CLEARANCE_M
 from ..workcell import BLOCK_SIZE_M, COLOUR_NAMES
 from .policies import free_spots
 from .types import Briefing
 
 __all__ = [
     "Line", "LineEmUp", "choose_line", "hidden_points", "ORDER", "GAP_M", "GAP_BAND_M", "PLACE_TOL_M", "ALONG_TOL_M",
-    "MAX_GAP_M", "CORRIDOR_HALF_M", "HIDDEN_CLEAR_M",
+    "MAX_GAP_M", "CORRIDOR_HALF_M", "HIDDEN_CLEAR_M", "DARK_BIAS_M",
 ]
 
 #: The handout's order along the line: black, red, orange, yellow, green, blue, violet, pink.
@@ -85,9 +88,9 @@ ASIDE_RADII_M = (0.13, 0.155, 0.18)
 #: pre-grasp pose that nothing checks for sweeps (far out, on a tall stack), swings the open hand
 #: into the stack. Aimed this much nearer the base, the same pick gets a checked approach [m].
 PICK_SHIFTS_M = (0.0, 0.004, 0.008)
-#: A block in the line whose pick would close along it (the planner's choice, by least joint
-#: motion) is aimed at these few degrees off its yaw, which tips the choice across the line; the
-#: closing boards turn the block square to them [rad].
+#: A block whose pick would bring the open boards down on a neighbour (the planner's choice, by
+#: least joint motion; in the line: closing along it) is aimed at these few degrees off its yaw,
+#: which tips the choice the other way; the closing boards turn the block square to them [rad].
 PICK_YAW_NUDGES_RAD = tuple(np.radians((4.0, -4.0, 8.0, -8.0)))
 #: A detection this close (xy) to a move's aim is the block it moves [m].
 _SAME_PLACE_M = 0.015
