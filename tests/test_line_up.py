@@ -4,6 +4,7 @@ next move in a few set scenes, and full rehearsals on two fixed seeds."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +16,7 @@ from rexarm_sim.perception.detect import Detection
 from rexarm_sim.camera.sim import SimKinect
 from rexarm_sim.perception import BlockDetector, load_calibration
 from rexarm_sim.rehearsal.line_up import (
-    ALONG_TOL_M, CORRIDOR_HALF_M, DARK_BIAS_M, GAP_BAND_M, GAP_M, HIDDEN_CLEAR_M, MAX_GAP_M, ORDER, PLACE_TOL_M, LineEmUp,
+    ALONG_TOL_M, CORRIDOR_HALF_M, DARK_BIAS_M, FULL_FACE_RATIO, GAP_BAND_M, GAP_M, HIDDEN_CLEAR_M, MAX_GAP_M, ORDER, PLACE_TOL_M, LineEmUp,
     _unbiased, choose_line, hidden_points,
 )
 from rexarm_sim.rehearsal.run import rehearse
@@ -160,6 +161,22 @@ def test_the_black_blocks_reading_is_moved_back_out_before_the_gaps_are_measured
     pol._remember(act, "slot")
     assert not pol.verify(act, [raw, red])  # read 7 mm, really ~9: black goes again
     assert pol.verify(act, [black_at_gap(GAP_M - 0.001), red])
+
+
+def test_a_block_half_in_what_the_arm_hides_is_moved_towards_it():
+    # A strip x < 110 mm, |y| < 40 mm hidden; a block at (117, 0) mm seen by the outer 68 % of
+    # its face: its reading (centre of what was seen) moves back in, a block elsewhere does not.
+    xs, ys = np.meshgrid(np.arange(0.0, 0.110, 0.001), np.arange(-0.04, 0.04, 0.001))
+    hidden = np.c_[xs.ravel(), ys.ravel()]
+    true_x = 0.117
+    seen_frac = (true_x + BLOCK_SIZE_M / 2 - 0.110) / BLOCK_SIZE_M
+    seen_x = 0.110 + seen_frac * BLOCK_SIZE_M / 2
+    cut = replace(_det("red", seen_x, 0.0), area_ratio=seen_frac * FULL_FACE_RATIO)
+    whole = replace(_det("blue", -0.12, 0.0), area_ratio=1.1)
+    fixed = _unbiased([cut, whole], hidden)
+    assert abs(fixed[0].xyz_m[0] - true_x) < 0.2 * abs(seen_x - true_x)
+    assert abs(fixed[0].xyz_m[1]) < 1e-9
+    assert np.allclose(fixed[1].xyz_m, whole.xyz_m)
 
 
 def test_a_block_goes_to_its_slot_moved_to_keep_the_gaps_in_band():

@@ -7,8 +7,9 @@ strip from the base along +x in the twin), turned to where the fewest blocks sta
 Slots are a block side plus a small gap apart, each block placed square to the line at its slot,
 moved a little where a placed neighbour stands off its own, so that every gap stays in a band
 well inside the handout's 10 mm (the camera reads a block ~1 mm off, the black one ~2.5 mm
-nearer the base, which the policy undoes). After each place the gaps are measured again from
-the camera; of a pair too far apart, the block further off its slot goes again.
+nearer the base, which the policy undoes, as it moves a block whose face the arm half hides
+back towards the hidden part). After each place the gaps are measured again from the camera;
+of a pair too far apart, the block further off its slot goes again.
 
 Slots fill in whatever order the blocks come free: a block on top of a column goes straight to
 its slot, outer slots before their inner neighbours (a block landing far out swings towards the
@@ -44,6 +45,7 @@ from .types import Briefing
 __all__ = [
     "Line", "LineEmUp", "choose_line", "hidden_points", "ORDER", "GAP_M", "GAP_BAND_M", "PLACE_TOL_M", "ALONG_TOL_M",
     "MAX_GAP_M", "CORRIDOR_HALF_M", "HIDDEN_CLEAR_M", "DARK_BIAS_M",
+    "FULL_FACE_RATIO",
 ]
 
 #: The handout's order along the line: black, red, orange, yellow, green, blue, violet, pink.
@@ -77,6 +79,9 @@ MAX_GAP_M = 0.008
 #: in the twin, 1.5-3.7 mm over the board (the black block's dark sides pass for its top face in
 #: the RGB outline). The policy moves what it sees of them back out by as much.
 DARK_BIAS_M = {"black": 0.0025}
+#: A block's top face as the camera sees it, whole, relative to a block side squared (1.06-1.16
+#: on the board in the twin: the RGB outline takes in a pixel or so around it).
+FULL_FACE_RATIO = 1.1
 #: Every slot's centre keeps this far (xy) from the board points the camera cannot see with the
 #: arm at home: a block's half diagonal plus a margin [m].
 HIDDEN_CLEAR_M = 0.03
@@ -178,13 +183,23 @@ def choose_line(seen: list[Detection], n: int = len(ORDER), hidden: np.ndarray |
     return min(lines, key=cost)
 
 
-def _unbiased(seen: list[Detection]) -> list[Detection]:
-    """The detections with DARK_BIAS_M undone (moved out from the base)."""
+def _unbiased(seen: list[Detection], hidden: np.ndarray | None = None) -> list[Detection]:
+    """The detections with DARK_BIAS_M undone (moved out from the base), and those whose top
+    face is cut by what the arm at home hides (``hidden``: a face short of FULL_FACE_RATIO,
+    hidden points within a block side of its centre) moved towards the hidden points by half
+    the part of a side they are short: the camera saw only the rest of the face."""
+    hidden = np.zeros((0, 2)) if hidden is None else hidden
     out = []
     for d in seen:
         r = float(np.hypot(*d.xyz_m[:2]))
         if d.colour in DARK_BIAS_M and r > 0.0:
             d = replace(d, xyz_m=d.xyz_m + [*(d.xyz_m[:2] * DARK_BIAS_M[d.colour] / r), 0.0])
+        short = 1.0 - d.area_ratio / FULL_FACE_RATIO
+        near = hidden[np.hypot(*(hidden - d.xyz_m[:2]).T) < BLOCK_SIZE_M] if len(hidden) and short > 0.1 else hidden[:0]
+        if len(near):
+            u = near.mean(axis=0) - d.xyz_m[:2]
+            u /= max(float(np.hypot(*u)), 1e-9)
+            d = replace(d, xyz_m=d.xyz_m + [*(u * short * BLOCK_SIZE_M / 2), 0.0])
         out.append(d)
     return out
 
@@ -309,7 +324,7 @@ class LineEmUp(Policy):
             self._hidden = hidden_points(frames, detector)
 
     def next_action(self, seen: list[Detection], final: bool = False) -> PickPlace | None:
-        seen = _unbiased(seen)
+        seen = _unbiased(seen, self._hidden)
         if self.line is None:
             self.line = choose_line(seen, len(self.order), self._hidden)
         placed = self._placed(seen)
@@ -484,7 +499,7 @@ class LineEmUp(Policy):
 
 
     def verify(self, action: PickPlace, seen: list[Detection]) -> bool:
-        seen = _unbiased(seen)
+        seen = _unbiased(seen, self._hidden)
         target = action.place_bottom_m[:2]
         here = [d for d in seen if np.hypot(*(d.xyz_m[:2] - target)) < ON_SPOT_M]
         top = max(here, key=lambda d: d.xyz_m[2]) if here else None
