@@ -177,6 +177,8 @@ def test_a_block_half_in_what_the_arm_hides_is_moved_towards_it():
     assert abs(fixed[0].xyz_m[0] - true_x) < 0.2 * abs(seen_x - true_x)
     assert abs(fixed[0].xyz_m[1]) < 1e-9
     assert np.allclose(fixed[1].xyz_m, whole.xyz_m)
+    nearly_whole = replace(cut, area_ratio=0.95)  # a face a little short (turned, dark) stays put
+    assert np.allclose(_unbiased([nearly_whole], hidden)[0].xyz_m, cut.xyz_m)
 
 
 def test_a_block_goes_to_its_slot_moved_to_keep_the_gaps_in_band():

@@ -82,6 +82,9 @@ DARK_BIAS_M = {"black": 0.0025}
 #: A block's top face as the camera sees it, whole, relative to a block side squared (1.06-1.16
 #: on the board in the twin: the RGB outline takes in a pixel or so around it).
 FULL_FACE_RATIO = 1.1
+#: A face cut by what the arm hides has hidden points this close to its centre as seen (less
+#: than HIDDEN_CLEAR_M: a block in a slot is never taken for one) [m].
+CUT_FACE_NEAR_M = 0.028
 #: Every slot's centre keeps this far (xy) from the board points the camera cannot see with the
 #: arm at home: a block's half diagonal plus a margin [m].
 HIDDEN_CLEAR_M = 0.03
@@ -185,9 +188,9 @@ def choose_line(seen: list[Detection], n: int = len(ORDER), hidden: np.ndarray |
 
 def _unbiased(seen: list[Detection], hidden: np.ndarray | None = None) -> list[Detection]:
     """The detections with DARK_BIAS_M undone (moved out from the base), and those whose top
-    face is cut by what the arm at home hides (``hidden``: a face short of FULL_FACE_RATIO,
-    hidden points within a block side of its centre) moved towards the hidden points by half
-    the part of a side they are short: the camera saw only the rest of the face."""
+    face is cut by what the arm at home hides (``hidden``: a face a quarter or more short of
+    FULL_FACE_RATIO, hidden points within CUT_FACE_NEAR_M of its centre) moved towards the
+    hidden points by half the part of a side they are short: the camera saw only the rest."""
     hidden = np.zeros((0, 2)) if hidden is None else hidden
     out = []
     for d in seen:
@@ -195,7 +198,7 @@ def _unbiased(seen: list[Detection], hidden: np.ndarray | None = None) -> list[D
         if d.colour in DARK_BIAS_M and r > 0.0:
             d = replace(d, xyz_m=d.xyz_m + [*(d.xyz_m[:2] * DARK_BIAS_M[d.colour] / r), 0.0])
         short = 1.0 - d.area_ratio / FULL_FACE_RATIO
-        near = hidden[np.hypot(*(hidden - d.xyz_m[:2]).T) < BLOCK_SIZE_M] if len(hidden) and short > 0.1 else hidden[:0]
+        near = hidden[np.hypot(*(hidden - d.xyz_m[:2]).T) < CUT_FACE_NEAR_M] if len(hidden) and short > 0.25 else hidden[:0]
         if len(near):
             u = near.mean(axis=0) - d.xyz_m[:2]
             u /= max(float(np.hypot(*u)), 1e-9)
