@@ -4,6 +4,7 @@ next move in a few set scenes, and full rehearsals on two fixed seeds."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -12,12 +13,16 @@ import pytest
 from rexarm_sim.control.state_machine import NeedAnotherLook, PickPlace
 from rexarm_sim.errors import PlanningError
 from rexarm_sim.perception.detect import Detection
+from rexarm_sim.camera.sim import SimKinect
+from rexarm_sim.perception import BlockDetector, load_calibration
 from rexarm_sim.rehearsal.line_up import (
-    ALONG_TOL_M, CORRIDOR_HALF_M, GAP_M, MAX_GAP_M, ORDER, PLACE_TOL_M, LineEmUp, choose_line,
+    ALONG_TOL_M, CORRIDOR_HALF_M, DARK_BIAS_M, FULL_FACE_RATIO, GAP_BAND_M, GAP_M, HIDDEN_CLEAR_M, MAX_GAP_M, ORDER, PLACE_TOL_M, LineEmUp,
+    _unbiased, choose_line, hidden_points,
 )
 from rexarm_sim.rehearsal.run import rehearse
 from rexarm_sim.rehearsal.spec import load_task
-from rexarm_sim.workcell import BLOCK_SIZE_M
+from rexarm_sim.twin import Twin
+from rexarm_sim.workcell import BLOCK_SIZE_M, BOARD_SIZE_M, TWIN_CALIBRATION
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -54,6 +59,26 @@ def test_line_goes_where_fewest_blocks_are_in_its_way():
     in_way = [d for d in seen if line.in_corridor(d.xyz_m)]
     assert sum(d.level + 1 for d in in_way) <= 2
     assert all(d.level == 0 for d in in_way)
+
+
+def test_line_keeps_every_slot_clear_of_what_the_arm_at_home_hides():
+    # An empty board seen from home: the arm and its projector shadow hide a strip from the
+    # base along +x (the projector sits on the camera's -x side).
+    twin = Twin()
+    twin.step(50)
+    cam = SimKinect(twin, seed=0)
+    frames = [cam.grab() for _ in range(3)]
+    cam.close()
+    hidden = hidden_points(frames, BlockDetector(load_calibration(TWIN_CALIBRATION)))
+    assert len(hidden) > 100
+    assert np.abs(hidden).max() < BOARD_SIZE_M / 2
+    assert np.any((hidden[:, 0] > 0.09) & (np.abs(hidden[:, 1]) < 0.03))
+
+    def closest(line):
+        return min(float(np.hypot(*(hidden - p[:2]).T).min()) for p in line.slots())
+
+    assert closest(choose_line([])) < HIDDEN_CLEAR_M  # the nearest chord would run through it
+    assert closest(choose_line([], hidden=hidden)) >= HIDDEN_CLEAR_M
 
 
 def _policy_with_line() -> LineEmUp:
@@ -103,7 +128,8 @@ def test_a_slot_counts_as_placed_only_within_its_tolerances():
     assert not pol.verify(act, [at("red")])
     assert not pol.verify(act, [at("orange", level=1)])
     # Next to a placed neighbour the gap decides: of a pair too far apart, the outer block is out.
-    assert sorted(pol._placed([at("red", slot_xy=ln.slot(1)[:2]), at("orange", along_m=0.002)])) == [1, 2]
+    near = MAX_GAP_M - GAP_M - 0.0005
+    assert sorted(pol._placed([at("red", slot_xy=ln.slot(1)[:2]), at("orange", along_m=near)])) == [1, 2]
     too_far = MAX_GAP_M - GAP_M + 0.001
     assert sorted(pol._placed([at("red", along_m=-too_far, slot_xy=ln.slot(1)[:2]), at("orange")])) == [2]
     violet = PickPlace(_det("violet", 0.0, -0.15), ln.slot(6), ln.yaw_rad, "violet to slot 6")
@@ -116,6 +142,63 @@ def test_a_slot_counts_as_placed_only_within_its_tolerances():
     placed = pol._placed(middle)
     assert sorted(placed) == [3]
     assert np.allclose(pol._target(4, placed), ln.slot(4))
+
+
+def test_the_black_blocks_reading_is_moved_back_out_before_the_gaps_are_measured():
+    pol = _policy_with_line()
+    ln = pol.line
+    yaw = math.degrees(ln.yaw_rad)
+    red = _det("red", *ln.slot(1)[:2], yaw_deg=yaw)
+
+    def black_at_gap(gap_m):  # the camera's reading, gap_m from red's faces
+        return _det("black", *(ln.slot(1)[:2] - (BLOCK_SIZE_M + gap_m) * ln.dir_xy), yaw_deg=yaw)
+
+    raw = black_at_gap(MAX_GAP_M - 0.001)
+    moved = _unbiased([raw, red])
+    assert np.hypot(*moved[0].xyz_m[:2]) - np.hypot(*raw.xyz_m[:2]) == pytest.approx(DARK_BIAS_M["black"])
+    assert np.allclose(moved[1].xyz_m, red.xyz_m)
+    act = PickPlace(_det("black", 0.0, -0.15), ln.slot(0), ln.yaw_rad, "black to slot 0")
+    pol._remember(act, "slot")
+    assert not pol.verify(act, [raw, red])  # read 7 mm, really ~9: black goes again
+    assert pol.verify(act, [black_at_gap(GAP_M - 0.001), red])
+
+
+def test_a_block_half_in_what_the_arm_hides_is_moved_towards_it():
+    # A strip x < 110 mm, |y| < 40 mm hidden; a block at (117, 0) mm seen by the outer 68 % of
+    # its face: its reading (centre of what was seen) moves back in, a block elsewhere does not.
+    xs, ys = np.meshgrid(np.arange(0.0, 0.110, 0.001), np.arange(-0.04, 0.04, 0.001))
+    hidden = np.c_[xs.ravel(), ys.ravel()]
+    true_x = 0.117
+    seen_frac = (true_x + BLOCK_SIZE_M / 2 - 0.110) / BLOCK_SIZE_M
+    seen_x = 0.110 + seen_frac * BLOCK_SIZE_M / 2
+    cut = replace(_det("red", seen_x, 0.0), area_ratio=seen_frac * FULL_FACE_RATIO)
+    whole = replace(_det("blue", -0.12, 0.0), area_ratio=1.1)
+    fixed = _unbiased([cut, whole], hidden)
+    assert abs(fixed[0].xyz_m[0] - true_x) < 0.2 * abs(seen_x - true_x)
+    assert abs(fixed[0].xyz_m[1]) < 1e-9
+    assert np.allclose(fixed[1].xyz_m, whole.xyz_m)
+    nearly_whole = replace(cut, area_ratio=0.95)  # a face a little short (turned, dark) stays put
+    assert np.allclose(_unbiased([nearly_whole], hidden)[0].xyz_m, cut.xyz_m)
+
+
+def test_a_block_goes_to_its_slot_moved_to_keep_the_gaps_in_band():
+    pol = _policy_with_line()
+    ln = pol.line
+    yaw = math.degrees(ln.yaw_rad)
+
+    def at(i, along_m=0.0):
+        return _det(ORDER[i], *(ln.slot(i)[:2] + along_m * ln.dir_xy), yaw_deg=yaw)
+
+    assert np.allclose(pol._target(2, {}), ln.slot(2))
+    assert np.allclose(pol._target(2, {1: at(1)}), ln.slot(2))  # the slot's own gap is in band
+    # A neighbour 4 mm further out: the block follows it, to the band's widest gap.
+    t = pol._target(2, {1: at(1, -0.004)})
+    assert ln.along_across(t)[0] - ln.along_across(at(1, -0.004).xyz_m)[0] - BLOCK_SIZE_M == pytest.approx(GAP_BAND_M[1])
+    assert ln.along_across(t)[1] == pytest.approx(0.0, abs=1e-9)
+    # Neighbours 3 mm out on both sides: no one spot is in band for both; half-way between.
+    wide = {1: at(1, -0.003), 3: at(3, 0.004)}
+    assert np.allclose(pol._target(2, wide), (wide[1].xyz_m * [1, 1, 0] + wide[3].xyz_m * [1, 1, 0]) / 2)
+    assert GAP_BAND_M[0] < GAP_M < GAP_BAND_M[1] < MAX_GAP_M < 0.010
 
 
 @pytest.mark.parametrize("seed", [2, 3])

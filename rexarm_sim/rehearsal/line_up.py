@@ -1,10 +1,15 @@
 """Event 3, line 'em up (REFERENCE.md 6.3): the eight blocks in colour order on one straight line.
 
 The line is chosen once, from the first look: a chord of the board 115-125 mm from the base
-(every slot within 200 mm, where straight-down grasps reach, and clear of the patch by the base
-that the arm at home hides from the camera), turned to where the fewest blocks stand in its way.
-Slots are a block side plus a small gap apart, each block placed square to the line; a block
-goes a pitch from the placed neighbours it lands next to, so their gaps stay even.
+(every slot within 200 mm, where straight-down grasps reach), every slot clear of the patch the
+arm at home hides from the camera (measured in that look: the arm and its projector shadow, a
+strip from the base along +x in the twin), turned to where the fewest blocks stand in its way.
+Slots are a block side plus a small gap apart, each block placed square to the line at its slot,
+moved a little where a placed neighbour stands off its own, so that every gap stays in a band
+well inside the handout's 10 mm (the camera reads a block ~1 mm off, the black one ~2.5 mm
+nearer the base, which the policy undoes, as it moves a block whose face the arm half hides
+back towards the hidden part). After each place the gaps are measured again from the camera;
+of a pair too far apart, the block further off its slot goes again.
 
 Slots fill in whatever order the blocks come free: a block on top of a column goes straight to
 its slot, outer slots before their inner neighbours (a block landing far out swings towards the
@@ -12,9 +17,11 @@ base, which near the ends is towards the middle). The open gripper boards stand 
 the block's faces along the closing axis, so no grasp in the line may close along it next to a
 neighbour: a block whose place grasp would goes to a free spot first, turned so that its next
 grasp closes across the line, and a pick in the line is aimed a few degrees off the block's yaw
-to tip the planner's choice across. Blocks standing in the line's way are moved aside first.
+to tip the planner's choice across. A block whose hand would come down steeply tilted beside a
+placed neighbour is set down flat at a free spot first too. Blocks standing in the line's way
+are moved aside first; when no move is left, a loose block goes aside (a few times at most).
 The planner's choices are read from its own plan for each candidate move, made from home as
-the state machine makes it.
+the state machine makes it, in priority order up to the first that will do.
 """
 
 from __future__ import annotations
@@ -22,22 +29,30 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
+import cv2
 import numpy as np
 
 from ..control.state_machine import NeedAnotherLook, PickPlace, Policy
 from ..errors import PlanningError
-from ..perception.detect import Detection
+from ..layout import BASE_CLEARANCE_M
+from ..perception.detect import MAX_LEVELS, BlockDetector, Detection
+from ..perception.registration import fuse_frames
 from ..planning.pick_place import HOME_Q, Obstacle, PickPlacePlan, plan_pick_place
 from ..workcell import BLOCK_SIZE_M, COLOUR_NAMES
 from .policies import free_spots
 from .types import Briefing
 
-__all__ = ["Line", "LineEmUp", "choose_line", "ORDER", "GAP_M", "PLACE_TOL_M", "ALONG_TOL_M", "MAX_GAP_M", "CORRIDOR_HALF_M"]
+__all__ = [
+    "Line", "LineEmUp", "choose_line", "hidden_points", "ORDER", "GAP_M", "GAP_BAND_M", "PLACE_TOL_M", "ALONG_TOL_M",
+    "MAX_GAP_M", "CORRIDOR_HALF_M", "HIDDEN_CLEAR_M", "DARK_BIAS_M",
+    "FULL_FACE_RATIO",
+]
 
 #: The handout's order along the line: black, red, orange, yellow, green, blue, violet, pink.
 ORDER = COLOUR_NAMES
-#: Gap between neighbours' faces [m]: the handout allows 10 mm. Far out, a landing block swings
-#: a few mm towards the base (the stretched arm sags), which is along the line near its ends.
+#: Gap between neighbours' faces [m]: the handout allows 10 mm. Less, and a block set down
+#: between two neighbours (the open boards a little wider than the block, the hand tilted far
+#: out) now and then knocks one of them.
 GAP_M = 0.006
 #: Distances of the line from the base tried, and the directions of its normal [m, rad].
 LINE_DIST_M = (0.115, 0.12, 0.125)
@@ -46,14 +61,33 @@ LINE_NORMALS_RAD = tuple(np.radians(np.arange(0.0, 360.0, 5.0)))
 #: held block's centre, plus half a turned block beside them) and how far past the end slots [m].
 CORRIDOR_HALF_M = 0.062
 CORRIDOR_END_M = 0.045
+#: A block goes to its slot, moved (along the line) to within this band of gaps to each placed
+#: neighbour's faces where one position does for both (else half-way between them): a neighbour
+#: seen off its slot does not widen the gap, and a landing ~1 mm off keeps it under MAX_GAP_M [m].
+GAP_BAND_M = (0.005, 0.0065)
 #: A block this close (xy) to a slot stands on it; it counts as placed within PLACE_TOL_M of the
-#: line and ALONG_TOL_M of its slot (its neighbours go a pitch from where it is) [m].
+#: line (the handout allows 10 mm off one straight line; a landing block closing across the line
+#: now and then slides 5-7 mm across it, and taking it out again disturbs its neighbours) and
+#: ALONG_TOL_M of its slot [m].
 ON_SLOT_M = 0.025
-PLACE_TOL_M = 0.005
-ALONG_TOL_M = 0.010
-#: Neighbours' faces further apart than this are not both placed: the handout allows 10 mm, and
-#: a dark or turned block is seen up to ~3 mm off [m].
+PLACE_TOL_M = 0.0075
+ALONG_TOL_M = 0.006
+#: Neighbours' faces further apart than this, as the camera sees them (DARK_BIAS_M taken off),
+#: are not both placed: the handout allows 10 mm, and the camera reads a block ~1 mm off [m].
 MAX_GAP_M = 0.008
+#: The camera reads these blocks' centres this much nearer the base than they are [m]: measured
+#: in the twin, 1.5-3.7 mm over the board (the black block's dark sides pass for its top face in
+#: the RGB outline). The policy moves what it sees of them back out by as much.
+DARK_BIAS_M = {"black": 0.0025}
+#: A block's top face as the camera sees it, whole, relative to a block side squared (1.06-1.16
+#: on the board in the twin: the RGB outline takes in a pixel or so around it).
+FULL_FACE_RATIO = 1.1
+#: A face cut by what the arm hides has hidden points this close to its centre as seen (less
+#: than HIDDEN_CLEAR_M: a block in a slot is never taken for one) [m].
+CUT_FACE_NEAR_M = 0.028
+#: Every slot's centre keeps this far (xy) from the board points the camera cannot see with the
+#: arm at home: a block's half diagonal plus a margin [m].
+HIDDEN_CLEAR_M = 0.03
 #: A detection this close (xy) to an aside spot is the block put there [m].
 ON_SPOT_M = 0.025
 #: Aside spots: rings a straight-down grasp reaches [m].
@@ -62,12 +96,19 @@ ASIDE_RADII_M = (0.13, 0.155, 0.18)
 #: pre-grasp pose that nothing checks for sweeps (far out, on a tall stack), swings the open hand
 #: into the stack. Aimed this much nearer the base, the same pick gets a checked approach [m].
 PICK_SHIFTS_M = (0.0, 0.004, 0.008)
-#: A block in the line whose pick would close along it (the planner's choice, by least joint
-#: motion) is aimed at these few degrees off its yaw, which tips the choice across the line; the
-#: closing boards turn the block square to them [rad].
+#: A block whose pick would bring the open boards down on a neighbour (the planner's choice, by
+#: least joint motion; in the line: closing along it) is aimed at these few degrees off its yaw,
+#: which tips the choice the other way; the closing boards turn the block square to them [rad].
 PICK_YAW_NUDGES_RAD = tuple(np.radians((4.0, -4.0, 8.0, -8.0)))
 #: A detection this close (xy) to a move's aim is the block it moves [m].
 _SAME_PLACE_M = 0.015
+#: A block goes aside when no other move is left (or as the neighbour of one that open boards
+#: cannot reach) at most this often.
+RESCUES = 2
+#: A block set down next to a placed neighbour by a hand tilted more than this (the pick's tilt,
+#: from a tall stack or far out) lands a few mm off now and then and knocks the neighbour
+#: (seen at 30 deg in the twin, not at 15): it is set down at a free spot first [rad].
+MAX_BESIDE_TILT_RAD = math.radians(20.0)
 #: Yaws tried for a block set down to be re-grasped across the line [rad].
 TURN_YAWS_RAD = tuple(np.radians((0.0, 45.0, 22.5, 67.5)))
 
@@ -110,13 +151,32 @@ class Line:
         return off < CORRIDOR_HALF_M and abs(s) < end
 
 
-def choose_line(seen: list[Detection], n: int = len(ORDER)) -> Line:
-    """The line in the way of the fewest blocks (counted by column height: each must be moved
+def hidden_points(frames: list, detector: BlockDetector) -> np.ndarray:
+    """(N, 2) points [m] on the plane of a standing block's top face that a look from home
+    cannot see because of the arm: the patch of pixels with no depth or a height above any stack
+    (the arm, its projector shadow) that reaches the base. Empty when there is none."""
+    _, z_ir = fuse_frames(frames, detector.cal)
+    rows, cols = detector.rows, detector.cols
+    h = detector.mapper.height_map(detector.mapper.registered_depth_m(z_ir), rows, cols)
+    unseen = (~(h < (MAX_LEVELS + 0.5) * BLOCK_SIZE_M)).astype(np.uint8)  # NaN: no depth
+    _, labels = cv2.connectedComponents(unseen, connectivity=8)
+    vs, us = np.nonzero(labels)
+    xy = detector.mapper.xy_on_plane(vs + rows.start, us + cols.start, BLOCK_SIZE_M)
+    at_base = np.unique(labels[vs, us][np.hypot(xy[:, 0], xy[:, 1]) < BASE_CLEARANCE_M])
+    return xy[np.isin(labels[vs, us], at_base)]
+
+
+def choose_line(seen: list[Detection], n: int = len(ORDER), hidden: np.ndarray | None = None) -> Line:
+    """The line with the fewest slots near a point the camera cannot see (``hidden``: none, as
+    a rule), then in the way of the fewest blocks (counted by column height: each must be moved
     aside), then nearest the base; slot 0 at the end turned clockwise seen from above."""
-    def cost(line: Line) -> tuple[int, int]:
+    hidden = np.zeros((0, 2)) if hidden is None else np.asarray(hidden, float).reshape(-1, 2)
+
+    def cost(line: Line) -> tuple[int, int, int]:
+        unseen = sum(1 for p in line.slots() if len(hidden) and np.hypot(*(hidden - p[:2]).T).min() < HIDDEN_CLEAR_M)
         in_way = sum(d.level + 1 for d in seen if line.in_corridor(d.xyz_m))
         near = sum(1 for d in seen if line.along_across(d.xyz_m)[1] < 2 * CORRIDOR_HALF_M)
-        return in_way, near
+        return unseen, in_way, near
 
     lines = []
     for d_m in LINE_DIST_M:  # nearest the base first: min keeps the first of equal costs
@@ -124,6 +184,27 @@ def choose_line(seen: list[Detection], n: int = len(ORDER)) -> Line:
             nrm = np.array([math.cos(th), math.sin(th)])
             lines.append(Line(d_m * nrm, np.array([nrm[1], -nrm[0]]), n))
     return min(lines, key=cost)
+
+
+def _unbiased(seen: list[Detection], hidden: np.ndarray | None = None) -> list[Detection]:
+    """The detections with DARK_BIAS_M undone (moved out from the base), and those whose top
+    face is cut by what the arm at home hides (``hidden``: a face a quarter or more short of
+    FULL_FACE_RATIO, hidden points within CUT_FACE_NEAR_M of its centre) moved towards the
+    hidden points by half the part of a side they are short: the camera saw only the rest."""
+    hidden = np.zeros((0, 2)) if hidden is None else hidden
+    out = []
+    for d in seen:
+        r = float(np.hypot(*d.xyz_m[:2]))
+        if d.colour in DARK_BIAS_M and r > 0.0:
+            d = replace(d, xyz_m=d.xyz_m + [*(d.xyz_m[:2] * DARK_BIAS_M[d.colour] / r), 0.0])
+        short = 1.0 - d.area_ratio / FULL_FACE_RATIO
+        near = hidden[np.hypot(*(hidden - d.xyz_m[:2]).T) < CUT_FACE_NEAR_M] if len(hidden) and short > 0.25 else hidden[:0]
+        if len(near):
+            u = near.mean(axis=0) - d.xyz_m[:2]
+            u /= max(float(np.hypot(*u)), 1e-9)
+            d = replace(d, xyz_m=d.xyz_m + [*(u * short * BLOCK_SIZE_M / 2), 0.0])
+        out.append(d)
+    return out
 
 
 def _blind(plan: PickPlacePlan) -> bool:
@@ -158,7 +239,9 @@ class LineEmUp(Policy):
     def __init__(self, briefing: Briefing | None = None, order: tuple[str, ...] = ORDER) -> None:
         self.order = tuple(order)
         self.line: Line | None = None
+        self._hidden: np.ndarray | None = None  # what the first look from home could not see
         self._kind: dict[int, str] = {}  # id(action) -> "slot" / "aside"
+        self._rescues: dict[str, int] = {}  # colour -> moves aside when nothing else worked
 
     # --- what is where ----------------------------------------------------------------------
     def _occupant(self, seen: list[Detection], i: int) -> Detection | None:
@@ -167,25 +250,31 @@ class LineEmUp(Policy):
 
     def _placed(self, seen: list[Detection]) -> dict[int, Detection]:
         """Slots holding their block, alone on the board, within PLACE_TOL_M of the line and
-        ALONG_TOL_M of the slot's centre, no more than MAX_GAP_M from a placed neighbour: pairs
-        are checked from the middle out, and of a pair too far apart the outer block does not
-        count (of the middle pair, the one further off its slot); it is placed again."""
+        ALONG_TOL_M of the slot's centre, and its faces at most MAX_GAP_M from a placed
+        neighbour's: of a pair too far apart (the widest gap first), the block further off its
+        slot does not count; it is placed again."""
         out, off = {}, {}
         for i, colour in enumerate(self.order):
             d = self._occupant(seen, i)
             if d is not None and d.colour == colour and d.level == 0:
                 along, across = self.line.along_across(d.xyz_m)
-                off[i] = abs(along - self.line.along_across(self.line.slot(i))[0])
+                off[i] = abs(along - self._slot_along(i))
                 if across < PLACE_TOL_M and off[i] < ALONG_TOL_M:
                     out[i] = d
-        mid = (self.line.n - 1) / 2
-        for i in sorted(range(self.line.n - 1), key=lambda i: abs(i + 0.5 - mid)):
-            if i in out and i + 1 in out:
-                gap = self.line.along_across(out[i + 1].xyz_m)[0] - self.line.along_across(out[i].xyz_m)[0] - BLOCK_SIZE_M
-                if gap > MAX_GAP_M:
-                    middle = abs(i + 0.5 - mid) < 0.5
-                    del out[(i if off[i] > off[i + 1] else i + 1) if middle else (i if i < mid else i + 1)]
-        return out
+        while True:
+            wide = [(self._gap(out[i], out[i + 1]), i) for i in range(self.line.n - 1) if i in out and i + 1 in out]
+            wide = [w for w in wide if w[0] > MAX_GAP_M]
+            if not wide:
+                return out
+            i = max(wide)[1]
+            del out[i if off[i] > off[i + 1] else i + 1]
+
+    def _slot_along(self, i: int) -> float:
+        return self.line.along_across(self.line.slot(i))[0]
+
+    def _gap(self, a: Detection, b: Detection) -> float:
+        """Between the faces of a and b standing square on the line, b further along [m]."""
+        return self.line.along_across(b.xyz_m)[0] - self.line.along_across(a.xyz_m)[0] - BLOCK_SIZE_M
 
     def _inner(self, i: int) -> int:
         """The neighbour of slot i towards the line's middle (of the middle two, each other)."""
@@ -193,14 +282,17 @@ class LineEmUp(Policy):
         return i + 1 if i < mid else i - 1
 
     def _target(self, i: int, placed: dict[int, Detection]) -> np.ndarray:
-        """Where slot i's block goes: on the line, a pitch from its inner neighbour where that is
-        placed, else from its outer one, else at the slot's centre."""
-        inner = self._inner(i)
-        outer = 2 * i - inner
-        j = inner if inner in placed else outer if outer in placed else None
-        if j is None:
-            return self.line.slot(i)
-        xy = self.line.centre_m + (self.line.along_across(placed[j].xyz_m)[0] + (i - j) * self.line.pitch_m) * self.line.dir_xy
+        """Where slot i's block goes: on the line at the slot's centre, moved along it to the
+        nearest position within GAP_BAND_M of each placed neighbour's faces where one position
+        does for both, else half-way between the two."""
+        lo, hi, nbs = -math.inf, math.inf, []
+        for j in (i - 1, i + 1):
+            if j in placed:
+                nbs.append(self.line.along_across(placed[j].xyz_m)[0])
+                ends = [nbs[-1] + (i - j) * (BLOCK_SIZE_M + g) for g in GAP_BAND_M]
+                lo, hi = max(lo, min(ends)), min(hi, max(ends))
+        s = min(max(self._slot_along(i), lo), hi) if lo <= hi else sum(nbs) / 2
+        xy = self.line.centre_m + s * self.line.dir_xy
         return np.array([xy[0], xy[1], 0.0])
 
     def _slot_clear(self, loose: list[Detection], i: int, moving: Detection) -> bool:
@@ -209,11 +301,13 @@ class LineEmUp(Policy):
         c = self.line.slot(i)[:2]
         return all(_same(d, moving) or np.hypot(*(d.xyz_m[:2] - c)) >= BLOCK_SIZE_M * math.sqrt(2) for d in loose)
 
-    def _boards_clear(self, seen: list[Detection], xy: np.ndarray, moving: Detection) -> bool:
-        """No block but the moving one where open boards closing along the line at xy would come down."""
+    def _boards_clear(self, seen: list[Detection], xy: np.ndarray, moving: Detection, closing_rad: float | None = None) -> bool:
+        """No block but the moving one where open boards closing at xy along ``closing_rad``
+        (default: along the line) would come down."""
+        c = self.line.dir_xy if closing_rad is None else np.array([math.cos(closing_rad), math.sin(closing_rad)])
         for d in seen:
             v = d.xyz_m[:2] - xy[:2]
-            if not _same(d, moving) and abs(float(v @ self.line.normal_xy)) < BLOCK_SIZE_M and abs(float(v @ self.line.dir_xy)) < BLOCK_SIZE_M + 0.02:
+            if not _same(d, moving) and abs(float(v @ [-c[1], c[0]])) < BLOCK_SIZE_M and abs(float(v @ c)) < BLOCK_SIZE_M + 0.02:
                 return False
         return True
 
@@ -228,23 +322,35 @@ class LineEmUp(Policy):
         return abs(math.cos(c) * self.line.dir_xy[0] + math.sin(c) * self.line.dir_xy[1]) < math.cos(math.radians(45))
 
     # --- the policy ---------------------------------------------------------------------------
+    def observe(self, frames: list, detector: BlockDetector) -> None:
+        if self._hidden is None:  # the first look, from home
+            self._hidden = hidden_points(frames, detector)
+
     def next_action(self, seen: list[Detection], final: bool = False) -> PickPlace | None:
+        seen = _unbiased(seen, self._hidden)
         if self.line is None:
-            self.line = choose_line(seen, len(self.order))
+            self.line = choose_line(seen, len(self.order), self._hidden)
         placed = self._placed(seen)
         if len(placed) == len(self.order):
             return None
         done = {id(d) for d in placed.values()}
         loose = [d for d in seen if id(d) not in done]
-        fits, turn = self._slot_moves(seen, placed, loose)
         in_way = sorted((d for d in loose if self.line.in_corridor(d.xyz_m)), key=lambda d: -d.level)
         stacked = sorted((d for d in loose if d.level > 0), key=lambda d: -d.level)
+        moves: dict[int, tuple[bool, PickPlace] | None] = {}  # id(block) -> its slot move, planned once
         for safe in (True, False):
             # A block free on top goes straight to its slot; first where its inner neighbour
-            # is not there yet (it would land on it), outer slots first.
-            for s, act in fits:
-                if s == safe:
-                    return self._remember(act, "slot")
+            # is not there yet (it would land on it), outer slots first. Planned in that order,
+            # up to the first that can land now.
+            turn = []
+            for d in self._slot_candidates(placed, loose, safe):
+                if id(d) not in moves:
+                    moves[id(d)] = self._slot_move(d, seen, placed)
+                if moves[id(d)] is not None:
+                    lands, act = moves[id(d)]
+                    if lands:
+                        return self._remember(act, "slot")
+                    turn.append(act)
             # Blocks standing in the line's way go aside.
             if safe:
                 for d in in_way:
@@ -253,24 +359,33 @@ class LineEmUp(Policy):
                         return act
             # A block that would land closing along the line, next to a neighbour: set it down
             # turned, so that it is grasped across the line next time.
-            for s, act in turn:
-                if s == safe:
-                    turned = self._turn(act, seen)
-                    if turned is not None:
-                        return turned
+            for act in turn:
+                turned = self._turn(act, seen)
+                if turned is not None:
+                    return turned
         # Uncover: the top of the highest column goes aside.
         for d in stacked:
             act = self._aside(d, seen)
             if act is not None:
                 return act
         # A block in the line that open boards cannot reach between its neighbours: a
-        # neighbour goes aside (it is placed again later).
+        # neighbour goes aside (it is placed again later), each at most RESCUES times.
         for d in in_way:
             for nb in placed.values():
                 if not self._boards_clear([nb], d.xyz_m, d):
-                    act = self._aside(nb, seen)
+                    act = self._rescue(nb, seen)
                     if act is not None:
                         return act
+        # Nothing else works: a loose block goes aside, the one nearest a column first (it may
+        # stand in the way of the column's top; from the aside ring, nearer the base, its own slot
+        # move may plan), each at most RESCUES times so that none goes back and forth for ever.
+        def to_column(d: Detection) -> float:
+            return min((float(np.hypot(*(d.xyz_m[:2] - o.xyz_m[:2]))) for o in stacked), default=0.0)
+
+        for d in sorted((d for d in loose if d.level == 0), key=to_column):
+            act = self._rescue(d, seen)
+            if act is not None:
+                return act
         missing = [c for i, c in enumerate(self.order) if i not in placed and all(d.colour != c for d in loose)]
         if missing and not final:
             raise NeedAnotherLook(f"{', '.join(missing)} not in view")
@@ -279,26 +394,29 @@ class LineEmUp(Policy):
             + (f" ({', '.join(missing)} nowhere to be seen)" if missing else "")
         )
 
-    def _slot_moves(self, seen: list[Detection], placed: dict[int, Detection], loose: list[Detection]
-                    ) -> tuple[list[tuple[bool, PickPlace]], list[tuple[bool, PickPlace]]]:
-        """Moves of loose blocks to their slots, as (safe, move): those that can land now and
-        those that must be set down turned first; safe when the slot's inner neighbour is not
-        there yet. Outer slots first."""
-        fits, turn = [], []
+    def _slot_candidates(self, placed: dict[int, Detection], loose: list[Detection], safe: bool) -> list[Detection]:
+        """Loose blocks whose slot is free and clear, outer slots first; ``safe``: those whose
+        slot's inner neighbour is not there yet, else the others."""
+        mid = (len(self.order) - 1) / 2
+        out = []
         for d in loose:
             i = self.order.index(d.colour) if d.colour in self.order else -1
-            if i < 0 or i in placed or not self._slot_clear(loose, i, d):
-                continue
-            try:
-                act, plan = self._planned(PickPlace(d, self._target(i, placed), self.line.yaw_rad, f"{d.colour} to slot {i}"), seen)
-            except PlanningError:
-                continue
-            ok = self._across(plan.place.closing_rad) or self._boards_clear(seen, act.place_bottom_m, d)
-            (fits if ok else turn).append((self._inner_free(placed, i), act))
-        mid = (len(self.order) - 1) / 2
-        for moves in (fits, turn):
-            moves.sort(key=lambda m: (not m[0], -abs(self.order.index(m[1].block.colour) - mid)))
-        return fits, turn
+            if i >= 0 and i not in placed and self._slot_clear(loose, i, d) and self._inner_free(placed, i) == safe:
+                out.append((-abs(i - mid), d))
+        return [d for _, d in sorted(out, key=lambda m: m[0])]
+
+    def _slot_move(self, d: Detection, seen: list[Detection], placed: dict[int, Detection]) -> tuple[bool, PickPlace] | None:
+        """The move of d to its slot and whether it can land now (else it must be set down first,
+        turned: its open boards would come down on a neighbour, or its hand would come down
+        steeply beside one); None when it cannot be planned."""
+        i = self.order.index(d.colour)
+        try:
+            act, plan = self._planned(PickPlace(d, self._target(i, placed), self.line.yaw_rad, f"{d.colour} to slot {i}"), seen)
+        except PlanningError:
+            return None
+        beside = any(j in placed for j in (i - 1, i + 1))
+        steep = beside and plan.place.tilt_rad > MAX_BESIDE_TILT_RAD
+        return self._boards_clear(seen, act.place_bottom_m, d, plan.place.closing_rad) and not steep, act
 
     def _spots(self, seen: list[Detection], near: np.ndarray) -> list[np.ndarray]:
         spots = [p for p in free_spots(seen, self.line.slots(), radii=ASIDE_RADII_M) if not self.line.in_corridor(p)]
@@ -313,6 +431,15 @@ class LineEmUp(Policy):
                 continue
             return self._remember(act, "aside")
         return None
+
+    def _rescue(self, d: Detection, seen: list[Detection]) -> PickPlace | None:
+        """d aside when nothing better is left, unless it went aside so RESCUES times already."""
+        if self._rescues.get(d.colour, 0) >= RESCUES:
+            return None
+        act = self._aside(d, seen)
+        if act is not None:
+            self._rescues[d.colour] = self._rescues.get(d.colour, 0) + 1
+        return act
 
     def _turn(self, act: PickPlace, seen: list[Detection]) -> PickPlace | None:
         """A move to a free spot, at a yaw from which the block's move to its slot closes across
@@ -333,34 +460,36 @@ class LineEmUp(Policy):
                     p2 = _plan(PickPlace(there, act.place_bottom_m, act.place_yaw_rad), self, after)
                 except PlanningError:
                     continue
-                if self._across(p2.place.closing_rad):
+                if self._across(p2.place.closing_rad) and p2.place.tilt_rad <= MAX_BESIDE_TILT_RAD:
                     return self._remember(first, "aside")
         return None
 
     def _planned(self, act: PickPlace, seen: list[Detection]) -> tuple[PickPlace, PickPlacePlan]:
         """The move and its plan, its pick aimed nearer the base where that avoids a blind
         approach (PICK_SHIFTS_M) and off the block's yaw where the open boards would otherwise
-        come down on a neighbour (PICK_YAW_NUDGES_RAD); raises PlanningError when no aim works."""
+        come down on a neighbour (PICK_YAW_NUDGES_RAD); raises PlanningError when no aim works.
+        Off the line, a pick whose boards come down by a neighbour is the last choice; in the
+        line it is none."""
         d = act.block
-        aims = [(shift, 0.0) for shift in PICK_SHIFTS_M]
-        boards_free = self._boards_clear(seen, d.xyz_m, d)
-        if not boards_free:
-            aims += [(0.0, dyaw) for dyaw in PICK_YAW_NUDGES_RAD]
-        fallback: tuple[PickPlace, PickPlacePlan] | None = None
-        for shift, dyaw in aims:
+        in_line = self.line.in_corridor(d.xyz_m)
+        best: tuple[tuple[bool, bool], PickPlace, PickPlacePlan] | None = None
+        for shift, dyaw in [(shift, 0.0) for shift in PICK_SHIFTS_M] + [(0.0, dyaw) for dyaw in PICK_YAW_NUDGES_RAD]:
             aimed = replace(act, block=replace(_nearer_base(d, shift), yaw_rad=(d.yaw_rad + dyaw) % (math.pi / 2)))
             try:
                 plan = _plan(aimed, self, seen)
             except PlanningError:
                 continue
-            if not (boards_free or self._across(plan.pick.closing_rad)):
+            crowded = not self._boards_clear(seen, d.xyz_m, d, plan.pick.closing_rad)
+            if crowded and in_line:
                 continue  # the open boards would come down on a neighbour in the line
-            if not _blind(plan):
+            rank = (crowded, _blind(plan))
+            if rank == (False, False):
                 return aimed, plan
-            fallback = fallback or (aimed, plan)
-        if fallback is None:
+            if best is None or rank < best[0]:
+                best = (rank, aimed, plan)
+        if best is None:
             raise PlanningError(f"no plan picks the {d.colour} block")
-        return fallback
+        return best[1], best[2]
 
     def obstacles(self, seen: list[Detection], moving: Detection) -> list[Obstacle]:
         """Every block seen but the moving one (which may be aimed at a few mm off its detection)."""
@@ -373,6 +502,7 @@ class LineEmUp(Policy):
 
 
     def verify(self, action: PickPlace, seen: list[Detection]) -> bool:
+        seen = _unbiased(seen, self._hidden)
         target = action.place_bottom_m[:2]
         here = [d for d in seen if np.hypot(*(d.xyz_m[:2] - target)) < ON_SPOT_M]
         top = max(here, key=lambda d: d.xyz_m[2]) if here else None
