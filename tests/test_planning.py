@@ -2,6 +2,7 @@
 was meant to, links kept off stacks, straight lines that stay on one IK branch, stack spots."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -169,3 +170,23 @@ def test_a_plan_ends_where_the_swing_home_clears_the_column_it_built(level, yaw)
     assert not pp._sweeps(plan.waypoints[-1].q_rad, pp.HOME_Q, [built], carrying=False)
     if (level, yaw) == (6, 0.7):
         assert [w.name for w in plan.waypoints][-2:] == ["C4", "C0^"]
+
+
+def test_pick_n_stack_stacks_where_every_move_plans_without_a_re_grasp():
+    # pick_n_stack seed 4's start: from the default spot (-130, 0) mm two of the three moves
+    # need a re-grasp (or fail); the chosen spot has direct full-approach plans for all three.
+    from rexarm_sim.rehearsal.policies import PickNStack
+    from rexarm_sim.rehearsal.spec import load_task
+
+    blocks = load_task(Path(__file__).resolve().parents[1] / "tasks" / "pick_n_stack.toml").start(4).layout.blocks
+    seen = [Detection(b.colour, np.array([b.x_m, b.y_m, BLOCK_SIZE_M]), b.yaw_rad, 0, 0.9, (0.0, 0.0), 1.0) for b in blocks]
+    policy = PickNStack()
+    first = policy.next_action(seen)
+    assert policy.stack[0] < 0 and not np.allclose(policy.stack[:2], (-0.13, 0.0))
+    order = sorted(seen, key=lambda d: float(np.hypot(*d.xyz_m[:2])))
+    assert first.block is order[0]
+    for level, d in enumerate(order):
+        plan = pp.plan_pick_place(d.xyz_m - [0.0, 0.0, HALF], d.yaw_rad, np.r_[policy.stack[:2], level * BLOCK_SIZE_M],
+                                  pp.HOME_Q, place_yaw_rad=policy.stack_yaw,
+                                  obstacles=policy.obstacles(order[level + 1:], d), full_only=True)
+        assert plan.regrasp_at is None

@@ -14,9 +14,9 @@ from collections.abc import Callable
 import numpy as np
 
 from ..control.state_machine import NeedAnotherLook, PickPlace, Policy
-from ..planning.pick_place import HOME_Q, plan_pick_place
 from ..errors import FileFormatError, PlanningError
 from ..perception.detect import Detection
+from ..planning.pick_place import HOME_Q, plan_pick_place
 from ..workcell import BLOCK_SIZE_M, COLOUR_NAMES
 from .types import Briefing
 
@@ -106,8 +106,9 @@ class PickNStack(_StackBuilder):
 
     def _choose_spot(self, todo: list[Detection]) -> None:
         """Stack where every block, in the order they will be moved, has a direct plan with a
-        full approach at both ends: a re-grasp costs ~6 s, more than the time bonus's step's
-        worth. The first such spot of PNS_SPOTS_M, else the one with the most such moves."""
+        full approach at both ends: a re-grasp costs ~6 s (three took one run from 25 s to 45 s,
+        two time-bonus steps). The first such spot of PNS_SPOTS_M, else the one with the most
+        such moves."""
         order = sorted(todo, key=lambda d: float(np.hypot(*d.xyz_m[:2])))
         best, best_n = PNS_SPOTS_M[0], -1
         for xy in PNS_SPOTS_M:
