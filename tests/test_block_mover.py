@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from rexarm_sim.control.slide import (
-    PUSHERS, Slide, Slider, hand_clear, max_gap_m, plan_stroke, push_pose, track,
+    PUSHERS, TALL_CONTACT_BELOW_M, Slide, Slider, Stroke, contact_low_m, hand_clear, max_gap_m, plan_stroke,
+    push_pose, spans_face, track,
 )
 from rexarm_sim.control.state_machine import State
 from rexarm_sim.errors import PlanningError
@@ -105,6 +106,31 @@ def test_the_far_corner_is_pushed_from_the_cage_and_the_stroke_stays_on_one_bran
     st = plan_stroke(SQUARE[0], SQUARE[1], BLOCK_SIZE_M, np.zeros(6))
     assert st is not None and st.pusher.name == "cage"
     assert 0.05 < st.end_xy[0] - SQUARE[0][0] < 0.4  # reaches some way, not necessarily the end
+
+
+def test_a_stack_is_pushed_on_past_the_middle_of_the_side():
+    """Mid-side, 200 mm from the base (the column steered 24 mm outwards), where the arm
+    facing the block meets its elbow limit: a stroke still pushes the stack along the side,
+    the hand clear of it and the board touching its face low enough not to tip it."""
+    top = 3 * BLOCK_SIZE_M
+    for x in (-0.01, 0.02):
+        start = np.array([x, 0.224])
+        st = plan_stroke(start, np.array([0.192, 0.224]), top, np.zeros(6))
+        assert st is not None and st.end_xy[0] - x >= 0.01, x
+        assert contact_low_m(st, start) <= TALL_CONTACT_BELOW_M
+        assert hand_clear(st.pose(st.end_xy), st.end_xy, top)
+
+
+def test_only_a_board_across_the_whole_face_spans_it_and_a_raised_one_touches_it_higher():
+    xy, d = np.array([0.1, 0.22]), np.array([1.0, 0.0])
+
+    def stroke(lat, high=0.0):
+        return Stroke(PUSHERS["cage"], math.radians(75), lat, d, np.array([0.0, 1.0, 0.0]), xy, np.zeros(6), high_m=high)
+
+    assert spans_face(stroke(0.0), xy) and spans_face(stroke(0.008), xy)
+    assert not spans_face(stroke(0.026), xy)  # covers only the face's base side
+    assert contact_low_m(stroke(0.0), xy) == pytest.approx(0.007, abs=1e-3)  # the boards' clearance
+    assert contact_low_m(stroke(0.0, 0.01), xy) == pytest.approx(0.017, abs=1e-3)
 
 
 def test_a_slide_needs_a_path():

@@ -20,17 +20,35 @@ down over or beside the column, the hand always clear of it, and transits betwee
 are checked clear of it. The hand stays beside the block, so the camera sees its top: the
 slide goes in steps of at most STEP_M with a look after each (for a single block with the
 tool moved aside, its hand's plate would merge with the block's top in the depth image), and
-the block's camera position is the path sample and where the next step starts from.
+the block's camera position is the path sample and where the next step starts from. A step
+whose line, or the way back onto the block or out from it, would leave the IK branch where
+the camera sees the block ends the stroke; the next one goes on from there.
 
-Known limit: a stack of three is not pushed past the middle of a side: there, 200 mm from the
-base, the folded arm's elbow limit leaves no tool pose that keeps the hand clear of the
-column and can come down to it.
+A tall column (a stack) needs more. Mid-side, 200 mm from the base, the arm facing the block
+runs into its elbow limit (107 deg) before its hand is clear of the column, so a tall
+column's strokes may also reach over the arm's back (elbow limit -116 deg), lean up to a
+level approach (80-90 deg), or raise the board by up to 20 mm as long as it still touches
+the face below TALL_CONTACT_BELOW_M (pushed only higher, the stack tips or its upper blocks
+slide off the bottom one); and the column is steered up to BOW_M outwards mid-side, each
+stroke planned along that steering. Dragged in towards the base by a board that covers only
+the base side of its face, the column turns (the off-centre push turns it the same way):
+only a board that spans the face (spans_face) steers it in; the others leave it where it
+drifts.
+
+Known limit: a stack does not get round the square reliably. Its top block lags the lower
+ones by a few mm over a side, and the camera sees only the top: at a corner, where the arm
+reaches only a first stroke that comes down 4-10 mm off the face, the board may come down on
+the lower blocks' face and sweep them sideways (the stack falls or is lost), and mid-side the
+strokes that reach are few, so where one ends decides whether the next exists. The stack
+also takes ~85 s a side (each stroke's exit, transit over the column and entry ~10 s), close
+to the event's 240 s.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from itertools import product
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -60,8 +78,16 @@ PUSH_M_S = 0.06
 #: A side's push stops this short of its end corner [m]: the corner counts within 20 mm, and
 #: the next side's first push (the block beyond the corner's 283 mm) is then within reach.
 CORNER_CUT_M = 0.008
+#: ... a tall column's, this short, and it counts as there within TALL_ARRIVE_M [m]: nearer the
+#: base, the next side's first entry can come down further off the face (a lower block may
+#: stand a few mm behind the top), and the heel's last steps at the corner move it little.
+TALL_CORNER_CUT_M = 0.010
+TALL_ARRIVE_M = 0.006
 #: A stroke ends when the block is this close to its end along the push [m] ...
 ARRIVE_M = 0.004
+#: ... or, a tall column's stroke that ends short of its side's end, this close [m]: there the
+#: tool reaches no further and its last small steps (lagging the line) move it little.
+SHORT_ARRIVE_M = 0.007
 #: ... or after MAX_STALLS steps in a row moved it less than MIN_PROGRESS_M; a step pushes at
 #: least MIN_STEP_M (less is lost in the tool's lag) [m].
 MAX_STALLS = 2
@@ -74,6 +100,9 @@ GAP_M = 0.004
 #: It comes down this far off the face, the first that is reachable (then closes the gap in the
 #: first step) [m]: coming down, the tool lags its line by a few mm.
 ENTRY_GAPS_M = (0.012, 0.008, GAP_M)
+#: ... and off a tall column's, whose lower blocks may stand a few mm off its top's line (the
+#: camera sees only the top) [m].
+TALL_ENTRY_GAPS_M = (0.016, 0.012, 0.010, 0.008, GAP_M)
 #: The tool comes down to a stroke, and rises after it, from at least this high above its
 #: push height [m], and from high enough that the tcp is COLUMN_CLEAR_M above the column's top
 #: (the tilted boards reach 28 mm below the tcp): the transit between strokes then passes over
@@ -94,9 +123,18 @@ PEEK_M = 0.016
 #: A column whose top is higher than this stands clear above the hand: no need to look aside.
 PEEK_BELOW_M = 0.08
 #: A tall column is steered up to BOW_M outwards of a side's line (the scorer allows 30 mm),
-#: ramping over BOW_RAMP_M from each corner [m]: it keeps the folded arm's elbow off its limit.
+#: ramping over BOW_RAMP_M from BOW_END_M off each corner [m]: mid-side it keeps the folded
+#: arm's elbow off its limit; at the corners (283 mm out) the arm reaches only a column a few
+#: mm further out than the corner, and the column lags the steering by ~10 mm. One up to
+#: BOW_SLACK_M further out than its bow is left there [m].
 BOW_M = 0.024
-BOW_RAMP_M = 0.08
+BOW_RAMP_M = 0.12
+BOW_END_M = 0.06
+BOW_SLACK_M = 0.003
+#: A board on the base side of a tall column's face steers it in at most STEER_IN of each
+#: step; a stroke with one ends where the column would lag LAG_M behind its way in [m].
+STEER_IN = 0.0
+LAG_M = 0.008
 #: Sideways correction per step, as a fraction of the step: the board's friction (1.0)
 #: carries the block with it, which brings a block drifting off the side's line back.
 STEER = 0.4
@@ -150,6 +188,23 @@ PUSHERS = {
 #: A tall column also gets a wider one: near the base its hand must stay clear of the column.
 _LATERALS_M = (0.008, 0.014, 0.0)
 _TALL_LATERALS_M = _LATERALS_M + (0.026,)
+#: A tall column is also pushed from tilts steeper than a single block's, up to a level
+#: approach (the hand beside the block's foot), and with the boards raised by these [m]:
+#: mid-side, 200 mm from the base, a raised tool's wrist is further from the shoulder and the
+#: elbow stays inside its limit. The boards' lowest corner then stays below 30 mm, under the
+#: height where the push (friction 0.6 under the stack) would tip it forward.
+_TALL_TILTS_RAD = tuple(math.radians(a) for a in (80, 85, 90))
+_TALL_HIGHS_M = (0.0, 0.01, 0.02)
+_TALL_ENTRIES = 3
+#: The board on a tall column's trailing face must reach this low on it [m]: the stack tips
+#: forward when it is pushed only above 31 mm (the blocks' friction 0.6 times that height
+#: over the 18.8 mm half width), and a push mostly on the middle block shears it off the bottom one.
+TALL_CONTACT_BELOW_M = 0.020
+#: A board dragging a tall column sideways towards the base reaches this close to both side
+#: edges of its face [m] (spans_face).
+SPAN_TOL_M = 0.004
+#: Points of the pushing board's face, in its plane (tcp y, z) [m].
+_FACE_PTS = np.array([(y, z) for y in np.linspace(-BOARD_HALF_M, BOARD_HALF_M, 21) for z in np.linspace(-BOARD_HALF_M, BOARD_HALF_M, 21)])
 #: Beside a single block the cage stays steep: below 50 deg its hand comes over the block's
 #: top and hides it from the camera, and the off-centre board turns it.
 _LOW_CAGE_MIN_TILT_RAD = math.radians(50)
@@ -222,6 +277,7 @@ class Stroke:
     gap_m: float = GAP_M
     up_m: float = ABOVE_M  # entry and exit: this high above the push height,
     off_m: tuple[float, float] = (0.0, 0.0)  # ... moved this far (towards the base, back along d)
+    high_m: float = 0.0  # the push itself this high above push_height_m (a tall column only)
 
     def approach(self, xy: np.ndarray, up_m: float) -> np.ndarray:
         """The entry's (and exit's) pose for the block at xy: up_m up and moved by off_m."""
@@ -230,7 +286,7 @@ class Stroke:
     def pose(self, xy: np.ndarray, up_m: float = 0.0, side_m: float = 0.0) -> np.ndarray:
         """The tool on the block at xy, raised by up_m, moved side_m further towards the base."""
         T = push_pose(xy, self.d, self.pusher, self.tilt_rad, self.lateral_m + side_m, self.lean)
-        T[2, 3] += up_m
+        T[2, 3] += self.high_m + up_m
         return T
 
 
@@ -261,12 +317,18 @@ def transit_clear(q_a: np.ndarray, q_b: np.ndarray, column_xy: np.ndarray, top_m
                for s in np.linspace(0.0, 1.0, n))
 
 
+def _upright(q: np.ndarray) -> np.ndarray:
+    """q with the shoulder and elbow straight up (base and wrist as they are)."""
+    return np.r_[q[0], 0.0, 0.0, q[3:]]
+
+
 def transit(q_a: np.ndarray, q_b: np.ndarray, column_xy: np.ndarray, top_m: float) -> list[np.ndarray] | None:
-    """Configurations of a transit clear of the column: direct, else via home; None if neither."""
-    if transit_clear(q_a, q_b, column_xy, top_m):
-        return [q_b]
-    if transit_clear(q_a, HOME_Q, column_xy, top_m) and transit_clear(HOME_Q, q_b, column_xy, top_m):
-        return [HOME_Q.copy(), q_b]
+    """Configurations of a transit clear of the column: direct, else via home, else up out of
+    q_a (shoulder and elbow straight), home, and down into q_b the same way; None if none."""
+    for via in ([], [HOME_Q.copy()], [_upright(q_a), HOME_Q.copy(), _upright(q_b)]):
+        way = [q_a] + via + [q_b]
+        if all(transit_clear(u, v, column_xy, top_m) for u, v in zip(way, way[1:])):
+            return way[1:]
     return None
 
 
@@ -291,51 +353,117 @@ def _entries(st: Stroke, start_xy: np.ndarray, top_m: float, q_from: np.ndarray)
     height, side further towards the base; highest first, straight down before sideways, a
     transit from q_from clear of the column) straight down, then in sideways, the hand clear
     of the column all the way; the foot gap off the face, the widest reachable first."""
-    clear_up = max(ABOVE_M, top_m + COLUMN_CLEAR_M - push_height_m(st.tilt_rad))
-    q_ref = np.array([math.atan2(start_xy[1], start_xy[0]), 0.0, 0.0, 0.0, 0.0, 0.0])
+    clear_up = max(ABOVE_M, top_m + COLUMN_CLEAR_M - push_height_m(st.tilt_rad) - st.high_m)
+    facing = math.atan2(start_xy[1], start_xy[0])
+    # A tall column is also pushed reaching over the arm's back (elbow limit -116 deg, not
+    # 107 deg): mid-side, where the folded arm facing the block runs into its elbow limit.
+    q_refs = [np.array([b, 0.0, 0.0, 0.0, 0.0, 0.0]) for b in ((facing, facing + math.pi) if top_m >= PEEK_BELOW_M else (facing,))]
     ups = [clear_up] + [u for u in (0.10, 0.08, 0.06, ABOVE_M) if u < clear_up]
     offs = [(side, 0.0) for side in SIDES_M] + ([(0.0, b) for b in BACKS_M] if st.pusher.name == "heel" else [])
     for up in ups:
         for off in offs:
             sto = replace(st, off_m=off)
-            for gap in ENTRY_GAPS_M:
+            for gap in TALL_ENTRY_GAPS_M if top_m >= PEEK_BELOW_M else ENTRY_GAPS_M:
                 foot = start_xy - gap * st.d
                 if not all(hand_clear(sto.approach(foot, h), start_xy, top_m) for h in np.linspace(0.0, up, 5)):
                     continue
-                q_top = _solve(sto.approach(foot, up), q_ref, same_branch=False)
-                if q_top is None or transit(q_from, q_top, start_xy, top_m) is None:
-                    continue
-                q_low = q_top if off == (0.0, 0.0) else _walk(q_top, sto.approach(foot, 0.0))
-                q_foot = None if q_low is None else _walk(q_low, st.pose(foot), margin=False)
-                if q_foot is not None:
-                    yield off, up, gap, q_top, q_foot
+                for q_ref in q_refs:
+                    q_top = _solve(sto.approach(foot, up), q_ref, same_branch=False)
+                    if q_top is None or transit(q_from, q_top, start_xy, top_m) is None:
+                        continue
+                    q_low = q_top if off == (0.0, 0.0) else _walk(q_top, sto.approach(foot, 0.0))
+                    q_foot = None if q_low is None else _walk(q_low, st.pose(foot), margin=False)
+                    if q_foot is not None:
+                        yield off, up, gap, q_top, q_foot
+                        break
+
+
+def _could_push(st: Stroke, start_xy: np.ndarray, next_xy: np.ndarray, top_m: float) -> bool:
+    """Are the stroke's first two poses each reachable on some IK branch with the links clear,
+    the hand clear of the column? (What plan_stroke needs of any stroke it keeps, checked
+    before the costly entries.)"""
+    for xy in (start_xy, next_xy):
+        T = st.pose(xy)
+        if not hand_clear(T, xy, top_m) or _near_full_stretch(T):
+            return False
+        try:
+            if not any(_links_clear(q) for q in ik(T)):
+                return False
+        except UnreachableError:
+            return False
+    return True
+
+
+def _face_contact(st: Stroke, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Lateral offsets from the centre line (towards the lean) and heights of the stroke's
+    board points on the plane of the trailing face of the block centred at xy [m]."""
+    T = st.pose(xy)
+    p = T[:3, 3] + _FACE_PTS @ T[:3, 1:3].T
+    return (p[:, :2] - xy) @ st.lean[:2], p[:, 2]
+
+
+def spans_face(st: Stroke, xy: np.ndarray, below_m: float = 2 * BLOCK_SIZE_M) -> bool:
+    """Does the stroke's board reach within SPAN_TOL_M of both side edges of the trailing face
+    (below below_m)? Only then can it hold the block square when it drags it sideways: the
+    sideways friction on the face turns the block, and only a board pressed near the edge it
+    turns away from holds it back."""
+    lateral, z = _face_contact(st, xy)
+    lateral = lateral[z <= below_m]
+    return bool(lateral.size) and lateral.min() <= -_H + SPAN_TOL_M and lateral.max() >= _H - SPAN_TOL_M
+
+
+def contact_low_m(st: Stroke, xy: np.ndarray) -> float:
+    """Height of the lowest point where the stroke's board covers the trailing face of the
+    block centred at xy (1 mm inside its edges) [m]; inf when it misses the face."""
+    lateral, z = _face_contact(st, xy)
+    on = np.abs(lateral) <= _H - 0.001
+    return float(z[on].min()) if on.any() else math.inf
 
 
 def plan_stroke(start_xy: np.ndarray, end_xy: np.ndarray, top_m: float, q_from: np.ndarray,
-                sample_m: float = 0.01) -> Stroke | None:
+                sample_m: float = 0.01, outwards: Callable[[float], float] | None = None) -> Stroke | None:
     """The stroke that pushes the block from start_xy furthest towards end_xy on one IK branch
     (the arm facing the block: reaching over its back the wrist servos sag several degrees):
     over both pushers and every tilt and lateral offset, the entry (_entries), each sample of
     the stroke, the exit from it (the entry's way, reversed) and the look aside reachable with
     the links clear of the board, the hand clear of the column. None when none moves it at
-    all. top_m: the column's height; q_from: where the transit to the stroke starts."""
+    all. top_m: the column's height; q_from: where the transit to the stroke starts;
+    outwards(s): how far the block is steered off the line from start_xy to end_xy, away
+    from the base, when it is s along it [m] (default: not at all; the push stays along it)."""
     span = float(np.linalg.norm(end_xy - start_xy))
     d = (end_xy - start_xy) / span
     lean = _lean((start_xy + end_xy) / 2, d)
     n = max(1, int(math.ceil(span / sample_m)))
+
+    tall = top_m >= PEEK_BELOW_M
+    steered = np.array([0.0 if outwards is None else outwards(min(1.0, k / n) * span) for k in range(n + 1)])
+    # A board that covers only the base side of a tall column's face turns it when it drags it
+    # in towards the base (its off-centre push turns it the same way): such a stroke steers it
+    # in at most STEER_IN per step (_push), and ends where that leaves it LAG_M out of its way.
+    step = span / n
+    kept = steered[0] + np.r_[0.0, np.cumsum(np.maximum(np.diff(steered), -STEER_IN * step))]
+    too_far = np.flatnonzero(kept - steered > LAG_M)
+    kept_last = min(n, int(too_far[0]) - 1) if too_far.size else n
+
+    def along(k: int, out: np.ndarray) -> np.ndarray:  # the block's centre k samples into the stroke
+        return start_xy + min(1.0, k / n) * (end_xy - start_xy) + out[k] * lean[:2]
+
     best: Stroke | None = None
     for pusher in PUSHERS.values():
-        tall = top_m >= PEEK_BELOW_M
-        for tilt in pusher.tilts_rad:
+        for tilt in pusher.tilts_rad + (_TALL_TILTS_RAD if tall else ()):
             if not tall and pusher.name == "cage" and tilt < _LOW_CAGE_MIN_TILT_RAD - 1e-9:
                 continue
-            for lat in _TALL_LATERALS_M if tall else _LATERALS_M:
-                st = Stroke(pusher, tilt, lat, d, lean, end_xy, np.zeros(6))
-                for off, up, gap, q_top, q in _entries(st, start_xy, top_m, q_from):
+            for lat, high in product(_TALL_LATERALS_M, _TALL_HIGHS_M) if tall else product(_LATERALS_M, (0.0,)):
+                st = Stroke(pusher, tilt, lat, d, lean, end_xy, np.zeros(6), high_m=high)
+                out, last = (steered, n) if not tall or spans_face(st, start_xy) else (kept, kept_last)
+                if last < 1 or (tall and contact_low_m(st, start_xy) > TALL_CONTACT_BELOW_M) or not _could_push(
+                        st, start_xy, along(1, out), top_m):
+                    continue
+                for tries, (off, up, gap, q_top, q) in enumerate(_entries(st, start_xy, top_m, q_from), 1):
                     sto = replace(st, off_m=off)
                     k = -1
-                    while q is not None and k < n:
-                        at = start_xy + min(1.0, (k + 1) / n) * (end_xy - start_xy)
+                    while q is not None and k < last:
+                        at = along(k + 1, out)
                         q_next = _solve(st.pose(at), q)
                         if not hand_clear(st.pose(at), at, top_m):
                             q_next = None
@@ -349,12 +477,12 @@ def plan_stroke(start_xy: np.ndarray, end_xy: np.ndarray, top_m: float, q_from: 
                             k += 1
                         q = q_next
                     if k >= 1 and (best is None or k / n > float((best.end_xy - start_xy) @ d) / span + 1e-9):
-                        best = Stroke(pusher, tilt, lat, d, lean, start_xy + (k / n) * (end_xy - start_xy),
-                                      q_top, gap, up, off)
+                        best = Stroke(pusher, tilt, lat, d, lean, along(k, out), q_top, gap, up, off, high)
                     if best is not None and k == n:
                         return best
-                    break  # only the best entry of each tool pose is tried along the stroke
-    return best
+                    if not tall or k >= 1 or tries == _TALL_ENTRIES:
+                        break  # only the best entry of each tool pose is tried along the stroke (a tall
+                        # column's next ones while it gets nowhere: a wider gap may lead onto a worse branch)
     return best
 
 
@@ -394,6 +522,7 @@ class Slider:
             raise PlanningError(f"{action.label or 'slide'}: a path needs at least two points, got {len(action.path_m)}")
         self.arm, self.action, self.look, self.abort, self.on_sample = arm, action, look, abort, on_sample
         self.xy = np.asarray(action.block.xyz_m[:2], dtype=float).copy()
+        self._tall = float(action.block.xyz_m[2]) >= PEEK_BELOW_M
         self.samples: list[np.ndarray] = []
 
     def engage(self, q_cmd: np.ndarray) -> np.ndarray:
@@ -419,11 +548,12 @@ class Slider:
     def _side_end(self, k: int) -> np.ndarray:
         """Where side k's push ends: its end corner, short by CORNER_CUT_M unless it is the last."""
         a, b = (np.asarray(p, dtype=float) for p in self.action.path_m[k : k + 2])
-        cut = CORNER_CUT_M if k + 2 < len(self.action.path_m) else 0.0
+        cut = (TALL_CORNER_CUT_M if self._tall else CORNER_CUT_M) if k + 2 < len(self.action.path_m) else 0.0
         return b - cut * (b - a) / np.linalg.norm(b - a)
 
     def _side_done(self) -> bool:
-        return float((self._side_end(self._side) - self.xy) @ self._stroke.d) <= ARRIVE_M
+        arrive = TALL_ARRIVE_M if self._tall and self._side + 2 < len(self.action.path_m) else ARRIVE_M
+        return float((self._side_end(self._side) - self.xy) @ self._stroke.d) <= arrive
 
     # --- one stroke ---------------------------------------------------------------------------
     def _enter(self, q: np.ndarray) -> np.ndarray:
@@ -433,11 +563,21 @@ class Slider:
         b = self._side_end(self._side)
         d = (b - a) / np.linalg.norm(b - a)
         top = float(self.action.block.xyz_m[2])
-        st = plan_stroke(self.xy, self.xy + float((b - self.xy) @ d) * d, top, q)
+        n = np.array([-d[1], d[0]])
+        s0, o0 = float((self.xy - a) @ d), float((self.xy - a) @ n)
+        sign = float(np.sign(_lean(self.xy, d)[:2] @ n))  # plan_stroke's outwards is away from the base
+
+        def outwards(u: float) -> float:  # where _push steers the block, at most STEER per step
+            return -sign * float(np.clip(self._off(s0 + u, o0), -STEER * u, STEER * u))
+
+        st = plan_stroke(self.xy, self.xy + float((b - self.xy) @ d) * d, top, q,
+                         outwards=outwards if self._tall else None)
         if st is None:
+            tilts = [math.degrees(t) for t in PUSHERS["cage"].tilts_rad + (_TALL_TILTS_RAD if self._tall else ())]
             raise PlanningError(
                 f"no push reaches the block at ({self.xy[0] * 1e3:.0f}, {self.xy[1] * 1e3:.0f}) mm "
-                f"towards ({b[0] * 1e3:.0f}, {b[1] * 1e3:.0f}) mm (tried the cage and the heel, tilts 30-75 deg)")
+                f"towards ({b[0] * 1e3:.0f}, {b[1] * 1e3:.0f}) mm (tried the cage and the heel, "
+                f"tilts {min(tilts):.0f}-{max(tilts):.0f} deg)")
         self._stroke = st
         foot = self.xy - st.gap_m * d
         for q_next in transit(q, st.q_entry, self.xy, top):  # plan_stroke checked it exists
@@ -445,6 +585,8 @@ class Slider:
             q = q_next
         self._bias = np.zeros(6)
         self._hold(q)  # settle, and measure the sag, before coming down beside the block
+        if self._tall and st.up_m > ABOVE_M:  # down to ABOVE_M over the column's foot at ENTER_M_S
+            q = self._line(q, st.approach(foot, ABOVE_M), ENTER_M_S)
         if st.off_m != (0.0, 0.0):
             q = self._line(q, st.approach(foot, 0.0), DOWN_M_S)
             self._hold(q)
@@ -453,29 +595,46 @@ class Slider:
         return q
 
     def _push(self, q: np.ndarray) -> np.ndarray:
-        """Push in steps, looking after each, until the block is at the stroke's end; then back
-        off, leave sideways and rise."""
+        """Push in steps, looking after each, until the block is at the stroke's end or the
+        stroke's tool pose reaches no further where the camera sees the block (a step, the
+        move back onto it, or the way out from there would leave the IK branch: the next stroke
+        goes on); then leave sideways and rise."""
         st = self._stroke
         a = np.asarray(self.action.path_m[self._side], dtype=float)
         n = np.array([-st.d[1], st.d[0]])
         misses = stalls = 0
         start = self.xy.copy()
+        at = self.xy - st.gap_m * st.d  # where the tool is: on the block centred here
         peek = peek_m(float(self.action.block.xyz_m[2]))
-        while (togo := float((st.end_xy - self.xy) @ st.d)) > ARRIVE_M and stalls < MAX_STALLS:
+        short = self._tall and float((self._side_end(self._side) - st.end_xy) @ st.d) > ARRIVE_M
+        steps = 0
+        while (togo := float((st.end_xy - self.xy) @ st.d)) > (SHORT_ARRIVE_M if short and steps else ARRIVE_M) and stalls < MAX_STALLS:
+            steps += 1
             step = min(STEP_M, max(togo, MIN_STEP_M))
             was = self.xy.copy()
-            off = float((self.xy - a) @ n) - self._bow(a)  # how far the block is off its line
-            to = self.xy + step * st.d - float(np.clip(off, -STEER * step, STEER * step)) * n
+            off = self._off(float((self.xy - a) @ st.d), float((self.xy - a) @ n))
+            steer = STEER
+            if self._tall and off * float(n @ st.lean[:2]) > 0.0 and not spans_face(st, self.xy):
+                steer = STEER_IN  # in, slowly, by a board on the face's base side (plan_stroke)
+            to = self.xy + step * st.d - float(np.clip(off, -steer * step, steer * step)) * n
             if any(_solve(T, q) is None for T in (st.pose(to), st.pose(to - GAP_M * st.d, 0.0, peek))):
                 to = self.xy + step * st.d  # no room to steer here
+            back = to - GAP_M * st.d
+            if not self._lines_ok(q, [(st.pose(to), PUSH_M_S), (st.pose(back), ENTER_M_S)] + self._way_out(back)):
+                break
             q = self._line(q, st.pose(to), PUSH_M_S)
             self.arm.wait(PUSH_SETTLE_S)  # the tool lags its line: let it finish the push
-            q = self._line(q, st.pose(to - GAP_M * st.d), ENTER_M_S)
+            q = self._line(q, st.pose(back), ENTER_M_S)
+            at = back
             if peek:  # aside to look, unless that line would leave the IK branch here
-                q = self._line(q, st.pose(to - GAP_M * st.d, 0.0, peek), ENTER_M_S, strict=False)
+                q = self._line(q, st.pose(back, 0.0, peek), ENTER_M_S, strict=False)
             self._hold(q)
             seen = self._sample(expect=to)
-            q = self._line(q, st.pose(self.xy - GAP_M * st.d), ENTER_M_S)
+            onto = self.xy - GAP_M * st.d
+            if not self._lines_ok(q, [(st.pose(onto), ENTER_M_S)] + self._way_out(onto)):
+                break
+            q = self._line(q, st.pose(onto), ENTER_M_S)
+            at = onto
             if seen:
                 misses = 0
                 stalls = stalls + 1 if float((self.xy - was) @ st.d) < MIN_PROGRESS_M else 0
@@ -487,20 +646,41 @@ class Slider:
         if float((self.xy - start) @ st.d) < MIN_PROGRESS_M:
             raise PlanningError(f"the {self.action.block.colour} block does not move when pushed at "
                                 f"({self.xy[0] * 1e3:.0f}, {self.xy[1] * 1e3:.0f}) mm")
-        back = self.xy - GAP_M * st.d
-        q = self._line(q, st.pose(back), ENTER_M_S)
-        if st.off_m != (0.0, 0.0):
-            q = self._line(q, st.approach(back, 0.0), ENTER_M_S)
-        return self._line(q, st.approach(back, st.up_m), ENTER_M_S)
+        q = self._line(q, st.pose(at), ENTER_M_S)  # back from a look aside
+        for T, v in self._way_out(at):
+            q = self._line(q, T, v)
+        return q
 
-    def _bow(self, a: np.ndarray) -> float:
-        """How far outwards of the side's line (from corner a) a tall column is steered where
-        the block now is [m]: near the base the arm cannot push it beside its hand."""
-        if float(self.action.block.xyz_m[2]) < PEEK_BELOW_M:
+    def _way_out(self, at: np.ndarray) -> list[tuple[np.ndarray, float]]:
+        """The lines out of the stroke from the tool on the block centred at ``at`` (the entry's
+        way, reversed), as (pose, speed)."""
+        st = self._stroke
+        side = [(st.approach(at, 0.0), ENTER_M_S)] if st.off_m != (0.0, 0.0) else []
+        return side + [(st.approach(at, st.up_m), ENTER_M_S)]
+
+    def _lines_ok(self, q: np.ndarray, lines: list[tuple[np.ndarray, float]]) -> bool:
+        """Could straight lines from q's pose through these (pose, speed) each keep to one IK branch?"""
+        for T, v in lines:
+            traj = self._plan_line(q, T, v)[0]
+            if traj is None:
+                return False
+            q = traj.q_rad[-1]
+        return True
+
+    def _bow(self, s: float) -> float:
+        """How far outwards of the side's line a tall column is steered s along the side [m]:
+        near the base the arm cannot push it beside its hand."""
+        if not self._tall:
             return 0.0
-        b = np.asarray(self.action.path_m[self._side + 1], dtype=float)
-        s = float((self.xy - a) @ self._stroke.d)
-        return BOW_M * float(np.clip(min(s, float(np.linalg.norm(b - a)) - s) / BOW_RAMP_M, 0.0, 1.0))
+        a, b = (np.asarray(p, dtype=float) for p in self.action.path_m[self._side : self._side + 2])
+        return BOW_M * float(np.clip((min(s, float(np.linalg.norm(b - a)) - s) - BOW_END_M) / BOW_RAMP_M, 0.0, 1.0))
+
+    def _off(self, s: float, o: float) -> float:
+        """How far outwards of where it is steered a block o off its side's line, s along it, is
+        [m]; a tall column up to BOW_SLACK_M further out than its bow is left there (steered in,
+        it turns, see plan_stroke)."""
+        e = o - self._bow(s)
+        return 0.0 if self._tall and 0.0 < e <= BOW_SLACK_M else e
 
     def _hold(self, q: np.ndarray) -> None:
         """Settle on q as skills.hold_at does, keeping the correction: the servos' sag there
@@ -514,21 +694,28 @@ class Slider:
             self._bias = np.clip(self._bias + err, -HOLD_MAX_CORRECTION_RAD, HOLD_MAX_CORRECTION_RAD)
             self.arm.set_positions(q + self._bias)
 
+    @staticmethod
+    def _plan_line(q: np.ndarray, T_to: np.ndarray, v_m_s: float) -> tuple[Trajectory | None, str]:
+        """The straight tcp line from q's pose to T_to on q's IK branch, or None and why not
+        (it leaves the workspace or the branch)."""
+        try:
+            traj = plan_line(fk(q), T_to, q, v_m_s, _ik_near)
+        except UnreachableError as e:
+            return None, f"a slide line leaves the workspace: {e}"
+        if len(traj) > 1 and np.max(np.abs(np.diff(traj.q_rad, axis=0))) > _BRANCH_JUMP_RAD:
+            return None, (f"a slide line to ({T_to[0, 3] * 1e3:.0f}, {T_to[1, 3] * 1e3:.0f}) mm would flip the "
+                          "arm to another IK branch next to the block")
+        return traj, ""
+
     def _line(self, q: np.ndarray, T_to: np.ndarray, v_m_s: float, strict: bool = True) -> np.ndarray:
         """A straight tcp line from q's pose (the sag last measured added to every sample);
         returns the nominal configuration reached. A line that leaves the workspace or q's IK
         branch is not started: PlanningError, or (not strict) the arm stays at q."""
-        try:
-            traj = plan_line(fk(q), T_to, q, v_m_s, _ik_near)
-        except UnreachableError as e:
+        traj, why = self._plan_line(q, T_to, v_m_s)
+        if traj is None:
             if strict:
-                raise PlanningError(f"a slide line leaves the workspace: {e}") from e
+                raise PlanningError(why)
             return q
-        if len(traj) > 1 and np.max(np.abs(np.diff(traj.q_rad, axis=0))) > _BRANCH_JUMP_RAD:
-            if not strict:
-                return q
-            raise PlanningError(f"a slide line to ({T_to[0, 3] * 1e3:.0f}, {T_to[1, 3] * 1e3:.0f}) mm would flip the "
-                                "arm to another IK branch next to the block")
         follow(self.arm, Trajectory(traj.t_s, traj.q_rad + self._bias, traj.qd_rad_s), abort=self.abort)
         return traj.q_rad[-1]
 
