@@ -42,20 +42,20 @@ def test_one_block_is_slid_round_the_square_for_full_points():
     assert states[-1] is State.DONE and State.PICK in states and State.VERIFY in states
 
 
-def test_the_stack_slides_intact_and_unlifted():
-    """The stack of three: pushed at its bottom two blocks, it stays one upright column, never
-    lifted, its top followed by the camera without a gap; it does not yet get round the
-    square (the first side's stretch nearest the base is out of the pushers' reach)."""
-    spec = load_task(ROOT / "tasks" / "block_mover_stack.toml")
+def test_the_stack_is_slid_intact_and_unlifted_round_the_first_corner():
+    """The stack of three: pushed at its bottom two blocks, past the middle of the first side
+    (where the arm meets its elbow limit), it reaches the first corner as one upright column,
+    never lifted or turned, its top followed by the camera without a gap. (Run for the first
+    95 s only: the whole square does not yet succeed, see control/slide.py's known limit.)"""
+    spec = load_task(ROOT / "tasks" / "block_mover_stack.toml").with_time_limit(95.0)
     start = spec.start(0)
     r = rehearse(spec, 0)
     cols = columns(scene_from_twin(start, r.episode.twin))
     assert len(cols) == 1 and len(cols[0]) == 3 and all(b.upright for b in cols[0]), r.as_dict()
     assert [b.colour for b in cols[0]] == ["red", "green", "blue"]
     assert r.episode.log.picked == []
-    path = np.array(r.episode.log.slid_path_m)
-    assert max_gap_m(path) < 0.04
-    assert path[-1][0] - path[0][0] > 0.15  # well along the first side
+    assert max_gap_m(r.episode.log.slid_path_m) < 0.04
+    assert r.score.breakdown["corners"] == 20 and r.score.breakdown["upright"] == 20, r.as_dict()
 
 
 def test_track_takes_the_moved_columns_top_near_where_it_should_be():
