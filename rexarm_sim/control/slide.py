@@ -48,8 +48,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from itertools import product
 from dataclasses import dataclass, replace
+from itertools import product
 
 import numpy as np
 
@@ -131,9 +131,8 @@ BOW_M = 0.024
 BOW_RAMP_M = 0.12
 BOW_END_M = 0.06
 BOW_SLACK_M = 0.003
-#: A board on the base side of a tall column's face steers it in at most STEER_IN of each
-#: step; a stroke with one ends where the column would lag LAG_M behind its way in [m].
-STEER_IN = 0.0
+#: A board on the base side of a tall column's face does not steer it in (it would turn it);
+#: a stroke with one ends where the column would be LAG_M further out than its way [m].
 LAG_M = 0.008
 #: Sideways correction per step, as a fraction of the step: the board's friction (1.0)
 #: carries the block with it, which brings a block drifting off the side's line back.
@@ -191,10 +190,10 @@ _TALL_LATERALS_M = _LATERALS_M + (0.026,)
 #: A tall column is also pushed from tilts steeper than a single block's, up to a level
 #: approach (the hand beside the block's foot), and with the boards raised by these [m]:
 #: mid-side, 200 mm from the base, a raised tool's wrist is further from the shoulder and the
-#: elbow stays inside its limit. The boards' lowest corner then stays below 30 mm, under the
-#: height where the push (friction 0.6 under the stack) would tip it forward.
+#: elbow stays inside its limit (as long as the board still reaches TALL_CONTACT_BELOW_M).
 _TALL_TILTS_RAD = tuple(math.radians(a) for a in (80, 85, 90))
 _TALL_HIGHS_M = (0.0, 0.01, 0.02)
+#: For a tall column plan_stroke tries up to this many entries of a tool pose that gets nowhere.
 _TALL_ENTRIES = 3
 #: The board on a tall column's trailing face must reach this low on it [m]: the stack tips
 #: forward when it is pushed only above 31 mm (the blocks' friction 0.6 times that height
@@ -423,7 +422,8 @@ def contact_low_m(st: Stroke, xy: np.ndarray) -> float:
 def plan_stroke(start_xy: np.ndarray, end_xy: np.ndarray, top_m: float, q_from: np.ndarray,
                 sample_m: float = 0.01, outwards: Callable[[float], float] | None = None) -> Stroke | None:
     """The stroke that pushes the block from start_xy furthest towards end_xy on one IK branch
-    (the arm facing the block: reaching over its back the wrist servos sag several degrees):
+    (the arm facing the block: reaching over its back the wrist servos sag several degrees;
+    a tall column may also be pushed so, see _entries):
     over both pushers and every tilt and lateral offset, the entry (_entries), each sample of
     the stroke, the exit from it (the entry's way, reversed) and the look aside reachable with
     the links clear of the board, the hand clear of the column. None when none moves it at
@@ -438,10 +438,9 @@ def plan_stroke(start_xy: np.ndarray, end_xy: np.ndarray, top_m: float, q_from: 
     tall = top_m >= PEEK_BELOW_M
     steered = np.array([0.0 if outwards is None else outwards(min(1.0, k / n) * span) for k in range(n + 1)])
     # A board that covers only the base side of a tall column's face turns it when it drags it
-    # in towards the base (its off-centre push turns it the same way): such a stroke steers it
-    # in at most STEER_IN per step (_push), and ends where that leaves it LAG_M out of its way.
-    step = span / n
-    kept = steered[0] + np.r_[0.0, np.cumsum(np.maximum(np.diff(steered), -STEER_IN * step))]
+    # in towards the base (its off-centre push turns it the same way): such a stroke does not
+    # steer it in (_push), and ends where that leaves it LAG_M out of its way.
+    kept = steered[0] + np.r_[0.0, np.cumsum(np.maximum(np.diff(steered), 0.0))]
     too_far = np.flatnonzero(kept - steered > LAG_M)
     kept_last = min(n, int(too_far[0]) - 1) if too_far.size else n
 
@@ -481,8 +480,8 @@ def plan_stroke(start_xy: np.ndarray, end_xy: np.ndarray, top_m: float, q_from: 
                     if best is not None and k == n:
                         return best
                     if not tall or k >= 1 or tries == _TALL_ENTRIES:
-                        break  # only the best entry of each tool pose is tried along the stroke (a tall
-                        # column's next ones while it gets nowhere: a wider gap may lead onto a worse branch)
+                        break  # only the best entry of each tool pose is tried along the stroke (for a
+                        # tall column the next ones while it gets nowhere: a wide gap's may be a bad branch)
     return best
 
 
@@ -608,15 +607,15 @@ class Slider:
         peek = peek_m(float(self.action.block.xyz_m[2]))
         short = self._tall and float((self._side_end(self._side) - st.end_xy) @ st.d) > ARRIVE_M
         steps = 0
-        while (togo := float((st.end_xy - self.xy) @ st.d)) > (SHORT_ARRIVE_M if short and steps else ARRIVE_M) and stalls < MAX_STALLS:
+        while (togo := float((st.end_xy - self.xy) @ st.d)) > (SHORT_ARRIVE_M if short and steps else ARRIVE_M) \
+                and stalls < MAX_STALLS:
             steps += 1
             step = min(STEP_M, max(togo, MIN_STEP_M))
             was = self.xy.copy()
             off = self._off(float((self.xy - a) @ st.d), float((self.xy - a) @ n))
-            steer = STEER
             if self._tall and off * float(n @ st.lean[:2]) > 0.0 and not spans_face(st, self.xy):
-                steer = STEER_IN  # in, slowly, by a board on the face's base side (plan_stroke)
-            to = self.xy + step * st.d - float(np.clip(off, -steer * step, steer * step)) * n
+                off = 0.0  # not in, by a board on the face's base side (plan_stroke)
+            to = self.xy + step * st.d - float(np.clip(off, -STEER * step, STEER * step)) * n
             if any(_solve(T, q) is None for T in (st.pose(to), st.pose(to - GAP_M * st.d, 0.0, peek))):
                 to = self.xy + step * st.d  # no room to steer here
             back = to - GAP_M * st.d
