@@ -187,6 +187,8 @@ PUSHERS = {
 #: A tall column also gets a wider one: near the base its hand must stay clear of the column.
 _LATERALS_M = (0.008, 0.014, 0.0)
 _TALL_LATERALS_M = _LATERALS_M + (0.026,)
+#: ... used only where no narrower one pushes it this far [m] (plan_stroke).
+NARROW_FIRST_M = 0.04
 #: A tall column is also pushed from tilts steeper than a single block's, up to a level
 #: approach (the hand beside the block's foot), and with the boards raised by these [m]:
 #: mid-side, 200 mm from the base, a raised tool's wrist is further from the shoulder and the
@@ -447,41 +449,48 @@ def plan_stroke(start_xy: np.ndarray, end_xy: np.ndarray, top_m: float, q_from: 
     def along(k: int, out: np.ndarray) -> np.ndarray:  # the block's centre k samples into the stroke
         return start_xy + min(1.0, k / n) * (end_xy - start_xy) + out[k] * lean[:2]
 
+    # A tall column's widest lateral offset (its board on the base side of the face, which
+    # turns it when steered) only where no other gets it NARROW_FIRST_M along.
+    groups = ([list(product(_LATERALS_M, _TALL_HIGHS_M)), list(product(_TALL_LATERALS_M[len(_LATERALS_M):], _TALL_HIGHS_M))]
+              if tall else [list(product(_LATERALS_M, (0.0,)))])
     best: Stroke | None = None
-    for pusher in PUSHERS.values():
-        for tilt in pusher.tilts_rad + (_TALL_TILTS_RAD if tall else ()):
-            if not tall and pusher.name == "cage" and tilt < _LOW_CAGE_MIN_TILT_RAD - 1e-9:
-                continue
-            for lat, high in product(_TALL_LATERALS_M, _TALL_HIGHS_M) if tall else product(_LATERALS_M, (0.0,)):
-                st = Stroke(pusher, tilt, lat, d, lean, end_xy, np.zeros(6), high_m=high)
-                out, last = (steered, n) if not tall or spans_face(st, start_xy) else (kept, kept_last)
-                if last < 1 or (tall and contact_low_m(st, start_xy) > TALL_CONTACT_BELOW_M) or not _could_push(
-                        st, start_xy, along(1, out), top_m):
+    for group in groups:
+        for pusher in PUSHERS.values():
+            for tilt in pusher.tilts_rad + (_TALL_TILTS_RAD if tall else ()):
+                if not tall and pusher.name == "cage" and tilt < _LOW_CAGE_MIN_TILT_RAD - 1e-9:
                     continue
-                for tries, (off, up, gap, q_top, q) in enumerate(_entries(st, start_xy, top_m, q_from), 1):
-                    sto = replace(st, off_m=off)
-                    k = -1
-                    while q is not None and k < last:
-                        at = along(k + 1, out)
-                        q_next = _solve(st.pose(at), q)
-                        if not hand_clear(st.pose(at), at, top_m):
-                            q_next = None
-                        back = at - GAP_M * d
-                        if q_next is not None:
-                            q_out = _walk(q_next, sto.approach(back, 0.0)) if off != (0.0, 0.0) else q_next
-                            if (q_out is None or _walk(q_out, sto.approach(back, up)) is None  # the way out
-                                    or (peek_m(top_m) and _walk(q_next, st.pose(back, 0.0, peek_m(top_m))) is None)):
+                for lat, high in group:
+                    st = Stroke(pusher, tilt, lat, d, lean, end_xy, np.zeros(6), high_m=high)
+                    out, last = (steered, n) if not tall or spans_face(st, start_xy) else (kept, kept_last)
+                    if last < 1 or (tall and contact_low_m(st, start_xy) > TALL_CONTACT_BELOW_M) or not _could_push(
+                            st, start_xy, along(1, out), top_m):
+                        continue
+                    for tries, (off, up, gap, q_top, q) in enumerate(_entries(st, start_xy, top_m, q_from), 1):
+                        sto = replace(st, off_m=off)
+                        k = -1
+                        while q is not None and k < last:
+                            at = along(k + 1, out)
+                            q_next = _solve(st.pose(at), q)
+                            if not hand_clear(st.pose(at), at, top_m):
                                 q_next = None
-                        if q_next is not None:
-                            k += 1
-                        q = q_next
-                    if k >= 1 and (best is None or k / n > float((best.end_xy - start_xy) @ d) / span + 1e-9):
-                        best = Stroke(pusher, tilt, lat, d, lean, along(k, out), q_top, gap, up, off, high)
-                    if best is not None and k == n:
-                        return best
-                    if not tall or k >= 1 or tries == _TALL_ENTRIES:
-                        break  # only the best entry of each tool pose is tried along the stroke (for a
-                        # tall column the next ones while it gets nowhere: a wide gap's may be a bad branch)
+                            back = at - GAP_M * d
+                            if q_next is not None:
+                                q_out = _walk(q_next, sto.approach(back, 0.0)) if off != (0.0, 0.0) else q_next
+                                if (q_out is None or _walk(q_out, sto.approach(back, up)) is None  # the way out
+                                        or (peek_m(top_m) and _walk(q_next, st.pose(back, 0.0, peek_m(top_m))) is None)):
+                                    q_next = None
+                            if q_next is not None:
+                                k += 1
+                            q = q_next
+                        if k >= 1 and (best is None or k / n > float((best.end_xy - start_xy) @ d) / span + 1e-9):
+                            best = Stroke(pusher, tilt, lat, d, lean, along(k, out), q_top, gap, up, off, high)
+                        if best is not None and k == n:
+                            return best
+                        if not tall or k >= 1 or tries == _TALL_ENTRIES:
+                            break  # only the best entry of each tool pose is tried along the stroke (for a
+                            # tall column the next ones while it gets nowhere: a wide gap's may be a bad branch)
+        if best is not None and float((best.end_xy - start_xy) @ d) >= NARROW_FIRST_M:
+            return best
     return best
 
 
