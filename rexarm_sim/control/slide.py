@@ -35,13 +35,13 @@ the base side of its face, the column turns (the off-centre push turns it the sa
 only a board that spans the face (spans_face) steers it in; the others leave it where it
 drifts.
 
-Known limit: a stack does not get round the square reliably. Its top block lags the lower
-ones by a few mm over a side, and the camera sees only the top: at a corner, where the arm
-reaches only a first stroke that comes down 4-10 mm off the face, the board may come down on
-the lower blocks' face and sweep them sideways (the stack falls or is lost), and mid-side the
-strokes that reach are few, so where one ends decides whether the next exists. The stack
-also takes ~85 s a side (each stroke's exit, transit over the column and entry ~10 s), close
-to the event's 240 s.
+Known limit: a stack does not yet get round the square (rehearsed, five seeds: none does;
+each reaches two corners). Its lower blocks drift up to ~10 mm ahead of and outwards of its
+top over the first two sides, and the camera sees only the top: at the third corner, where
+the arm reaches only a first stroke that comes down 4 mm off the face and moves in sideways,
+that board lands on the lower blocks' face and sweeps the stack sideways, out of the
+tracker's reach. It would also run out of time: a side takes 70-100 s (each stroke's exit,
+transit over the column and entry ~10 s), two ~210 s of the event's 240 s.
 """
 
 from __future__ import annotations
