@@ -171,8 +171,10 @@ def ik(
     inside = _dedupe([np.clip(q, lo, hi) for q, good in zip(candidates, ok) if good])
     if q_ref is not None:
         # Joint travel, not the wrapped difference: every joint's limits lie within +-180 deg, so
-        # a servo at 170 deg reaches -170 deg the long way round (340 deg), never across.
-        dist = [float(np.sum(np.abs(q - q_ref))) for q in inside]
+        # a servo at 170 deg reaches -170 deg the long way round (340 deg), never across. (A
+        # reference given unwrapped, e.g. a base direction of 315 deg, counts as -45.)
+        q_w = wrap_angle(q_ref)
+        dist = [float(np.sum(np.abs(q - q_w))) for q in inside]
         inside = [inside[i] for i in np.argsort(dist, kind="stable")]
     return inside
 
