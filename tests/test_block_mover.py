@@ -46,8 +46,9 @@ def test_the_stack_is_slid_intact_and_unlifted_round_the_first_corner():
     """The stack of three: pushed at its bottom two blocks, past the middle of the first side
     (where the arm meets its elbow limit), it reaches the first corner as one upright column,
     never lifted or turned, its top followed by the camera without a gap. (Run for the first
-    95 s only: the whole square does not yet succeed, see control/slide.py's known limit.)"""
-    spec = load_task(ROOT / "tasks" / "block_mover_stack.toml").with_time_limit(95.0)
+    130 s only, by when it is ~60 mm down the second side: the whole square does not yet
+    succeed, see control/slide.py's known limit.)"""
+    spec = load_task(ROOT / "tasks" / "block_mover_stack.toml").with_time_limit(130.0)
     start = spec.start(0)
     r = rehearse(spec, 0)
     cols = columns(scene_from_twin(start, r.episode.twin))

@@ -31,12 +31,14 @@ def bus():
 
 
 class _PatientPort(PortHandler):
-    """The SDK's PortHandler with a 150 ms status timeout instead of ~34 ms: the SDK busy-waits
-    for a status, so on a loaded 2-core CI machine the in-process bus thread can miss 34 ms."""
+    """The SDK's PortHandler with a 500 ms status timeout instead of ~34 ms: the SDK busy-waits
+    for a status, so on a loaded 2-core machine the in-process bus thread can miss 34 ms (and,
+    with three simulations running beside the suite, once missed 150 ms). A status that never
+    comes still times out; only how long that takes changes."""
 
     def setPacketTimeout(self, packet_length):  # noqa: N802 (SDK name)
         self.packet_start_time = self.getCurrentTime()
-        self.packet_timeout = 150.0
+        self.packet_timeout = 500.0
 
 
 @pytest.fixture
