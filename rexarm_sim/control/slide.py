@@ -36,7 +36,7 @@ only a board that spans the face (spans_face) steers it in; the others leave it 
 drifts.
 
 Known limit: a stack does not yet get round the square (rehearsed over 20 seeds: none does;
-16 reach two corners, 3 one, 1 none). Its lower blocks drift up to ~10 mm ahead of and outwards of its
+15 reach two corners, 5 one, in 3 of those the stack comes apart). Its lower blocks drift up to ~10 mm ahead of and outwards of its
 top over the first two sides, and the camera sees only the top: at the third corner, where
 the arm reaches only a first stroke that comes down 4 mm off the face and moves in sideways,
 that board lands on the lower blocks' face and sweeps the stack sideways, out of the
