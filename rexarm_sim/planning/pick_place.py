@@ -4,10 +4,10 @@ Waypoints (seed VI-B): pre-pick C2, pick C1, C2, [home C0 only when the direct t
 sweep through a stack], pre-place C4, place C3, C4, [straight up, C0^, where the swing home
 from C4 would sweep the column just built]. Approach and retreat are vertical (C2 and C4 are
 straight above C1 and C3). Every transit and the way home are checked along their joint
-travel against the columns seen (the forearm, the hand and its box, the boards). Grasps are searched straight-down first, then tilted
-(grasps.py); a pick/place pair is kept when the carried cube lands face down. When no pair
-exists, the block is put down at an intermediate spot and grasped again (the seed's second
-proposal).
+travel against the columns seen (the forearm, the hand and its box, the boards). Grasps are
+searched straight-down first, then tilted (grasps.py); a pick/place pair is kept when the
+carried cube lands face down. When no pair exists, the block is put down at an intermediate
+spot and grasped again (the seed's second proposal).
 """
 
 from __future__ import annotations
@@ -23,8 +23,8 @@ from ..kinematics import fk_frames, ik
 from ..robot import L0_M, L1_M, L2_M, L3_M
 from ..workcell import BLOCK_SIZE_M
 from .grasps import (
-    BOARD_HALF_M, CLAMP_CENTRE_X_M, HAND_BEHIND_TCP_M, HAND_BOX_HALF_X_M, HAND_HALF_M, Grasp, block_rotation, grasp_candidates, grasp_lift_m,
-    landing_yaw, solve,
+    BOARD_HALF_M, CLAMP_CENTRE_X_M, HAND_BEHIND_TCP_M, HAND_BOX_HALF_X_M, HAND_HALF_M, Grasp, block_rotation,
+    grasp_candidates, grasp_lift_m, landing_yaw, solve,
 )
 
 __all__ = ["Waypoint", "PickPlacePlan", "Obstacle", "plan_pick_place", "plan_place", "held_block", "APPROACH_M", "HOME_Q"]
@@ -96,8 +96,8 @@ _HAND_POINTS_M = (0.034, 0.065, 0.095)
 #: The hand's collision box (rexarm.xml: 84 mm along the closing axis, 44 mm across, 24-44 mm
 #: behind the tcp), its corners and edge middles in the tcp frame, and the clearance they keep
 #: from a column [m]: its ends reach 42 mm sideways, past the axis points' 25 mm.
-_HAND_BOX_TCP = np.array([[x, y, -z] for x in (-HAND_BOX_HALF_X_M, 0.0, HAND_BOX_HALF_X_M) for y in (-HAND_HALF_M, 0.0, HAND_HALF_M)
-                          for z in (HAND_BEHIND_TCP_M, HAND_BEHIND_TCP_M + 0.02)])
+_HAND_BOX_TCP = np.array([[x, y, -z] for x in (-HAND_BOX_HALF_X_M, 0.0, HAND_BOX_HALF_X_M)
+                          for y in (-HAND_HALF_M, 0.0, HAND_HALF_M) for z in (HAND_BEHIND_TCP_M, HAND_BEHIND_TCP_M + 0.02)])
 _HAND_BOX_CLEAR_M = 0.003
 #: Half the diagonal of a block's footprint [m].
 _BLOCK_HALF_DIAG_M = BLOCK_SIZE_M / math.sqrt(2)
@@ -114,7 +114,8 @@ def _links_hit(q: np.ndarray, obstacles: list[Obstacle]) -> bool:
     axis = (wrist - tcp) / np.linalg.norm(wrist - tcp)
     pts = [elbow + s * (wrist - elbow) for s in np.linspace(0.0, 1.0, 6)] + [tcp + d * axis for d in _HAND_POINTS_M]
     reach = _LINK_RADIUS_M + _BLOCK_HALF_DIAG_M
-    if any(math.hypot(p[0] - o.x_m, p[1] - o.y_m) < reach and p[2] - _LINK_RADIUS_M < o.top_m for p in pts for o in obstacles):
+    if any(math.hypot(p[0] - o.x_m, p[1] - o.y_m) < reach and p[2] - _LINK_RADIUS_M < o.top_m
+           for p in pts for o in obstacles):
         return True
     box = _HAND_BOX_TCP @ f[6][:3, :3].T + tcp
     return any(
@@ -195,7 +196,8 @@ _HIGH_APPROACH_M = (0.12, 0.09, 0.06, 0.03)
 #: and closed on a block (23 mm), 40 x 40 mm centred on the tcp in its y-z plane [m]; in a
 #: transit they keep this clear of an obstacle's column (its footprint's circumcircle) [m].
 _BOARDS_OPEN, _BOARDS_CARRYING = (
-    np.array([[sx * x, BOARD_HALF_M * u, BOARD_HALF_M * v] for sx in (-1.0, 1.0) for u in (-1.0, 0.0, 1.0) for v in (-1.0, 0.0, 1.0)])
+    np.array([[sx * x, BOARD_HALF_M * u, BOARD_HALF_M * v]
+              for sx in (-1.0, 1.0) for u in (-1.0, 0.0, 1.0) for v in (-1.0, 0.0, 1.0)])
     for x in (0.034, 0.023)
 )
 _BOARD_CLEAR_M = 0.005
@@ -348,7 +350,7 @@ def plan_pick_place(
         obstacles = obstacles + [Obstacle(target.x_m, target.y_m, float(pick_centre_m[2] - BLOCK_SIZE_M / 2))]
     # The column placed onto is checked against the boards and the hand (_place_options).
     beside = [o for o in obstacles if math.hypot(o.x_m - place_centre[0], o.y_m - place_centre[1]) > BLOCK_SIZE_M / 2]
-    placed = Obstacle(float(place_centre[0]), float(place_centre[1]), float(place_bottom_m[2] + BLOCK_SIZE_M))  # once let go
+    placed = Obstacle(float(place_centre[0]), float(place_centre[1]), float(place_bottom_m[2] + BLOCK_SIZE_M))
 
     def pairs():
         """Per pick (in rank order), its best place that lands the block right."""
