@@ -1,11 +1,12 @@
-"""Accuracy figures of the model: DH / MJCF / URDF agreement, IK round trips, grip slip.
+"""Accuracy figures of the model: DH / MJCF / URDF agreement, IK round trips, grip slip, how a
+tall stack creeps and what a physics step costs with and without the noslip pass.
 
     python bench/model_checks.py
 """
 
 from __future__ import annotations
 
-from rexarm_sim.diagnostics import agreement, grip_slip
+from rexarm_sim.diagnostics import agreement, grip_slip, stack_creep
 
 
 def main() -> None:
@@ -21,6 +22,9 @@ def main() -> None:
         print(f"grip {g['size_mm']:.1f} mm cube: closed at {g['gripper_closed_deg']:.1f} deg, full-speed swing "
               f"(peak joint speed {g['peak_joint_speed_rad_s']:.2f} rad/s): max slip {g['max_slip_mm']:.2f} mm, "
               f"warnings {g['warnings'] or 'none'}")
+    c = stack_creep()
+    print(f"{c['levels']}-high stack: max drift {c['drift_mm']:.3f} mm over 60 s (noslip iterations "
+          f"{c['noslip_iterations']}); physics step " + ", ".join(f"{us:.0f} us with noslip {k}" for k, us in c["step_us"].items()))
 
 
 if __name__ == "__main__":

@@ -3,11 +3,13 @@
 
 - agreement(): DH fk vs the MJCF tcp site vs the URDF tcp link, and IK round trips;
 - table2(): the seed's Table II experiment (IK to eight poses, gripper down, measure sag);
-- grip_slip(): grasp a cube, swing it at full speed, measure how far it slides in the gripper.
+- grip_slip(): grasp a cube, swing it at full speed, measure how far it slides in the gripper;
+- stack_creep(): how far a tall column drifts standing still, and the physics step's cost.
 """
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import mujoco
@@ -151,4 +153,34 @@ def grip_slip(size_m: float = BLOCK_SIZE_M, pick_xy_m: tuple[float, float] = (0.
         "max_slip_mm": slip * 1e3,
         "peak_joint_speed_rad_s": peak,
         "warnings": twin.warnings(),
+    }
+
+
+def stack_creep(levels: int = 8, settle_s: float = 60.0, seed: int = 0) -> dict:
+    """Stand a column of cubes (each a little off the one below, as placed), let it settle
+    1 s, then measure how far any cube drifts over settle_s; and the physics step's cost with
+    that many blocks, with MuJoCo's noslip pass as configured and with 3 iterations of it."""
+    rng = np.random.default_rng(seed)
+    blocks = [Block(f"b{i}", (-0.12 + rng.normal(0, 0.002), 0.05 + rng.normal(0, 0.002), i * BLOCK_SIZE_M),
+                    rng.normal(0, 0.05)) for i in range(levels)]
+    twin = Twin(blocks=blocks)
+    names = [b.name for b in blocks]
+    twin.step(int(round(1.0 / twin.timestep_s)))
+    before = np.array([twin.body_pose(n)[:3, 3] for n in names])
+    twin.step(int(round(settle_s / twin.timestep_s)))
+    after = np.array([twin.body_pose(n)[:3, 3] for n in names])
+    cost = {}
+    m, d = twin.model, twin.data
+    configured = int(m.opt.noslip_iterations)
+    for iters in sorted({configured, 3}):
+        m.opt.noslip_iterations = iters
+        t0 = time.perf_counter()
+        mujoco.mj_step(m, d, 2000)
+        cost[iters] = (time.perf_counter() - t0) / 2000 * 1e6
+    m.opt.noslip_iterations = configured
+    return {
+        "levels": levels,
+        "drift_mm": float(np.max(np.linalg.norm(after - before, axis=1))) * 1e3,
+        "noslip_iterations": configured,
+        "step_us": cost,
     }

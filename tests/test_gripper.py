@@ -2,7 +2,7 @@
 
 import pytest
 
-from rexarm_sim.diagnostics import grip_slip
+from rexarm_sim.diagnostics import grip_slip, stack_creep
 
 
 @pytest.mark.parametrize("size_m", [0.0376, 0.040])
@@ -15,3 +15,9 @@ def test_grip_survives_a_full_speed_move(size_m):
     assert g["peak_joint_speed_rad_s"] > 5.0  # joints really ran near their no-load speeds
     assert g["max_slip_mm"] < 2.0
     assert g["warnings"] == {}
+
+
+def test_a_tall_stack_stands_still_without_the_noslip_pass():
+    c = stack_creep(levels=8, settle_s=10.0)
+    assert c["noslip_iterations"] == 0  # models/rexarm/scene.xml
+    assert c["drift_mm"] < 0.05

@@ -9,9 +9,9 @@
   <compiler angle="degree" eulerseq="zyx" autolimits="true"/>
   <!-- 1 ms step: the servo model updates its setpoint once per step, as the firmware's 1 kHz
        loop would; implicitfast integrates the stiff joint damping stably. Elliptic cones with
-       a high impratio are MuJoCo's recommendation for stable grasps. No noslip pass: it took
-       over half of each step, and without it the grip slip at full speed
-       (bench/model_checks.py) and an 8-high stack's creep over 60 s are unchanged. -->
+       a high impratio are MuJoCo's recommendation for stable grasps. No noslip pass: it nearly
+       doubled each step's cost, and without it the grip slip at full speed and an 8-high
+       stack's creep over 60 s are unchanged (bench/model_checks.py prints all three). -->
   <option timestep="0.001" integrator="implicitfast" cone="elliptic" impratio="10"/>
   <size memory="8M"/>
 
