@@ -129,10 +129,11 @@ def test_the_way_home_from_low_down_rises_first_when_the_direct_swing_would_swee
     assert [w.name for w in pp._way_home(q_low, [pp.Obstacle(-0.2, 0.1, BLOCK_SIZE_M)], carrying=True)] == ["C0"]
 
 
-def test_a_swing_is_checked_along_its_whole_joint_travel():
+def test_a_long_swing_past_a_column_is_a_sweep_and_ik_ranks_by_joint_travel():
     # The arm leaning back over its top, the base from -179 to +161 deg: the wrapped difference
     # is 20 deg, the servo turns 340 deg the long way round, sweeping the low hand past a
-    # column half-way.
+    # column half-way. (Seed 1 of stack 'em high took such a swing because ik ranked by
+    # wrapped difference; the sweep test itself always interpolated the real travel.)
     q_a = np.radians([-179.0, -20.0, -80.0, 0.0, -70.0, 0.0])
     q_b = q_a.copy()
     q_b[0] = math.radians(161.0)

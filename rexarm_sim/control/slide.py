@@ -57,7 +57,7 @@ from ..arm.base import Arm
 from ..errors import PlanningError, UnreachableError
 from ..kinematics import fk, ik, wrap_angle
 from ..perception.detect import Detection
-from ..planning.grasps import BOARD_CLEARANCE_M, BOARD_HALF_M
+from ..planning.grasps import BOARD_CLEARANCE_M, BOARD_HALF_M, HAND_BEHIND_TCP_M, HAND_BOX_HALF_X_M, HAND_HALF_M
 from ..planning.pick_place import HOME_Q, _links_clear, _near_full_stretch
 from ..trajectory import Trajectory, plan_line, plan_segment
 from ..workcell import BLOCK_SIZE_M
@@ -293,7 +293,8 @@ class Stroke:
 
 #: The hand's collision box in the tcp frame (rexarm.xml): 84 x 44 mm across the boards'
 #: plane, 24-44 mm behind the tcp; a grid of its points [m].
-_HAND_PTS = np.array([[x, y, z, 1.0] for x in (-0.042, 0.0, 0.042) for y in (-0.022, 0.0, 0.022) for z in (-0.044, -0.034, -0.024)])
+_HAND_PTS = np.array([[x, y, -z, 1.0] for x in (-HAND_BOX_HALF_X_M, 0.0, HAND_BOX_HALF_X_M) for y in (-HAND_HALF_M, 0.0, HAND_HALF_M)
+                      for z in (HAND_BEHIND_TCP_M + 0.02, HAND_BEHIND_TCP_M + 0.01, HAND_BEHIND_TCP_M)])
 #: ... and the open boards' (40 x 40 mm, centre planes 32 mm either side of the tcp).
 _TOOL_PTS = np.vstack([_HAND_PTS, [[x, y, z, 1.0] for x in (-0.032, 0.032) for y in (-0.02, 0.0, 0.02) for z in (-0.02, 0.0, 0.02)]])
 #: The hand keeps this clear of the column's sides and top, and the whole tool in a transit [m].

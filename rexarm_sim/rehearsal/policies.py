@@ -43,6 +43,17 @@ def _at(d: Detection, xy: np.ndarray) -> bool:
     return float(np.hypot(*(d.xyz_m[:2] - xy[:2]))) < _NEAR_M
 
 
+def _plans_direct(d: Detection, bottom: np.ndarray, yaw: float | None, obstacles: list) -> bool:
+    """Does moving d to stand on bottom (at yaw, or any) plan from home without a re-grasp,
+    with full approaches at both ends?"""
+    try:
+        plan_pick_place(d.xyz_m - [0.0, 0.0, BLOCK_SIZE_M / 2], d.yaw_rad, bottom, HOME_Q, place_yaw_rad=yaw,
+                        obstacles=obstacles, full_only=True)
+    except PlanningError:
+        return False
+    return True
+
+
 def _top_at(seen: list[Detection], xy: np.ndarray) -> Detection | None:
     here = [d for d in seen if _at(d, xy)]
     return max(here, key=lambda d: d.xyz_m[2]) if here else None
@@ -114,15 +125,9 @@ class PickNStack(_StackBuilder):
         for xy in PNS_SPOTS_M:
             if any(np.hypot(*(d.xyz_m[:2] - xy)) <= _CLEAR_M for d in todo):
                 continue
-            n = 0
-            for level, d in enumerate(order):
-                try:
-                    plan_pick_place(d.xyz_m - [0.0, 0.0, BLOCK_SIZE_M / 2], d.yaw_rad, np.array([*xy, level * BLOCK_SIZE_M]),
-                                    HOME_Q, place_yaw_rad=math.atan2(xy[1], xy[0]) % (math.pi / 2),
-                                    obstacles=self.obstacles(order[level + 1:], d), full_only=True)
-                except PlanningError:
-                    continue
-                n += 1
+            yaw = math.atan2(xy[1], xy[0]) % (math.pi / 2)
+            n = sum(_plans_direct(d, np.array([*xy, level * BLOCK_SIZE_M]), yaw, self.obstacles(order[level + 1:], d))
+                    for level, d in enumerate(order))
             if n > best_n:
                 best, best_n = xy, n
             if n == len(order):
@@ -242,19 +247,10 @@ class StackEmHigh(_StackBuilder):
         if not spots:
             raise PlanningError(f"no free spot to put the {top.colour} block aside")
         spots.sort(key=lambda p: float(np.hypot(*(p[:2] - top.xyz_m[:2]))))
-        spot = next((p for p in spots[:ASIDE_TRIES] if self._direct(top, p, seen)), spots[0])
+        spot = next((p for p in spots[:ASIDE_TRIES] if _plans_direct(top, p, None, self.obstacles(seen, top))), spots[0])
         self._moving_aside = PickPlace(top, spot, None, f"{top.colour} off a stack, aside to "
                                        f"({spot[0] * 1e3:.0f}, {spot[1] * 1e3:.0f}) mm")
         return self._moving_aside
-
-    def _direct(self, d: Detection, spot: np.ndarray, seen: list[Detection]) -> bool:
-        """Does moving d to spot plan without a re-grasp, with full approaches (from home)?"""
-        try:
-            plan_pick_place(d.xyz_m - [0.0, 0.0, BLOCK_SIZE_M / 2], d.yaw_rad, spot, HOME_Q,
-                            obstacles=self.obstacles(seen, d), full_only=True)
-        except PlanningError:
-            return False
-        return True
 
     def verify(self, action: PickPlace, seen: list[Detection]) -> bool:
         if action is self._moving_aside:
