@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from rexarm_sim.control.slide import (
-    PUSHERS, TALL_CONTACT_BELOW_M, Slide, Slider, Stroke, contact_low_m, hand_clear, max_gap_m, plan_stroke,
+    ARRIVE_M, CORNER_CUT_M, PUSHERS, TALL_CONTACT_BELOW_M, Slide, Slider, Stroke, contact_low_m, hand_clear, max_gap_m, plan_stroke,
     push_pose, spans_face, track,
 )
 from rexarm_sim.control.state_machine import State
@@ -137,3 +137,16 @@ def test_only_a_board_across_the_whole_face_spans_it_and_a_raised_one_touches_it
 def test_a_slide_needs_a_path():
     with pytest.raises(PlanningError, match="at least two points"):
         Slider(None, Slide(_det("blue", -0.2, 0.2), ((-0.2, 0.2),)), lambda: [])
+
+
+def test_the_next_side_starts_wherever_the_first_sides_push_leaves_the_block():
+    """The first side's push ends between ARRIVE_M short of its end and ~2.5 mm past it, the
+    block up to 3.5 mm outwards of the side: from every such spot, and 1 mm further out, the
+    cage still reaches the second side's first push (with the corner cut 8 mm instead of 12, a
+    run that ended 5.5 mm short, 3.4 mm out, had none; nor has a block 4.5 mm out there)."""
+    end_x = SQUARE[1][0] - CORNER_CUT_M
+    for x in (end_x - ARRIVE_M, end_x, end_x + 0.0025):
+        for y in (0.197, 0.2005, 0.2035, 0.2045):
+            st = plan_stroke(np.array([x, y]), np.array([x, SQUARE[2][1] + CORNER_CUT_M]), BLOCK_SIZE_M, np.zeros(6))
+            assert st is not None and st.pusher.name == "cage", (x, y)
+            assert y - st.end_xy[1] > 0.05, (x, y)  # it gets well down the side

@@ -76,8 +76,12 @@ STEP_M = 0.025
 #: 0.4 m/s^2, far below what the blocks' friction (0.6 g) holds a stack against.
 PUSH_M_S = 0.06
 #: A side's push stops this short of its end corner [m]: the corner counts within 20 mm, and
-#: the next side's first push (the block beyond the corner's 283 mm) is then within reach.
-CORNER_CUT_M = 0.008
+#: the next side's first push (the block beyond the corner's 283 mm) is then within reach. The
+#: cage reaches that push only for a block a few mm outwards of the side at most (at 5.5 mm
+#: short of the corner, up to 3 mm out; at 12 mm short, 5 mm): the push may stop up to ARRIVE_M
+#: short or run on ~2.5 mm, and the block ends 1-3.5 mm outwards. At 8 mm, one of 20 rehearsals
+#: stopped 5.5 mm short, 3.4 mm out, and the next side had no push.
+CORNER_CUT_M = 0.012
 #: ... a tall column's, this short, and it counts as there within TALL_ARRIVE_M [m]: nearer the
 #: base, the next side's first entry can come down further off the face (a lower block may
 #: stand a few mm behind the top), and the heel's last steps at the corner move it little.
