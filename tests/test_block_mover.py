@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from rexarm_sim.control.slide import (
-    ARRIVE_M, CORNER_CUT_M, PUSHERS, TALL_CONTACT_BELOW_M, Slide, Slider, Stroke, contact_low_m, hand_clear, max_gap_m, plan_stroke,
-    push_pose, spans_face, track,
+    ARRIVE_M, CORNER_CUT_M, PUSHERS, TALL_CONTACT_BELOW_M, Slide, Slider, Stroke, contact_low_m, hand_clear, max_gap_m,
+    plan_stroke, push_pose, spans_face, track,
 )
 from rexarm_sim.control.state_machine import State
 from rexarm_sim.errors import PlanningError
@@ -77,8 +77,10 @@ def test_remaining_path_follows_the_side_the_block_is_on():
     assert remaining_path(SQUARE, np.array([-0.2, 0.2])) == tuple(map(tuple, SQUARE[1:]))
     assert remaining_path(SQUARE, np.array([0.05, 0.21])) == tuple(map(tuple, SQUARE[1:]))
     assert remaining_path(SQUARE, np.array([0.195, 0.196])) == tuple(map(tuple, SQUARE[2:]))  # on corner 1
+    assert remaining_path(SQUARE, np.array([0.186, 0.203])) == tuple(map(tuple, SQUARE[2:]))  # where side 1's push ends
     assert remaining_path(SQUARE, np.array([0.21, -0.1])) == tuple(map(tuple, SQUARE[2:]))
     assert remaining_path(SQUARE, np.array([-0.195, -0.2])) == ()
+    assert remaining_path(SQUARE, np.array([-0.186, -0.2])) == tuple(map(tuple, SQUARE[3:]))  # not yet on the last
 
 
 def test_block_mover_slides_the_column_on_the_first_corner_and_checks_the_end():
@@ -143,7 +145,7 @@ def test_the_next_side_starts_wherever_the_first_sides_push_leaves_the_block():
     """The first side's push ends between ARRIVE_M short of its end and ~2.5 mm past it, the
     block up to 3.5 mm outwards of the side: from every such spot, and 1 mm further out, the
     cage still reaches the second side's first push (with the corner cut 8 mm instead of 12, a
-    run that ended 5.5 mm short, 3.4 mm out, had none; nor has a block 4.5 mm out there)."""
+    run that ended 5.5 mm short of the corner, 3.4 mm out, had none; nor has a block 4.5 mm out there)."""
     end_x = SQUARE[1][0] - CORNER_CUT_M
     for x in (end_x - ARRIVE_M, end_x, end_x + 0.0025):
         for y in (0.197, 0.2005, 0.2035, 0.2045):

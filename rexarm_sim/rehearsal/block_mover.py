@@ -17,9 +17,12 @@ __all__ = ["BlockMover", "remaining_path"]
 
 #: A column whose top is seen this close (xy) to the path's first corner is the one to move [m].
 START_RADIUS_M = 0.04
-#: A corner counts as reached when the column's centre is seen this close to it [m] (the
-#: task files allow 20 mm; the slide aims at the corner itself).
+#: The last corner counts as reached when the column's centre is seen this close to it [m]
+#: (the task files allow 20 mm; the slide aims at that corner itself) ...
 REACHED_M = 0.010
+#: ... and one on the way, this close: a side's push stops up to CORNER_CUT_M + ARRIVE_M short
+#: of its end corner (slide.py), and the next side goes on from there.
+PASSED_M = 0.018
 
 
 def remaining_path(path_m: np.ndarray, xy: np.ndarray) -> tuple[tuple[float, float], ...]:
@@ -33,7 +36,7 @@ def remaining_path(path_m: np.ndarray, xy: np.ndarray) -> tuple[tuple[float, flo
         t = float(np.clip((xy - a) @ (b - a) / ((b - a) @ (b - a)), 0.0, 1.0))
         dist.append(float(np.hypot(*(xy - a - t * (b - a)))))
     best = min(range(len(dist)), key=lambda i: (round(dist[i], 3), -i))
-    if np.hypot(*(xy - path_m[best + 1])) <= REACHED_M:
+    if best + 2 < len(path_m) and np.hypot(*(xy - path_m[best + 1])) <= PASSED_M:
         best += 1  # standing on the side's end corner: the next side is ahead
     return tuple((float(x), float(y)) for x, y in path_m[best + 1 :])
 
