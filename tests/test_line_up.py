@@ -16,7 +16,7 @@ from rexarm_sim.perception.detect import Detection
 from rexarm_sim.camera.sim import SimKinect
 from rexarm_sim.perception import BlockDetector, load_calibration
 from rexarm_sim.rehearsal.line_up import (
-    ALONG_TOL_M, CORRIDOR_HALF_M, DARK_BIAS_M, FULL_FACE_RATIO, GAP_BAND_M, GAP_M, HIDDEN_CLEAR_M, MAX_GAP_M, ORDER, PLACE_TOL_M, LineEmUp,
+    ALONG_TOL_M, CORRIDOR_HALF_M, FULL_FACE_RATIO, GAP_BAND_M, GAP_M, HIDDEN_CLEAR_M, MAX_GAP_M, ORDER, PLACE_TOL_M, LineEmUp,
     _unbiased, choose_line, hidden_points,
 )
 from rexarm_sim.rehearsal.run import rehearse
@@ -144,7 +144,7 @@ def test_a_slot_counts_as_placed_only_within_its_tolerances():
     assert np.allclose(pol._target(4, placed), ln.slot(4))
 
 
-def test_the_black_blocks_reading_is_moved_back_out_before_the_gaps_are_measured():
+def test_a_placed_block_too_far_from_its_neighbour_goes_again():
     pol = _policy_with_line()
     ln = pol.line
     yaw = math.degrees(ln.yaw_rad)
@@ -153,13 +153,9 @@ def test_the_black_blocks_reading_is_moved_back_out_before_the_gaps_are_measured
     def black_at_gap(gap_m):  # the camera's reading, gap_m from red's faces
         return _det("black", *(ln.slot(1)[:2] - (BLOCK_SIZE_M + gap_m) * ln.dir_xy), yaw_deg=yaw)
 
-    raw = black_at_gap(MAX_GAP_M - 0.001)
-    moved = _unbiased([raw, red])
-    assert np.hypot(*moved[0].xyz_m[:2]) - np.hypot(*raw.xyz_m[:2]) == pytest.approx(DARK_BIAS_M["black"])
-    assert np.allclose(moved[1].xyz_m, red.xyz_m)
     act = PickPlace(_det("black", 0.0, -0.15), ln.slot(0), ln.yaw_rad, "black to slot 0")
     pol._remember(act, "slot")
-    assert not pol.verify(act, [raw, red])  # read 7 mm, really ~9: black goes again
+    assert not pol.verify(act, [black_at_gap(MAX_GAP_M + 0.001), red])
     assert pol.verify(act, [black_at_gap(GAP_M - 0.001), red])
 
 

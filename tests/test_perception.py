@@ -12,7 +12,7 @@ from rexarm_sim.perception import BlockDetector, load_calibration, save_calibrat
 from rexarm_sim.perception.calibration import fit_affine
 from rexarm_sim.perception.evaluate import Comparison, compare
 from rexarm_sim.perception.twin_calibration import SEED_TABLE_III, calibrate_in_twin, evaluate
-from rexarm_sim.twin import Twin
+from rexarm_sim.twin import Block, Twin
 from rexarm_sim.workcell import COLOUR_NAMES, TWIN_CALIBRATION
 
 ROOT = TWIN_CALIBRATION.parents[2]
@@ -128,3 +128,24 @@ def test_unusable_frames_are_refused(cal):
         det.detect(Frame(rgb, np.full((480, 640), 2047, np.uint16), 0.0))
     with pytest.raises(PerceptionError, match="all 2 depth frames are invalid"):
         det.detect([Frame(rgb, np.full((480, 640), 2047, np.uint16), 0.0)] * 2)
+
+
+def test_a_black_blocks_dark_sides_do_not_pull_its_centre_towards_the_camera(cal):
+    """Under the overhead light a block's sides are about a third as bright as its top: a black
+    block's still pass its colour test, and its centre was read 2-3 mm towards the camera. The
+    outline keeps only top-lit pixels: black is now located as well as the bright colours."""
+    spots = [(0.15, 0.0), (0.0, -0.22), (-0.19, 0.19), (0.2, 0.16)]
+    blocks = [Block(f"k{i}", (x, y, 0.0), 0.3 * i, colour="black") for i, (x, y) in enumerate(spots)]
+    blocks += [Block(f"y{i}", (-x, -y, 0.0), 0.3 * i, colour="yellow") for i, (x, y) in enumerate(spots)]
+    twin = Twin(blocks=blocks)
+    twin.step(300)
+    cam = SimKinect(twin, seed=3)
+    dets = BlockDetector(cal).detect([cam.grab() for _ in range(3)])
+    cam.close()
+    radial = {"black": [], "yellow": []}
+    for b in blocks:
+        p = twin.body_pose(b.name)[:3, 3]
+        (d,) = [d for d in dets if d.colour == b.colour and np.hypot(*(d.xyz_m[:2] - p[:2])) < 0.02]
+        radial[b.colour].append(float((d.xyz_m[:2] - p[:2]) @ p[:2]) / float(np.hypot(*p[:2])))
+    for colour, errs in radial.items():
+        assert abs(np.mean(errs)) < 0.001 and max(map(abs, errs)) < 0.0015, (colour, np.round(np.array(errs) * 1e3, 2))

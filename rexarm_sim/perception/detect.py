@@ -29,6 +29,11 @@ _MIN_HEIGHT_M = 0.5 * BLOCK_SIZE_M
 _ERODE_KERNEL = np.ones((5, 5), np.uint8)  # colour samples keep 2 px off the face's edges
 _NEAR_KERNEL = np.ones((7, 7), np.uint8)  # the RGB outline may reach 3 px past the depth face
 _OPEN_KERNEL = np.ones((3, 3), np.uint8)
+#: The RGB outline keeps only pixels at least this bright (max channel) relative to the top
+#: face's sample: under the overhead light a side face is about a third as bright as the top
+#: (twin: 9 vs 31 for black, 43 vs 148 for blue). A dark block's sides otherwise pass its
+#: colour test and pull its centre ~2.6 mm towards the camera (the other colours' sides fail it).
+_SIDE_SHADE = 0.6
 
 
 @dataclass(frozen=True)
@@ -154,9 +159,10 @@ class BlockDetector:
             if colour is None:
                 continue
             # The face's outline from RGB (sharp, no registration offset): pixels of this colour
-            # near the depth face, put on the plane z = h_top.
+            # near the depth face, lit as a top face is, put on the plane z = h_top.
             near_face = cv2.dilate(face_u8, _NEAR_KERNEL).astype(bool)
-            rgb_face = (near_face & self.classifier.mask(win_rgb, colour)).astype(np.uint8)
+            lit = win_rgb.max(axis=2) >= _SIDE_SHADE * max(sample)
+            rgb_face = (near_face & lit & self.classifier.mask(win_rgb, colour)).astype(np.uint8)
             rgb_face = cv2.morphologyEx(rgb_face, cv2.MORPH_OPEN, _OPEN_KERNEL).astype(bool)  # stray pixels
             use = rgb_face if rgb_face.sum() > 0.5 * face.sum() else face
             fv, fu = np.nonzero(use)

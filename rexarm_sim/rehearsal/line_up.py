@@ -6,10 +6,10 @@ arm at home hides from the camera (measured in that look: the arm and its projec
 strip from the base along +x in the twin), turned to where the fewest blocks stand in its way.
 Slots are a block side plus a small gap apart, each block placed square to the line at its slot,
 moved a little where a placed neighbour stands off its own, so that every gap stays in a band
-well inside the handout's 10 mm (the camera reads a block ~1 mm off, the black one ~2.5 mm
-nearer the base, which the policy undoes, as it moves a block whose face the arm half hides
-back towards the hidden part). After each place the gaps are measured again from the camera;
-of a pair too far apart, the block further off its slot goes again.
+well inside the handout's 10 mm (the camera reads a block ~1 mm off; the policy moves a block
+whose face the arm half hides back towards the hidden part). After each place the gaps are
+measured again from the camera; of a pair too far apart, the block further off its slot goes
+again.
 
 Slots fill in whatever order the blocks come free: a block on top of a column goes straight to
 its slot, outer slots before their inner neighbours (a block landing far out swings towards the
@@ -44,7 +44,7 @@ from .types import Briefing
 
 __all__ = [
     "Line", "LineEmUp", "choose_line", "hidden_points", "ORDER", "GAP_M", "GAP_BAND_M", "PLACE_TOL_M", "ALONG_TOL_M",
-    "MAX_GAP_M", "CORRIDOR_HALF_M", "HIDDEN_CLEAR_M", "DARK_BIAS_M",
+    "MAX_GAP_M", "CORRIDOR_HALF_M", "HIDDEN_CLEAR_M",
     "FULL_FACE_RATIO",
 ]
 
@@ -72,13 +72,9 @@ GAP_BAND_M = (0.005, 0.0065)
 ON_SLOT_M = 0.025
 PLACE_TOL_M = 0.0075
 ALONG_TOL_M = 0.006
-#: Neighbours' faces further apart than this, as the camera sees them (DARK_BIAS_M taken off),
-#: are not both placed: the handout allows 10 mm, and the camera reads a block ~1 mm off [m].
+#: Neighbours' faces further apart than this, as the camera sees them, are not both placed:
+#: the handout allows 10 mm, and the camera reads a block ~1 mm off [m].
 MAX_GAP_M = 0.008
-#: The camera reads these blocks' centres this much nearer the base than they are [m]: measured
-#: in the twin, 1.5-3.7 mm over the board (the black block's dark sides pass for its top face in
-#: the RGB outline). The policy moves what it sees of them back out by as much.
-DARK_BIAS_M = {"black": 0.0025}
 #: A block's top face as the camera sees it, whole, relative to a block side squared (1.06-1.16
 #: on the board in the twin: the RGB outline takes in a pixel or so around it).
 FULL_FACE_RATIO = 1.1
@@ -187,16 +183,13 @@ def choose_line(seen: list[Detection], n: int = len(ORDER), hidden: np.ndarray |
 
 
 def _unbiased(seen: list[Detection], hidden: np.ndarray | None = None) -> list[Detection]:
-    """The detections with DARK_BIAS_M undone (moved out from the base), and those whose top
-    face is cut by what the arm at home hides (``hidden``: a face a quarter or more short of
-    FULL_FACE_RATIO, hidden points within CUT_FACE_NEAR_M of its centre) moved towards the
-    hidden points by half the part of a side they are short: the camera saw only the rest."""
+    """The detections, those whose top face is cut by what the arm at home hides (``hidden``:
+    a face a quarter or more short of FULL_FACE_RATIO, hidden points within CUT_FACE_NEAR_M of
+    its centre) moved towards the hidden points by half the part of a side they are short: the
+    camera saw only the rest."""
     hidden = np.zeros((0, 2)) if hidden is None else hidden
     out = []
     for d in seen:
-        r = float(np.hypot(*d.xyz_m[:2]))
-        if d.colour in DARK_BIAS_M and r > 0.0:
-            d = replace(d, xyz_m=d.xyz_m + [*(d.xyz_m[:2] * DARK_BIAS_M[d.colour] / r), 0.0])
         short = 1.0 - d.area_ratio / FULL_FACE_RATIO
         near = hidden[np.hypot(*(hidden - d.xyz_m[:2]).T) < CUT_FACE_NEAR_M] if len(hidden) and short > 0.25 else hidden[:0]
         if len(near):
