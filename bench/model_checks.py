@@ -1,12 +1,13 @@
 """Accuracy figures of the model: DH / MJCF / URDF agreement, IK round trips, grip slip, how a
-tall stack creeps and what a physics step costs with and without the noslip pass.
+tall stack creeps and what a physics step costs with and without the noslip pass, how far a
+3-stack pushed by a rigid board shears.
 
     python bench/model_checks.py
 """
 
 from __future__ import annotations
 
-from rexarm_sim.diagnostics import agreement, grip_slip, stack_creep
+from rexarm_sim.diagnostics import agreement, grip_slip, push_shear, stack_creep
 
 
 def main() -> None:
@@ -25,6 +26,9 @@ def main() -> None:
     c = stack_creep()
     print(f"{c['levels']}-high stack: max drift {c['drift_mm']:.3f} mm over 60 s (noslip iterations "
           f"{c['noslip_iterations']}); physics step " + ", ".join(f"{us:.0f} us with noslip {k}" for k, us in c["step_us"].items()))
+    p = push_shear()
+    print(f"{p['levels']}-stack pushed {p['pushed_mm']:.0f} mm by a rigid board in 25 mm strokes: upper blocks end "
+          + ", ".join(f"({dx:+.2f}, {dy:+.2f}) mm" for dx, dy in p["offsets_mm"]) + " from the bottom one")
 
 
 if __name__ == "__main__":

@@ -4,7 +4,8 @@
 - agreement(): DH fk vs the MJCF tcp site vs the URDF tcp link, and IK round trips;
 - table2(): the seed's Table II experiment (IK to eight poses, gripper down, measure sag);
 - grip_slip(): grasp a cube, swing it at full speed, measure how far it slides in the gripper;
-- stack_creep(): how far a tall column drifts standing still, and the physics step's cost.
+- stack_creep(): how far a tall column drifts standing still, and the physics step's cost;
+- push_shear(): how far a pushed 3-stack's upper blocks slip on its bottom one.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from .robot import ARM_JOINTS, LOWER_RAD, UPPER_RAD
 from .twin import Block, Twin
 from .workcell import BLOCK_SIZE_M, ROBOT_URDF
 
-__all__ = ["Agreement", "agreement", "SEED_TABLE_II", "R_DOWN", "pose_down", "table2", "grip_slip"]
+__all__ = ["Agreement", "agreement", "SEED_TABLE_II", "R_DOWN", "pose_down", "table2", "grip_slip", "stack_creep", "push_shear"]
 
 #: R_x(pi): the gripper pointing straight down (seed eq. 14).
 R_DOWN = np.diag([1.0, -1.0, -1.0])
@@ -183,4 +184,50 @@ def stack_creep(levels: int = 8, settle_s: float = 60.0, seed: int = 0) -> dict:
         "drift_mm": float(np.max(np.linalg.norm(after - before, axis=1))) * 1e3,
         "noslip_iterations": configured,
         "step_us": cost,
+    }
+
+
+def push_shear(levels: int = 3, steps: int = 8, step_m: float = 0.025, step_s: float = 0.6) -> dict:
+    """Push a column of cubes along x with a rigid board (a mocap box, 40 mm square like a
+    gripper board, its lower edge 2 mm over the board) the way control/slide.py does: a smooth
+    step_m stroke in step_s, back off 4 mm, a 0.3 s look, back on; repeat. How far each upper
+    cube ends from the bottom one (x, y) [mm], and how far the bottom one went [mm]. The
+    contact model alone, without the arm's servos in the loop."""
+    half = BLOCK_SIZE_M / 2
+    gap = 0.004
+
+    def add_board(spec: mujoco.MjSpec) -> None:
+        body = spec.worldbody.add_body(name="pusher", mocap=True, pos=[-half - gap - 0.003, 0.2, 0.022])
+        body.add_geom(name="pusher", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.003, 0.02, 0.02], friction=[1.0, 0.02, 0.001],
+                      condim=4, contype=2, conaffinity=1, solref=[0.002, 1.0], solimp=[0.99, 0.999, 0.001, 0.5, 2.0])
+
+    blocks = [Block(f"c{i}", (0.0, 0.2, i * BLOCK_SIZE_M), 0.0) for i in range(levels)]
+    twin = Twin(blocks=blocks, extras=[add_board])
+    m, d = twin.model, twin.data
+    mocap = int(m.body("pusher").mocapid[0])
+    dt = twin.timestep_s
+    twin.step(int(round(1.0 / dt)))
+    start = np.array([twin.body_pose(b.name)[:3, 3] for b in blocks])
+
+    def move(x_from: float, x_to: float, duration_s: float) -> None:  # a smooth (cycloid) line
+        n = max(1, int(round(duration_s / dt)))
+        for k in range(1, n + 1):
+            u = k / n
+            d.mocap_pos[mocap, 0] = x_from + (x_to - x_from) * (u - np.sin(2 * np.pi * u) / (2 * np.pi))
+            mujoco.mj_step(m, d)
+
+    x = -half - gap - 0.003
+    for i in range(steps):
+        reach = step_m + (gap if i == 0 else 0.0)  # the first stroke closes the gap too
+        move(x, x + reach, step_s)
+        x += reach
+        twin.step(int(round(0.15 / dt)))
+        move(x, x - gap, 0.04)
+        twin.step(int(round(0.3 / dt)))
+        move(x - gap, x, 0.04)
+    end = np.array([twin.body_pose(b.name)[:3, 3] for b in blocks])
+    return {
+        "levels": levels,
+        "pushed_mm": float(end[0, 0] - start[0, 0]) * 1e3,
+        "offsets_mm": [tuple(float(v) * 1e3 for v in end[i, :2] - end[0, :2]) for i in range(1, levels)],
     }

@@ -1,8 +1,9 @@
 """The slider gripper grips 37.6-40 mm cubes firmly enough for a full-speed move."""
 
+import numpy as np
 import pytest
 
-from rexarm_sim.diagnostics import grip_slip, stack_creep
+from rexarm_sim.diagnostics import grip_slip, push_shear, stack_creep
 
 
 @pytest.mark.parametrize("size_m", [0.0376, 0.040])
@@ -21,3 +22,11 @@ def test_a_tall_stack_stands_still_without_the_noslip_pass():
     c = stack_creep(levels=8, settle_s=10.0)
     assert c["noslip_iterations"] == 0  # models/rexarm/scene.xml
     assert c["drift_mm"] < 0.05
+
+
+def test_a_stack_pushed_by_a_rigid_board_keeps_together():
+    """The contact model holds a 3-stack together under the slide's strokes (200 mm in 25 mm
+    steps with back-offs): what shears it in a rehearsal is the servo-driven board, not this."""
+    p = push_shear()
+    assert p["pushed_mm"] > 190.0
+    assert all(np.hypot(dx, dy) < 1.0 for dx, dy in p["offsets_mm"]), p
