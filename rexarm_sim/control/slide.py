@@ -103,6 +103,10 @@ ENTRY_GAPS_M = (0.012, 0.008, GAP_M)
 #: ... and off a tall column's, whose lower blocks may stand a few mm off its top's line (the
 #: camera sees only the top) [m].
 TALL_ENTRY_GAPS_M = (0.016, 0.012, 0.010, 0.008, GAP_M)
+#: ... and, where the first stroke of a side can, off a tall column that has just turned a
+#: corner [m]: its lower blocks drift up to ~9 mm outwards of its top over a side (_bow), and
+#: outwards of the side before is towards the next side's pusher.
+CORNER_ENTRY_GAPS_M = (0.016, 0.012)
 #: The tool comes down to a stroke, and rises after it, from at least this high above its
 #: push height [m], and from high enough that the tcp is COLUMN_CLEAR_M above the column's top
 #: (the tilted boards reach 28 mm below the tcp): the transit between strokes then passes over
@@ -113,6 +117,9 @@ COLUMN_CLEAR_M = 0.045
 #: Where straight down from over the column is out of reach, the tool comes down this much
 #: further towards the base, beside the column, and moves in sideways [m].
 SIDES_M = (0.0, 0.03, 0.045, 0.06)
+#: Where no stroke's transit starts clear of the column from where the last one left the tool
+#: (its exit, beside the column), the tool first rises by the first of these that has one [m].
+RISES_M = (0.04, 0.07)
 #: Near the base, where rising or moving towards it folds the elbow past its limit, the heel
 #: comes down this far behind the block (its hand then clears the column) and moves in [m].
 BACKS_M = (0.04,)
@@ -131,6 +138,10 @@ BOW_M = 0.024
 BOW_RAMP_M = 0.12
 BOW_END_M = 0.06
 BOW_SLACK_M = 0.003
+#: ... and the side before the last is steered this far inwards of its end corner (the corner
+#: counts within 20 mm) [m]: the last side's first stroke, the cage at the far corner, then
+#: reaches a wide entry gap.
+CORNER_INSET_M = 0.008
 #: A board on the base side of a tall column's face does not steer it in (it would turn it);
 #: a stroke with one ends where the column would be LAG_M further out than its way [m].
 LAG_M = 0.008
@@ -334,6 +345,13 @@ def transit(q_a: np.ndarray, q_b: np.ndarray, column_xy: np.ndarray, top_m: floa
     return None
 
 
+def _raised(T: np.ndarray, up_m: float) -> np.ndarray:
+    """Pose T moved up_m straight up."""
+    T = T.copy()
+    T[2, 3] += up_m
+    return T
+
+
 def _walk(q: np.ndarray, T_to: np.ndarray, step_m: float = 0.01, margin: bool = True) -> np.ndarray | None:
     """The configuration at T_to reached from q along a straight tcp line (same orientation)
     on one IK branch, checked every step_m; None when some point of it is not."""
@@ -349,7 +367,7 @@ def _walk(q: np.ndarray, T_to: np.ndarray, step_m: float = 0.01, margin: bool = 
     return q
 
 
-def _entries(st: Stroke, start_xy: np.ndarray, top_m: float, q_from: np.ndarray):
+def _entries(st: Stroke, start_xy: np.ndarray, top_m: float, q_from: np.ndarray, gaps: Sequence[float] | None = None):
     """(offset, up, gap, q at the top of the entry, q at its foot) of each way the tool can come
     down to push the block at start_xy, best first: from the transit's end (up over the push
     height, side further towards the base; highest first, straight down before sideways, a
@@ -365,7 +383,7 @@ def _entries(st: Stroke, start_xy: np.ndarray, top_m: float, q_from: np.ndarray)
     for up in ups:
         for off in offs:
             sto = replace(st, off_m=off)
-            for gap in TALL_ENTRY_GAPS_M if top_m >= PEEK_BELOW_M else ENTRY_GAPS_M:
+            for gap in gaps or (TALL_ENTRY_GAPS_M if top_m >= PEEK_BELOW_M else ENTRY_GAPS_M):
                 foot = start_xy - gap * st.d
                 if not all(hand_clear(sto.approach(foot, h), start_xy, top_m) for h in np.linspace(0.0, up, 5)):
                     continue
@@ -423,7 +441,8 @@ def contact_low_m(st: Stroke, xy: np.ndarray) -> float:
 
 
 def plan_stroke(start_xy: np.ndarray, end_xy: np.ndarray, top_m: float, q_from: np.ndarray,
-                sample_m: float = 0.01, outwards: Callable[[float], float] | None = None) -> Stroke | None:
+                sample_m: float = 0.01, outwards: Callable[[float], float] | None = None,
+                gaps: Sequence[float] | None = None) -> Stroke | None:
     """The stroke that pushes the block from start_xy furthest towards end_xy on one IK branch
     (the arm facing the block: reaching over its back the wrist servos sag several degrees;
     a tall column may also be pushed so, see _entries):
@@ -432,7 +451,8 @@ def plan_stroke(start_xy: np.ndarray, end_xy: np.ndarray, top_m: float, q_from: 
     the links clear of the board, the hand clear of the column. None when none moves it at
     all. top_m: the column's height; q_from: where the transit to the stroke starts;
     outwards(s): how far the block is steered off the line from start_xy to end_xy, away
-    from the base, when it is s along it [m] (default: not at all; the push stays along it)."""
+    from the base, when it is s along it [m] (default: not at all; the push stays along it);
+    gaps: the entry gaps off the face to try (default: _entries')."""
     span = float(np.linalg.norm(end_xy - start_xy))
     d = (end_xy - start_xy) / span
     lean = _lean((start_xy + end_xy) / 2, d)
@@ -466,7 +486,7 @@ def plan_stroke(start_xy: np.ndarray, end_xy: np.ndarray, top_m: float, q_from: 
                     if last < 1 or (tall and contact_low_m(st, start_xy) > TALL_CONTACT_BELOW_M) or not _could_push(
                             st, start_xy, along(1, out), top_m):
                         continue
-                    for tries, (off, up, gap, q_top, q) in enumerate(_entries(st, start_xy, top_m, q_from), 1):
+                    for tries, (off, up, gap, q_top, q) in enumerate(_entries(st, start_xy, top_m, q_from, gaps), 1):
                         sto = replace(st, off_m=off)
                         k = -1
                         while q is not None and k < last:
@@ -533,6 +553,7 @@ class Slider:
         self.xy = np.asarray(action.block.xyz_m[:2], dtype=float).copy()
         self._tall = float(action.block.xyz_m[2]) >= PEEK_BELOW_M
         self.samples: list[np.ndarray] = []
+        self._entered = -1  # the side of the last stroke entered
 
     def engage(self, q_cmd: np.ndarray) -> np.ndarray:
         """Bring the first stroke's pusher against the block (no grip, nothing lifted); returns
@@ -579,8 +600,17 @@ class Slider:
         def outwards(u: float) -> float:  # where _push steers the block, at most STEER per step
             return -sign * float(np.clip(self._off(s0 + u, o0), -STEER * u, STEER * u))
 
-        st = plan_stroke(self.xy, self.xy + float((b - self.xy) @ d) * d, top, q,
-                         outwards=outwards if self._tall else None)
+        corner, self._entered = self._tall and self._entered != self._side, self._side
+        st, rise = None, None
+        for lift in (0.0,) + RISES_M:  # from where the last stroke left the tool, else from above it
+            q_from = q if not lift else _walk(q, _raised(fk(q), lift))
+            for gaps in ([CORNER_ENTRY_GAPS_M] if corner else []) + [None]:  # a wide gap past a corner if any
+                if q_from is not None and st is None:
+                    st = plan_stroke(self.xy, self.xy + float((b - self.xy) @ d) * d, top, q_from,
+                                     outwards=outwards if self._tall else None, gaps=gaps)
+                    rise = lift
+            if st is not None:
+                break
         if st is None:
             tilts = [math.degrees(t) for t in PUSHERS["cage"].tilts_rad + (_TALL_TILTS_RAD if self._tall else ())]
             raise PlanningError(
@@ -588,6 +618,8 @@ class Slider:
                 f"towards ({b[0] * 1e3:.0f}, {b[1] * 1e3:.0f}) mm (tried the cage and the heel, "
                 f"tilts {min(tilts):.0f}-{max(tilts):.0f} deg)")
         self._stroke = st
+        if rise:
+            q = self._line(q, _raised(fk(q), rise), ENTER_M_S)
         foot = self.xy - st.gap_m * d
         for q_next in transit(q, st.q_entry, self.xy, top):  # plan_stroke checked it exists
             follow(self.arm, plan_segment(q, q_next, TRANSIT_RAD_S), abort=self.abort)
@@ -678,11 +710,15 @@ class Slider:
 
     def _bow(self, s: float) -> float:
         """How far outwards of the side's line a tall column is steered s along the side [m]:
-        near the base the arm cannot push it beside its hand."""
+        near the base the arm cannot push it beside its hand (and near the end of the side
+        before the last, CORNER_INSET_M inwards)."""
         if not self._tall:
             return 0.0
         a, b = (np.asarray(p, dtype=float) for p in self.action.path_m[self._side : self._side + 2])
-        return BOW_M * float(np.clip((min(s, float(np.linalg.norm(b - a)) - s) - BOW_END_M) / BOW_RAMP_M, 0.0, 1.0))
+        length = float(np.linalg.norm(b - a))
+        ramp = float(np.clip((min(s, length - s) - BOW_END_M) / BOW_RAMP_M, 0.0, 1.0))
+        inset = CORNER_INSET_M if self._side == len(self.action.path_m) - 3 and s > length / 2 else 0.0
+        return BOW_M * ramp - inset * (1.0 - ramp)
 
     def _off(self, s: float, o: float) -> float:
         """How far outwards of where it is steered a block o off its side's line, s along it, is
