@@ -152,10 +152,15 @@ STEER = 0.4
 TRACK_RADIUS_M = 0.030
 #: Peak joint speed of the transits between strokes [rad/s]: half the pick-and-place one, so
 #: the arm tracks the path checked clear of the column.
-TRANSIT_RAD_S = 1.5
+TRANSIT_RAD_S = 2.5
 #: Speed of the moves into and out of a stroke, and down to it [m/s].
 ENTER_M_S = 0.10
-DOWN_M_S = 0.05
+DOWN_M_S = 0.08
+#: ... and of the rises and descents well above the board [m/s].
+RISE_M_S = 0.20
+#: A line at one of these speeds that would turn a joint too far between two samples goes at
+#: the slower one instead [m/s].
+_SLOWER_M_S = {RISE_M_S: ENTER_M_S, DOWN_M_S: 0.05}
 #: How many looks in a row may miss the block before the slide gives up.
 MAX_MISSES = 2
 #: Board half-thickness and the card pad on the +x board (rexarm.xml): the boards' inner
@@ -619,15 +624,15 @@ class Slider:
                 f"tilts {min(tilts):.0f}-{max(tilts):.0f} deg)")
         self._stroke = st
         if rise:
-            q = self._line(q, _raised(fk(q), rise), ENTER_M_S)
+            q = self._line(q, _raised(fk(q), rise), RISE_M_S)
         foot = self.xy - st.gap_m * d
         for q_next in transit(q, st.q_entry, self.xy, top):  # plan_stroke checked it exists
             follow(self.arm, plan_segment(q, q_next, TRANSIT_RAD_S), abort=self.abort)
             q = q_next
         self._bias = np.zeros(6)
         self._hold(q)  # settle, and measure the sag, before coming down beside the block
-        if self._tall and st.up_m > ABOVE_M:  # down to ABOVE_M over the column's foot at ENTER_M_S
-            q = self._line(q, st.approach(foot, ABOVE_M), ENTER_M_S)
+        if self._tall and st.up_m > ABOVE_M:  # down to ABOVE_M over the column's foot
+            q = self._line(q, st.approach(foot, ABOVE_M), RISE_M_S)
         if st.off_m != (0.0, 0.0):
             q = self._line(q, st.approach(foot, 0.0), DOWN_M_S)
             self._hold(q)
@@ -697,7 +702,7 @@ class Slider:
         way, reversed), as (pose, speed)."""
         st = self._stroke
         side = [(st.approach(at, 0.0), ENTER_M_S)] if st.off_m != (0.0, 0.0) else []
-        return side + [(st.approach(at, st.up_m), ENTER_M_S)]
+        return side + [(st.approach(at, st.up_m), RISE_M_S)]
 
     def _lines_ok(self, q: np.ndarray, lines: list[tuple[np.ndarray, float]]) -> bool:
         """Could straight lines from q's pose through these (pose, speed) each keep to one IK branch?"""
@@ -746,6 +751,8 @@ class Slider:
         try:
             traj = plan_line(fk(q), T_to, q, v_m_s, _ik_near)
         except UnreachableError as e:
+            if v_m_s in _SLOWER_M_S:  # fewer samples than a joint can turn between: slower
+                return Slider._plan_line(q, T_to, _SLOWER_M_S[v_m_s])
             return None, f"a slide line leaves the workspace: {e}"
         if len(traj) > 1 and np.max(np.abs(np.diff(traj.q_rad, axis=0))) > _BRANCH_JUMP_RAD:
             return None, (f"a slide line to ({T_to[0, 3] * 1e3:.0f}, {T_to[1, 3] * 1e3:.0f}) mm would flip the "
