@@ -167,8 +167,13 @@ MAX_MISSES = 2
 #: faces of the open gripper are at -30 mm and +26 mm along the tcp x axis, the outer faces
 #: at -34 and +34 mm.
 _OPEN_INNER_MINUS_M = 0.030
+_OPEN_INNER_PLUS_M = 0.026
+#: The cage's leading board comes down at least this far ahead of the block's leading face [m]:
+#: a stack's upper blocks may stand a few mm ahead of its bottom one.
+CAGE_LEAD_CLEAR_M = 0.006
 _OUTER_PLUS_M = 0.034
 _H = BLOCK_SIZE_M / 2
+_CAGE_MAX_GAP_M = _OPEN_INNER_MINUS_M + _OPEN_INNER_PLUS_M - BLOCK_SIZE_M - CAGE_LEAD_CLEAR_M
 
 
 @dataclass(frozen=True)
@@ -389,6 +394,8 @@ def _entries(st: Stroke, start_xy: np.ndarray, top_m: float, q_from: np.ndarray,
         for off in offs:
             sto = replace(st, off_m=off)
             for gap in gaps or (TALL_ENTRY_GAPS_M if top_m >= PEEK_BELOW_M else ENTRY_GAPS_M):
+                if st.pusher.name == "cage" and gap > _CAGE_MAX_GAP_M + 1e-9:
+                    continue  # its leading board would come down on the block's leading edge
                 foot = start_xy - gap * st.d
                 if not all(hand_clear(sto.approach(foot, h), start_xy, top_m) for h in np.linspace(0.0, up, 5)):
                     continue
