@@ -138,8 +138,8 @@ BOW_M = 0.024
 BOW_RAMP_M = 0.12
 BOW_END_M = 0.06
 BOW_SLACK_M = 0.003
-#: ... and the side before the last is steered this far inwards of its end corner (the corner
-#: counts within 20 mm) [m]: the last side's first stroke, the cage at the far corner, then
+#: ... and every side but the last is steered this far inwards of its end corner (the corner
+#: counts within 20 mm) [m]: the next side's first stroke, the cage at the far corner, then
 #: reaches a wide entry gap.
 CORNER_INSET_M = 0.008
 #: A board on the base side of a tall column's face does not steer it in (it would turn it);
@@ -722,14 +722,14 @@ class Slider:
 
     def _bow(self, s: float) -> float:
         """How far outwards of the side's line a tall column is steered s along the side [m]:
-        near the base the arm cannot push it beside its hand (and near the end of the side
-        before the last, CORNER_INSET_M inwards)."""
+        near the base the arm cannot push it beside its hand (and near the end of a side but
+        the last, CORNER_INSET_M inwards)."""
         if not self._tall:
             return 0.0
         a, b = (np.asarray(p, dtype=float) for p in self.action.path_m[self._side : self._side + 2])
         length = float(np.linalg.norm(b - a))
         ramp = float(np.clip((min(s, length - s) - BOW_END_M) / BOW_RAMP_M, 0.0, 1.0))
-        inset = CORNER_INSET_M if self._side == len(self.action.path_m) - 3 and s > length / 2 else 0.0
+        inset = CORNER_INSET_M if self._side + 2 < len(self.action.path_m) and s > length / 2 else 0.0
         return BOW_M * ramp - inset * (1.0 - ramp)
 
     def _off(self, s: float, o: float) -> float:
