@@ -8,12 +8,13 @@ import numpy as np
 import pytest
 
 from rexarm_sim.control.slide import (
-    PUSHERS, TALL_CONTACT_BELOW_M, Slide, Slider, Stroke, contact_low_m, hand_clear, max_gap_m, plan_stroke,
-    push_pose, spans_face, track,
+    CAGE_LEAD_CLEAR_M, CORNER_ENTRY_GAPS_M, CORNER_INSET_M, PUSHERS, TALL_CONTACT_BELOW_M, Slide, Slider,
+    Stroke, contact_low_m, hand_clear, max_gap_m, plan_stroke, push_pose, spans_face, track,
 )
 from rexarm_sim.control.state_machine import State
 from rexarm_sim.errors import PlanningError
 from rexarm_sim.perception.detect import Detection
+from rexarm_sim.planning.pick_place import HOME_Q
 from rexarm_sim.rehearsal.block_mover import BlockMover, remaining_path
 from rexarm_sim.rehearsal.rules import columns
 from rexarm_sim.rehearsal.run import rehearse
@@ -46,8 +47,8 @@ def test_the_stack_is_slid_intact_and_unlifted_round_the_first_corner():
     """The stack of three: pushed at its bottom two blocks, past the middle of the first side
     (where the arm meets its elbow limit), it reaches the first corner as one upright column,
     never lifted or turned, its top followed by the camera without a gap. (Run for the first
-    130 s only, by when it is ~60 mm down the second side: the whole square does not yet
-    succeed, see control/slide.py's known limit.)"""
+    130 s only, by when it is past the middle of the second side: the whole square does not
+    succeed on every seed, see control/slide.py's known limit.)"""
     spec = load_task(ROOT / "tasks" / "block_mover_stack.toml").with_time_limit(130.0)
     start = spec.start(0)
     r = rehearse(spec, 0)
@@ -137,3 +138,16 @@ def test_only_a_board_across_the_whole_face_spans_it_and_a_raised_one_touches_it
 def test_a_slide_needs_a_path():
     with pytest.raises(PlanningError, match="at least two points"):
         Slider(None, Slide(_det("blue", -0.2, 0.2), ((-0.2, 0.2),)), lambda: [])
+
+
+def test_past_the_last_corner_a_wide_entry_gap_is_reached_only_from_inside_it():
+    """The last side's first stroke, the stack at the third corner (pushed -x): from where the
+    side before used to end (204 mm out) no entry clears its lower blocks' drift (~9 mm towards
+    the pusher) by 12 mm or more; 8 mm inside the corner (CORNER_INSET_M) one does, and the
+    cage comes down with its leading board clear of the block's leading face."""
+    top, end = 3 * BLOCK_SIZE_M, np.array([-0.2, -0.187])
+    assert plan_stroke(np.array([0.204, -0.187]), end, top, HOME_Q, gaps=CORNER_ENTRY_GAPS_M) is None
+    st = plan_stroke(np.array([0.204 - CORNER_INSET_M, -0.187]), end, top, HOME_Q, gaps=CORNER_ENTRY_GAPS_M)
+    assert st is not None and st.gap_m >= 0.012 and st.end_xy[0] < 0.15
+    lead_clear_m = 0.030 + 0.026 - BLOCK_SIZE_M - st.gap_m  # the open cage's inner faces, rexarm.xml
+    assert st.pusher.name != "cage" or lead_clear_m >= CAGE_LEAD_CLEAR_M - 1e-9

@@ -33,15 +33,19 @@ slide off the bottom one); and the column is steered up to BOW_M outwards mid-si
 stroke planned along that steering. Dragged in towards the base by a board that covers only
 the base side of its face, the column turns (the off-centre push turns it the same way):
 only a board that spans the face (spans_face) steers it in; the others leave it where it
-drifts.
+drifts. Its lower blocks (the ones pushed) creep ahead of its top by ~0.2 mm a step (on each
+push the column tips forward ~0.3 deg and the top slips back on the middle block) and are
+dragged outwards by the bow: by the end of a side they stand up to ~9 mm outwards of the top,
+which is towards the next side's pusher. So every side but the last ends CORNER_INSET_M
+inside its corner, from where the next side's first stroke (the cage at the far corner)
+reaches an entry gap of CORNER_ENTRY_GAPS_M, clear of the lower blocks, where a 4 mm one
+would sweep them off the column as it moves in sideways.
 
-Known limit: a stack does not yet get round the square (rehearsed over 20 seeds: none does;
-15 reach two corners, 5 one, in 3 of those the stack comes apart). Its lower blocks drift up to ~10 mm ahead of and outwards of its
-top over the first two sides, and the camera sees only the top: at the third corner, where
-the arm reaches only a first stroke that comes down 4 mm off the face and moves in sideways,
-that board lands on the lower blocks' face and sweeps the stack sideways, out of the
-tracker's reach. It would also run out of time: a side takes 70-100 s (each stroke's exit,
-transit over the column and entry ~10 s), two ~210 s of the event's 240 s.
+Known limit: the drift itself is not removed (a board turned 2 deg, its foot ahead, a push
+line descending 1.5-3 mm, and a board kept on the face through the look each left it as it
+was or worse), only allowed for. Over seeds 0-9 9 stacks get round the square, in 192-202 s
+of the event's 240 s; in seed 4 a lower block is swept off the column on the last side
+(~70 mm along it, at 174 s) by an entry whose board moves in sideways 4 mm off the top's face.
 """
 
 from __future__ import annotations
@@ -107,6 +111,11 @@ TALL_ENTRY_GAPS_M = (0.016, 0.012, 0.010, 0.008, GAP_M)
 #: corner [m]: its lower blocks drift up to ~9 mm outwards of its top over a side (_bow), and
 #: outwards of the side before is towards the next side's pusher.
 CORNER_ENTRY_GAPS_M = (0.016, 0.012)
+#: ... and, from the second corner on, where a stroke can, a tall column's entry that moves in
+#: sideways comes down at least this far off the face [m]: its board sweeps along the face's
+#: plane, and the lower blocks, by then standing up to ~9 mm behind the top (dragged outwards
+#: over the side before), would be swept sideways off the column.
+SWEEP_GAP_M = 0.008
 #: The tool comes down to a stroke, and rises after it, from at least this high above its
 #: push height [m], and from high enough that the tcp is COLUMN_CLEAR_M above the column's top
 #: (the tilted boards reach 28 mm below the tcp): the transit between strokes then passes over
@@ -377,7 +386,8 @@ def _walk(q: np.ndarray, T_to: np.ndarray, step_m: float = 0.01, margin: bool = 
     return q
 
 
-def _entries(st: Stroke, start_xy: np.ndarray, top_m: float, q_from: np.ndarray, gaps: Sequence[float] | None = None):
+def _entries(st: Stroke, start_xy: np.ndarray, top_m: float, q_from: np.ndarray, gaps: Sequence[float] | None = None,
+             sweep_gap_m: float = 0.0):
     """(offset, up, gap, q at the top of the entry, q at its foot) of each way the tool can come
     down to push the block at start_xy, best first: from the transit's end (up over the push
     height, side further towards the base; highest first, straight down before sideways, a
@@ -396,6 +406,8 @@ def _entries(st: Stroke, start_xy: np.ndarray, top_m: float, q_from: np.ndarray,
             for gap in gaps or (TALL_ENTRY_GAPS_M if top_m >= PEEK_BELOW_M else ENTRY_GAPS_M):
                 if st.pusher.name == "cage" and gap > _CAGE_MAX_GAP_M + 1e-9:
                     continue  # its leading board would come down on the block's leading edge
+                if off[0] > 0.0 and gap < sweep_gap_m - 1e-9:
+                    continue
                 foot = start_xy - gap * st.d
                 if not all(hand_clear(sto.approach(foot, h), start_xy, top_m) for h in np.linspace(0.0, up, 5)):
                     continue
@@ -454,7 +466,7 @@ def contact_low_m(st: Stroke, xy: np.ndarray) -> float:
 
 def plan_stroke(start_xy: np.ndarray, end_xy: np.ndarray, top_m: float, q_from: np.ndarray,
                 sample_m: float = 0.01, outwards: Callable[[float], float] | None = None,
-                gaps: Sequence[float] | None = None) -> Stroke | None:
+                gaps: Sequence[float] | None = None, sweep_gap_m: float = 0.0) -> Stroke | None:
     """The stroke that pushes the block from start_xy furthest towards end_xy on one IK branch
     (the arm facing the block: reaching over its back the wrist servos sag several degrees;
     a tall column may also be pushed so, see _entries):
@@ -464,7 +476,8 @@ def plan_stroke(start_xy: np.ndarray, end_xy: np.ndarray, top_m: float, q_from: 
     all. top_m: the column's height; q_from: where the transit to the stroke starts;
     outwards(s): how far the block is steered off the line from start_xy to end_xy, away
     from the base, when it is s along it [m] (default: not at all; the push stays along it);
-    gaps: the entry gaps off the face to try (default: _entries')."""
+    gaps: the entry gaps off the face to try (default: _entries'); sweep_gap_m: the least gap
+    of an entry that moves in sideways."""
     span = float(np.linalg.norm(end_xy - start_xy))
     d = (end_xy - start_xy) / span
     lean = _lean((start_xy + end_xy) / 2, d)
@@ -498,7 +511,7 @@ def plan_stroke(start_xy: np.ndarray, end_xy: np.ndarray, top_m: float, q_from: 
                     if last < 1 or (tall and contact_low_m(st, start_xy) > TALL_CONTACT_BELOW_M) or not _could_push(
                             st, start_xy, along(1, out), top_m):
                         continue
-                    for tries, (off, up, gap, q_top, q) in enumerate(_entries(st, start_xy, top_m, q_from, gaps), 1):
+                    for tries, (off, up, gap, q_top, q) in enumerate(_entries(st, start_xy, top_m, q_from, gaps, sweep_gap_m), 1):
                         sto = replace(st, off_m=off)
                         k = -1
                         while q is not None and k < last:
@@ -616,10 +629,14 @@ class Slider:
         st, rise = None, None
         for lift in (0.0,) + RISES_M:  # from where the last stroke left the tool, else from above it
             q_from = q if not lift else _walk(q, _raised(fk(q), lift))
-            for gaps in ([CORNER_ENTRY_GAPS_M] if corner else []) + [None]:  # a wide gap past a corner if any
+            # a wide gap past a corner, and from the second corner on a tall column's sideways
+            # entries at least SWEEP_GAP_M off its face, if any
+            swept = self._tall and self._side >= 2
+            for gaps, sweep in ([(CORNER_ENTRY_GAPS_M, 0.0)] if corner else []) + (
+                    [(None, SWEEP_GAP_M)] if swept else []) + [(None, 0.0)]:
                 if q_from is not None and st is None:
                     st = plan_stroke(self.xy, self.xy + float((b - self.xy) @ d) * d, top, q_from,
-                                     outwards=outwards if self._tall else None, gaps=gaps)
+                                     outwards=outwards if self._tall else None, gaps=gaps, sweep_gap_m=sweep)
                     rise = lift
             if st is not None:
                 break
