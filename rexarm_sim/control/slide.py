@@ -44,8 +44,9 @@ would sweep them off the column as it moves in sideways.
 Known limit: the drift itself is not removed (a board turned 2 deg, its foot ahead, a push
 line descending 1.5-3 mm, and a board kept on the face through the look each left it as it
 was or worse), only allowed for. Over seeds 0-9 9 stacks get round the square, in 192-202 s
-of the event's 240 s; in seed 4 a lower block is swept off the column on the last side
-(~70 mm along it, at 174 s) by an entry whose board moves in sideways 4 mm off the top's face.
+of the event's 240 s; in seed 4 the column falls outwards half-way along the last side (x 38
+to -7 mm, at 157-165 s) during a heel stroke at 40 deg tilt whose board covers only the base
+side of the face (not traced further).
 """
 
 from __future__ import annotations
