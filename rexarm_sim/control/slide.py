@@ -33,15 +33,20 @@ slide off the bottom one); and the column is steered up to BOW_M outwards mid-si
 stroke planned along that steering. Dragged in towards the base by a board that covers only
 the base side of its face, the column turns (the off-centre push turns it the same way):
 only a board that spans the face (spans_face) steers it in; the others leave it where it
-drifts.
+drifts. Its lower blocks (the ones pushed) creep ahead of its top by ~0.2 mm a step (on each
+push the column tips forward ~0.3 deg and the top slips back on the middle block) and are
+dragged outwards by the bow: by the end of a side they stand up to ~9 mm outwards of the top,
+which is towards the next side's pusher. So every side but the last ends CORNER_INSET_M
+inside its corner, from where the next side's first stroke (the cage at the far corner)
+reaches an entry gap of CORNER_ENTRY_GAPS_M, clear of the lower blocks, where a 4 mm one
+would sweep them off the column as it moves in sideways.
 
-Known limit: a stack does not yet get round the square (rehearsed over 20 seeds: none does;
-15 reach two corners, 5 one, in 3 of those the stack comes apart). Its lower blocks drift up to ~10 mm ahead of and outwards of its
-top over the first two sides, and the camera sees only the top: at the third corner, where
-the arm reaches only a first stroke that comes down 4 mm off the face and moves in sideways,
-that board lands on the lower blocks' face and sweeps the stack sideways, out of the
-tracker's reach. It would also run out of time: a side takes 70-100 s (each stroke's exit,
-transit over the column and entry ~10 s), two ~210 s of the event's 240 s.
+Known limit: the drift itself is not removed (a board turned 2 deg, its foot ahead, a push
+line descending 1.5-3 mm, and a board kept on the face through the look each left it as it
+was or worse), only allowed for. Over seeds 0-9 9 stacks get round the square, in 192-202 s
+of the event's 240 s; in seed 4 the column falls outwards half-way along the last side (x 38
+to -7 mm, at 157-165 s) during a heel stroke at 40 deg tilt whose board covers only the base
+side of the face (not traced further).
 """
 
 from __future__ import annotations
@@ -107,6 +112,15 @@ ENTRY_GAPS_M = (0.012, 0.008, GAP_M)
 #: ... and off a tall column's, whose lower blocks may stand a few mm off its top's line (the
 #: camera sees only the top) [m].
 TALL_ENTRY_GAPS_M = (0.016, 0.012, 0.010, 0.008, GAP_M)
+#: ... and, where the first stroke of a side can, off a tall column that has just turned a
+#: corner [m]: its lower blocks drift up to ~9 mm outwards of its top over a side (_bow), and
+#: outwards of the side before is towards the next side's pusher.
+CORNER_ENTRY_GAPS_M = (0.016, 0.012)
+#: ... and, from the second corner on, where a stroke can, a tall column's entry that moves in
+#: sideways comes down at least this far off the face [m]: its board sweeps along the face's
+#: plane, and the lower blocks, by then standing up to ~9 mm behind the top (dragged outwards
+#: over the side before), would be swept sideways off the column.
+SWEEP_GAP_M = 0.008
 #: The tool comes down to a stroke, and rises after it, from at least this high above its
 #: push height [m], and from high enough that the tcp is COLUMN_CLEAR_M above the column's top
 #: (the tilted boards reach 28 mm below the tcp): the transit between strokes then passes over
@@ -117,6 +131,9 @@ COLUMN_CLEAR_M = 0.045
 #: Where straight down from over the column is out of reach, the tool comes down this much
 #: further towards the base, beside the column, and moves in sideways [m].
 SIDES_M = (0.0, 0.03, 0.045, 0.06)
+#: Where no stroke's transit starts clear of the column from where the last one left the tool
+#: (its exit, beside the column), the tool first rises by the first of these that has one [m].
+RISES_M = (0.04, 0.07)
 #: Near the base, where rising or moving towards it folds the elbow past its limit, the heel
 #: comes down this far behind the block (its hand then clears the column) and moves in [m].
 BACKS_M = (0.04,)
@@ -135,6 +152,10 @@ BOW_M = 0.024
 BOW_RAMP_M = 0.12
 BOW_END_M = 0.06
 BOW_SLACK_M = 0.003
+#: ... and every side but the last is steered this far inwards of its end corner (the corner
+#: counts within 20 mm) [m]: the next side's first stroke, the cage at the far corner, then
+#: reaches a wide entry gap.
+CORNER_INSET_M = 0.008
 #: A board on the base side of a tall column's face does not steer it in (it would turn it);
 #: a stroke with one ends where the column would be LAG_M further out than its way [m].
 LAG_M = 0.008
@@ -145,18 +166,28 @@ STEER = 0.4
 TRACK_RADIUS_M = 0.030
 #: Peak joint speed of the transits between strokes [rad/s]: half the pick-and-place one, so
 #: the arm tracks the path checked clear of the column.
-TRANSIT_RAD_S = 1.5
+TRANSIT_RAD_S = 2.5
 #: Speed of the moves into and out of a stroke, and down to it [m/s].
 ENTER_M_S = 0.10
-DOWN_M_S = 0.05
+DOWN_M_S = 0.08
+#: ... and of the rises and descents well above the board [m/s].
+RISE_M_S = 0.20
+#: A line at one of these speeds that would turn a joint too far between two samples goes at
+#: the slower one instead [m/s].
+_SLOWER_M_S = {RISE_M_S: ENTER_M_S, DOWN_M_S: 0.05}
 #: How many looks in a row may miss the block before the slide gives up.
 MAX_MISSES = 2
 #: Board half-thickness and the card pad on the +x board (rexarm.xml): the boards' inner
 #: faces of the open gripper are at -30 mm and +26 mm along the tcp x axis, the outer faces
 #: at -34 and +34 mm.
 _OPEN_INNER_MINUS_M = 0.030
+_OPEN_INNER_PLUS_M = 0.026
+#: The cage's leading board comes down at least this far ahead of the block's leading face [m]:
+#: a stack's upper blocks may stand a few mm ahead of its bottom one.
+CAGE_LEAD_CLEAR_M = 0.006
 _OUTER_PLUS_M = 0.034
 _H = BLOCK_SIZE_M / 2
+_CAGE_MAX_GAP_M = _OPEN_INNER_MINUS_M + _OPEN_INNER_PLUS_M - BLOCK_SIZE_M - CAGE_LEAD_CLEAR_M
 
 
 @dataclass(frozen=True)
@@ -338,6 +369,13 @@ def transit(q_a: np.ndarray, q_b: np.ndarray, column_xy: np.ndarray, top_m: floa
     return None
 
 
+def _raised(T: np.ndarray, up_m: float) -> np.ndarray:
+    """Pose T moved up_m straight up."""
+    T = T.copy()
+    T[2, 3] += up_m
+    return T
+
+
 def _walk(q: np.ndarray, T_to: np.ndarray, step_m: float = 0.01, margin: bool = True) -> np.ndarray | None:
     """The configuration at T_to reached from q along a straight tcp line (same orientation)
     on one IK branch, checked every step_m; None when some point of it is not."""
@@ -353,7 +391,8 @@ def _walk(q: np.ndarray, T_to: np.ndarray, step_m: float = 0.01, margin: bool = 
     return q
 
 
-def _entries(st: Stroke, start_xy: np.ndarray, top_m: float, q_from: np.ndarray):
+def _entries(st: Stroke, start_xy: np.ndarray, top_m: float, q_from: np.ndarray, gaps: Sequence[float] | None = None,
+             sweep_gap_m: float = 0.0):
     """(offset, up, gap, q at the top of the entry, q at its foot) of each way the tool can come
     down to push the block at start_xy, best first: from the transit's end (up over the push
     height, side further towards the base; highest first, straight down before sideways, a
@@ -369,7 +408,11 @@ def _entries(st: Stroke, start_xy: np.ndarray, top_m: float, q_from: np.ndarray)
     for up in ups:
         for off in offs:
             sto = replace(st, off_m=off)
-            for gap in TALL_ENTRY_GAPS_M if top_m >= PEEK_BELOW_M else ENTRY_GAPS_M:
+            for gap in gaps or (TALL_ENTRY_GAPS_M if top_m >= PEEK_BELOW_M else ENTRY_GAPS_M):
+                if st.pusher.name == "cage" and gap > _CAGE_MAX_GAP_M + 1e-9:
+                    continue  # its leading board would come down on the block's leading edge
+                if off[0] > 0.0 and gap < sweep_gap_m - 1e-9:
+                    continue
                 foot = start_xy - gap * st.d
                 if not all(hand_clear(sto.approach(foot, h), start_xy, top_m) for h in np.linspace(0.0, up, 5)):
                     continue
@@ -427,7 +470,8 @@ def contact_low_m(st: Stroke, xy: np.ndarray) -> float:
 
 
 def plan_stroke(start_xy: np.ndarray, end_xy: np.ndarray, top_m: float, q_from: np.ndarray,
-                sample_m: float = 0.01, outwards: Callable[[float], float] | None = None) -> Stroke | None:
+                sample_m: float = 0.01, outwards: Callable[[float], float] | None = None,
+                gaps: Sequence[float] | None = None, sweep_gap_m: float = 0.0) -> Stroke | None:
     """The stroke that pushes the block from start_xy furthest towards end_xy on one IK branch
     (the arm facing the block: reaching over its back the wrist servos sag several degrees;
     a tall column may also be pushed so, see _entries):
@@ -436,7 +480,9 @@ def plan_stroke(start_xy: np.ndarray, end_xy: np.ndarray, top_m: float, q_from: 
     the links clear of the board, the hand clear of the column. None when none moves it at
     all. top_m: the column's height; q_from: where the transit to the stroke starts;
     outwards(s): how far the block is steered off the line from start_xy to end_xy, away
-    from the base, when it is s along it [m] (default: not at all; the push stays along it)."""
+    from the base, when it is s along it [m] (default: not at all; the push stays along it);
+    gaps: the entry gaps off the face to try (default: _entries'); sweep_gap_m: the least gap
+    of an entry that moves in sideways."""
     span = float(np.linalg.norm(end_xy - start_xy))
     d = (end_xy - start_xy) / span
     lean = _lean((start_xy + end_xy) / 2, d)
@@ -470,7 +516,7 @@ def plan_stroke(start_xy: np.ndarray, end_xy: np.ndarray, top_m: float, q_from: 
                     if last < 1 or (tall and contact_low_m(st, start_xy) > TALL_CONTACT_BELOW_M) or not _could_push(
                             st, start_xy, along(1, out), top_m):
                         continue
-                    for tries, (off, up, gap, q_top, q) in enumerate(_entries(st, start_xy, top_m, q_from), 1):
+                    for tries, (off, up, gap, q_top, q) in enumerate(_entries(st, start_xy, top_m, q_from, gaps, sweep_gap_m), 1):
                         sto = replace(st, off_m=off)
                         k = -1
                         while q is not None and k < last:
@@ -537,6 +583,7 @@ class Slider:
         self.xy = np.asarray(action.block.xyz_m[:2], dtype=float).copy()
         self._tall = float(action.block.xyz_m[2]) >= PEEK_BELOW_M
         self.samples: list[np.ndarray] = []
+        self._entered = -1  # the side of the last stroke entered
 
     def engage(self, q_cmd: np.ndarray) -> np.ndarray:
         """Bring the first stroke's pusher against the block (no grip, nothing lifted); returns
@@ -583,8 +630,21 @@ class Slider:
         def outwards(u: float) -> float:  # where _push steers the block, at most STEER per step
             return -sign * float(np.clip(self._off(s0 + u, o0), -STEER * u, STEER * u))
 
-        st = plan_stroke(self.xy, self.xy + float((b - self.xy) @ d) * d, top, q,
-                         outwards=outwards if self._tall else None)
+        corner, self._entered = self._tall and self._entered != self._side, self._side
+        st, rise = None, None
+        for lift in (0.0,) + RISES_M:  # from where the last stroke left the tool, else from above it
+            q_from = q if not lift else _walk(q, _raised(fk(q), lift))
+            # a wide gap past a corner, and from the second corner on a tall column's sideways
+            # entries at least SWEEP_GAP_M off its face, if any
+            swept = self._tall and self._side >= 2
+            for gaps, sweep in ([(CORNER_ENTRY_GAPS_M, 0.0)] if corner else []) + (
+                    [(None, SWEEP_GAP_M)] if swept else []) + [(None, 0.0)]:
+                if q_from is not None and st is None:
+                    st = plan_stroke(self.xy, self.xy + float((b - self.xy) @ d) * d, top, q_from,
+                                     outwards=outwards if self._tall else None, gaps=gaps, sweep_gap_m=sweep)
+                    rise = lift
+            if st is not None:
+                break
         if st is None:
             tilts = [math.degrees(t) for t in PUSHERS["cage"].tilts_rad + (_TALL_TILTS_RAD if self._tall else ())]
             raise PlanningError(
@@ -592,14 +652,16 @@ class Slider:
                 f"towards ({b[0] * 1e3:.0f}, {b[1] * 1e3:.0f}) mm (tried the cage and the heel, "
                 f"tilts {min(tilts):.0f}-{max(tilts):.0f} deg)")
         self._stroke = st
+        if rise:
+            q = self._line(q, _raised(fk(q), rise), RISE_M_S)
         foot = self.xy - st.gap_m * d
         for q_next in transit(q, st.q_entry, self.xy, top):  # plan_stroke checked it exists
             follow(self.arm, plan_segment(q, q_next, TRANSIT_RAD_S), abort=self.abort)
             q = q_next
         self._bias = np.zeros(6)
         self._hold(q)  # settle, and measure the sag, before coming down beside the block
-        if self._tall and st.up_m > ABOVE_M:  # down to ABOVE_M over the column's foot at ENTER_M_S
-            q = self._line(q, st.approach(foot, ABOVE_M), ENTER_M_S)
+        if self._tall and st.up_m > ABOVE_M:  # down to ABOVE_M over the column's foot
+            q = self._line(q, st.approach(foot, ABOVE_M), RISE_M_S)
         if st.off_m != (0.0, 0.0):
             q = self._line(q, st.approach(foot, 0.0), DOWN_M_S)
             self._hold(q)
@@ -669,7 +731,7 @@ class Slider:
         way, reversed), as (pose, speed)."""
         st = self._stroke
         side = [(st.approach(at, 0.0), ENTER_M_S)] if st.off_m != (0.0, 0.0) else []
-        return side + [(st.approach(at, st.up_m), ENTER_M_S)]
+        return side + [(st.approach(at, st.up_m), RISE_M_S)]
 
     def _lines_ok(self, q: np.ndarray, lines: list[tuple[np.ndarray, float]]) -> bool:
         """Could straight lines from q's pose through these (pose, speed) each keep to one IK branch?"""
@@ -682,11 +744,15 @@ class Slider:
 
     def _bow(self, s: float) -> float:
         """How far outwards of the side's line a tall column is steered s along the side [m]:
-        near the base the arm cannot push it beside its hand."""
+        near the base the arm cannot push it beside its hand (and near the end of a side but
+        the last, CORNER_INSET_M inwards)."""
         if not self._tall:
             return 0.0
         a, b = (np.asarray(p, dtype=float) for p in self.action.path_m[self._side : self._side + 2])
-        return BOW_M * float(np.clip((min(s, float(np.linalg.norm(b - a)) - s) - BOW_END_M) / BOW_RAMP_M, 0.0, 1.0))
+        length = float(np.linalg.norm(b - a))
+        ramp = float(np.clip((min(s, length - s) - BOW_END_M) / BOW_RAMP_M, 0.0, 1.0))
+        inset = CORNER_INSET_M if self._side + 2 < len(self.action.path_m) and s > length / 2 else 0.0
+        return BOW_M * ramp - inset * (1.0 - ramp)
 
     def _off(self, s: float, o: float) -> float:
         """How far outwards of where it is steered a block o off its side's line, s along it, is
@@ -714,6 +780,8 @@ class Slider:
         try:
             traj = plan_line(fk(q), T_to, q, v_m_s, _ik_near)
         except UnreachableError as e:
+            if v_m_s in _SLOWER_M_S:  # fewer samples than a joint can turn between: slower
+                return Slider._plan_line(q, T_to, _SLOWER_M_S[v_m_s])
             return None, f"a slide line leaves the workspace: {e}"
         if len(traj) > 1 and np.max(np.abs(np.diff(traj.q_rad, axis=0))) > _BRANCH_JUMP_RAD:
             return None, (f"a slide line to ({T_to[0, 3] * 1e3:.0f}, {T_to[1, 3] * 1e3:.0f}) mm would flip the "
