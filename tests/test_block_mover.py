@@ -43,21 +43,22 @@ def test_one_block_is_slid_round_the_square_for_full_points():
     assert states[-1] is State.DONE and State.PICK in states and State.VERIFY in states
 
 
-def test_the_stack_is_slid_intact_and_unlifted_round_the_first_corner():
-    """The stack of three: pushed at its bottom two blocks, past the middle of the first side
-    (where the arm meets its elbow limit), it reaches the first corner as one upright column,
-    never lifted or turned, its top followed by the camera without a gap. (Run for the first
-    130 s only, by when it is past the middle of the second side: the whole square does not
-    succeed on every seed, see control/slide.py's known limit.)"""
-    spec = load_task(ROOT / "tasks" / "block_mover_stack.toml").with_time_limit(130.0)
+def test_the_stack_is_slid_intact_and_unlifted_round_the_square_for_full_points():
+    """The stack of three: pushed at its bottom two blocks, past the middle of each side (where
+    the arm meets its elbow limit) and round every corner, it ends on the last corner as one
+    upright column in its order, never lifted or turned, its top followed by the camera
+    without a gap; both scorers give full points."""
+    spec = load_task(ROOT / "tasks" / "block_mover_stack.toml")
     start = spec.start(0)
     r = rehearse(spec, 0)
+    assert r.score.success and r.score.score == spec.max_score, r.as_dict()
+    assert r.camera_score.score == spec.max_score, r.as_dict()
     cols = columns(scene_from_twin(start, r.episode.twin))
     assert len(cols) == 1 and len(cols[0]) == 3 and all(b.upright for b in cols[0]), r.as_dict()
     assert [b.colour for b in cols[0]] == ["red", "green", "blue"]
+    assert np.hypot(*(cols[0][0].xy_m - SQUARE[-1])) < 0.02  # on the last corner (ground truth)
     assert r.episode.log.picked == []
     assert max_gap_m(r.episode.log.slid_path_m) < 0.04
-    assert r.score.breakdown["corners"] == 20 and r.score.breakdown["upright"] == 20, r.as_dict()
 
 
 def test_track_takes_the_moved_columns_top_near_where_it_should_be():
