@@ -98,7 +98,10 @@ ARRIVE_M = 0.004
 #: tool reaches no further and its last small steps (lagging the line) move it little.
 SHORT_ARRIVE_M = 0.007
 #: ... or after MAX_STALLS steps in a row moved it less than MIN_PROGRESS_M; a step pushes at
-#: least MIN_STEP_M (less is lost in the tool's lag) [m].
+#: least MIN_STEP_M (less is lost in the tool's lag) [m]. A stroke that moves the block less
+#: than that fails the slide, unless the block already stands within CORNER_NEAR_M of a corner
+#: on the way (the corner counts within 20 mm): the next side goes on from there.
+CORNER_NEAR_M = 0.017
 MAX_STALLS = 2
 MIN_PROGRESS_M = 0.0015
 MIN_STEP_M = 0.008
@@ -121,6 +124,11 @@ CORNER_ENTRY_GAPS_M = (0.016, 0.012)
 #: plane, and the lower blocks, by then standing up to ~9 mm behind the top (dragged outwards
 #: over the side before), would be swept sideways off the column.
 SWEEP_GAP_M = 0.008
+#: ... and every stroke of a tall column's side from the second corner on tries these first,
+#: straight down included [m]: the lower blocks still stand a few mm behind the top after the
+#: first stroke (4 mm in one rehearsal, where a board coming down 4 mm off the top's face landed
+#: on the bottom block's edge and the column fell).
+SWEPT_SIDE_GAPS_M = (0.016, 0.012, 0.010, 0.008)
 #: The tool comes down to a stroke, and rises after it, from at least this high above its
 #: push height [m], and from high enough that the tcp is COLUMN_CLEAR_M above the column's top
 #: (the tilted boards reach 28 mm below the tcp): the transit between strokes then passes over
@@ -584,6 +592,7 @@ class Slider:
         self._tall = float(action.block.xyz_m[2]) >= PEEK_BELOW_M
         self.samples: list[np.ndarray] = []
         self._entered = -1  # the side of the last stroke entered
+        self._stuck = False  # the last stroke moved the block no further, on a corner on the way
 
     def engage(self, q_cmd: np.ndarray) -> np.ndarray:
         """Bring the first stroke's pusher against the block (no grip, nothing lifted); returns
@@ -612,6 +621,9 @@ class Slider:
         return b - cut * (b - a) / np.linalg.norm(b - a)
 
     def _side_done(self) -> bool:
+        if self._stuck:
+            self._stuck = False
+            return True
         arrive = TALL_ARRIVE_M if self._tall and self._side + 2 < len(self.action.path_m) else ARRIVE_M
         return float((self._side_end(self._side) - self.xy) @ self._stroke.d) <= arrive
 
@@ -634,11 +646,11 @@ class Slider:
         st, rise = None, None
         for lift in (0.0,) + RISES_M:  # from where the last stroke left the tool, else from above it
             q_from = q if not lift else _walk(q, _raised(fk(q), lift))
-            # a wide gap past a corner, and from the second corner on a tall column's sideways
-            # entries at least SWEEP_GAP_M off its face, if any
+            # a wide gap past a corner, and from the second corner on a tall column's wide gaps
+            # first, its sideways entries at least SWEEP_GAP_M off its face, if any
             swept = self._tall and self._side >= 2
             for gaps, sweep in ([(CORNER_ENTRY_GAPS_M, 0.0)] if corner else []) + (
-                    [(None, SWEEP_GAP_M)] if swept else []) + [(None, 0.0)]:
+                    [(SWEPT_SIDE_GAPS_M, SWEEP_GAP_M), (None, SWEEP_GAP_M)] if swept else []) + [(None, 0.0)]:
                 if q_from is not None and st is None:
                     st = plan_stroke(self.xy, self.xy + float((b - self.xy) @ d) * d, top, q_from,
                                      outwards=outwards if self._tall else None, gaps=gaps, sweep_gap_m=sweep)
@@ -719,8 +731,12 @@ class Slider:
                     raise PlanningError(f"lost sight of the {self.action.block.colour} block while sliding it "
                                         f"(last seen at ({self.xy[0] * 1e3:.0f}, {self.xy[1] * 1e3:.0f}) mm)")
         if float((self.xy - start) @ st.d) < MIN_PROGRESS_M:
-            raise PlanningError(f"the {self.action.block.colour} block does not move when pushed at "
-                                f"({self.xy[0] * 1e3:.0f}, {self.xy[1] * 1e3:.0f}) mm")
+            corner = np.asarray(self.action.path_m[self._side + 1], dtype=float)
+            if self._side + 2 < len(self.action.path_m) and float(np.hypot(*(self.xy - corner))) <= CORNER_NEAR_M:
+                self._stuck = True  # it stands on the corner already: the next side goes on from here
+            else:
+                raise PlanningError(f"the {self.action.block.colour} block does not move when pushed at "
+                                    f"({self.xy[0] * 1e3:.0f}, {self.xy[1] * 1e3:.0f}) mm")
         q = self._line(q, st.pose(at), ENTER_M_S)  # back from a look aside
         for T, v in self._way_out(at):
             q = self._line(q, T, v)
