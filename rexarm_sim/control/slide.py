@@ -54,6 +54,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
+from functools import lru_cache
 from itertools import product
 
 import numpy as np
@@ -280,7 +281,9 @@ def push_pose(block_xy: np.ndarray, d: np.ndarray, pusher: Pusher, tilt_rad: flo
     n = _lean(np.asarray(block_xy), d) if lean is None else lean
     z = math.sin(tilt_rad) * n - math.cos(tilt_rad) * np.array([0.0, 0.0, 1.0])
     T = np.eye(4)
-    T[:3, 0], T[:3, 1], T[:3, 2] = d3, np.cross(z, d3), z
+    # y = z x d3, written out (d3 is horizontal): np.cross costs more than the rest of this
+    # pose, which stroke planning builds ~10^5 times a slide
+    T[:3, 0], T[:3, 1], T[:3, 2] = d3, [-z[2] * d3[1], z[2] * d3[0], z[0] * d3[1] - z[1] * d3[0]], z
     T[:3, 3] = np.r_[block_xy, 0.0] + pusher.tcp_ahead_m * d3 - lateral_m * n + [0.0, 0.0, push_height_m(tilt_rad)]
     return T
 
@@ -292,7 +295,15 @@ _BRANCH_JUMP_RAD = math.radians(25.0)
 
 def _solve(T: np.ndarray, q_ref: np.ndarray, same_branch: bool = True, margin: bool = True) -> np.ndarray | None:
     """IK nearest q_ref (on its branch, when same_branch), reachable (with the planner's margin
-    for sag, when margin: a pose held still, its sag measured, needs none), links clear."""
+    for sag, when margin: a pose held still, its sag measured, needs none), links clear. (Read
+    only: a stroke's planning asks for the same poses again in each pass over its entries.)"""
+    T, q_ref = np.asarray(T, dtype=float), np.asarray(q_ref, dtype=float)
+    return _solve_cached(T.tobytes(), q_ref.tobytes(), same_branch, margin)
+
+
+@lru_cache(maxsize=65536)
+def _solve_cached(T_b: bytes, q_ref_b: bytes, same_branch: bool, margin: bool) -> np.ndarray | None:
+    T, q_ref = np.frombuffer(T_b).reshape(4, 4), np.frombuffer(q_ref_b)
     if margin and _near_full_stretch(T):
         return None
     try:
@@ -301,7 +312,10 @@ def _solve(T: np.ndarray, q_ref: np.ndarray, same_branch: bool = True, margin: b
         return None
     if same_branch and np.max(np.abs(wrap_angle(q - q_ref))) > _BRANCH_JUMP_RAD:
         return None
-    return q if _links_clear(q) else None
+    if not _links_clear(q):
+        return None
+    q.flags.writeable = False
+    return q
 
 
 @dataclass(frozen=True)
@@ -367,12 +381,20 @@ def _upright(q: np.ndarray) -> np.ndarray:
     return np.r_[q[0], 0.0, 0.0, q[3:]]
 
 
+@lru_cache(maxsize=8192)
+def _leg_clear(q_a: bytes, q_b: bytes, column_xy: bytes, top_m: float) -> bool:
+    """transit_clear on arrays passed as bytes: planning a stroke checks the same legs out of
+    one configuration (to home, up out of it) for every entry it tries."""
+    return transit_clear(np.frombuffer(q_a), np.frombuffer(q_b), np.frombuffer(column_xy), top_m)
+
+
 def transit(q_a: np.ndarray, q_b: np.ndarray, column_xy: np.ndarray, top_m: float) -> list[np.ndarray] | None:
     """Configurations of a transit clear of the column: direct, else via home, else up out of
     q_a (shoulder and elbow straight), home, and down into q_b the same way; None if none."""
+    col = np.asarray(column_xy, dtype=float).tobytes()
     for via in ([], [HOME_Q.copy()], [_upright(q_a), HOME_Q.copy(), _upright(q_b)]):
-        way = [q_a] + via + [q_b]
-        if all(transit_clear(u, v, column_xy, top_m) for u, v in zip(way, way[1:])):
+        way = [np.asarray(q, dtype=float) for q in [q_a] + via + [q_b]]
+        if all(_leg_clear(u.tobytes(), v.tobytes(), col, float(top_m)) for u, v in zip(way, way[1:])):
             return way[1:]
     return None
 
