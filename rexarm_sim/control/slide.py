@@ -41,12 +41,14 @@ inside its corner, from where the next side's first stroke (the cage at the far 
 reaches an entry gap of CORNER_ENTRY_GAPS_M, clear of the lower blocks, where a 4 mm one
 would sweep them off the column as it moves in sideways.
 
-Known limit: the drift itself is not removed (a board turned 2 deg, its foot ahead, a push
-line descending 1.5-3 mm, and a board kept on the face through the look each left it as it
-was or worse), only allowed for. Over seeds 0-9 9 stacks get round the square, in 192-202 s
-of the event's 240 s; in seed 4 the column falls outwards half-way along the last side (x 38
-to -7 mm, at 157-165 s) during a heel stroke at 40 deg tilt whose board covers only the base
-side of the face (not traced further).
+Known limit: the drift itself is not removed, only allowed for. Pushed by a rigid board the
+same way the column keeps together (diagnostics.push_shear: 0.3 mm over 200 mm), so it comes
+from the servo-driven board: the boards' friction (1.0) dragging the face accounts for ~40 %
+of it along the push and most of it outwards (at 0.3, 3.1 and 0.6 mm instead of 5.1 and
+3.2 over the first side), the column's tipping and stick-slip on each push for the rest. A board turned 2 deg, its foot ahead, a push line
+descending 1.5-3 mm, and a board kept on the face through the look each left it as it was or
+worse. Rehearsed over 20 seeds, every stack gets round the square, in 183-210 s of the
+event's 240 s; the margin against the lower blocks is a few mm at the corners.
 """
 
 from __future__ import annotations
