@@ -286,7 +286,8 @@ def push_pose(block_xy: np.ndarray, d: np.ndarray, pusher: Pusher, tilt_rad: flo
     # y = z x d3, written out (d3 is horizontal): np.cross costs more than the rest of this
     # pose, which stroke planning builds ~10^5 times a slide
     T[:3, 0], T[:3, 1], T[:3, 2] = d3, [-z[2] * d3[1], z[2] * d3[0], z[0] * d3[1] - z[1] * d3[0]], z
-    T[:3, 3] = np.r_[block_xy, 0.0] + pusher.tcp_ahead_m * d3 - lateral_m * n + [0.0, 0.0, push_height_m(tilt_rad)]
+    foot = np.array([block_xy[0], block_xy[1], 0.0])  # np.r_ costs more than the arithmetic
+    T[:3, 3] = foot + pusher.tcp_ahead_m * d3 - lateral_m * n + [0.0, 0.0, push_height_m(tilt_rad)]
     return T
 
 
@@ -380,7 +381,7 @@ def transit_clear(q_a: np.ndarray, q_b: np.ndarray, column_xy: np.ndarray, top_m
 
 def _upright(q: np.ndarray) -> np.ndarray:
     """q with the shoulder and elbow straight up (base and wrist as they are)."""
-    return np.r_[q[0], 0.0, 0.0, q[3:]]
+    return np.array([q[0], 0.0, 0.0, q[3], q[4], q[5]])
 
 
 @lru_cache(maxsize=8192)
