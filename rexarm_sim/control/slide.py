@@ -44,11 +44,12 @@ would sweep them off the column as it moves in sideways.
 Known limit: the drift itself is not removed, only allowed for. Pushed by a rigid board the
 same way the column keeps together (diagnostics.push_shear: 0.3 mm over 200 mm), so it comes
 from the servo-driven board: the boards' friction (1.0) dragging the face accounts for ~40 %
-of it along the push and most of it outwards (at 0.3, 3.1 and 0.6 mm instead of 5.1 and
-3.2 over the first side), the column's tipping and stick-slip on each push for the rest. A board turned 2 deg, its foot ahead, a push line
-descending 1.5-3 mm, and a board kept on the face through the look each left it as it was or
-worse. Rehearsed over 20 seeds, every stack gets round the square, in 183-210 s of the
-event's 240 s; the margin against the lower blocks is a few mm at the corners.
+of it along the push and most of it outwards (at 0.3, 3.1 and 0.6 mm instead of 5.1 and 3.2
+over the first side), the column's tipping and stick-slip on each push for the rest. A board
+turned 2 deg, its foot ahead, a push line descending 1.5-3 mm, and a board kept on the face
+through the look each left it as it was or worse. Rehearsed over 20 seeds, every stack gets
+round the square, in 183-210 s of the event's 240 s; the margin against the lower blocks is
+a few mm at the corners.
 """
 
 from __future__ import annotations
