@@ -272,3 +272,19 @@ def test_twin_and_faults_need_the_in_process_virtual_bus():
         assert twin.joint_positions()[0] == pytest.approx(0.3, abs=0.01)
         assert twin.time_s == pytest.approx(arm.now())
     assert arm.bus is not None and arm.bus._thread is not None and not arm.bus._thread.is_alive()
+
+
+def test_a_short_reply_inside_the_sdks_ping_counts_as_corrupt_and_is_retried():
+    """The SDK's protocol 1.0 ping indexes its model-number reply unchecked; a short, late status
+    raises IndexError there. The bridge reports it as a corrupt reply (retried), not a crash."""
+    from types import SimpleNamespace
+
+    from dynamixel_sdk import COMM_RX_CORRUPT
+
+    from rexarm_sim.dynamixel.bridge import Bridge
+
+    class ShortReply:
+        def ping(self, port, dxl_id):
+            return [][1]
+
+    assert Bridge._ping(SimpleNamespace(port=None), ShortReply(), 4) == (0, COMM_RX_CORRUPT, 0)

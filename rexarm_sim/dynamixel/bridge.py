@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from typing import TypeVar
 
 import numpy as np
-from dynamixel_sdk import COMM_SUCCESS, GroupSyncWrite, PacketHandler
+from dynamixel_sdk import COMM_RX_CORRUPT, COMM_SUCCESS, GroupSyncWrite, PacketHandler
 
 from ..errors import HardwareError
 from .faults import FATAL, P2_ALERT, P2_ERRORS, ServoFault, decode_p1, decode_xl_hardware
@@ -115,11 +115,21 @@ class Bridge:
             return False, "servo saw a bad CRC"
         return True, ""
 
+    def _ping(self, ph, dxl_id: int) -> tuple[int, int, int]:
+        """The SDK's ping (model, result, error). Its protocol 1.0 ping reads the model number
+        after the status and indexes the reply unchecked: a short, late status (seen once in
+        ~10 suite runs against the virtual bus under load) raises IndexError there. That counts
+        as a corrupt reply, which the caller retries."""
+        try:
+            return ph.ping(self.port, dxl_id)
+        except IndexError:
+            return 0, COMM_RX_CORRUPT, 0
+
     def ping(self, j: JointProfile, tries: int | None = None) -> int | None:
         ph = self.ph1 if j.protocol == 1.0 else self.ph2
 
         def attempt() -> tuple[bool, int | None, str]:
-            model, result, error = ph.ping(self.port, j.id)
+            model, result, error = self._ping(ph, j.id)
             ok, msg = self._status_ok(j.protocol, result, error)
             return ok, (model if ok else None), msg
 
@@ -131,7 +141,7 @@ class Bridge:
     def ping_clock(self) -> bool:
         assert self.port is not None
         self.port.is_using = False
-        model, result, _ = self.ph2.ping(self.port, CLOCK_ID)
+        model, result, _ = self._ping(self.ph2, CLOCK_ID)
         return result == COMM_SUCCESS and model == CLOCK_MODEL
 
     def read2(self, dxl_id: int, address: int, length: int, what: str) -> list[int]:
@@ -362,7 +372,7 @@ class Bridge:
         j = self.joints[i]
 
         def attempt() -> tuple[bool, int, str]:
-            _, result, error = self.ph1.ping(self.port, j.id)
+            _, result, error = self._ping(self.ph1, j.id)
             ok, msg = self._status_ok(1.0, result, error)
             return ok, error, msg
 
