@@ -48,17 +48,25 @@ def _as_q(q_rad: Sequence[float] | np.ndarray, n: int = _N) -> np.ndarray:
     q = np.asarray(q_rad, dtype=float).reshape(-1)
     if q.shape != (n,):
         raise KinematicsError(f"expected {n} joint angles ({', '.join(ARM_JOINTS[:n])}), got {q.size}")
-    if not np.all(np.isfinite(q)):
+    if not np.isfinite(q).all():
         raise KinematicsError(f"joint angles must be finite, got {q.tolist()}")
     return q
 
 
+#: DH rows with cos(alpha), sin(alpha) worked out once: (offset, d, a, cos alpha, sin alpha).
+_DH_TRIG = tuple((offset, d, a, math.cos(alpha), math.sin(alpha)) for offset, d, a, alpha in DH)
+
+
 def fk_frames(q_rad: Sequence[float] | np.ndarray) -> list[np.ndarray]:
     """All DH frames T_world_i for i = 0..6 (seed eq. 4); the last one is T_world_tcp."""
-    q = _as_q(q_rad)
-    frames = [np.eye(4)]
-    for qi, (offset, d, a, alpha) in zip(q, DH):
-        frames.append(frames[-1] @ dh_matrix(qi + offset, d, a, alpha))
+    # dh_matrix written out: stroke planning runs this ~10^5 times a slide, where the calls
+    # and trigonometry of the constant alphas cost as much as the products (same values)
+    T = np.eye(4)
+    frames = [T]
+    for qi, (offset, d, a, ca, sa) in zip(_as_q(q_rad).tolist(), _DH_TRIG):
+        ct, st = math.cos(qi + offset), math.sin(qi + offset)
+        T = T @ np.array([[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st], [0.0, sa, ca, d], [0.0, 0.0, 0.0, 1.0]])
+        frames.append(T)
     return frames
 
 
@@ -122,7 +130,7 @@ def ik(
     is, or which joint limits exclude every branch.
     """
     T = np.asarray(T_world_tcp, dtype=float)
-    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+    if T.shape != (4, 4) or not np.isfinite(T).all():
         raise KinematicsError(f"T_world_tcp must be a finite 4x4 matrix, got shape {T.shape}")
     lo = LOWER_RAD[:_N] if lower_rad is None else np.asarray(lower_rad, dtype=float)
     hi = UPPER_RAD[:_N] if upper_rad is None else np.asarray(upper_rad, dtype=float)
@@ -130,7 +138,7 @@ def ik(
 
     R = T[:3, :3]
     p_wrist = T[:3, 3] - L3_M * R[:, 2]  # seed eq. 5
-    x, y, z = p_wrist
+    x, y, z = p_wrist.tolist()
     r = math.hypot(x, y)
     s = z - L0_M
     reach_sq = r * r + s * s
@@ -154,29 +162,35 @@ def ik(
     else:
         q1_front = math.atan2(y, x)
     q4_hint = float(q_ref[3]) if q_ref is not None else 0.0
-    candidates: list[np.ndarray] = []
+    rows: list[tuple[float, ...]] = []
     for q1, rho in ((q1_front, r), (q1_front + math.pi, -r)):
+        Rz = _rot_z(-q1)
         for q3 in (math.acos(c3), -math.acos(c3)):
             q2 = math.atan2(rho, s) - math.atan2(L2_M * math.sin(q3), L1_M + L2_M * math.cos(q3))
             # For this DH table R_world_3 = Rz(q1) Ry(q2 + q3), so R_3_6 = Ry(-(q2+q3)) Rz(-q1) R.
-            R36 = _rot_y(-(q2 + q3)) @ _rot_z(-q1) @ R  # seed eq. 10
+            R36 = _rot_y(-(q2 + q3)) @ Rz @ R  # seed eq. 10
             for q4, q5, q6 in _wrist_solutions(R36, q4_hint):
-                candidates.append(wrap_angle(np.array([q1, q2, q3, q4, q5, q6])))
+                rows.append((q1, q2, q3, q4, q5, q6))
             if abs(c3) == 1.0:
                 break  # elbow straight: both elbow branches coincide
 
-    ok = [bool(np.all(q >= lo - _LIMIT_TOL_RAD) and np.all(q <= hi + _LIMIT_TOL_RAD)) for q in candidates]
-    if not any(ok):
-        raise UnreachableError(_limit_report(candidates, lo, hi))
-    inside = _dedupe([np.clip(q, lo, hi) for q, good in zip(candidates, ok) if good])
+    # all branches at once (same values as one at a time): IK runs ~10^5 times a slide
+    C = wrap_angle(np.array(rows))
+    ok = (C >= lo - _LIMIT_TOL_RAD).all(axis=1) & (C <= hi + _LIMIT_TOL_RAD).all(axis=1)
+    if not ok.any():
+        raise UnreachableError(_limit_report(list(C), lo, hi))
+    inside = _dedupe(list(np.clip(C[ok], lo, hi)))
     if q_ref is not None:
         # Joint travel, not the wrapped difference: every joint's limits lie within +-180 deg, so
         # a servo at 170 deg reaches -170 deg the long way round (340 deg), never across. (A
         # reference given unwrapped, e.g. a base direction of 315 deg, counts as -45.)
-        q_w = wrap_angle(q_ref)
-        dist = [float(np.sum(np.abs(q - q_w))) for q in inside]
+        dist = np.abs(np.array(inside) - wrap_angle(q_ref)).sum(axis=1)
         inside = [inside[i] for i in np.argsort(dist, kind="stable")]
     return inside
+
+
+#: _EARLIER[i, j]: j < i (up to the 8 branches).
+_EARLIER = np.tri(8, k=-1, dtype=bool)
 
 
 def _dedupe(qs: list[np.ndarray]) -> list[np.ndarray]:
@@ -184,8 +198,8 @@ def _dedupe(qs: list[np.ndarray]) -> list[np.ndarray]:
         return qs
     Q = np.array(qs)
     d = np.abs(wrap_angle(Q[:, None, :] - Q[None, :, :])).max(axis=2)
-    keep = [i for i in range(len(qs)) if not np.any(d[i, :i] < 1e-9)]
-    return [qs[i] for i in keep]
+    dup = ((d < 1e-9) & _EARLIER[: len(qs), : len(qs)]).any(axis=1)  # the same as an earlier one
+    return [q for q, twin in zip(qs, dup.tolist()) if not twin]
 
 
 def _limit_report(candidates: list[np.ndarray], lo: np.ndarray, hi: np.ndarray) -> str:
