@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from rexarm_sim.errors import KinematicsError, UnreachableError
-from rexarm_sim.kinematics import fk, fk_frames, ik, pose_error, wrap_angle
+from rexarm_sim.kinematics import fk, fk_frames, fk_many, ik, pose_error, wrap_angle
 from rexarm_sim.robot import L0_M, L1_M, L2_M, L3_M, LOWER_RAD, UPPER_RAD
 
 N_RANDOM = 1000
@@ -96,6 +96,20 @@ def test_limits_excluding_every_branch_name_the_joint():
 def test_fk_rejects_bad_input(bad):
     with pytest.raises(KinematicsError):
         fk(bad)
+
+
+def test_fk_many_is_fk_row_by_row_bit_for_bit(random_q):
+    # planning's clearance checks decide on these values: the batch must not move a decision
+    T = fk_many(random_q[:200])
+    assert T.shape == (200, 4, 4)
+    for q, T_q in zip(random_q[:200], T):
+        assert T_q.tobytes() == fk(q).tobytes()
+
+
+@pytest.mark.parametrize("bad", [np.zeros(6), np.zeros((3, 5)), np.full((2, 6), np.nan)])
+def test_fk_many_rejects_bad_input(bad):
+    with pytest.raises(KinematicsError):
+        fk_many(bad)
 
 
 def test_ik_rejects_bad_pose():

@@ -64,7 +64,7 @@ import numpy as np
 
 from ..arm.base import Arm
 from ..errors import PlanningError, UnreachableError
-from ..kinematics import fk, ik, wrap_angle
+from ..kinematics import fk, fk_many, ik, wrap_angle
 from ..perception.detect import Detection
 from ..planning.grasps import BOARD_CLEARANCE_M, BOARD_HALF_M, HAND_BEHIND_TCP_M, HAND_BOX_HALF_X_M, HAND_HALF_M
 from ..planning.pick_place import HOME_Q, _links_clear, _near_full_stretch
@@ -366,18 +366,19 @@ TRANSIT_CLEAR_M = 0.012
 def hand_clear(T: np.ndarray, column_xy: np.ndarray, top_m: float, pts: np.ndarray = _HAND_PTS,
                clear_m: float = HAND_CLEAR_M) -> bool:
     """Are these tool points (default: the hand; the boards come down beside the block's
-    faces by design) at tcp pose T clear of a column square to the board axes at column_xy,
-    top_m high?"""
-    p = (T @ pts.T)[:3].T
-    rel = np.abs(p[:, :2] - column_xy)
-    inside = (rel[:, 0] < _H + clear_m) & (rel[:, 1] < _H + clear_m) & (p[:, 2] < top_m + clear_m)
+    faces by design) at tcp pose T (or at each of a stack of poses, (N, 4, 4)) clear of a
+    column square to the board axes at column_xy, top_m high?"""
+    p = T @ pts.T  # (..., 4, points)
+    reach = _H + clear_m
+    inside = ((np.abs(p[..., 0, :] - column_xy[0]) < reach) & (np.abs(p[..., 1, :] - column_xy[1]) < reach)
+              & (p[..., 2, :] < top_m + clear_m))
     return not bool(inside.any())
 
 
 def transit_clear(q_a: np.ndarray, q_b: np.ndarray, column_xy: np.ndarray, top_m: float, n: int = 24) -> bool:
     """Does the joint-space move q_a -> q_b keep the hand and the boards off the column?"""
-    return all(hand_clear(fk(q_a + s * (q_b - q_a)), column_xy, top_m, _TOOL_PTS, TRANSIT_CLEAR_M)
-               for s in np.linspace(0.0, 1.0, n))
+    s = np.linspace(0.0, 1.0, n)
+    return hand_clear(fk_many(q_a + s[:, None] * (q_b - q_a)), column_xy, top_m, _TOOL_PTS, TRANSIT_CLEAR_M)
 
 
 def _upright(q: np.ndarray) -> np.ndarray:
