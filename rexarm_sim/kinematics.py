@@ -57,13 +57,14 @@ def _as_q(q_rad: Sequence[float] | np.ndarray, n: int = _N) -> np.ndarray:
 _DH_TRIG = tuple((offset, d, a, math.cos(alpha), math.sin(alpha)) for offset, d, a, alpha in DH)
 
 
-def fk_frames(q_rad: Sequence[float] | np.ndarray) -> list[np.ndarray]:
-    """All DH frames T_world_i for i = 0..6 (seed eq. 4); the last one is T_world_tcp."""
+def fk_frames(q_rad: Sequence[float] | np.ndarray, last: int = _N) -> list[np.ndarray]:
+    """The DH frames T_world_i for i = 0..last (seed eq. 4; default all, the last one
+    T_world_tcp). Frame i depends on the first i joint angles only."""
     # dh_matrix written out: stroke planning runs this ~10^5 times a slide, where the calls
     # and trigonometry of the constant alphas cost as much as the products (same values)
     T = np.eye(4)
     frames = [T]
-    for qi, (offset, d, a, ca, sa) in zip(_as_q(q_rad).tolist(), _DH_TRIG):
+    for qi, (offset, d, a, ca, sa) in zip(_as_q(q_rad).tolist()[:last], _DH_TRIG):
         ct, st = math.cos(qi + offset), math.sin(qi + offset)
         T = T @ np.array([[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st], [0.0, sa, ca, d], [0.0, 0.0, 0.0, 1.0]])
         frames.append(T)

@@ -98,6 +98,13 @@ def test_fk_rejects_bad_input(bad):
         fk(bad)
 
 
+def test_fk_frames_up_to_a_frame_are_the_full_chains_first_frames(random_q):
+    for q in random_q[:20]:
+        part, full = fk_frames(q, last=4), fk_frames(q)
+        assert len(part) == 5
+        assert all(a.tobytes() == b.tobytes() for a, b in zip(part, full))
+
+
 def test_fk_many_is_fk_row_by_row_bit_for_bit(random_q):
     # planning's clearance checks decide on these values: the batch must not move a decision
     T = fk_many(random_q[:200])

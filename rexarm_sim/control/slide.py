@@ -280,16 +280,21 @@ def push_pose(block_xy: np.ndarray, d: np.ndarray, pusher: Pusher, tilt_rad: flo
     block_xy, pushing along the horizontal unit vector d: closing axis along d, approach tilted
     by tilt_rad from straight down towards ``lean`` (default: away from the base), the tcp
     lateral_m towards the base from the block's centre line."""
-    d3 = np.array([d[0], d[1], 0.0])
-    n = _lean(np.asarray(block_xy), d) if lean is None else lean
-    z = math.sin(tilt_rad) * n - math.cos(tilt_rad) * np.array([0.0, 0.0, 1.0])
-    T = np.eye(4)
-    # y = z x d3, written out (d3 is horizontal): np.cross costs more than the rest of this
-    # pose, which stroke planning builds ~10^5 times a slide
-    T[:3, 0], T[:3, 1], T[:3, 2] = d3, [-z[2] * d3[1], z[2] * d3[0], z[0] * d3[1] - z[1] * d3[0]], z
-    foot = np.array([block_xy[0], block_xy[1], 0.0])  # np.r_ costs more than the arithmetic
-    T[:3, 3] = foot + pusher.tcp_ahead_m * d3 - lateral_m * n + [0.0, 0.0, push_height_m(tilt_rad)]
-    return T
+    # Written out in floats (the same operations as on arrays, so the same values): stroke
+    # planning builds ~2 x 10^5 of these a slide.
+    dx, dy = float(d[0]), float(d[1])
+    nx, ny, nz = (_lean(np.asarray(block_xy), d) if lean is None else lean).tolist()
+    s, c = math.sin(tilt_rad), math.cos(tilt_rad)
+    zx, zy, zz = s * nx - c * 0.0, s * ny - c * 0.0, s * nz - c * 1.0
+    ahead, h = pusher.tcp_ahead_m, push_height_m(tilt_rad)
+    bx, by = float(block_xy[0]), float(block_xy[1])
+    return np.array([
+        # x = d, y = z x d (d is horizontal), z, position
+        [dx, -zz * dy, zx, bx + ahead * dx - lateral_m * nx + 0.0],
+        [dy, zz * dx, zy, by + ahead * dy - lateral_m * ny + 0.0],
+        [0.0, zx * dy - zy * dx, zz, 0.0 + ahead * 0.0 - lateral_m * nz + h],
+        [0.0, 0.0, 0.0, 1.0],
+    ])
 
 
 #: Largest joint change between neighbouring poses of one stroke [rad]: more is another IK
@@ -556,9 +561,8 @@ def plan_stroke(start_xy: np.ndarray, end_xy: np.ndarray, top_m: float, q_from: 
                         k = -1
                         while q is not None and k < last:
                             at = along(k + 1, out)
-                            q_next = _solve(st.pose(at), q)
-                            if not hand_clear(st.pose(at), at, top_m):
-                                q_next = None
+                            T_at = st.pose(at)
+                            q_next = _solve(T_at, q) if hand_clear(T_at, at, top_m) else None
                             back = at - GAP_M * d
                             if q_next is not None:
                                 q_out = _walk(q_next, sto.approach(back, 0.0)) if off != (0.0, 0.0) else q_next

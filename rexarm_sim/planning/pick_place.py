@@ -83,7 +83,7 @@ LINK_CLEARANCE_M = 0.04
 
 def _links_clear(q: np.ndarray) -> bool:
     """Elbow, wrist centre and the middle of both arm links above the board."""
-    f = fk_frames(q)
+    f = fk_frames(q, last=4)
     pts = (f[2][:3, 3], f[4][:3, 3], 0.5 * (f[1][:3, 3] + f[2][:3, 3]), 0.5 * (f[2][:3, 3] + f[4][:3, 3]))
     return all(p[2] > LINK_CLEARANCE_M for p in pts)
 
