@@ -280,10 +280,11 @@ def push_pose(block_xy: np.ndarray, d: np.ndarray, pusher: Pusher, tilt_rad: flo
     block_xy, pushing along the horizontal unit vector d: closing axis along d, approach tilted
     by tilt_rad from straight down towards ``lean`` (default: away from the base), the tcp
     lateral_m towards the base from the block's centre line."""
-    # Written out in floats (the same operations as on arrays, so the same values): stroke
-    # planning builds ~2 x 10^5 of these a slide.
+    # Written out in floats, the same operations as on arrays (the "- c * 0.0" and "+ 0.0"
+    # terms keep the arrays' signed zeros), so the same values: stroke planning builds
+    # ~2 x 10^5 of these a slide.
     dx, dy = float(d[0]), float(d[1])
-    nx, ny, nz = (_lean(np.asarray(block_xy), d) if lean is None else lean).tolist()
+    nx, ny, nz = np.asarray(_lean(np.asarray(block_xy), d) if lean is None else lean, dtype=float).tolist()
     s, c = math.sin(tilt_rad), math.cos(tilt_rad)
     zx, zy, zz = s * nx - c * 0.0, s * ny - c * 0.0, s * nz - c * 1.0
     ahead, h = pusher.tcp_ahead_m, push_height_m(tilt_rad)
