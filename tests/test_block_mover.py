@@ -61,6 +61,33 @@ def test_the_stack_is_slid_intact_and_unlifted_round_the_square_for_full_points(
     assert max_gap_m(r.episode.log.slid_path_m) < 0.04
 
 
+def test_with_the_blocks_friction_10_percent_lower_the_stack_still_turns_the_first_corner(monkeypatch):
+    """Less friction, more drift: the top lags its lower blocks by ~6 mm at the first corner,
+    where a step that ends the board where the top should be moves it no further. The stall
+    step pushes on (without it seed 0 fails there, 18 mm short of the corner, at 87 s)."""
+    import mujoco
+
+    import rexarm_sim.rehearsal.run as run
+
+    build = run.build_twin
+
+    def slippery(start, **kw):
+        twin = build(start, **kw)
+        m = twin.model
+        for name in (*twin.block_names, "work_board"):
+            m.geom_friction[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, name), 0] *= 0.9
+        return twin
+
+    monkeypatch.setattr(run, "build_twin", slippery)
+    spec = load_task(ROOT / "tasks" / "block_mover_stack.toml").with_time_limit(110)
+    r = rehearse(spec, 0)
+    assert "time limit" in r.episode.log.failure, r.as_dict()  # still sliding, no planning error
+    twin = r.episode.twin
+    bottom, top = (twin.body_pose(n)[:3, 3] for n in (twin.block_names[0], twin.block_names[-1]))
+    assert top[1] < 0.1 and top[0] > 0.17  # round the first corner, well down the second side
+    assert top[2] == pytest.approx(2.5 * BLOCK_SIZE_M, abs=0.002) and np.hypot(*(top[:2] - bottom[:2])) < 0.015
+
+
 def test_track_takes_the_moved_columns_top_near_where_it_should_be():
     seen = [_det("blue", 0.10, 0.20), _det("blue", 0.30, 0.20), _det("red", 0.101, 0.2), _det("blue", 0.102, 0.2, 1)]
     got = track(seen, "blue", 0, np.array([0.105, 0.2]))

@@ -47,9 +47,12 @@ from the servo-driven board: the boards' friction (1.0) dragging the face accoun
 of it along the push and most of it outwards (at 0.3, 3.1 and 0.6 mm instead of 5.1 and 3.2
 over the first side), the column's tipping and stick-slip on each push for the rest. A board
 turned 2 deg, its foot ahead, a push line descending 1.5-3 mm, and a board kept on the face
-through the look each left it as it was or worse. Rehearsed over 20 seeds, every stack gets
-round the square, in 183-210 s of the event's 240 s; the margin against the lower blocks is
-a few mm at the corners.
+through the look each left it as it was or worse. Rehearsed over 20 seeds, 19 stacks get
+round the square, in 183-216 s of the event's 240 s; in the other (seed 14) the widest entry
+the last side's second stroke reaches is 8 mm off the top's face, the bottom block stands
+7 mm behind it there, and the column falls. The margin against the lower blocks is a few mm.
+The drift grows as the blocks' friction falls: with it 10 % lower (0.54) 8 of 10 seeds get
+round, 25 % lower 3 of 5 (STALL_STEP_M; without it 2 of 5 and 0 of 5).
 """
 
 from __future__ import annotations
@@ -109,6 +112,12 @@ CORNER_NEAR_M = 0.017
 MAX_STALLS = 2
 MIN_PROGRESS_M = 0.0015
 MIN_STEP_M = 0.008
+#: After a step that moved the block less than MIN_PROGRESS_M, the next one goes this much
+#: further [m]. Where a tall column's top lags its lower blocks (they drift ahead of it, and
+#: the board pushes them), a step that ends the board where the top should be moves the top
+#: no further: without this, the blocks' friction 10 % lower (0.54) stalled 3 of 5 seeds
+#: 18 mm short of the first corner.
+STALL_STEP_M = 0.005
 #: Wait after each push line, the tool finishing its last mm [s].
 PUSH_SETTLE_S = 0.15
 #: The pusher backs off this far from the block's face before each look [m].
@@ -730,7 +739,7 @@ class Slider:
         while (togo := float((st.end_xy - self.xy) @ st.d)) > (SHORT_ARRIVE_M if short and steps else ARRIVE_M) \
                 and stalls < MAX_STALLS:
             steps += 1
-            step = min(STEP_M, max(togo, MIN_STEP_M))
+            step = min(STEP_M, max(togo, MIN_STEP_M)) + stalls * STALL_STEP_M
             was = self.xy.copy()
             off = self._off(float((self.xy - a) @ st.d), float((self.xy - a) @ n))
             if self._tall and off * float(n @ st.lean[:2]) > 0.0 and not spans_face(st, self.xy):
