@@ -47,12 +47,10 @@ from the servo-driven board: the boards' friction (1.0) dragging the face accoun
 of it along the push and most of it outwards (at 0.3, 3.1 and 0.6 mm instead of 5.1 and 3.2
 over the first side), the column's tipping and stick-slip on each push for the rest. A board
 turned 2 deg, its foot ahead, a push line descending 1.5-3 mm, and a board kept on the face
-through the look each left it as it was or worse. Rehearsed over 20 seeds, 19 stacks get
-round the square, in 183-216 s of the event's 240 s; in the other (seed 14) the widest entry
-the last side's second stroke reaches is 8 mm off the top's face, the bottom block stands
-7 mm behind it there, and the column falls. The margin against the lower blocks is a few mm.
-The drift grows as the blocks' friction falls: with it 10 % lower (0.54) 8 of 10 seeds get
-round, 25 % lower 3 of 5 (STALL_STEP_M; without it 2 of 5 and 0 of 5).
+through the look each left it as it was or worse. Rehearsed over 20 seeds, every stack gets
+round the square, in 183-211 s of the event's 240 s; the margin against the lower blocks is
+a few mm. The drift grows as the blocks' friction falls: with it 10 % lower (0.54) 7 of 10
+seeds get round, 25 % lower 3 of 5 (without STALL_STEP_M 2 of 5 and 0 of 5).
 """
 
 from __future__ import annotations
@@ -140,8 +138,8 @@ SWEEP_GAP_M = 0.008
 #: ... and every stroke of a tall column's side from the second corner on tries these first,
 #: straight down included [m]: the lower blocks still stand a few mm behind the top after the
 #: first stroke (4 mm in one rehearsal, where a board coming down 4 mm off the top's face landed
-#: on the bottom block's edge and the column fell).
-SWEPT_SIDE_GAPS_M = (0.016, 0.012, 0.010, 0.008)
+#: on the bottom block's edge and the column fell; 7 mm in another, where an 8 mm entry did).
+SWEPT_SIDE_GAPS_M = (0.016, 0.012, 0.010)
 #: The tool comes down to a stroke, and rises after it, from at least this high above its
 #: push height [m], and from high enough that the tcp is COLUMN_CLEAR_M above the column's top
 #: (the tilted boards reach 28 mm below the tcp): the transit between strokes then passes over
