@@ -4,6 +4,7 @@ and rehearsal/block_mover.py that decide where to push and what the camera path 
 import math
 from pathlib import Path
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -15,6 +16,7 @@ from rexarm_sim.control.state_machine import State
 from rexarm_sim.errors import PlanningError
 from rexarm_sim.perception.detect import Detection
 from rexarm_sim.planning.pick_place import HOME_Q
+from rexarm_sim.rehearsal import run as run_module
 from rexarm_sim.rehearsal.block_mover import BlockMover, remaining_path
 from rexarm_sim.rehearsal.rules import columns
 from rexarm_sim.rehearsal.run import rehearse
@@ -65,11 +67,7 @@ def test_with_the_blocks_friction_10_percent_lower_the_stack_still_turns_the_fir
     """Less friction, more drift: the top lags its lower blocks by ~6 mm at the first corner,
     where a step that ends the board where the top should be moves it no further. The stall
     step pushes on (without it seed 0 fails there, 18 mm short of the corner, at 87 s)."""
-    import mujoco
-
-    import rexarm_sim.rehearsal.run as run
-
-    build = run.build_twin
+    build = run_module.build_twin
 
     def slippery(start, **kw):
         twin = build(start, **kw)
@@ -78,7 +76,7 @@ def test_with_the_blocks_friction_10_percent_lower_the_stack_still_turns_the_fir
             m.geom_friction[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, name), 0] *= 0.9
         return twin
 
-    monkeypatch.setattr(run, "build_twin", slippery)
+    monkeypatch.setattr(run_module, "build_twin", slippery)
     spec = load_task(ROOT / "tasks" / "block_mover_stack.toml").with_time_limit(110)
     r = rehearse(spec, 0)
     assert "time limit" in r.episode.log.failure, r.as_dict()  # still sliding, no planning error
