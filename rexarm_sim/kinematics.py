@@ -32,16 +32,12 @@ _WRIST_SINGULAR_SIN = 1e-7
 
 def dh_matrix(theta: float, d: float, a: float, alpha: float) -> np.ndarray:
     """Standard DH transform Rz(theta) Tz(d) Tx(a) Rx(alpha) (seed eq. 3)."""
-    ct, st = math.cos(theta), math.sin(theta)
-    ca, sa = math.cos(alpha), math.sin(alpha)
-    return np.array(
-        [
-            [ct, -st * ca, st * sa, a * ct],
-            [st, ct * ca, -ct * sa, a * st],
-            [0.0, sa, ca, d],
-            [0.0, 0.0, 0.0, 1.0],
-        ]
-    )
+    return _dh(math.cos(theta), math.sin(theta), d, a, math.cos(alpha), math.sin(alpha))
+
+
+def _dh(ct: float, st: float, d: float, a: float, ca: float, sa: float) -> np.ndarray:
+    """dh_matrix from the cosines and sines of theta and alpha."""
+    return np.array([[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st], [0.0, sa, ca, d], [0.0, 0.0, 0.0, 1.0]])
 
 
 def _as_q(q_rad: Sequence[float] | np.ndarray, n: int = _N) -> np.ndarray:
@@ -60,13 +56,12 @@ _DH_TRIG = tuple((offset, d, a, math.cos(alpha), math.sin(alpha)) for offset, d,
 def fk_frames(q_rad: Sequence[float] | np.ndarray, last: int = _N) -> list[np.ndarray]:
     """The DH frames T_world_i for i = 0..last (seed eq. 4; default all, the last one
     T_world_tcp). Frame i depends on the first i joint angles only."""
-    # dh_matrix written out: stroke planning runs this ~10^5 times a slide, where the calls
-    # and trigonometry of the constant alphas cost as much as the products (same values)
+    # the alphas' trigonometry worked out once: stroke planning runs this ~10^5 times a slide,
+    # where it cost as much as the products
     T = np.eye(4)
     frames = [T]
     for qi, (offset, d, a, ca, sa) in zip(_as_q(q_rad).tolist()[:last], _DH_TRIG):
-        ct, st = math.cos(qi + offset), math.sin(qi + offset)
-        T = T @ np.array([[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st], [0.0, sa, ca, d], [0.0, 0.0, 0.0, 1.0]])
+        T = T @ _dh(math.cos(qi + offset), math.sin(qi + offset), d, a, ca, sa)
         frames.append(T)
     return frames
 
@@ -88,7 +83,7 @@ def fk_many(q_rad: Sequence[Sequence[float]] | np.ndarray) -> np.ndarray:
     T = np.broadcast_to(np.eye(4), (n, 4, 4))
     A = np.zeros((n, 4, 4))
     A[:, 3, 3] = 1.0
-    for j, (offset, d, a, ca, sa) in enumerate(_DH_TRIG):
+    for j, (offset, d, a, ca, sa) in enumerate(_DH_TRIG):  # _dh's entries, for every row at once
         theta = (Q[:, j] + offset).tolist()  # math's cos and sin, as fk's: numpy's may differ in the last bit
         ct, st = np.array([math.cos(t) for t in theta]), np.array([math.sin(t) for t in theta])
         A[:, 0, 0], A[:, 0, 1], A[:, 0, 2], A[:, 0, 3] = ct, -st * ca, st * sa, a * ct
