@@ -6,6 +6,9 @@ it. Blocks are added with MjSpec before compiling, so a layout costs one compile
 
 from __future__ import annotations
 
+import heapq
+import itertools
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -13,9 +16,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from .errors import ModelError
-from .robot import JOINTS
-from .errors import FileFormatError
+from .errors import FileFormatError, ModelError
+from .plant import Plant
+from .robot import JOINT_SERVO, JOINTS, SERVO_MODELS
 from .workcell import BLOCK_COLOURS, BLOCK_MASS_KG, BLOCK_SIZE_M, SCENE_XML
 
 __all__ = ["Block", "Pillar", "Twin", "top_face_light_gain"]
@@ -74,21 +77,25 @@ class Twin:
         pillars: Sequence[Pillar] = (),
         chessboard: bool = False,
         extras: Sequence[Callable[[mujoco.MjSpec], None]] = (),
+        plant: Plant | None = None,
     ) -> None:
         """Compile ``scene`` with the given blocks and props. ``extras`` are callables that add
-        more to the spec before compiling (e.g. a task's fixtures)."""
+        more to the spec before compiling (e.g. a task's fixtures). ``plant`` sets the physics
+        (default: the nominal plant, which leaves the MJCF's values as they are)."""
         scene = Path(scene)
         if not scene.is_file():
             raise ModelError(f"scene file not found: {scene}")
+        self.plant = plant if plant is not None else Plant.nominal()
         try:
             spec = mujoco.MjSpec.from_file(str(scene))
+            self.plant.apply(spec)
             gain = top_face_light_gain(spec.compile()) if blocks or pillars else 1.0
             colours = {b.colour for b in blocks} | ({"yellow"} if pillars else set())
             for colour in sorted(colours):
                 rgb = np.array(BLOCK_COLOURS[colour]) / 255.0 / gain
                 spec.add_material(name=f"block_{colour}", rgba=[*rgb, 1.0], specular=0.0, shininess=0.0, reflectance=0.0)
             for b in blocks:
-                self._add_block(spec, b)
+                self._add_block(spec, b, self.plant)
             for i, p in enumerate(pillars):
                 h = p.height_m / 2
                 spec.worldbody.add_geom(
@@ -114,10 +121,16 @@ class Twin:
             raise ModelError(f"{scene} lacks an element the arm needs: {e}") from e
         self.qpos_adr = m.jnt_qposadr[self.joint_ids]
         self.dof_adr = m.jnt_dofadr[self.joint_ids]
+        #: Each servo's stall torque [N m] in this plant, JOINTS order (force range at limit 1).
+        self.stall_torque_nm = np.array([SERVO_MODELS[JOINT_SERVO[j]].stall_torque_nm for j in JOINTS]) * self.plant.stall_torque_scale()
+        #: How long a register write takes to reach the servo [s] (the plant's bus latency).
+        self.latency_s = self.plant.latency_s
+        self._pending: list[tuple[float, int, Callable[[], None]]] = []
+        self._order = itertools.count()
         self.reset()
 
     @staticmethod
-    def _add_block(spec: mujoco.MjSpec, b: Block) -> None:
+    def _add_block(spec: mujoco.MjSpec, b: Block, plant: Plant) -> None:
         h = b.size_m / 2
         body = spec.worldbody.add_body(name=b.name, pos=[b.xyz_m[0], b.xyz_m[1], b.xyz_m[2] + h])
         body.quat = [np.cos(b.yaw_rad / 2), 0.0, 0.0, np.sin(b.yaw_rad / 2)]
@@ -126,9 +139,9 @@ class Twin:
             name=b.name,
             type=mujoco.mjtGeom.mjGEOM_BOX,
             size=[h, h, h],
-            mass=b.mass_kg,
+            mass=b.mass_kg * plant.blocks.mass_scale,
             material=f"block_{b.colour}",
-            friction=[0.6, 0.005, 0.0001],
+            friction=[plant.blocks.friction, 0.005, 0.0001],
             condim=4,
             contype=1,
             conaffinity=3,
@@ -160,6 +173,7 @@ class Twin:
             raise ModelError(f"the model has no keyframe {keyframe!r}") from e
         mujoco.mj_resetDataKeyframe(self.model, self.data, key)
         mujoco.mj_forward(self.model, self.data)
+        self._pending.clear()
 
     @property
     def time_s(self) -> float:
@@ -171,8 +185,25 @@ class Twin:
         return float(self.model.opt.timestep)
 
     def step(self, n: int = 1) -> None:
-        """Advance the physics by n steps."""
-        mujoco.mj_step(self.model, self.data, nstep=int(n))
+        """Advance the physics by n steps, carrying out delayed writes when they fall due."""
+        n = int(n)
+        while self._pending and n > 0:
+            due = self._pending[0][0]
+            k = min(n, max(0, math.ceil((due - self.data.time) / self.model.opt.timestep - 1e-9)))
+            if k:
+                mujoco.mj_step(self.model, self.data, nstep=k)
+                n -= k
+            while self._pending and self._pending[0][0] <= self.data.time + 1e-12:
+                heapq.heappop(self._pending)[2]()
+        if n > 0:
+            mujoco.mj_step(self.model, self.data, nstep=n)
+
+    def after_latency(self, write: Callable[[], None]) -> None:
+        """Carry out a servo register write once the bus latency has passed (now when it is 0)."""
+        if self.latency_s <= 0:
+            write()
+        else:
+            heapq.heappush(self._pending, (self.data.time + self.latency_s, next(self._order), write))
 
     def joint_positions(self) -> np.ndarray:
         """Joint angles [rad], JOINTS order."""

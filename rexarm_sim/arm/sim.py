@@ -8,13 +8,14 @@ physics loop):
   back-EMF joint damping limits it, as on the real servo.
 - torque limit: the actuator's force range is +-stall torque * limit; torque off = range 0.
 - torque enable: on enable the servo holds where it is (goal := present position).
+- bus latency (the plant's): goal and speed writes reach the servo that much later.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..robot import JOINT_SERVO, JOINTS, SERVO_MODELS
+from ..robot import JOINTS
 from ..twin import Twin
 from .base import Arm, Feedback, MAX_SPEED_RAD_S, register_backend
 
@@ -23,8 +24,6 @@ __all__ = ["SimArm", "DEFAULT_TORQUE_LIMIT", "DEFAULT_SPEED_FRACTION"]
 #: The course code started every servo at these fractions of the register maximum.
 DEFAULT_TORQUE_LIMIT = 0.5
 DEFAULT_SPEED_FRACTION = 0.25
-
-_STALL_NM = np.array([SERVO_MODELS[JOINT_SERVO[j]].stall_torque_nm for j in JOINTS])
 
 
 @register_backend("sim")
@@ -58,12 +57,22 @@ class SimArm(Arm):
 
     # --- register writes ------------------------------------------------------------------
     def _write_goals(self, idx: np.ndarray, q_rad: np.ndarray) -> None:
-        self._goal[idx] = q_rad
-        self._arm_ramps(idx)
+        idx, q_rad = np.array(idx), np.array(q_rad, dtype=float)
+
+        def write() -> None:
+            self._goal[idx] = q_rad
+            self._arm_ramps(idx)
+
+        self.twin.after_latency(write)
 
     def _write_speeds(self, idx: np.ndarray, speed_rad_s: np.ndarray) -> None:
-        self._speed[idx] = speed_rad_s
-        self._arm_ramps(idx)
+        idx, speed_rad_s = np.array(idx), np.array(speed_rad_s, dtype=float)
+
+        def write() -> None:
+            self._speed[idx] = speed_rad_s
+            self._arm_ramps(idx)
+
+        self.twin.after_latency(write)
 
     def _write_torque_limits(self, idx: np.ndarray, fraction: np.ndarray) -> None:
         self._limit[idx] = fraction
@@ -86,7 +95,7 @@ class SimArm(Arm):
             t_s=self.twin.time_s,
             positions_rad=d.qpos[self.twin.qpos_adr].copy(),
             speeds_rad_s=d.qvel[self.twin.dof_adr].copy(),
-            loads=d.actuator_force[self._act] / _STALL_NM,
+            loads=d.actuator_force[self._act] / self.twin.stall_torque_nm,
         )
 
     def now(self) -> float:
@@ -119,7 +128,7 @@ class SimArm(Arm):
         d.ctrl[a] = np.sign(goal - setpoint) * self._speed[idx]
 
     def _apply_force_range(self) -> None:
-        cap = _STALL_NM * self._limit * (1.0 if self._enabled else 0.0)
+        cap = self.twin.stall_torque_nm * self._limit * (1.0 if self._enabled else 0.0)
         m = self.twin.model
         m.actuator_forcerange[self._act, 0] = -cap
         m.actuator_forcerange[self._act, 1] = cap

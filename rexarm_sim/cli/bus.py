@@ -14,6 +14,8 @@ import sys
 from ..dynamixel.faults import parse_faults
 from ..dynamixel.profile import DEFAULT_PROFILE, load_profile
 from ..dynamixel.virtual_bus import CLOCK_ID, VirtualBus
+from ..twin import Twin
+from .common import add_plant_option, plant_of
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -27,12 +29,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     s.add_argument("--realtime", action="store_true",
                    help="advance the twin with wall-clock time (for clients without the clock device)")
     s.add_argument("--profile", default=str(DEFAULT_PROFILE), help="hardware profile (default: hw/rexarm.toml)")
+    add_plant_option(s)
     s.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
     faults = parse_faults(args.faults)
-    bus = VirtualBus(profile=load_profile(args.profile), faults=faults, wire_timing=args.wire_timing,
+    plant = plant_of(args)
+    bus = VirtualBus(Twin(plant=plant) if plant is not None else None, profile=load_profile(args.profile), faults=faults, wire_timing=args.wire_timing,
                      realtime=args.realtime)
     path = bus.open_pty()
     print(path, flush=True)

@@ -17,8 +17,10 @@ from pathlib import Path
 
 from ..arm import Arm, backend_names, make_arm
 from ..errors import BackendError
+from ..plant import Plant, load_plant
 
-__all__ = ["add_backend_option", "open_arm", "write_json", "write_text", "EStopped", "EStopKey", "ESTOP_KEYS"]
+__all__ = ["add_backend_option", "add_plant_option", "plant_of", "open_arm", "write_json", "write_text",
+           "EStopped", "EStopKey", "ESTOP_KEYS"]
 
 #: Keys that stop the arm while a motion command runs on a terminal (besides Ctrl-C).
 ESTOP_KEYS = "e "
@@ -35,11 +37,37 @@ def add_backend_option(p: argparse.ArgumentParser) -> None:
                    "or 'virtual' (a virtual bus in this process)")
 
 
+def add_plant_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--plant", metavar="FILE",
+                   help="the simulated world's physics: a plant file (keys of models/rexarm/plant.toml, any subset; "
+                        "default nominal). The controller's own model stays nominal")
+
+
+def plant_of(args: argparse.Namespace) -> Plant | None:
+    """The plant of --plant (None without it), announced on stdout like the backend."""
+    path = getattr(args, "plant", None)
+    if path is None:
+        return None
+    plant = load_plant(path)
+    changed = plant.differences()
+    keys = sum(len(t) for t in changed.get("joints", {}).values()) + sum(len(t) for k, t in changed.items() if k != "joints")
+    print(f"plant: {path} ({keys} parameter{'s' if keys != 1 else ''} off nominal)", flush=True)
+    return plant
+
+
 def open_arm(args: argparse.Namespace, **kwargs: object) -> Arm:
-    """Create the chosen backend and print which one is active (always, on stdout)."""
+    """Create the chosen backend and print which one is active (always, on stdout). With
+    --plant, the twin it drives (sim, or hw over --port virtual) is built from that plant."""
     port = getattr(args, "port", None)
     if port is not None and args.backend != "hw":
         raise BackendError(f"--port is only for --backend hw, got --backend {args.backend}")
+    if getattr(args, "plant", None) is not None:
+        if args.backend == "hw" and port != "virtual":
+            raise BackendError("--plant sets the simulated world's physics: it needs --backend sim or --port virtual, "
+                               f"got --backend hw --port {port}")
+        from ..twin import Twin
+
+        kwargs.setdefault("twin", Twin(plant=plant_of(args)))
     arm = make_arm(args.backend, **({"port": port} if port is not None else {}), **kwargs)
     print(f"backend: {arm.describe()}", flush=True)
     return arm

@@ -13,7 +13,7 @@ from ..errors import FileFormatError
 from ..robot import ARM_JOINTS
 from ..trajectory import ALPHA
 from ..waypoints import load_waypoints
-from .common import EStopKey, add_backend_option, open_arm, write_json
+from .common import EStopKey, add_backend_option, add_plant_option, open_arm, write_json
 from .view import add_seeing_options, check_seeing_options, recorder_for
 
 
@@ -21,6 +21,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("execute", help="run a waypoint file (joint angles in degrees)")
     p.add_argument("waypoints", help="waypoint TOML file (see examples/course_waypoints.toml)")
     add_backend_option(p)
+    add_plant_option(p)
     p.add_argument("--speed-deg-s", type=float, help="override the file's speed_deg_s (fastest joint's peak speed)")
     p.add_argument("--profile", choices=sorted(ALPHA), help="override the file's trajectory profile")
     p.add_argument("--json", metavar="FILE", help="also write the tracking report as JSON")

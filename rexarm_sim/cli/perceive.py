@@ -18,7 +18,7 @@ from ..perception.evaluate import compare
 from ..record import Recorder, calibration_camera_pose
 from ..twin import Twin
 from ..workcell import COLOUR_NAMES, HW_CALIBRATION, TWIN_CALIBRATION
-from .common import write_json
+from .common import add_plant_option, plant_of, write_json
 from .view import add_seeing_options, check_seeing_options, recorder_for
 
 SETTLE_S = 0.3  # let the placed blocks come to rest before the first frame
@@ -34,6 +34,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-noise", action="store_true", help="sim camera without sensor noise and lens distortion")
     p.add_argument("--save-frames", metavar="DIR", help="also write the frames (for --camera replay later)")
     p.add_argument("--json", metavar="FILE", help='write {"blocks": [...]} (and the ground-truth comparison)')
+    add_plant_option(p)
     add_seeing_options(p, "rerun recording of the frames, depth and detections")
     p.set_defaults(run=run)
 
@@ -47,12 +48,15 @@ def run(args: argparse.Namespace) -> int:
     if args.camera == "replay" and not args.replay:
         raise FileFormatError("--camera replay needs --replay DIR")
     check_seeing_options(args)
+    if args.plant is not None and args.camera != "sim":
+        raise FileFormatError(f"--plant sets the twin's physics: it needs --camera sim, got --camera {args.camera}")
+    plant = plant_of(args)
     cal_path = Path(args.calibration) if args.calibration else (TWIN_CALIBRATION if args.camera == "sim" else HW_CALIBRATION)
     detector = BlockDetector(load_calibration(cal_path))
     twin = None
 
     if args.camera == "sim":
-        twin = Twin(blocks=layout.twin_blocks())
+        twin = Twin(blocks=layout.twin_blocks(), plant=plant)
         twin.step(int(SETTLE_S / twin.timestep_s))
         cam = make_camera("sim", twin=twin, noise=not args.no_noise, distortion=not args.no_noise)
     elif args.camera == "replay":

@@ -12,7 +12,7 @@ from ..layout import load_layout
 from ..rehearsal.layouts import check_reach
 from ..rehearsal.spec import load_task
 from ..rehearsal.types import StartState
-from .common import EStopKey, write_json
+from .common import EStopKey, add_plant_option, plant_of, write_json
 from .view import add_seeing_options, check_seeing_options, recorder_for
 
 
@@ -27,6 +27,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="sim: the twin's actuators; hw: the Dynamixel bridge over --port virtual (a bus on the same twin)")
     p.add_argument("--port", help="with --backend hw: 'virtual' (an in-process virtual bus on the twin the camera sees)")
     p.add_argument("--faults", default="", help="with --port virtual: fault injection, as `rexarm bus serve --faults`")
+    add_plant_option(p)
     add_seeing_options(p, "rerun recording (several seeds: FILE_seedN.rrd)")
     p.add_argument("--json", metavar="FILE", help="write the runs as JSON")
     p.set_defaults(run=run)
@@ -55,6 +56,7 @@ def run(args: argparse.Namespace) -> int:
     if args.backend == "sim" and (args.port or args.faults):
         raise FileFormatError("--port and --faults are for --backend hw")
     check_seeing_options(args)
+    plant = plant_of(args)
     from ..rehearsal.run import rehearse
 
     what = "MuJoCo twin" if args.backend == "sim" else "Dynamixel bridge over an in-process virtual bus on the twin"
@@ -65,7 +67,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"  ... seed {seed}", end="\r", file=sys.stderr, flush=True)
         rec = recorder_for(args, _record_path(args.record, seed, len(seeds) > 1) if args.record else None)
         with rec, EStopKey():  # the arm lives inside rehearse(): its context releases torque
-            r = rehearse(spec, seed, start=start, recorder=rec if rec.enabled else None, backend=args.backend, faults=args.faults)
+            r = rehearse(spec, seed, start=start, recorder=rec if rec.enabled else None, backend=args.backend,
+                         faults=args.faults, plant=plant)
         runs.append(r)
         d = r.as_dict()
         print(f"{seed:>5} {'yes' if d['success'] else 'no':>3} {d['score']:>6.1f} / {d['max_score']:<4g} {d['camera_score']:>8.1f} "
@@ -78,5 +81,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"success {ok}/{len(runs)} ({100 * ok / len(runs):.0f} %), mean score {mean:.1f} / {spec.max_score:g} "
           f"(camera {mean_cam:.1f}), {sim / wall:.1f} simulated s per wall s")
     if args.json:
-        write_json(args.json, {"task": spec.name, "runs": [r.as_dict() for r in runs]})
+        doc = {"task": spec.name, "runs": [r.as_dict() for r in runs]}
+        if plant is not None:
+            doc["plant"] = plant.to_dict()
+        write_json(args.json, doc)
     return 0 if ok == len(runs) else 1

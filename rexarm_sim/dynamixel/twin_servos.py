@@ -6,7 +6,8 @@ clamped there; the force range is stall torque x torque limit, 0 with torque off
 SimArm, torque enable is per servo here (one servo can latch its torque off on a fault). While
 a servo's torque is off its setpoint follows the present position and the goal register keeps
 what was written; enabling torque walks from where the joint is to that goal at the moving
-speed (the bridge writes goal := present first, so enabling holds the arm where it is).
+speed (the bridge writes goal := present first, so enabling holds the arm where it is). Goal and
+speed writes reach the servo after the plant's bus latency.
 """
 
 from __future__ import annotations
@@ -18,7 +19,6 @@ from ..twin import Twin
 
 __all__ = ["TwinServos"]
 
-_STALL_NM = np.array([SERVO_MODELS[JOINT_SERVO[j]].stall_torque_nm for j in JOINTS])
 #: Moving-speed register 0 means "no speed control": the register's maximum.
 _MAX_SPEED = np.array([SERVO_MODELS[JOINT_SERVO[j]].speed_unit_rad_s * 1023 for j in JOINTS])
 
@@ -43,12 +43,22 @@ class TwinServos:
 
     # --- register effects --------------------------------------------------------------
     def set_goal(self, i: int, q_rad: float) -> None:
-        self.goal[i] = float(np.clip(q_rad, self._lo[i], self._hi[i]))
-        self._arm_ramp(i)
+        goal = float(np.clip(q_rad, self._lo[i], self._hi[i]))
+
+        def write() -> None:
+            self.goal[i] = goal
+            self._arm_ramp(i)
+
+        self.twin.after_latency(write)
 
     def set_speed(self, i: int, speed_rad_s: float) -> None:
-        self.speed[i] = speed_rad_s if speed_rad_s > 0 else _MAX_SPEED[i]
-        self._arm_ramp(i)
+        speed = speed_rad_s if speed_rad_s > 0 else _MAX_SPEED[i]
+
+        def write() -> None:
+            self.speed[i] = speed
+            self._arm_ramp(i)
+
+        self.twin.after_latency(write)
 
     def set_limit(self, i: int, fraction: float) -> None:
         self.limit[i] = fraction
@@ -78,7 +88,7 @@ class TwinServos:
 
     def loads(self) -> np.ndarray:
         """Signed actuator torque as a fraction of stall torque (what present load reports)."""
-        return self.twin.data.actuator_force[self._act] / _STALL_NM
+        return self.twin.data.actuator_force[self._act] / self.twin.stall_torque_nm
 
     def at_torque_limit(self) -> np.ndarray:
         """Servos whose torque is saturated at their (non-zero) torque limit."""
@@ -110,7 +120,7 @@ class TwinServos:
         d.ctrl[a] = np.sign(goal - setpoint) * self.speed[i]
 
     def _apply_force(self) -> None:
-        cap = _STALL_NM * self.limit * self.enabled
+        cap = self.twin.stall_torque_nm * self.limit * self.enabled
         m = self.twin.model
         m.actuator_forcerange[self._act, 0] = -cap
         m.actuator_forcerange[self._act, 1] = cap

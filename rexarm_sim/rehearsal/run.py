@@ -21,6 +21,7 @@ from ..errors import BackendError
 from ..perception import BlockDetector, load_calibration
 from ..perception.detect import Detection
 from ..camera.sim import RGB_CAMERA
+from ..plant import Plant
 from ..twin import Twin  # noqa: F401  (type of Episode.twin)
 from ..workcell import BLOCK_SIZE_M, TWIN_CALIBRATION
 from .fixtures import build_twin
@@ -64,14 +65,16 @@ def run_episode(
     frames: int = 3,
     backend: str = "sim",
     faults: str = "",
+    plant: Plant | None = None,
 ) -> Episode:
     """Run one event from a start state in a fresh twin; returns the outcome and the run log.
 
     backend "sim" drives the twin's actuators directly; "hw" drives them through the Dynamixel
     bridge and an in-process virtual bus on the same twin (``faults`` as `rexarm bus serve
-    --faults`), so the camera renders the world the bus moves."""
+    --faults`), so the camera renders the world the bus moves. ``plant`` sets the world's
+    physics (default nominal); the controller's own models stay nominal."""
     policy = policy_for(event, Briefing.of(event, start))
-    twin = build_twin(start)
+    twin = build_twin(start, plant=plant)
     twin.step(int(0.3 / twin.timestep_s))  # let the blocks settle
     if backend == "sim":
         arm = SimArm(twin)
@@ -181,10 +184,11 @@ class RunRecord:
 
 
 def rehearse(spec: TaskSpec, seed: int, *, start: StartState | None = None, recorder=None,
-             backend: str = "sim", faults: str = "") -> RunRecord:
+             backend: str = "sim", faults: str = "", plant: Plant | None = None) -> RunRecord:
     """Run a task once from its seeded start (or a given one) and score it both ways."""
     start = start if start is not None else spec.start(seed)
-    ep = run_episode(start, spec.event, spec.time_limit_s, seed=seed, recorder=recorder, backend=backend, faults=faults)
+    ep = run_episode(start, spec.event, spec.time_limit_s, seed=seed, recorder=recorder, backend=backend, faults=faults,
+                     plant=plant)
     gt = score_ground_truth(spec, start, ep.twin, ep.log)
     cam = score_camera(spec, start, ep.log)
     if recorder is not None:
