@@ -84,6 +84,11 @@ class DynamixelArm(Arm):
         self._speed = DEFAULT_SPEED_FRACTION * MAX_SPEED_RAD_S
         self._speed_dirty: set[int] = set()
         self._goal = np.zeros(n)
+        self._limit = np.full(n, DEFAULT_TORQUE_LIMIT)
+        self._torque_on = False
+        self._command_t = 0.0  # backend clock at the last goal or speed write [s]
+        #: A BridgeLog (rexarm_sim.sysid.log) that gets every control cycle, or None.
+        self.log = None
         self.last_state: State | None = None
         self.temperatures_c = np.full(n, np.nan)
         self.voltages_v = np.full(n, np.nan)
@@ -117,6 +122,7 @@ class DynamixelArm(Arm):
         self._guard()
         self._goal[idx] = q_rad
         self._run(lambda: self.bridge.write_goals(list(idx), list(q_rad), list(self._speed[idx])))
+        self._command_t = self.now()
         self._speed_dirty -= set(int(i) for i in idx)
 
     def _write_speeds(self, idx: np.ndarray, speed_rad_s: np.ndarray) -> None:
@@ -127,9 +133,11 @@ class DynamixelArm(Arm):
     def _write_torque_limits(self, idx: np.ndarray, fraction: np.ndarray) -> None:
         self._guard()
         self._run(lambda: self.bridge.write_torque_limits(list(idx), list(fraction)))
+        self._limit[idx] = fraction
 
     def _write_torque_enable(self, enabled: bool) -> None:
         if not enabled:
+            self._torque_on = False
             if not self._closed:
                 self.bridge.release_torque()
             return
@@ -142,6 +150,8 @@ class DynamixelArm(Arm):
             self.bridge.write_goals(list(range(len(JOINTS))), list(q), list(self._speed))
             self._speed_dirty.clear()
             self.bridge.set_torque(range(len(JOINTS)), True)
+            self._torque_on = True
+            self._command_t = self.now()
 
         self._run(enable)
 
@@ -218,6 +228,7 @@ class DynamixelArm(Arm):
             idx = sorted(self._speed_dirty)
             self._run(lambda: self.bridge.write_speeds(idx, list(self._speed[idx])))
             self._speed_dirty.clear()
+            self._command_t = self.now()
         self._cycles += 1
         if telemetry is None:
             telemetry = self._cycles % self.profile.telemetry_every == 0
@@ -225,6 +236,10 @@ class DynamixelArm(Arm):
         self.last_state = st
         if telemetry:
             self.temperatures_c, self.voltages_v = st.temperatures_c, st.voltages_v
+        if self.log is not None:
+            self.log.cycle(t_s=self.now(), command_t_s=self._command_t, goal_rad=self._goal, speed_rad_s=self._speed, torque_limit=self._limit,
+                           torque_on=self._torque_on and not self._estop.is_set(), q_rad=st.positions_rad,
+                           qd_rad_s=st.speeds_rad_s, load=st.loads, voltage_v=st.voltages_v)
         if st.faults:
             fatal = {k: v for k, v in st.faults.items() if set(v) & {"overload", "overheating", "input voltage"}}
             if fatal:

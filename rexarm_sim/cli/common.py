@@ -19,8 +19,8 @@ from ..arm import Arm, backend_names, make_arm
 from ..errors import BackendError
 from ..plant import Plant, load_plant
 
-__all__ = ["add_backend_option", "add_plant_option", "plant_of", "open_arm", "write_json", "write_text",
-           "EStopped", "EStopKey", "ESTOP_KEYS"]
+__all__ = ["add_backend_option", "add_plant_option", "add_log_option", "plant_of", "open_arm", "bridge_log",
+           "write_json", "write_text", "EStopped", "EStopKey", "ESTOP_KEYS"]
 
 #: Keys that stop the arm while a motion command runs on a terminal (besides Ctrl-C).
 ESTOP_KEYS = "e "
@@ -41,6 +41,27 @@ def add_plant_option(p: argparse.ArgumentParser) -> None:
     p.add_argument("--plant", metavar="FILE",
                    help="the simulated world's physics: a plant file (keys of models/rexarm/plant.toml, any subset; "
                         "default nominal). The controller's own model stays nominal")
+
+
+def add_log_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--log", metavar="FILE.h5", help="with --backend hw: log every control cycle (commands, positions, "
+                   "speeds, loads, voltages) and camera looks to an HDF5 file, for `rexarm sysid fit`")
+
+
+def bridge_log(arm: Arm, path: str | None, plant: Plant | None = None):  # noqa: ANN201 (BridgeLog | nullcontext)
+    """Attach a BridgeLog at ``path`` to an hw arm (a context manager; nothing without a path)."""
+    import contextlib
+
+    if path is None:
+        return contextlib.nullcontext()
+    if getattr(arm, "backend", "") != "hw":
+        raise BackendError(f"--log records the Dynamixel bridge's cycles: it needs --backend hw, got {arm.backend}")
+    from ..sysid.log import BridgeLog
+
+    log = BridgeLog(path, servo_ids=[j.id for j in arm.profile.joints], servo_models=[j.model for j in arm.profile.joints],
+                    cycle_s=arm.profile.cycle_s, backend=arm.describe(), plant=plant.source if plant else "")
+    arm.log = log
+    return log
 
 
 def plant_of(args: argparse.Namespace) -> Plant | None:

@@ -13,7 +13,7 @@ from ..errors import FileFormatError
 from ..robot import ARM_JOINTS
 from ..trajectory import ALPHA
 from ..waypoints import load_waypoints
-from .common import EStopKey, add_backend_option, add_plant_option, open_arm, write_json
+from .common import EStopKey, add_backend_option, add_log_option, add_plant_option, bridge_log, open_arm, write_json
 from .view import add_seeing_options, check_seeing_options, recorder_for
 
 
@@ -22,6 +22,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("waypoints", help="waypoint TOML file (see examples/course_waypoints.toml)")
     add_backend_option(p)
     add_plant_option(p)
+    add_log_option(p)
     p.add_argument("--speed-deg-s", type=float, help="override the file's speed_deg_s (fastest joint's peak speed)")
     p.add_argument("--profile", choices=sorted(ALPHA), help="override the file's trajectory profile")
     p.add_argument("--json", metavar="FILE", help="also write the tracking report as JSON")
@@ -38,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
     if args.profile is not None:
         wf = type(wf)(wf.path, wf.waypoints, wf.speed_rad_s, args.profile, wf.pause_s)
     check_seeing_options(args)
-    with open_arm(args) as arm, recorder_for(args) as rec, EStopKey(arm):
+    with open_arm(args) as arm, bridge_log(arm, args.log), recorder_for(args) as rec, EStopKey(arm):
         n = len(wf.waypoints)
         twin = getattr(arm, "twin", None) or getattr(getattr(arm, "bus", None), "twin", None)
         rec.watch(arm, twin)

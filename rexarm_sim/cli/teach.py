@@ -27,7 +27,7 @@ from ..control.skills import hold_at
 from ..errors import FileFormatError
 from ..robot import ARM_JOINTS, GRIPPER_CLOSED_RAD, GRIPPER_OPEN_RAD, LOWER_RAD, UPPER_RAD
 from ..trajectory import plan_segment
-from .common import EStopKey, EStopped, add_backend_option, add_plant_option, open_arm, write_text
+from .common import EStopKey, EStopped, add_backend_option, add_log_option, add_plant_option, bridge_log, open_arm, write_text
 
 HELP = """commands, one per line:
   base=30 shoulder=-20   move the named arm joints to these angles [deg] (twin only)
@@ -48,6 +48,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("out", metavar="OUT.toml", help="waypoint file to write (on 'q')")
     add_backend_option(p)
     add_plant_option(p)
+    add_log_option(p)
     p.add_argument("--speed-deg-s", type=float, default=60.0, help="speed_deg_s written for playback (default 60) and of typed moves")
     p.set_defaults(run=run)
 
@@ -156,7 +157,7 @@ def run(args: argparse.Namespace) -> int:
     if not args.speed_deg_s > 0:
         raise FileFormatError(f"--speed-deg-s must be > 0, got {args.speed_deg_s:g}")
     interactive = sys.stdin.isatty()
-    with open_arm(args) as arm:
+    with open_arm(args) as arm, bridge_log(arm, args.log):
         source = arm.describe()
         typed = args.backend != "hw"
         if not typed:
