@@ -86,7 +86,7 @@ class DynamixelArm(Arm):
         self._goal = np.zeros(n)
         self._limit = np.full(n, DEFAULT_TORQUE_LIMIT)
         self._torque_on = False
-        self._command_t = 0.0  # backend clock at the last goal or speed write [s]
+        self._command_t = np.zeros(n)  # backend clock at each servo's last goal or speed write [s]
         #: A BridgeLog (rexarm_sim.sysid.log) that gets every control cycle, or None.
         self.log = None
         self.last_state: State | None = None
@@ -122,7 +122,7 @@ class DynamixelArm(Arm):
         self._guard()
         self._goal[idx] = q_rad
         self._run(lambda: self.bridge.write_goals(list(idx), list(q_rad), list(self._speed[idx])))
-        self._command_t = self.now()
+        self._command_t[idx] = self.now()
         self._speed_dirty -= set(int(i) for i in idx)
 
     def _write_speeds(self, idx: np.ndarray, speed_rad_s: np.ndarray) -> None:
@@ -151,7 +151,7 @@ class DynamixelArm(Arm):
             self._speed_dirty.clear()
             self.bridge.set_torque(range(len(JOINTS)), True)
             self._torque_on = True
-            self._command_t = self.now()
+            self._command_t[:] = self.now()
 
         self._run(enable)
 
@@ -176,6 +176,11 @@ class DynamixelArm(Arm):
     def goals(self) -> np.ndarray:
         """The goal positions last sent [rad]."""
         return self._goal.copy()
+
+    def attach_log(self, log) -> None:  # noqa: ANN001 (a rexarm_sim.sysid.log.BridgeLog)
+        """Log every control cycle from now on, starting with one read of where the arm is."""
+        self.log = log
+        self._poll()
 
     # --- safety ---------------------------------------------------------------------------
     def estop(self) -> None:
@@ -228,7 +233,7 @@ class DynamixelArm(Arm):
             idx = sorted(self._speed_dirty)
             self._run(lambda: self.bridge.write_speeds(idx, list(self._speed[idx])))
             self._speed_dirty.clear()
-            self._command_t = self.now()
+            self._command_t[idx] = self.now()
         self._cycles += 1
         if telemetry is None:
             telemetry = self._cycles % self.profile.telemetry_every == 0

@@ -60,7 +60,7 @@ def bridge_log(arm: Arm, path: str | None, plant: Plant | None = None):  # noqa:
 
     log = BridgeLog(path, servo_ids=[j.id for j in arm.profile.joints], servo_models=[j.model for j in arm.profile.joints],
                     cycle_s=arm.profile.cycle_s, backend=arm.describe(), plant=plant.source if plant else "")
-    arm.log = log
+    arm.attach_log(log)
     return log
 
 

@@ -148,6 +148,22 @@ def _raw_residual():  # noqa: ANN202
     return modify
 
 
+def _cached_build():  # noqa: ANN202
+    """sysid builds the model once per sequence for every parameter vector it tries; with tens
+    of sequences a compile per sequence costs more than the rollouts. Same vector, same model."""
+    cache: dict[tuple, mujoco.MjModel] = {}
+
+    def build(params: sysid.ParameterDict, spec: mujoco.MjSpec) -> mujoco.MjModel:
+        key = (id(spec), tuple(np.round(params.as_vector(), 12)))
+        if key not in cache:
+            if len(cache) > 256:
+                cache.clear()
+            cache[key] = sysid.apply_param_modifiers(params, spec)
+        return cache[key]
+
+    return build
+
+
 def _rms_deg(residuals: list[np.ndarray]) -> dict[str, float]:
     r = np.concatenate([np.asarray(x).reshape(-1, len(JOINTS)) for x in residuals])
     return {j: float(np.degrees(np.sqrt(np.mean(r[:, i] ** 2)))) for i, j in enumerate(JOINTS)}
@@ -203,7 +219,8 @@ def fit_plant(logs: list[LogData], base: Plant, cal: Calibration | None, fp: Fit
     ms = sysid.ModelSequences("arm", spec, names, x0s, controls,
                               [sysid.TimeSeries.from_names(s.times, s.data, spec.compile(), list(JOINT_SENSORS)) for s in sensors])
     residual_fn = sysid.build_residual_fn(models_sequences=[ms], custom_rollout=_delayed_rollout(commands),
-                                          modify_residual=_raw_residual(), n_threads=fp.threads)
+                                          modify_residual=_raw_residual(), build_model=_cached_build(),
+                                          n_threads=fp.threads)
     say(f"dynamics: {len(params)} parameters over {len(names)} sequences ({duration:.0f} s of log)")
     before = residual_fn(params.as_vector(), params)[0]
     opt, result, half = _fit(params, residual_fn, fp)

@@ -7,7 +7,7 @@ sits in memory. Layout (every array in JOINTS order, SI units):
 
     /cycles/t_s, wall_s              (N,)     backend clock, wall clock [s]
     /cycles/goal_rad, speed_rad_s    (N, 7)   commanded goal and moving speed in force
-    /cycles/command_t_s              (N,)     backend clock when they were last written [s]
+    /cycles/command_t_s              (N, 7)   backend clock when each was last written [s]
     /cycles/torque_limit             (N, 7)   torque-limit register [fraction of stall]
     /cycles/torque_on                (N,)     torque enabled
     /cycles/q_rad, qd_rad_s, load    (N, 7)   measured position, speed, load [fraction]
@@ -36,7 +36,7 @@ __all__ = ["BridgeLog", "LogData", "read_log", "LOG_FORMAT"]
 LOG_FORMAT = "rexarm-bridge-log/1"
 _CHUNK = 512  # cycles per HDF5 chunk and per flush (~10 s at 50 Hz)
 _CYCLE_COLUMNS = {  # name: width (0 = one value per cycle)
-    "t_s": 0, "wall_s": 0, "command_t_s": 0, "goal_rad": 7, "speed_rad_s": 7, "torque_limit": 7, "torque_on": 0,
+    "t_s": 0, "wall_s": 0, "command_t_s": 7, "goal_rad": 7, "speed_rad_s": 7, "torque_limit": 7, "torque_on": 0,
     "q_rad": 7, "qd_rad_s": 7, "load": 7, "voltage_v": 7,
 }
 
@@ -162,6 +162,7 @@ class LogData:
     servo_ids: tuple[int, ...]
     cycle_s: float
     plant: str
+    backend: str
 
     @property
     def duration_s(self) -> float:
@@ -179,7 +180,11 @@ def read_log(path: str | Path, *, expected_ids: list[int] | None = None) -> LogD
     try:
         f = h5py.File(path, "r")
     except OSError as e:
-        raise FileFormatError(f"{path}: not an HDF5 bridge log (written by --log; {e})") from e
+        with path.open("rb") as raw:
+            hdf5 = raw.read(8) == b"\x89HDF\r\n\x1a\n"
+        if hdf5:  # the file of a run that was killed before it closed its log
+            raise FileFormatError(f"{path}: truncated log (an HDF5 file that was never closed: {e})") from e
+        raise FileFormatError(f"{path}: not an HDF5 bridge log (the files --log and `sysid excite` write)") from e
     with f:
         a = f.attrs
         if a.get("format") != LOG_FORMAT:
@@ -206,4 +211,4 @@ def read_log(path: str | Path, *, expected_ids: list[int] | None = None) -> LogD
         return LogData(path, cyc["t_s"], cyc["command_t_s"], cyc["goal_rad"], cyc["speed_rad_s"], cyc["torque_limit"],
                        cyc["torque_on"] > 0.5, cyc["q_rad"], cyc["qd_rad_s"], cyc["load"], cyc["voltage_v"],
                        look["t_s"], look["q_rad"], look["rgb"], look["depth_raw"], tuple(ids),
-                       float(a["cycle_s"]), str(a.get("plant", "")))
+                       float(a["cycle_s"]), str(a.get("plant", "")), str(a.get("backend", "")))

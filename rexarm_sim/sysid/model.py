@@ -58,6 +58,7 @@ class IdModel:
         if any(p.backlash_deg for p in base.joints.values()):
             base = base.with_values({"joints": {j: {"backlash_deg": 0.0} for j in JOINTS}})
         base.apply(spec)
+        spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT  # the excitation keeps clear of the board
         for s in list(spec.sensors):
             spec.delete(s)
         for i, j in enumerate(JOINTS):
