@@ -18,6 +18,8 @@ executable); with neither it is a no-op, so callers never test for it. Timeline 
                               (from the twin), or world/arm/dh_<i> frames + skeleton from FK
     joints/<joint>/planned    Scalars [rad]: the trajectory sample sent as the goal
     joints/<joint>/measured   Scalars [rad]: present position read back
+    joints/<joint>/shadow     Scalars [rad]: a shadow twin's joint (sysid shadow); world/shadow its
+                              links, shadow/<joint> the divergence [deg], shadow/tcp [mm]
     state                     TextLog "old -> new: reason"
     faults                    TextLog: the Dynamixel bridge's retries and reported servo faults
     score                     TextLog of each ScoreResult; score/<label> Scalars
@@ -63,6 +65,7 @@ _VISUAL_GROUP = 2  # rexarm.xml: visual geoms in group 2, collision in 3
 _FLUSH_TIMEOUT_S = 30.0  # a viewer that went away must not hang close()
 _PLANNED_RGB = (230, 140, 20)
 _MEASURED_RGB = (30, 110, 220)
+_SHADOW_RGB = (80, 190, 120)
 _RUB_FROM_RDF = np.diag([1.0, -1.0, -1.0])  # OpenCV camera axes (x right, y down, z ahead) -> MuJoCo's
 
 
@@ -148,6 +151,7 @@ class Recorder:
         self._tmp: Path | None = None
         self._rec: rr.RecordingStream | None = None
         self._series_styled = False
+        self._shadow_styled = False
         self._retries_seen = 0
         self._fault_log_started = False
         self._faults_seen: dict[str, list[str]] = {}
@@ -221,9 +225,10 @@ class Recorder:
         )
 
     # --- arm ------------------------------------------------------------------------------
-    def log_arm(self, twin: Any) -> None:
+    def log_arm(self, twin: Any, root: str = "world/arm", rgba: tuple[int, int, int, int] | None = None) -> None:
         """The arm's links from the twin's body poses: a frame per link, the skeleton through the
-        link origins to the tcp, and the visual box and cylinder geoms."""
+        link origins to the tcp, and the visual box and cylinder geoms; under ``root`` (a second
+        arm, e.g. a shadow twin, under its own), in the model's colours or all in ``rgba``."""
         rec = self._rec
         if rec is None:
             return
@@ -231,33 +236,35 @@ class Recorder:
         root = m.body(_ARM_ROOT).id
         bodies = [i for i in range(m.nbody) if m.body_rootid[i] == root]
         for i in bodies:
-            rec.log(f"world/arm/{m.body(i).name}", rr.Transform3D(translation=d.xpos[i], mat3x3=d.xmat[i].reshape(3, 3)), rr.TransformAxes3D(0.03))
+            rec.log(f"{root}/{m.body(i).name}", rr.Transform3D(translation=d.xpos[i], mat3x3=d.xmat[i].reshape(3, 3)), rr.TransformAxes3D(0.03))
         chain = [i for i in bodies if m.body_parentid[i] in ([0] + bodies) and m.body(i).name not in ("board_left", "board_right", "gripper_horn")]
         pts = [d.xpos[i] for i in chain] + [twin.tcp_pose()[:3, 3]]
-        rec.log("world/arm/skeleton", rr.LineStrips3D([pts], radii=0.003, colors=[(60, 60, 60)]))
+        rec.log(f"{root}/skeleton", rr.LineStrips3D([pts], radii=0.003, colors=[rgba or (60, 60, 60)]))
         geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] in bodies and m.geom_group[g] == _VISUAL_GROUP]
         boxes = [g for g in geoms if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX]
         cyls = [g for g in geoms if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_CYLINDER]
 
-        def rgba(g: int) -> tuple[int, int, int, int]:
+        def colour(g: int) -> tuple[int, int, int, int]:
+            if rgba is not None:
+                return rgba
             mat = m.geom_matid[g]
             c = m.mat_rgba[mat] if mat >= 0 else m.geom_rgba[g]
             return tuple(int(round(255 * x)) for x in c)  # type: ignore[return-value]
 
         rec.log(
-            "world/arm/boxes",
+            f"{root}/boxes",
             rr.Boxes3D(
                 centers=[d.geom_xpos[g] for g in boxes], half_sizes=[m.geom_size[g] for g in boxes],
-                quaternions=[rr.Quaternion(xyzw=_quat_xyzw(d.geom_xmat[g])) for g in boxes], colors=[rgba(g) for g in boxes],
+                quaternions=[rr.Quaternion(xyzw=_quat_xyzw(d.geom_xmat[g])) for g in boxes], colors=[colour(g) for g in boxes],
                 fill_mode="solid",
             ),
         )
         rec.log(
-            "world/arm/cylinders",
+            f"{root}/cylinders",
             rr.Cylinders3D(
                 lengths=[2 * m.geom_size[g][1] for g in cyls], radii=[m.geom_size[g][0] for g in cyls],
                 centers=[d.geom_xpos[g] for g in cyls], quaternions=[rr.Quaternion(xyzw=_quat_xyzw(d.geom_xmat[g])) for g in cyls],
-                colors=[rgba(g) for g in cyls], fill_mode="solid",
+                colors=[colour(g) for g in cyls], fill_mode="solid",
             ),
         )
 
@@ -288,6 +295,22 @@ class Recorder:
                 continue
             for j, v in zip(JOINTS, np.asarray(q, dtype=float).reshape(-1)):
                 rec.log(f"joints/{j}/{kind}", rr.Scalars([float(v)]))
+
+    def log_shadow(self, q_shadow_rad: Sequence[float] | np.ndarray, divergence_rad: Sequence[float] | np.ndarray,
+                   tcp_m: float) -> None:
+        """A shadow twin's joints [rad] (joints/<joint>/shadow, beside planned and measured), the
+        arm's divergence from it (shadow/<joint> [deg], arm - shadow) and the tcp's (shadow/tcp [mm])."""
+        rec = self._rec
+        if rec is None:
+            return
+        if not self._shadow_styled:
+            for j in JOINTS:
+                rec.log(f"joints/{j}/shadow", rr.SeriesLines(colors=[_SHADOW_RGB], names=[f"{j} shadow"]), static=True)
+            self._shadow_styled = True
+        for j, q, e in zip(JOINTS, np.asarray(q_shadow_rad, dtype=float), np.asarray(divergence_rad, dtype=float)):
+            rec.log(f"joints/{j}/shadow", rr.Scalars([float(q)]))
+            rec.log(f"shadow/{j}", rr.Scalars([math.degrees(float(e))]))
+        rec.log("shadow/tcp", rr.Scalars([float(tcp_m) * 1e3]))
 
     def watch(self, arm: Any, twin: Any = None) -> None:
         """Log every feedback read of ``arm`` from now until ``close()``: planned (goal) and
