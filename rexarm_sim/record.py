@@ -233,8 +233,8 @@ class Recorder:
         if rec is None:
             return
         m, d = twin.model, twin.data
-        root = m.body(_ARM_ROOT).id
-        bodies = [i for i in range(m.nbody) if m.body_rootid[i] == root]
+        base = m.body(_ARM_ROOT).id
+        bodies = [i for i in range(m.nbody) if m.body_rootid[i] == base]
         for i in bodies:
             rec.log(f"{root}/{m.body(i).name}", rr.Transform3D(translation=d.xpos[i], mat3x3=d.xmat[i].reshape(3, 3)), rr.TransformAxes3D(0.03))
         chain = [i for i in bodies if m.body_parentid[i] in ([0] + bodies) and m.body(i).name not in ("board_left", "board_right", "gripper_horn")]
