@@ -20,6 +20,7 @@ from .arm.base import MAX_SPEED_RAD_S
 from .arm.sim import SimArm
 from .control.follow import move_to
 from .kinematics import fk, ik, pose_error, wrap_angle
+from .plant import Plant
 from .robot import ARM_JOINTS, LOWER_RAD, UPPER_RAD
 from .twin import Block, Twin
 from .workcell import BLOCK_SIZE_M, ROBOT_URDF
@@ -94,10 +95,11 @@ def agreement(samples: int = 1000, seed: int = 6) -> Agreement:
     )
 
 
-def table2(settle_s: float = 3.0, speed_rad_s: float = np.radians(60.0)) -> list[dict]:
-    """Seed Table II in the twin, course default torque limit and speed; one row per pose."""
+def table2(settle_s: float = 3.0, speed_rad_s: float = np.radians(60.0), plant: Plant | None = None) -> list[dict]:
+    """Seed Table II in the twin (built from ``plant``, default nominal), course default torque
+    limit and speed; one row per pose."""
     rows = []
-    with SimArm() as arm:
+    with SimArm(Twin(plant=plant)) as arm:
         for pd, pa_seed in SEED_TABLE_II:
             move_to(arm, pose_down(np.array(pd) / 1000.0), speed_rad_s, settle_s=settle_s)
             pa = arm.twin.tcp_pose()[:3, 3] * 1000.0
