@@ -9,7 +9,6 @@ the final fit becomes models/rexarm/plant_table2.toml.
 from __future__ import annotations
 
 import argparse
-import logging
 import time
 
 import numpy as np
@@ -20,7 +19,7 @@ from rexarm_sim.sysid.table2 import FIT_KEYS, fit, seed_sag_mm, significant
 OUT = NOMINAL_PLANT_TOML.parent / "plant_table2.toml"
 
 
-def show(label: str, f) -> None:  # noqa: ANN001
+def show(label: str, f) -> None:
     print(f"{label}:")
     for k, v in f.values.items():
         print(f"  {k:<26} {v:8.3f}  +/- {f.half_widths[k]:.3f} (95 %)")
@@ -33,7 +32,6 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--write", action="store_true", help=f"write the final fit to {OUT}")
     args = ap.parse_args()
-    logging.getLogger("absl").setLevel(logging.ERROR)  # "sensor dimension" warnings: only z is measured
     t0 = time.perf_counter()
     full = fit()
     show(f"fit of {', '.join(FIT_KEYS)}", full)

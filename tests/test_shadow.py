@@ -84,7 +84,8 @@ def test_a_model_unlike_the_stand_in_diverges_clearly_and_records_both(tmp_path,
     assert doc["tcp_rms_mm"] > 2.0 and doc["tcp_max_mm"] > 4.0
     assert doc["joints"]["shoulder"]["rms_deg"] > 0.5
     if RERUN.exists():
-        dump = subprocess.run([str(RERUN), "rrd", "print", "-vv", str(rrd)], capture_output=True, text=True, timeout=60)
+        dump = subprocess.run([str(RERUN), "rrd", "print", "-vv", str(rrd)], capture_output=True, text=True,
+                              timeout=60, check=True)
         for entity in ("/world/arm/hand", "/world/shadow/hand", "/joints/shoulder/shadow", "/shadow/tcp"):
             assert f" - {entity} " in dump.stdout, entity
 
@@ -130,19 +131,19 @@ class _NoTwin(Arm):
     def __init__(self, inner: SimArm) -> None:
         self._inner = inner
 
-    def _write_goals(self, idx, q_rad):  # noqa: ANN001, ANN202
+    def _write_goals(self, idx, q_rad):
         self._inner._write_goals(idx, q_rad)
 
-    def _write_speeds(self, idx, speed_rad_s):  # noqa: ANN001, ANN202
+    def _write_speeds(self, idx, speed_rad_s):
         self._inner._write_speeds(idx, speed_rad_s)
 
-    def _write_torque_limits(self, idx, fraction):  # noqa: ANN001, ANN202
+    def _write_torque_limits(self, idx, fraction):
         self._inner._write_torque_limits(idx, fraction)
 
-    def _write_torque_enable(self, enabled):  # noqa: ANN001, ANN202
+    def _write_torque_enable(self, enabled):
         self._inner._write_torque_enable(enabled)
 
-    def feedback(self):  # noqa: ANN201
+    def feedback(self):
         return self._inner.feedback()
 
     def now(self) -> float:
@@ -153,7 +154,7 @@ class _NoTwin(Arm):
 
 
 def test_without_a_twin_behind_the_arm_the_tcp_is_the_models_fk_of_the_readings(files):
-    wp, plant = files
+    wp, _ = files
     stand_in = Plant.nominal().with_values({"joints": {"shoulder": {"stiffness_scale": 0.6}}})
     with ShadowedArm(_NoTwin(SimArm(Twin(plant=stand_in)))) as shadowed:
         assert shadowed.tcp_source == TCP_FK
@@ -168,7 +169,8 @@ def test_without_a_twin_behind_the_arm_the_tcp_is_the_models_fk_of_the_readings(
 BAD = {
     "alarm not positive": (["--alarm-deg", "-1"], r"--alarm-deg must be a number > 0, got -1"),
     "bad model file": (["--model", "MODEL"], r"MODEL.*unknown table 'joint'"),
-    "plant on a real port": (["--plant", "MODEL", "--port", "/dev/ttyUSB9"], r"--plant sets the simulated world's physics"),
+    "plant on a real port": (["--plant", "MODEL", "--port", "/dev/ttyUSB9"],
+                             r"--plant sets the simulated world's physics"),
 }
 
 

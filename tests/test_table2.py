@@ -27,7 +27,8 @@ def test_the_fitted_plant_file_reproduces_the_seeds_per_pose_sag_within_2_mm():
 
 
 def test_the_fit_recovers_a_known_plant_from_the_sag_it_makes():
-    known = Plant.nominal().with_values({"joints": {"shoulder": {"offset_deg": 0.6}, "elbow": {"stiffness_scale": 0.7}}})
+    known = Plant.nominal().with_values({"joints": {"shoulder": {"offset_deg": 0.6},
+                                                    "elbow": {"stiffness_scale": 0.7}}})
     target = rollout_sag_mm(known)
     assert np.abs(target - rollout_sag_mm(Plant.nominal())).max() > 1.0  # far enough from the start
     f = fit(keys={"elbow.stiffness_scale": (0.2, 5.0), "shoulder.offset_deg": (-5.0, 5.0)},

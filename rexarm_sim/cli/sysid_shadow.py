@@ -17,12 +17,11 @@ from .view import add_seeing_options, check_seeing_options, recorder_for
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Adds ``shadow`` to the ``rexarm sysid`` actions."""
-    p = sub.add_parser(
-        "shadow", help="run waypoints on the arm with a twin (--model) driven by the same commands; print the divergence"
-    )
+    p = sub.add_parser("shadow", help="run waypoints on the arm with a twin (--model) driven by the same commands; "
+                       "print the divergence")
     p.add_argument("waypoints", help="waypoint TOML file (e.g. examples/shadow_waypoints.toml)")
-    p.add_argument("--port", required=True, help="the arm's Dynamixel bus: a serial port, the pty of `rexarm bus serve`, "
-                   "or 'virtual' (a virtual bus in this process on a twin built from --plant)")
+    p.add_argument("--port", required=True, help="the arm's Dynamixel bus: a serial port, the pty of "
+                   "`rexarm bus serve`, or 'virtual' (a virtual bus in this process on a twin built from --plant)")
     add_plant_option(p)
     p.add_argument("--model", metavar="FILE", help="plant file the shadow twin is built from: what the code predicts "
                    "with (default nominal)")
@@ -39,13 +38,14 @@ def run(args: argparse.Namespace) -> int:
     if args.alarm_deg is not None and not (math.isfinite(args.alarm_deg) and args.alarm_deg > 0):
         raise FileFormatError(f"--alarm-deg must be a number > 0, got {args.alarm_deg:g}")
     check_seeing_options(args)
+    alarm = f"alarm: torque off when an arm joint diverges more than {args.alarm_deg:g} deg" if args.alarm_deg else ""
     with recorder_for(args) as rec:
         try:
             with open_arm(args) as arm, ShadowedArm(arm, model, alarm_deg=args.alarm_deg, recorder=rec) as shadowed:
                 print(f"shadow: {shadowed.shadow.describe()}, model {model.source}", flush=True)
                 print(f"tcp: {shadowed.tcp_source}", flush=True)
-                if args.alarm_deg is not None:
-                    print(f"alarm: torque off when an arm joint diverges more than {args.alarm_deg:g} deg", flush=True)
+                if alarm:
+                    print(alarm, flush=True)
                 rec.watch(shadowed, shadowed.arm_twin)
                 with EStopKey(shadowed):
                     execute_waypoints(shadowed, wf)

@@ -28,7 +28,7 @@ from ..plant import Plant
 from ..robot import ARM_JOINTS, JOINTS
 from ..twin import Twin
 
-__all__ = ["ShadowedArm", "ShadowAlarm", "Divergence", "TCP_TRUTH", "TCP_FK", "DEFAULT_CYCLE_S"]
+__all__ = ["DEFAULT_CYCLE_S", "TCP_FK", "TCP_TRUTH", "Divergence", "ShadowAlarm", "ShadowedArm"]
 
 #: The tcp comparison used: both twins' ground truth, or the model's FK of both joint readings.
 TCP_TRUTH = "ground truth of the arm's twin vs the shadow twin"
@@ -207,7 +207,7 @@ class ShadowedArm(Arm):
     def _catch_up(self) -> None:
         """Advance the shadow to the arm's elapsed time (whole physics steps)."""
         lag = (self.arm.now() - self._arm_t0) - (self.shadow.now() - self._shadow_t0)
-        n = int(round(lag / self.shadow.twin.timestep_s))
+        n = round(lag / self.shadow.twin.timestep_s)
         if n > 0:
             self.shadow.wait(n * self.shadow.twin.timestep_s)
 

@@ -14,12 +14,14 @@ so scaling every mass and every stiffness alike gives the same sag (not identifi
 
 from __future__ import annotations
 
+import logging
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+from mujoco import sysid
 
 from ..arm.sim import DEFAULT_TORQUE_LIMIT
 from ..diagnostics import SEED_TABLE_II, pose_down
@@ -28,8 +30,17 @@ from ..plant import Plant
 from ..robot import ARM_JOINTS, JOINTS
 from ..workcell import SCENE_XML
 
-__all__ = ["FIT_JOINTS", "FIT_KEYS", "SETTLE_S", "Table2Fit", "goals", "seed_sag_mm", "rollout_sag_mm", "fit",
-           "significant"]
+__all__ = [
+    "FIT_JOINTS",
+    "FIT_KEYS",
+    "SETTLE_S",
+    "Table2Fit",
+    "fit",
+    "goals",
+    "rollout_sag_mm",
+    "seed_sag_mm",
+    "significant",
+]
 
 #: The joints whose servos hold the arm up with the gripper down. Not wrist1 (at 0 in every
 #: pose) nor wrist2 (the hand hangs straight down from it: no gravity torque, no sag).
@@ -62,7 +73,7 @@ def seed_sag_mm() -> np.ndarray:
     return np.array([d[2] - r[2] for d, r in SEED_TABLE_II], dtype=float)
 
 
-def _plant(params: object, base: Plant) -> Plant:
+def _plant(params: sysid.ParameterDict, base: Plant) -> Plant:
     """The plant of a parameter vector: parameter "<joint>.<key>" is [joints.<joint>].<key>."""
     values: dict[str, dict[str, float]] = {}
     for name in params.get_non_frozen_parameter_names():
@@ -73,7 +84,8 @@ def _plant(params: object, base: Plant) -> Plant:
 
 def _spec() -> mujoco.MjSpec:
     spec = mujoco.MjSpec.from_file(str(SCENE_XML))
-    spec.add_sensor(name=_SENSOR, type=mujoco.mjtSensor.mjSENS_FRAMEPOS, objtype=mujoco.mjtObj.mjOBJ_SITE, objname="tcp")
+    spec.add_sensor(name=_SENSOR, type=mujoco.mjtSensor.mjSENS_FRAMEPOS, objtype=mujoco.mjtObj.mjOBJ_SITE,
+                    objname="tcp")
     return spec
 
 
@@ -87,8 +99,6 @@ def _compile(plant: Plant, spec: mujoco.MjSpec) -> mujoco.MjModel:
 
 
 def _initial_state(m: mujoco.MjModel, q_arm: np.ndarray) -> np.ndarray:
-    from mujoco import sysid
-
     d = mujoco.MjData(m)
     q = np.append(q_arm, 0.0)  # gripper open
     for j, v in zip(JOINTS, q):
@@ -97,13 +107,11 @@ def _initial_state(m: mujoco.MjModel, q_arm: np.ndarray) -> np.ndarray:
     return sysid.create_initial_state(m, d.qpos.copy(), np.zeros(m.nv), d.act.copy())
 
 
-def _sequences(base: Plant, spec: mujoco.MjSpec, sag_mm: np.ndarray) -> object:
+def _sequences(base: Plant, spec: mujoco.MjSpec, sag_mm: np.ndarray) -> sysid.ModelSequences:
     """One sequence per pose; the measured tcp z is the designated z less ``sag_mm``."""
-    from mujoco import sysid
-
     m = _compile(base, spec)
     dt = m.opt.timestep
-    n = int(round(SETTLE_S / dt)) + 1
+    n = round(SETTLE_S / dt) + 1
     t_ctrl = np.arange(n) * dt
     t_meas = np.arange(WINDOW_S[0], WINDOW_S[1] + 1e-9, _SAMPLE_S)
     x0s, ctrls, meas = [], [], []
@@ -113,14 +121,19 @@ def _sequences(base: Plant, spec: mujoco.MjSpec, sag_mm: np.ndarray) -> object:
         xyz = (np.array(designated, dtype=float) - [0.0, 0.0, sag]) / 1000.0  # only z is compared
         meas.append(sysid.TimeSeries.from_names(t_meas, np.tile(xyz, (len(t_meas), 1)), m, names=[_SENSOR]))
     names = [f"pose{i + 1}" for i in range(len(x0s))]
-    return sysid.ModelSequences("table2", spec, names, x0s, ctrls, meas, allow_missing_sensors=True)
+    absl = logging.getLogger("absl")
+    level = absl.level
+    absl.setLevel(logging.ERROR)  # its "sensor dimension" warning: one sensor is measured, on purpose
+    try:
+        return sysid.ModelSequences("table2", spec, names, x0s, ctrls, meas, allow_missing_sensors=True)
+    finally:
+        absl.setLevel(level)
 
 
-def _z_residual(params, pred, meas, model, return_pred_all, state=None):  # noqa: ANN001, ANN202, ARG001
+def _z_residual(params: sysid.ParameterDict, pred: sysid.TimeSeries, meas: sysid.TimeSeries, model: mujoco.MjModel,
+                return_pred_all: bool, state: np.ndarray | None = None) -> tuple:
     """measured - predicted tcp z [mm] at the measured times (x and y are not compared: the
     seed's x, y errors come from its calibration, which the plant does not model)."""
-    from mujoco import sysid
-
     p = pred.resample(meas.times)
     cols = p.signal_mapping[_SENSOR][1]
     z_pred, z_meas = p.data[:, cols[2]], meas.data[:, meas.signal_mapping[_SENSOR][1][2]]
@@ -138,9 +151,7 @@ class Table2Fit:
     target_sag_mm: np.ndarray  # per pose, what was fitted to
 
 
-def _parameters(base: Plant, keys: dict[str, tuple[float, float]]) -> object:
-    from mujoco import sysid
-
+def _parameters(base: Plant, keys: dict[str, tuple[float, float]]) -> sysid.ParameterDict:
     params = sysid.ParameterDict()
     for name, (lo, hi) in keys.items():
         joint, key = name.split(".")
@@ -156,7 +167,7 @@ class _Models:
         self.base = base
         self._cache: dict[tuple[float, ...], mujoco.MjModel] = {}
 
-    def __call__(self, params: object, spec: mujoco.MjSpec) -> mujoco.MjModel:
+    def __call__(self, params: sysid.ParameterDict, spec: mujoco.MjSpec) -> mujoco.MjModel:
         key = tuple(np.round(params.as_vector(), 15))
         if key not in self._cache:
             if len(self._cache) > 64:
@@ -165,15 +176,13 @@ class _Models:
         return self._cache[key]
 
 
-def _sags(fn, params, sag: np.ndarray) -> np.ndarray:  # noqa: ANN001
+def _sags(fn: Callable, params: sysid.ParameterDict, sag: np.ndarray) -> np.ndarray:
     """Per-pose sag [mm] of the rollouts: target sag + the mean z residual."""
     return sag + np.array([r.mean() for r in fn(params.as_vector(), params)[0]])
 
 
 def rollout_sag_mm(plant: Plant | None = None) -> np.ndarray:
     """Per-pose sag [mm] of the fit's own rollouts (settle from rest on each goal) for a plant."""
-    from mujoco import sysid
-
     plant = plant if plant is not None else Plant.nominal()
     sag = seed_sag_mm()
     fn = sysid.build_residual_fn(models_sequences=[_sequences(plant, _spec(), sag)], build_model=_Models(plant),
@@ -185,8 +194,6 @@ def fit(base: Plant | None = None, *, keys: dict[str, tuple[float, float]] | Non
         n_threads: int = 2, target_sag_mm: Sequence[float] | None = None) -> Table2Fit:
     """Fit the plant keys ``keys`` (default FIT_KEYS) over ``base`` (default nominal) to the
     seed's per-pose sag, or to ``target_sag_mm`` (a check: the sag of a known plant)."""
-    from mujoco import sysid
-
     base = base if base is not None else Plant.nominal()
     sag = seed_sag_mm() if target_sag_mm is None else np.asarray(target_sag_mm, dtype=float)
     ms = _sequences(base, _spec(), sag)
