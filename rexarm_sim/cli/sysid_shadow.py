@@ -61,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"tcp      {report['tcp_rms_mm']:>10.3f}{report['tcp_max_mm']:>10.3f}  mm (rms, max)")
     if args.json:
         write_json(args.json, {
-            "waypoints": str(wf.path), "port": args.port, "plant": args.plant or "nominal", "model": model.source,
+            "waypoints": str(wf.path), "port": args.port, "plant": args.plant or ("nominal" if args.port == "virtual" else None), "model": model.source,
             "tcp_source": shadowed.tcp_source, "alarm_deg": args.alarm_deg, **report,
         })
     return 0
