@@ -1,12 +1,13 @@
-"""Identification from the seed's Table II: fit the twin's servo stiffness to the real arm's
-per-pose z sag, with mujoco.sysid.
+"""Identification from the seed's Table II: fit plant keys (servo stiffness, a horn offset) to
+the real arm's per-pose z sag, with mujoco.sysid.
 
 Each of the eight poses is one sequence: the arm starts at rest on the IK solution (gripper
 down), every servo's setpoint on it, and settles under gravity for SETTLE_S; the residual is
 the seed's reached z minus the twin's tcp z over the last part of the settle. The parameters
-are plant values (``stiffness_scale`` of the joints that carry the arm's weight in these
-poses); the model is built through ``Plant.apply``, the one place a plant is written into a
-spec, so what is fitted is exactly what a plant file then reproduces.
+are plant values, named "<joint>.<key>" (FIT_KEYS: ``stiffness_scale`` of the joints that carry
+the arm's weight in these poses, the shoulder's ``offset_deg``); the model is built through
+``Plant.apply``, the one place a plant is written into a spec, so what is fitted is exactly
+what a plant file then reproduces. ``significant`` says which fitted keys the data supports.
 
 ``links.mass_scale`` is not fitted with them: a static sag depends on mass / stiffness only,
 so scaling every mass and every stiffness alike gives the same sag (not identifiable).
