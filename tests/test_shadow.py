@@ -118,7 +118,7 @@ def test_alarm_releases_every_servo_on_a_blocked_joint(files):
             execute_waypoints(shadowed, load_waypoints(wp))
         assert e.value.joint == "elbow" and e.value.divergence_deg > 5.0
         assert not arm.bus.motors.enabled.any()  # released by the alarm itself, before close
-        assert not shadowed.divergence.t_s[-1] > e.value.t_s
+        assert shadowed.divergence.t_s[-1] == e.value.t_s  # no cycle ran past the alarm
     finally:
         shadowed.close()
 
