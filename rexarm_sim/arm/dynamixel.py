@@ -180,6 +180,7 @@ class DynamixelArm(Arm):
     def attach_log(self, log) -> None:  # noqa: ANN001 (a rexarm_sim.sysid.log.BridgeLog)
         """Log every control cycle from now on, starting with one read of where the arm is."""
         self.log = log
+        log.start(self._goal)
         self._poll()
 
     # --- safety ---------------------------------------------------------------------------

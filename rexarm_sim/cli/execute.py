@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import sys
 
@@ -10,6 +11,7 @@ import numpy as np
 
 from ..control import execute_waypoints
 from ..errors import FileFormatError
+from ..plant import load_plant
 from ..robot import ARM_JOINTS
 from ..trajectory import ALPHA
 from ..waypoints import load_waypoints
@@ -23,6 +25,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     add_backend_option(p)
     add_plant_option(p)
     add_log_option(p)
+    p.add_argument("--model", metavar="FILE", help="with --backend hw: a plant file for the twin the code predicts with; "
+                   "the twin runs beside the arm on the same commands and the divergence is printed (as `sysid shadow`)")
     p.add_argument("--speed-deg-s", type=float, help="override the file's speed_deg_s (fastest joint's peak speed)")
     p.add_argument("--profile", choices=sorted(ALPHA), help="override the file's trajectory profile")
     p.add_argument("--json", metavar="FILE", help="also write the tracking report as JSON")
@@ -39,16 +43,46 @@ def run(args: argparse.Namespace) -> int:
     if args.profile is not None:
         wf = type(wf)(wf.path, wf.waypoints, wf.speed_rad_s, args.profile, wf.pause_s)
     check_seeing_options(args)
-    with open_arm(args) as arm, bridge_log(arm, args.log), recorder_for(args) as rec, EStopKey(arm):
+    if args.model is not None and args.backend != "hw":
+        raise FileFormatError(f"--model is the twin beside a real (or virtual-bus) arm: it needs --backend hw, got {args.backend}")
+    model = load_plant(args.model) if args.model is not None else None
+    with contextlib.ExitStack() as stack:
+        arm = stack.enter_context(open_arm(args))
+        stack.enter_context(bridge_log(arm, args.log))
+        if model is not None:
+            from ..sysid.shadow import ShadowedArm
+
+            arm = stack.enter_context(ShadowedArm(arm, model))
+            print(f"model: {model.source} (a twin beside the arm, on the same commands)", flush=True)
+        report = _run(args, wf, arm)
+    _print_report(wf, report)
+    if model is not None:
+        div = arm.divergence.as_dict()
+        print(f"model vs arm: tcp {div['tcp_rms_mm']:.2f} mm rms, {div['tcp_max_mm']:.2f} mm max; "
+              + ", ".join(f"{j} {div['joints'][j]['rms_deg']:.3f}" for j in ARM_JOINTS) + " deg rms")
+    if args.json:
+        doc = {"waypoints": str(wf.path), "profile": wf.profile, **report.as_dict()}
+        if model is not None:
+            doc["model"] = {"source": model.source, **arm.divergence.as_dict()}
+        write_json(args.json, doc)
+    return 0
+
+
+def _run(args: argparse.Namespace, wf, arm):  # noqa: ANN001, ANN202
+    with recorder_for(args) as rec, EStopKey(arm):
         n = len(wf.waypoints)
-        twin = getattr(arm, "twin", None) or getattr(getattr(arm, "bus", None), "twin", None)
+        twin = (getattr(arm, "arm_twin", None) or getattr(arm, "twin", None)
+                or getattr(getattr(arm, "bus", None), "twin", None))
         rec.watch(arm, twin)
 
         def progress(i: int, name: str) -> None:
             print(f"  [{i + 1}/{n}] {name}", file=sys.stderr, flush=True)
             rec.log_state(wf.waypoints[i - 1].name if i else "start", name, f"waypoint {i + 1}/{n}")
 
-        report = execute_waypoints(arm, wf, on_waypoint=progress)
+        return execute_waypoints(arm, wf, on_waypoint=progress)
+
+
+def _print_report(wf, report) -> None:  # noqa: ANN001
     mx, rms = np.degrees(report.max_abs_error_rad()), np.degrees(report.rms_error_rad())
     fin = np.degrees(report.final_error_rad)
     print(f"{len(report.t_s)} samples, {wf.profile} profile, v_max {math.degrees(wf.speed_rad_s):g} deg/s")
@@ -59,6 +93,3 @@ def run(args: argparse.Namespace) -> int:
         f"simulated {report.sim_time_s:.2f} s in {report.wall_time_s:.2f} s wall "
         f"(real-time factor {report.realtime_factor:.1f})"
     )
-    if args.json:
-        write_json(args.json, {"waypoints": str(wf.path), "profile": wf.profile, **report.as_dict()})
-    return 0

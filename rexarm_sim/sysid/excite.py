@@ -22,7 +22,7 @@ import numpy as np
 from .. import kinematics
 from ..arm.base import Arm
 from ..camera.base import Camera
-from ..errors import PlanningError
+from ..errors import PlanningError, UnreachableError
 from ..robot import GRIPPER_CLOSED_RAD, GRIPPER_OPEN_RAD, LOWER_RAD, UPPER_RAD
 from .log import BridgeLog
 
@@ -66,11 +66,25 @@ class Step:
 
 
 def _down_pose(r_m: float, bearing_deg: float, z_m: float, q_ref: np.ndarray) -> np.ndarray:
+    """The arm reaching forward along the bearing with the hand pointing down (of the tool's two
+    yaws and IK's branches, the one whose base turns towards the bearing)."""
     b = math.radians(bearing_deg)
-    T = np.eye(4)
-    T[:3, :3] = np.array([[math.cos(b), math.sin(b), 0], [math.sin(b), -math.cos(b), 0], [0, 0, -1]])
-    T[:3, 3] = [r_m * math.cos(b), r_m * math.sin(b), z_m]
-    return kinematics.ik(T, q_ref)[0]
+    best = None
+    for yaw in (b, b + math.pi):
+        T = np.eye(4)
+        T[:3, :3] = np.array([[math.cos(yaw), math.sin(yaw), 0], [math.sin(yaw), -math.cos(yaw), 0], [0, 0, -1]])
+        T[:3, 3] = [r_m * math.cos(b), r_m * math.sin(b), z_m]
+        try:
+            solutions = kinematics.ik(T, q_ref)
+        except UnreachableError:
+            continue
+        for q in solutions:
+            cost = abs(kinematics.wrap_angle(q[0] - b)) + 0.1 * float(np.abs(q - q_ref).sum())
+            if best is None or cost < best[0]:
+                best = (cost, q)
+    if best is None:
+        raise PlanningError(f"no hand-down pose reaches r {r_m * 1e3:.0f} mm, bearing {bearing_deg:g} deg, z {z_m * 1e3:.0f} mm")
+    return best[1]
 
 
 def _check(q: np.ndarray, what: str, clearance_m: float) -> None:

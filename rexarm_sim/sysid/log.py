@@ -14,8 +14,8 @@ sits in memory. Layout (every array in JOINTS order, SI units):
     /cycles/voltage_v                (N, 7)   NaN on cycles that did not read it
     /looks/t_s (M,), q_rad (M, 7), rgb (M, 480, 640, 3) uint8, depth_raw (M, 480, 640) uint16
 
-Attributes on the root: format, joints, servo ids and models, cycle [s], the backend and
-(on a virtual bus) the plant's source. The file is written under a temporary name and renamed
+Attributes on the root: format, joints, servo ids and models, cycle [s], the backend, (on a
+virtual bus) the plant's source, and the goals in force when logging started. The file is written under a temporary name and renamed
 when the log closes, so an interrupted run leaves no half-written log.
 """
 
@@ -73,6 +73,10 @@ class BridgeLog:
         self.cycles = 0
         self.looks = 0
         self._closed = False
+
+    def start(self, goal_rad: np.ndarray) -> None:
+        """The goals in force when logging starts (the servos' setpoints before any logged command)."""
+        self._f.attrs["start_goal_rad"] = np.asarray(goal_rad, dtype=float)
 
     def cycle(self, *, t_s: float, command_t_s: float, goal_rad: np.ndarray, speed_rad_s: np.ndarray,
               torque_limit: np.ndarray, torque_on: bool, q_rad: np.ndarray, qd_rad_s: np.ndarray, load: np.ndarray,
@@ -163,6 +167,7 @@ class LogData:
     cycle_s: float
     plant: str
     backend: str
+    start_goal_rad: np.ndarray
 
     @property
     def duration_s(self) -> float:
@@ -211,4 +216,5 @@ def read_log(path: str | Path, *, expected_ids: list[int] | None = None) -> LogD
         return LogData(path, cyc["t_s"], cyc["command_t_s"], cyc["goal_rad"], cyc["speed_rad_s"], cyc["torque_limit"],
                        cyc["torque_on"] > 0.5, cyc["q_rad"], cyc["qd_rad_s"], cyc["load"], cyc["voltage_v"],
                        look["t_s"], look["q_rad"], look["rgb"], look["depth_raw"], tuple(ids),
-                       float(a["cycle_s"]), str(a.get("plant", "")), str(a.get("backend", "")))
+                       float(a["cycle_s"]), str(a.get("plant", "")), str(a.get("backend", "")),
+                       np.asarray(a.get("start_goal_rad", cyc["goal_rad"][0] if n else np.zeros(7)), dtype=float))

@@ -30,9 +30,9 @@ class Commands:
 
 
 def commands_of(log: LogData) -> Commands:
-    """The distinct (time, goal, speed) events of each servo in a log. The setpoint starts at
-    the first cycle's goal: a log starts with the arm holding (a freshly enabled servo's goal is
-    where it stands; a goal held for long has been reached)."""
+    """The distinct (time, goal, speed) events of each servo in a log. The setpoints start at
+    the goals in force when logging started: a log starts with the arm holding (a freshly
+    enabled servo's goal is where it stands; a goal held for long has been reached)."""
     ts, goals, speeds = [], [], []
     for j in range(log.goal_rad.shape[1]):
         t, g, v = log.command_t_s[:, j], log.goal_rad[:, j], log.speed_rad_s[:, j]
@@ -42,7 +42,7 @@ def commands_of(log: LogData) -> Commands:
         ts.append(np.maximum(t[idx], log.t_s[0]))
         goals.append(g[idx])
         speeds.append(v[idx])
-    return Commands(ts, goals, speeds, log.goal_rad[0].copy())
+    return Commands(ts, goals, speeds, log.start_goal_rad.copy())
 
 
 def setpoints(cmd: Commands, times_s: np.ndarray, delay_s: float = 0.0) -> np.ndarray:
