@@ -34,10 +34,15 @@ import numpy as np
 
 from .errors import FileFormatError
 from .files import read_toml
-from .robot import ARM_JOINTS, GRIPPER_CLOSED_RAD, GRIPPER_OPEN_RAD, LOWER_RAD, UPPER_RAD
+from .robot import ARM_JOINTS, GRIPPER_CLOSED_RAD, GRIPPER_OPEN_RAD, JOINT_SERVO, LOWER_RAD, SERVO_MODELS, UPPER_RAD
 from .trajectory import ALPHA
 
-__all__ = ["Waypoint", "WaypointFile", "load_waypoints"]
+__all__ = ["Waypoint", "WaypointFile", "load_waypoints", "cap_speed", "MAX_SPEED_RAD_S"]
+
+#: The fastest peak speed a waypoint file may ask for [rad/s]: the slowest arm servo's no-load
+#: speed, since the fastest joint of a segment can be any of them.
+_SLOWEST = min((SERVO_MODELS[JOINT_SERVO[j]] for j in ARM_JOINTS), key=lambda m: m.no_load_speed_rad_s)
+MAX_SPEED_RAD_S = _SLOWEST.no_load_speed_rad_s
 
 _SETTINGS_KEYS = {"speed_deg_s", "profile", "pause_s"}
 _WAYPOINT_KEYS = set(ARM_JOINTS) | {"q_deg", "gripper", "name"}
@@ -58,6 +63,20 @@ class WaypointFile:
     speed_rad_s: float = math.radians(60.0)
     profile: str = "cubic"
     pause_s: float = 0.5
+    note: str = ""  # what was changed on reading (a speed clipped), for the CLI to print
+
+
+def cap_speed(speed_deg_s: float, where: str) -> tuple[float, str]:
+    """speed_deg_s clipped to MAX_SPEED_RAD_S, in [rad/s], and a note naming the servo when it
+    was clipped ("" otherwise). Used for the file's speed_deg_s and for --speed-deg-s alike."""
+    cap_deg = math.degrees(MAX_SPEED_RAD_S)
+    if speed_deg_s <= cap_deg:
+        return math.radians(speed_deg_s), ""
+    joints = ", ".join(j for j in ARM_JOINTS if JOINT_SERVO[j] == _SLOWEST.name)
+    return MAX_SPEED_RAD_S, (
+        f"{where}: speed_deg_s {speed_deg_s:g} is beyond the {_SLOWEST.name}'s no-load speed "
+        f"({cap_deg:.0f} deg/s; {joints}); clipped to {cap_deg:.0f} deg/s"
+    )
 
 
 def _key_lines(text: str) -> tuple[dict[str, int], list[tuple[int, dict[str, int]]]]:
@@ -120,7 +139,8 @@ def load_waypoints(path: str | Path) -> WaypointFile:
     if not isinstance(raw, list) or not raw:
         raise FileFormatError(f"{path}:1: no [[waypoint]] tables (at least one is needed)")
     waypoints = [_parse_waypoint(path, i, wp, blocks[i] if i < len(blocks) else (1, {})) for i, wp in enumerate(raw)]
-    return WaypointFile(path, tuple(waypoints), math.radians(speed), profile, pause)
+    speed_rad_s, note = cap_speed(speed, f"{path}:{key_lines.get('speed_deg_s', 1)}")
+    return WaypointFile(path, tuple(waypoints), speed_rad_s, profile, pause, note)
 
 
 def _parse_waypoint(path: Path, i: int, wp: dict, block: tuple[int, dict[str, int]]) -> Waypoint:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from dataclasses import replace
 
 import numpy as np
 
@@ -12,7 +13,7 @@ from ..control import execute_waypoints
 from ..errors import FileFormatError
 from ..robot import ARM_JOINTS
 from ..trajectory import ALPHA
-from ..waypoints import load_waypoints
+from ..waypoints import cap_speed, load_waypoints
 from .common import EStopKey, add_backend_option, open_arm, write_json
 from .view import add_seeing_options, check_seeing_options, recorder_for
 
@@ -31,11 +32,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     wf = load_waypoints(args.waypoints)
     if args.speed_deg_s is not None:
-        if not args.speed_deg_s > 0:
-            raise FileFormatError(f"--speed-deg-s must be > 0, got {args.speed_deg_s:g}")
-        wf = type(wf)(wf.path, wf.waypoints, math.radians(args.speed_deg_s), wf.profile, wf.pause_s)
+        if not args.speed_deg_s > 0 or not math.isfinite(args.speed_deg_s):
+            raise FileFormatError(f"--speed-deg-s must be a finite number > 0, got {args.speed_deg_s:g}")
+        speed_rad_s, note = cap_speed(args.speed_deg_s, "--speed-deg-s")
+        wf = replace(wf, speed_rad_s=speed_rad_s, note=note)
     if args.profile is not None:
-        wf = type(wf)(wf.path, wf.waypoints, wf.speed_rad_s, args.profile, wf.pause_s)
+        wf = replace(wf, profile=args.profile)
+    if wf.note:
+        print(f"note: {wf.note}", file=sys.stderr, flush=True)
     check_seeing_options(args)
     with open_arm(args) as arm, recorder_for(args) as rec, EStopKey(arm):
         n = len(wf.waypoints)

@@ -27,6 +27,7 @@ from ..control.skills import hold_at
 from ..errors import FileFormatError
 from ..robot import ARM_JOINTS, GRIPPER_CLOSED_RAD, GRIPPER_OPEN_RAD, LOWER_RAD, UPPER_RAD
 from ..trajectory import plan_segment
+from ..waypoints import cap_speed
 from .common import EStopKey, EStopped, add_backend_option, open_arm, write_text
 
 HELP = """commands, one per line:
@@ -152,8 +153,11 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if not out.parent.resolve().is_dir():
         raise FileFormatError(f"{out}: folder {out.parent} does not exist")
-    if not args.speed_deg_s > 0:
-        raise FileFormatError(f"--speed-deg-s must be > 0, got {args.speed_deg_s:g}")
+    if not args.speed_deg_s > 0 or not math.isfinite(args.speed_deg_s):
+        raise FileFormatError(f"--speed-deg-s must be a finite number > 0, got {args.speed_deg_s:g}")
+    speed_rad_s, note = cap_speed(args.speed_deg_s, "--speed-deg-s")
+    if note:
+        print(f"note: {note}", file=sys.stderr, flush=True)
     interactive = sys.stdin.isatty()
     with open_arm(args) as arm:
         source = arm.describe()
@@ -161,7 +165,7 @@ def run(args: argparse.Namespace) -> int:
         if not typed:
             limp_arm(arm)
             print("arm joints limp (torque limit 0): move the arm by hand; the gripper keeps its torque")
-        teacher = Teacher(arm, math.radians(args.speed_deg_s), typed=typed)
+        teacher = Teacher(arm, speed_rad_s, typed=typed)
         print(f"{teacher.show()}\n'h' lists the commands; 'q' writes {out}", flush=True)
         n = 0
         while True:
@@ -179,6 +183,6 @@ def run(args: argparse.Namespace) -> int:
                 print(f"? {e}", file=sys.stderr, flush=True)
     if not teacher.recorded:
         raise FileFormatError(f"no waypoint recorded ('r' or Enter records one): nothing written to {out}")
-    write_text(out, waypoint_text(teacher.recorded, args.speed_deg_s, source))
+    write_text(out, waypoint_text(teacher.recorded, math.degrees(speed_rad_s), source))
     print(f"wrote {len(teacher.recorded)} waypoints to {out}")
     return 0

@@ -15,6 +15,7 @@ from pathlib import Path
 import mujoco
 
 from ..errors import FileFormatError
+from ..files import read_text
 from ..robot import SERVO_MODELS
 from ..workcell import ROBOT_XML
 from .units import JointUnits
@@ -165,8 +166,9 @@ def load_profile(path: str | Path = DEFAULT_PROFILE, *, check_model: bool = True
     path = Path(path)
     if not path.is_file():
         raise FileFormatError(f"hardware profile not found: {path} (expected a TOML file like hw/rexarm.toml)")
+    _, text = read_text(path, "hardware profile")
     try:
-        doc = tomllib.loads(path.read_text())
+        doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise FileFormatError(f"{path}: {e}") from e
     unknown = set(doc) - _TOP_KEYS

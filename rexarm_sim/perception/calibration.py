@@ -73,6 +73,13 @@ class Calibration:
             if v.shape != shape or not np.all(np.isfinite(v)):
                 raise bad(f"{name} must be a finite {'x'.join(map(str, shape))} array, got shape {v.shape}")
             object.__setattr__(self, name, v)
+        for name, shape in (("corner_affine", (2, 3)), ("corner_plane", (3,))):
+            v = getattr(self, name)
+            if v is not None:
+                v = np.asarray(v, dtype=float)
+                if v.shape != shape or not np.all(np.isfinite(v)):
+                    raise bad(f"{name} must be a finite {'x'.join(map(str, shape))} array, got shape {v.shape}")
+                object.__setattr__(self, name, v)
         if self.method not in METHODS:
             raise bad(f"unknown method {self.method!r} (accepted: {', '.join(METHODS)})")
         if self.method == "corners" and (self.corner_affine is None or self.corner_plane is None):
@@ -82,6 +89,9 @@ class Calibration:
         unknown = sorted(set(self.colours) - set(BLOCK_COLOURS))
         if unknown:
             raise bad(f"unknown colour {unknown[0]!r} (accepted: {', '.join(BLOCK_COLOURS)})")
+        missing = [c for c in BLOCK_COLOURS if c not in self.colours]
+        if missing:  # the detector would give that colour's blocks to the nearest other one
+            raise bad(f"no reference RGB for colour {missing[0]!r} (needed: every block colour, {', '.join(BLOCK_COLOURS)})")
 
     def raw_to_m(self, raw: np.ndarray) -> np.ndarray:
         """Raw 11-bit depth -> metres with this calibration's eq. (16) coefficients; NaN = no data.
@@ -228,36 +238,91 @@ def save_calibration(path: str | Path, cal: Calibration, comment: str = "") -> N
         raise
 
 
-def load_calibration(path: str | Path) -> Calibration:
-    """Parse and validate a calibration TOML; FileFormatError names what is missing or wrong."""
-    path, _, doc = read_toml(path, "calibration")
-    required = {"depth": ("a_m", "b", "c"), "registration": ("affine",), "intrinsics": ("K", "dist"), "extrinsics": ("R", "t")}
-    for table, keys in required.items():
-        if not isinstance(doc.get(table), dict):
-            raise FileFormatError(f"{path}: missing [{table}] table (needed: {', '.join(required)})")
-        for k in keys:
-            if k not in doc[table]:
-                raise FileFormatError(f"{path}: [{table}] lacks {k}")
+#: The calibration file's tables and their keys; [corners] is needed only by method "corners".
+_TABLES = {"depth": ("a_m", "b", "c"), "registration": ("affine",), "intrinsics": ("K", "dist"),
+           "extrinsics": ("R", "t"), "corners": ("affine", "plane"), "colours": tuple(BLOCK_COLOURS)}
+_OPTIONAL = {"corners"}
+
+
+def _numbers(v: object, where: str) -> np.ndarray:
+    """A number or (nested) list of numbers as a float array; FileFormatError otherwise."""
+    def ok(x: object) -> bool:
+        if isinstance(x, list):
+            return all(ok(y) for y in x)
+        return isinstance(x, (int, float)) and not isinstance(x, bool)
+    if not ok(v):
+        raise FileFormatError(f"{where} must be numbers, got {v!r}")
     try:
-        d = doc["depth"]
-        corners = doc.get("corners", {})
+        return np.array(v, float)
+    except ValueError as e:  # ragged nesting
+        raise FileFormatError(f"{where} must be a rectangular array of numbers, got {v!r}") from e
+
+
+def load_calibration(path: str | Path) -> Calibration:
+    """Parse and validate a calibration TOML; FileFormatError names what is missing or wrong:
+    every table and key is checked, and [colours] must give every block colour's reference."""
+    path, _, doc = read_toml(path, "calibration")
+    needed = [t for t in _TABLES if t not in _OPTIONAL]
+    for table in needed:
+        if not isinstance(doc.get(table), dict):
+            raise FileFormatError(f"{path}: missing [{table}] table (needed: {', '.join(needed)})")
+    unknown = sorted(set(doc) - set(_TABLES) - {"method"})
+    if unknown:
+        raise FileFormatError(f"{path}: unknown key {unknown[0]!r} (accepted: method, {', '.join(f'[{t}]' for t in _TABLES)})")
+    method = doc.get("method", "pnp")
+    if method not in METHODS:
+        raise FileFormatError(f"{path}: unknown method {method!r} (accepted: {', '.join(METHODS)})")
+    if "corners" in doc and not isinstance(doc["corners"], dict):
+        raise FileFormatError(f"{path}: corners must be a table ([corners] with {', '.join(_TABLES['corners'])})")
+    if method == "corners" and "corners" not in doc:
+        raise FileFormatError(f"{path}: method 'corners' needs a [corners] table ({', '.join(_TABLES['corners'])})")
+    for table, keys in _TABLES.items():
+        t = doc.get(table)
+        if t is None:
+            continue
+        if table == "colours":  # named before what is missing: a misspelt colour explains both
+            bad = sorted(set(t) - set(keys))
+            if bad:
+                raise FileFormatError(f"{path}: [colours] unknown colour {bad[0]!r} (accepted: {', '.join(keys)})")
+        for k in keys:
+            if k not in t:
+                what = "a reference RGB for every block colour" if table == "colours" else ", ".join(keys)
+                raise FileFormatError(f"{path}: [{table}] lacks {k} (needed: {what})")
+        extra = sorted(set(t) - set(keys))
+        if extra:
+            raise FileFormatError(f"{path}: [{table}] unknown key {extra[0]!r} (accepted: {', '.join(keys)})")
+    colours: dict[str, tuple[int, int, int]] = {}
+    for k, v in doc["colours"].items():
+        ok = isinstance(v, list) and len(v) == 3 and all(isinstance(x, int) and not isinstance(x, bool) and 0 <= x <= 255 for x in v)
+        if not ok:
+            raise FileFormatError(f"{path}: [colours] {k} must be [r, g, b] with integers 0..255, got {v!r}")
+        colours[k] = (v[0], v[1], v[2])
+    d, corners = doc["depth"], doc.get("corners", {})
+
+    def arr(table: str, key: str) -> np.ndarray:
+        return _numbers(doc[table][key], f"{path}: [{table}] {key}")
+
+    raw = [d[k] for k in ("a_m", "b", "c")]
+    ok = all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in raw)
+    if not ok or 0 in raw[:2]:
+        raise FileFormatError(f"{path}: [depth] a_m, b and c must be finite numbers, a_m and b non-zero, got {raw}")
+    coeffs = (float(raw[0]), float(raw[1]), float(raw[2]))
+    try:
         cal = Calibration(
-            depth_coeffs=(float(d["a_m"]), float(d["b"]), float(d["c"])),
-            depth_to_rgb=np.array(doc["registration"]["affine"], float),
-            method=str(doc.get("method", "pnp")),
-            K=np.array(doc["intrinsics"]["K"], float),
-            dist=np.array(doc["intrinsics"]["dist"], float),
-            R_cam_world=np.array(doc["extrinsics"]["R"], float),
-            t_cam_world=np.array(doc["extrinsics"]["t"], float),
-            corner_affine=np.array(corners["affine"], float) if "affine" in corners else None,
-            corner_plane=np.array(corners["plane"], float) if "plane" in corners else None,
-            colours={k: tuple(int(x) for x in v) for k, v in doc.get("colours", BLOCK_COLOURS).items()},
+            depth_coeffs=coeffs,
+            depth_to_rgb=arr("registration", "affine"),
+            method=method,
+            K=arr("intrinsics", "K"),
+            dist=arr("intrinsics", "dist"),
+            R_cam_world=arr("extrinsics", "R"),
+            t_cam_world=arr("extrinsics", "t"),
+            corner_affine=arr("corners", "affine") if corners else None,
+            corner_plane=arr("corners", "plane") if corners else None,
+            colours=colours,
             source=str(path),
         )
     except (TypeError, ValueError) as e:
         raise FileFormatError(f"{path}: malformed value ({e})") from e
-    if not all(math.isfinite(v) and v != 0 for v in cal.depth_coeffs[:2]):
-        raise FileFormatError(f"{path}: [depth] a_m and b must be finite and non-zero")
     return cal
 
 
