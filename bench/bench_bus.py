@@ -40,7 +40,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def cycle_rate(cycles: int, wire_timing: bool) -> float:
     """Full bridge cycles per second against a stand-alone bus process."""
-    cmd = [sys.executable, "-m", "rexarm_sim", "bus", "serve"] + (["--wire-timing"] if wire_timing else [])
+    cmd = [sys.executable, "-m", "rexarm_sim", "bus", "serve", "--lockstep"] + (["--wire-timing"] if wire_timing else [])
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     try:
         path = proc.stdout.readline().strip()

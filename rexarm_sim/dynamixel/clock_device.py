@@ -53,6 +53,7 @@ class ClockDevice:
     def write(self, address: int, data: bytes) -> int:
         if (address, len(data)) != (16, 8):
             return ServoError.ACCESS
+        self.bus.clock_written()
         self.bus.advance_to(int.from_bytes(data, "little") / 1e6)
         return ServoError.NONE
 

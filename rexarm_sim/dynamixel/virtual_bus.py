@@ -14,7 +14,9 @@ bridge finds the clock device at connect and then reads its time from it and wai
 it, so a run through the bus is as deterministic as a run on `--backend sim`, whatever the
 machine's speed. On a real bus nobody answers at CLOCK_ID and the bridge uses wall-clock time.
 In `realtime` mode (for clients that know nothing of the clock device) a thread advances the
-twin with wall-clock time instead and the clock device is absent.
+twin with wall-clock time instead and the clock device is absent. In `auto` mode (what
+`rexarm bus serve` does for strangers) the twin runs on the wall clock, as a real bus would,
+until a client first writes the clock device; from then on it is lockstep.
 
 Between two clock writes the twin stands still, so a camera sharing the same Twin object can
 render from another thread then (hold `bus.lock` to be sure).
@@ -41,7 +43,10 @@ from .protocol import PacketParser
 from .servo import VirtualServo
 from .twin_servos import TwinServos
 
-__all__ = ["VirtualBus", "CLOCK_ID", "CLOCK_MODEL", "CLOCK_REGS"]
+__all__ = ["VirtualBus", "CLOCK_ID", "CLOCK_MODEL", "CLOCK_REGS", "CLOCK_MODES"]
+
+#: How the twin's time advances: see the module docstring.
+CLOCK_MODES = ("lockstep", "realtime", "auto")
 
 #: Physics chunk between fault-model updates [s].
 _CHUNK_S = 0.005
@@ -62,16 +67,23 @@ class VirtualBus(InstructionSet):
         faults: FaultSpec = FaultSpec(),
         wire_timing: bool = False,
         realtime: bool = False,
+        clock_mode: str | None = None,
         baud: int = 1_000_000,
     ) -> None:
+        """clock_mode: one of CLOCK_MODES (default "realtime" if realtime else "lockstep")."""
+        mode = clock_mode if clock_mode is not None else ("realtime" if realtime else "lockstep")
+        if mode not in CLOCK_MODES:
+            raise ValueError(f"unknown clock mode {mode!r} (accepted: {', '.join(CLOCK_MODES)})")
         self.twin = twin if twin is not None else Twin()
         self.profile = profile if profile is not None else load_profile(DEFAULT_PROFILE)
         self.motors = TwinServos(self.twin)
         self.servos: dict[int, VirtualServo] = {j.id: VirtualServo(j, self.motors) for j in self.profile.joints}
-        self.clock = None if realtime else ClockDevice(self)
+        self.clock = None if mode == "realtime" else ClockDevice(self)
+        self.clock_mode = mode
         self.faults = faults
         self.wire_timing = wire_timing
-        self.realtime = realtime
+        self.realtime = mode != "lockstep"  # the twin follows the wall clock (until a clock write, in auto)
+        self.on_lockstep: Callable[[float], None] | None = None  # auto mode: told the sim time of the switch
         self.baud = baud
         self.lock = threading.RLock()
         self.target_s = self.twin.time_s
@@ -201,6 +213,13 @@ class VirtualBus(InstructionSet):
         self._wire_free_at = t
 
     # --- simulated time -------------------------------------------------------------------
+    def clock_written(self) -> None:
+        """A client wrote the clock device: in auto mode, leave the wall clock for lockstep."""
+        if self.clock_mode == "auto" and self.realtime:
+            self.realtime = False
+            if self.on_lockstep is not None:
+                self.on_lockstep(self.twin.time_s)
+
     def advance_to(self, t_s: float) -> None:
         """Step the twin until its clock reads t_s, updating the fault models every chunk."""
         with self.lock:
