@@ -57,4 +57,14 @@ class PerceptionError(RexarmError):
 
 
 class FileFormatError(RexarmError):
-    """A user-supplied file (waypoints, task, layout, profile) is missing or malformed."""
+    """A user-supplied file (waypoints, task, layout, profile) is missing or malformed.
+
+    The message stays one line: control characters quoted from the file (a key spelt with a
+    newline or a carriage return) are shown escaped."""
+
+    def __init__(self, message: str = "", *args: object) -> None:
+        super().__init__(_one_line(str(message)), *args)
+
+
+def _one_line(text: str) -> str:
+    return "".join(c if c.isprintable() or c == " " else repr(c)[1:-1] for c in text)

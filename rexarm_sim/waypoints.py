@@ -130,7 +130,7 @@ def load_waypoints(path: str | Path) -> WaypointFile:
     if pause < 0:
         raise FileFormatError(f"{path}:{key_lines['pause_s']}: pause_s must be >= 0, got {pause:g}")
     profile = settings.get("profile", "cubic")
-    if profile not in ALPHA:
+    if not isinstance(profile, str) or profile not in ALPHA:
         raise FileFormatError(
             f"{path}:{key_lines.get('profile', 1)}: unknown profile {profile!r} (accepted: {', '.join(ALPHA)})"
         )
@@ -145,6 +145,8 @@ def load_waypoints(path: str | Path) -> WaypointFile:
 
 def _parse_waypoint(path: Path, i: int, wp: dict, block: tuple[int, dict[str, int]]) -> Waypoint:
     header, lines = block
+    if not isinstance(wp, dict):
+        raise FileFormatError(f"{path}:{header}: waypoint {i + 1} must be a table ([[waypoint]]), got {wp!r}")
 
     def at(key: str | None = None) -> str:
         return f"{path}:{lines.get(key, header) if key else header}: waypoint {i + 1}"

@@ -1,0 +1,40 @@
+"""Shared by the fuzz tests: one hypothesis settings profile (bounded, no deadline, no example
+database), a scale for longer local runs, and the tallies printed at the end of the session.
+
+REXARM_FUZZ_SCALE=10 pytest tests/test_fuzz_*.py runs ten times the CI counts.
+"""
+
+from __future__ import annotations
+
+import os
+from collections import Counter, defaultdict
+
+from hypothesis import HealthCheck, settings
+
+SCALE = float(os.environ.get("REXARM_FUZZ_SCALE", "1"))
+
+settings.register_profile(
+    "rexarm-fuzz",
+    deadline=None,
+    database=None,  # CI starts clean; a failure prints its reproducing example
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture, HealthCheck.data_too_large],
+)
+
+#: target -> outcome -> count; printed by conftest's terminal summary.
+TALLIES: dict[str, Counter] = defaultdict(Counter)
+
+
+def examples(n: int) -> settings:
+    """The fuzz profile with n examples (times REXARM_FUZZ_SCALE)."""
+    return settings(settings.get_profile("rexarm-fuzz"), max_examples=max(1, round(n * SCALE)))
+
+
+def tally(target: str, outcome: str) -> None:
+    TALLIES[target][outcome] += 1
+
+
+def summary_lines() -> list[str]:
+    return [
+        f"{target}: {sum(c.values())} inputs ({', '.join(f'{k} {v}' for k, v in sorted(c.items()))})"
+        for target, c in sorted(TALLIES.items())
+    ]
