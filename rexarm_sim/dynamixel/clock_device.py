@@ -21,6 +21,9 @@ CLOCK_MODEL = 0x5C10
 CLOCK_REGS = {"model_number": (0, 2), "firmware_version": (2, 1), "id": (3, 1),
               "sim_time_us": (8, 8), "target_time_us": (16, 8), "timestep_us": (24, 4)}
 _CLOCK_SIZE = 28
+#: Furthest one write may step the twin [s]: the bridge steps one control cycle (20 ms); a
+#: stray write of a huge target would otherwise keep the bus busy for hours.
+MAX_STEP_S = 1.0
 
 
 class ClockDevice:
@@ -53,8 +56,11 @@ class ClockDevice:
     def write(self, address: int, data: bytes) -> int:
         if (address, len(data)) != (16, 8):
             return ServoError.ACCESS
+        target_s = int.from_bytes(data, "little") / 1e6
+        if target_s > self.bus.twin.time_s + MAX_STEP_S:
+            return ServoError.RANGE
         self.bus.clock_written()
-        self.bus.advance_to(int.from_bytes(data, "little") / 1e6)
+        self.bus.advance_to(target_s)
         return ServoError.NONE
 
     def has_alert(self) -> bool:

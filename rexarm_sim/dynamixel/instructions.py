@@ -27,17 +27,25 @@ class InstructionSet:
 
     def _log_torque(self) -> None: ...
 
+    def _servo_at(self, dxl_id: int, protocol: int) -> VirtualServo | None:
+        """The servo speaking `protocol` whose ID register holds dxl_id now (a client may have
+        written it; a servo of the other protocol at the same id does not hear the packet)."""
+        for s in self.servos.values():
+            if s.protocol == protocol and s.id == dxl_id:
+                return s
+        return None
+
     def _device(self, dxl_id: int, protocol: int) -> VirtualServo | ClockDevice | None:
-        dev = self.servos.get(dxl_id)
-        if dev is None and self.clock is not None and dxl_id == CLOCK_ID:
+        dev = self._servo_at(dxl_id, protocol)
+        if dev is None and self.clock is not None and dxl_id == CLOCK_ID and protocol == 2:
             dev = self.clock
-        return dev if dev is not None and dev.protocol == protocol else None
+        return dev
 
     def _targets(self, dxl_id: int, protocol: int) -> list[VirtualServo]:
         if dxl_id == BROADCAST_ID:
             return [s for s in self.servos.values() if s.protocol == protocol]
-        dev = self.servos.get(dxl_id)
-        return [dev] if dev is not None and dev.protocol == protocol else []
+        dev = self._servo_at(dxl_id, protocol)
+        return [dev] if dev is not None else []
 
     def handle(self, pkt: Packet) -> list[Reply]:
         """Execute one instruction packet; returns the status packets (id, bytes, delay [s])."""
@@ -68,7 +76,7 @@ class InstructionSet:
 
     def _handle1(self, pkt: Packet) -> list[Reply]:
         unicast = pkt.id != BROADCAST_ID
-        dev = self.servos.get(pkt.id) if unicast else None
+        dev = self._servo_at(pkt.id, 1) if unicast else None
         if dev is not None and dev.protocol != 1:
             dev = None
         if not pkt.valid:
@@ -97,14 +105,14 @@ class InstructionSet:
         if inst == Inst.SYNC_WRITE and not unicast and len(p) >= 2:
             adr, n = p[0], p[1]
             for k in range(2, len(p) - n, n + 1):
-                s = self.servos.get(p[k])
+                s = self._servo_at(p[k], 1)
                 if s is not None and s.protocol == 1:
                     s.write(adr, p[k + 1 : k + 1 + n])
             return []
         if inst == Inst.BULK_READ and not unicast and len(p) >= 4:
             for k in range(1, len(p) - 2, 3):
                 n, dxl_id, adr = p[k], p[k + 1], p[k + 2]
-                s = self.servos.get(dxl_id)
+                s = self._servo_at(dxl_id, 1)
                 if s is None or s.protocol != 1 or not s.table.bulk_read:
                     break  # the next servo waits for this one's status forever
                 data, err = s.read(adr, n)
