@@ -34,7 +34,4 @@ def tally(target: str, outcome: str) -> None:
 
 
 def summary_lines() -> list[str]:
-    return [
-        f"{target}: {sum(c.values())} inputs ({', '.join(f'{k} {v}' for k, v in sorted(c.items()))})"
-        for target, c in sorted(TALLIES.items())
-    ]
+    return [f"{target}: {', '.join(f'{k} {v}' for k, v in sorted(c.items()))}" for target, c in sorted(TALLIES.items())]

@@ -2,7 +2,8 @@
 
 Limits are enforced here, below every controller and above every backend: a command is
 validated (length, NaN), clipped to the joint limits and to the servo's register range, and
-the call returns what was actually sent. Backends only implement the ``_write_*`` hooks.
+refused when it would put the tool below the board (guard.py); the call returns what was
+actually sent. Backends only implement the ``_write_*`` hooks.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import BackendError, CommandError
+from .guard import BOARD_MARGIN_M, board_top_z_m, tool_lowest_z_m
 from ..robot import (
     ARM_JOINTS,
     GRIPPER_CLOSED_RAD,
@@ -33,6 +35,8 @@ _SERVOS = [SERVO_MODELS[JOINT_SERVO[j]] for j in JOINTS]
 MIN_SPEED_RAD_S = np.array([s.speed_unit_rad_s for s in _SERVOS])
 #: Largest moving speed the register holds (1023 units).
 MAX_SPEED_RAD_S = np.array([s.speed_unit_rad_s * s.max_speed_register for s in _SERVOS])
+#: Longest single wait [s]: longer is a caller's bug (an hour of stepping the twin).
+MAX_WAIT_S = 3600.0
 #: Position resolution of each servo [rad/tick].
 RESOLUTION_RAD = np.array([s.range_rad / s.ticks for s in _SERVOS])
 
@@ -84,8 +88,8 @@ class Arm(ABC):
         """The backend's clock [s]: simulated time in the twin, monotonic time on hardware."""
 
     @abstractmethod
-    def wait(self, duration_s: float) -> None:
-        """Let the arm run for duration_s of the backend's clock."""
+    def _wait(self, duration_s: float) -> None:
+        """Let the arm run for duration_s > 0 of the backend's clock (validated by wait)."""
 
     def describe(self) -> str:
         """One line naming the backend, printed at start by every command."""
@@ -136,11 +140,17 @@ class Arm(ABC):
     def close_gripper(self) -> float:
         return self._set_one(6, GRIPPER_CLOSED_RAD)
 
+    def wait(self, duration_s: float) -> None:
+        """Let the arm run for duration_s of the backend's clock [s] (0 or less: return at once)."""
+        d = self._seconds(duration_s, "wait", "duration_s")
+        if d > MAX_WAIT_S:
+            raise CommandError(f"wait: duration_s = {d:g} s is too long (accepted: at most {MAX_WAIT_S:g} s per call)")
+        if d > 0:
+            self._wait(d)
+
     def wait_until(self, t_s: float) -> None:
         """Wait until the backend clock reads t_s (returns at once if already past)."""
-        dt = t_s - self.now()
-        if dt > 0:
-            self.wait(dt)
+        self.wait(self._seconds(t_s, "wait_until", "t_s") - self.now())
 
     def __enter__(self) -> Arm:
         return self
@@ -150,7 +160,7 @@ class Arm(ABC):
 
     # --- helpers ------------------------------------------------------------------------
     def _set_one(self, i: int, value: float) -> float:
-        if not isinstance(value, (int, float)) or not math.isfinite(value):
+        if not _finite_real(value):
             raise CommandError(f"{JOINTS[i]} goal must be a finite number [rad], got {value!r}")
         return float(self._send_goals(np.array([i]), np.array([float(value)]))[0])
 
@@ -159,14 +169,27 @@ class Arm(ABC):
         lo, hi, res = LOWER_RAD[idx], UPPER_RAD[idx], RESOLUTION_RAD[idx]
         ticks = np.clip(np.round(q / res), np.ceil(lo / res - 1e-9), np.floor(hi / res + 1e-9))
         q = ticks * res
+        if len(idx) >= len(ARM_JOINTS):  # the six arm joints come together (6 or 7 values)
+            z = tool_lowest_z_m(q[: len(ARM_JOINTS)])
+            if z < board_top_z_m() - BOARD_MARGIN_M:
+                raise CommandError(
+                    f"set_positions: the goal puts the tool {(board_top_z_m() - z) * 1e3:.1f} mm below the board surface "
+                    f"(accepted: at most {BOARD_MARGIN_M * 1e3:g} mm below); q_deg = {np.round(np.degrees(q[:6]), 1).tolist()}"
+                )
         self._write_goals(idx, q)
         return q
+
+    @staticmethod
+    def _seconds(value: object, what: str, arg: str) -> float:
+        if not _finite_real(value):
+            raise CommandError(f"{what}: {arg} must be a finite number of seconds, got {value!r}")
+        return float(value)
 
     @staticmethod
     def _validate(values: Sequence[float] | np.ndarray, what: str, arg: str) -> tuple[np.ndarray, np.ndarray]:
         try:
             v = np.asarray(values, dtype=float).reshape(-1)
-        except (TypeError, ValueError) as e:
+        except (TypeError, ValueError, OverflowError) as e:  # OverflowError: an int past 1e308
             raise CommandError(f"{what}: {arg} must be numbers, got {values!r}") from e
         if v.size == len(ARM_JOINTS):
             idx = np.arange(6)
@@ -180,6 +203,16 @@ class Arm(ABC):
         if bad:
             raise CommandError(f"{what}: {arg} is not finite for {', '.join(bad)}")
         return idx, v
+
+
+def _finite_real(value: object) -> bool:
+    """A real number (not a bool) that a float holds and that is finite."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        return False
+    try:
+        return math.isfinite(float(value))
+    except OverflowError:  # an int past 1e308
+        return False
 
 
 # --- registry -----------------------------------------------------------------------------

@@ -153,7 +153,7 @@ class DynamixelArm(Arm):
     def now(self) -> float:
         return self.clock.now()
 
-    def wait(self, duration_s: float) -> None:
+    def _wait(self, duration_s: float) -> None:
         end = self.now() + duration_s
         while True:
             self._guard()

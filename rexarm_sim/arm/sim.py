@@ -92,7 +92,7 @@ class SimArm(Arm):
     def now(self) -> float:
         return self.twin.time_s
 
-    def wait(self, duration_s: float) -> None:
+    def _wait(self, duration_s: float) -> None:
         if duration_s <= 0:
             return
         if not self._enabled:

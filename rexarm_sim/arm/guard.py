@@ -1,0 +1,64 @@
+"""The board guard: no arm command may put the tool below the board surface.
+
+The tool is the hand's collision geoms (gripper base and both slider boards with the pad,
+read from the MJCF with the gripper open: closing only moves the boards inwards, inside the
+same hull), as the corners of their boxes in the TCP frame. A goal is refused when, by forward
+kinematics of the commanded joints, the lowest corner would sit more than BOARD_MARGIN_M below
+the work board's top face (also read from the scene).
+"""
+
+from __future__ import annotations
+
+import functools
+
+import mujoco
+import numpy as np
+
+from ..kinematics import fk
+from ..workcell import ROBOT_XML, SCENE_XML
+
+__all__ = ["BOARD_MARGIN_M", "tool_corners_tcp_m", "board_top_z_m", "tool_lowest_z_m"]
+
+#: How far below the board top the tool's lowest point may be commanded [m] (estimated).
+#: Holding a block at its centre puts the finger tips 1 mm below its bottom face, so placing
+#: one on the board commands the tips at the board; a controller may command a few mm lower
+#: to press a block down or to take out the arm's sag. A dive into the board is centimetres.
+BOARD_MARGIN_M = 0.010
+
+_TOOL_BODIES = ("hand", "board_left", "board_right")
+
+
+@functools.cache
+def tool_corners_tcp_m() -> np.ndarray:
+    """(N, 3) corners of the tool's collision boxes in the TCP frame [m] (gripper open)."""
+    m = mujoco.MjModel.from_xml_path(str(ROBOT_XML))
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)  # all joints at 0: the gripper open
+    tcp = m.site("tcp").id
+    R_w_tcp, p_w_tcp = d.site_xmat[tcp].reshape(3, 3), d.site_xpos[tcp]
+    bodies = {m.body(b).id for b in _TOOL_BODIES}
+    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+    corners = []
+    for g in range(m.ngeom):
+        if m.geom_bodyid[g] not in bodies or m.geom_contype[g] == 0 or m.geom_type[g] != mujoco.mjtGeom.mjGEOM_BOX:
+            continue
+        R, p = d.geom_xmat[g].reshape(3, 3), d.geom_xpos[g]
+        world = p + (signs * m.geom_size[g]) @ R.T
+        corners.append((world - p_w_tcp) @ R_w_tcp)
+    out = np.concatenate(corners)
+    out.setflags(write=False)
+    return out
+
+
+@functools.cache
+def board_top_z_m() -> float:
+    """World z of the work board's top face [m] (scene.xml's work_board box)."""
+    m = mujoco.MjModel.from_xml_path(str(SCENE_XML))
+    g = m.geom("work_board")
+    return float(g.pos[2] + g.size[2])
+
+
+def tool_lowest_z_m(q_rad: np.ndarray) -> float:
+    """World z of the tool's lowest corner for six arm joint angles [rad]."""
+    T = fk(q_rad)
+    return float(np.min(tool_corners_tcp_m() @ T[2, :3]) + T[2, 3])
