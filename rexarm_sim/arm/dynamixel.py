@@ -24,6 +24,7 @@ from ..dynamixel.bridge import Bridge, State
 from ..dynamixel.connect import JointStatus
 from ..dynamixel.faults import parse_faults
 from ..dynamixel.profile import DEFAULT_PROFILE, HardwareProfile, load_profile
+from ..dynamixel.transport import PortLost
 from ..dynamixel.virtual_bus import VirtualBus
 from ..errors import BackendError, HardwareError
 from ..robot import JOINTS
@@ -81,6 +82,7 @@ class DynamixelArm(Arm):
         self.estop_wall_s: tuple[float, float] | None = None  # perf_counter at request, at release
         self._estop_wall0 = 0.0
         self._cycles = 0
+        self._good_cycle: tuple[int, float] | None = None  # (cycle, backend time) of the latest full read
         self._speed = DEFAULT_SPEED_FRACTION * MAX_SPEED_RAD_S
         self._speed_dirty: set[int] = set()
         self._goal = np.zeros(n)
@@ -208,6 +210,12 @@ class DynamixelArm(Arm):
         """Run a bus operation; on any bus error release torque and stop the arm."""
         try:
             return fn()
+        except PortLost as e:
+            self.bridge.release_torque()  # one unconfirmed try: nothing may be listening
+            good = (f"last good cycle {self._good_cycle[0]} at {self._good_cycle[1]:.2f} s"
+                    if self._good_cycle else "no good cycle yet")
+            self._fault = f"{e}; {good}; torque off tried, unconfirmed"
+            raise PortLost(self._fault) from e
         except HardwareError as e:
             self._fault = str(e)
             self.bridge.release_torque()
@@ -223,6 +231,7 @@ class DynamixelArm(Arm):
             telemetry = self._cycles % self.profile.telemetry_every == 0
         st = self._run(lambda: self.bridge.read_state(telemetry))
         self.last_state = st
+        self._good_cycle = (self._cycles, self.now())
         if telemetry:
             self.temperatures_c, self.voltages_v = st.temperatures_c, st.voltages_v
         if st.faults:

@@ -25,7 +25,7 @@ from .faults import FATAL, P2_ALERT, P2_ERRORS, ServoFault, decode_p1, decode_xl
 from .profile import HardwareProfile, JointProfile
 from .connect import JointStatus, connect
 from .tables import ControlTable, table_for
-from .transport import BusClock, Port, WallClock, open_port
+from .transport import PORT_ERRORS, BusClock, Port, PortLost, WallClock, open_port, port_error_reason
 from .clock_device import CLOCK_ID, CLOCK_MODEL
 
 __all__ = ["Bridge", "ServoFault", "State"]
@@ -63,6 +63,7 @@ class Bridge:
         self.retry_log: list[str] = []  # what was retried and why (the latest 100)
         self.warnings: list[str] = []
         self._srl: dict[int, int] = {}
+        self.port_lost: str | None = None  # why the port failed in the latest transaction
         self._mx = [i for i, (j, t) in enumerate(zip(self.joints, self.tables)) if t.protocol == 1.0 and t.bulk_read]
         self._p1_plain = [i for i, (j, t) in enumerate(zip(self.joints, self.tables)) if t.protocol == 1.0 and not t.bulk_read]
         self._p2 = [i for i, t in enumerate(self.tables) if t.protocol == 2.0]
@@ -80,7 +81,10 @@ class Bridge:
     def close(self) -> None:
         if self.port is not None and self.port.is_open:
             self.port.is_using = False
-            self.port.closePort()
+            try:
+                self.port.closePort()
+            except PORT_ERRORS:  # the port is already gone
+                pass
         self.port = None
 
     # --- transactions ---------------------------------------------------------------------
@@ -92,9 +96,17 @@ class Bridge:
             tries += 1
             self.stats["transactions"] += 1
             self.port.is_using = False  # an interrupted transaction must not leave the port "busy"
-            ok, value, last = attempt()
+            try:
+                ok, value, last = attempt()
+            except PORT_ERRORS as e:  # the port itself failed: retried in the window, then PortLost
+                self.port_lost = f"{port_error_reason(e)}"
+                ok, value, last = False, None, f"port error: {self.port_lost}"
+                if tries >= (max_tries or self.profile.retries) or time.monotonic() - t0 > self.profile.retry_window_s:
+                    raise PortLost(f"port {self.port_name} lost ({self.port_lost}) during {what}, "
+                                   f"after {tries} tries in {time.monotonic() - t0:.2f} s") from e
             if ok:
-                return value
+                self.port_lost = None
+                return value  # type: ignore[return-value]
             self.stats["retries"] += 1
             self.retry_log = self.retry_log[-99:] + [f"{what}: {last}"]
             if tries >= (max_tries or self.profile.retries) or time.monotonic() - t0 > self.profile.retry_window_s:
@@ -193,7 +205,7 @@ class Bridge:
 
         self._transact(f"write {name} of {j.label()}", attempt)
 
-    def _sync_write(self, idx: Sequence[int], name: str, values: dict[int, bytes]) -> None:
+    def _sync_write(self, idx: Sequence[int], name: str, values: dict[int, bytes], max_tries: int | None = None) -> None:
         """One SYNC_WRITE per protocol of register `name` (may span the next registers)."""
         for ids, ph in ((self._p1_ids(idx), self.ph1), (self._p2_ids(idx), self.ph2)):
             if not ids:
@@ -209,7 +221,7 @@ class Bridge:
                 result = group.txPacket()
                 return result == COMM_SUCCESS, None, ph.getTxRxResult(result)
 
-            self._transact(f"sync write {name}", attempt)
+            self._transact(f"sync write {name}", attempt, max_tries)
 
     def _p1_ids(self, idx: Sequence[int]) -> list[int]:
         return [i for i in idx if self.tables[i].protocol == 1.0]
@@ -259,12 +271,16 @@ class Bridge:
         if self.port is None:
             return
         try:
-            self.set_torque(range(len(self.joints)), False)
+            if self.port_lost is None:  # a lost port gets one unverified try, not a retry window
+                self.set_torque(range(len(self.joints)), False)
+                return
         except HardwareError:
-            try:
-                self.set_torque(range(len(self.joints)), False, verify=False)
-            except HardwareError:
-                pass
+            pass
+        try:
+            idx = list(range(len(self.joints)))
+            self._sync_write(idx, "torque_enable", {i: b"\x00" for i in idx}, max_tries=1 if self.port_lost else None)
+        except HardwareError:
+            pass
 
     # --- reads (SI out) -------------------------------------------------------------------
     def read_state(self, telemetry: bool = False) -> State:

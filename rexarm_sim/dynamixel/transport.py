@@ -7,6 +7,7 @@ the twin's time, waiting steps the twin; see virtual_bus.py).
 from __future__ import annotations
 
 import select
+import termios
 import threading
 import time
 from typing import TYPE_CHECKING
@@ -20,7 +21,24 @@ from .clock_device import CLOCK_ID, CLOCK_REGS
 if TYPE_CHECKING:
     from .bridge import Bridge
 
-__all__ = ["Port", "open_port", "WallClock", "BusClock"]
+__all__ = ["Port", "PortLost", "PORT_ERRORS", "port_error_reason", "open_port", "WallClock", "BusClock"]
+
+#: What pyserial and termios raise when the port goes away under an open handle (USB cable
+#: pulled, the pty of `rexarm bus serve` closed).
+PORT_ERRORS = (OSError, termios.error, serial.SerialException)
+
+
+class PortLost(HardwareError):
+    """The serial port stopped working under an open handle."""
+
+
+def port_error_reason(e: BaseException) -> str:
+    """One line for a port error: termios.error (5, 'Input/output error') -> the text."""
+    if isinstance(e, OSError) and e.strerror:
+        return e.strerror
+    if isinstance(e, termios.error) and len(e.args) == 2:
+        return str(e.args[1])
+    return str(e).splitlines()[0] if str(e) else type(e).__name__
 
 
 class Port(PortHandler):
