@@ -126,28 +126,50 @@ def bench_estop() -> None:
               "(the check runs at every cycle boundary, so at most one cycle plus the release transaction)")
 
 
-def bench_estop_wall(presses: int = 5) -> None:
-    print(f"3b. E-stop on the wall clock (bus --realtime, as on the real arm), {presses} presses at random moments")
+def _spin(stop) -> None:  # a busy process: the machine loaded
+    while not stop.is_set():
+        pass
+
+
+def bench_estop_wall(presses: int = 20, load: int = 2) -> None:
+    print(f"3b. E-stop on the wall clock (bus --realtime, as on the real arm), {presses} presses at random moments, "
+          f"{load} busy processes beside it")
+    import multiprocessing as mp
+
+    stop = mp.Event()
+    spinners = [mp.Process(target=_spin, args=(stop,), daemon=True) for _ in range(load)]
+    for p in spinners:
+        p.start()
     rng = np.random.default_rng(0)
-    worst = 0.0
+    sent, confirmed = [], []
     prof = fast_profile()
-    for _ in range(presses):
-        bus = VirtualBus(realtime=True)
-        path = bus.start()
-        try:
-            with DynamixelArm(path, profile=prof) as arm:
-                delay = float(rng.uniform(0.2, 0.4))
-                threading.Timer(delay, arm.estop).start()
-                arm.set_positions(np.radians([60, 30, 0, 0, 0, 0]))
-                try:
-                    arm.wait(2.0)
-                except HardwareError:
-                    pass
-                w0, w1 = arm.estop_wall_s
-                worst = max(worst, w1 - w0)
-        finally:
-            bus.stop()
-    print(f"   worst time from estop() to torque off confirmed: {worst * 1e3:.2f} ms = {worst / prof.cycle_s:.2f} control cycles")
+    try:
+        for _ in range(presses):
+            bus = VirtualBus(realtime=True)
+            path = bus.start()
+            try:
+                with DynamixelArm(path, profile=prof) as arm:
+                    delay = float(rng.uniform(0.2, 0.4))
+                    threading.Timer(delay, arm.estop).start()
+                    arm.set_positions(np.radians([60, 30, 0, 0, 0, 0]))
+                    try:
+                        arm.wait(2.0)
+                    except HardwareError:
+                        pass
+                    w0, w1 = arm.estop_wall_s
+                    sent.append(arm.estop_sent_wall_s - w0)
+                    confirmed.append(w1 - w0)
+            finally:
+                bus.stop()
+    finally:
+        stop.set()
+        for p in spinners:
+            p.join()
+    cyc = prof.cycle_s
+    for what, v in (("torque-off sent", sent), ("torque off confirmed by every servo", confirmed)):
+        v = np.array(v)
+        print(f"   estop() to {what}: median {np.median(v) * 1e3:.2f} ms, worst {v.max() * 1e3:.2f} ms "
+              f"= {v.max() / cyc:.2f} control cycles of {cyc * 1e3:g} ms")
 
 
 def bench_tracking() -> None:
@@ -169,6 +191,8 @@ def main() -> None:
     ap.add_argument("--cycles", type=int, default=2000)
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--only", default="cycle,faults,estop,tracking")
+    ap.add_argument("--presses", type=int, default=20, help="E-stop presses on the wall clock (3b)")
+    ap.add_argument("--load", type=int, default=2, help="busy processes beside the E-stop presses (3b)")
     args = ap.parse_args()
     only = set(args.only.split(","))
     os.environ.setdefault("MUJOCO_GL", "egl")
@@ -179,7 +203,7 @@ def main() -> None:
     if "estop" in only:
         bench_estop()
     if "estop" in only:
-        bench_estop_wall()
+        bench_estop_wall(args.presses, args.load)
     if "tracking" in only:
         bench_tracking()
 

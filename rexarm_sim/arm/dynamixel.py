@@ -81,6 +81,7 @@ class DynamixelArm(Arm):
         self._estop_t: float | None = None
         self.estop_wall_s: tuple[float, float] | None = None  # perf_counter at request, at release
         self._estop_wall0 = 0.0
+        self.estop_sent_wall_s: float | None = None  # perf_counter when the E-stop's torque-off was sent
         self._cycles = 0
         self._good_cycle: tuple[int, float] | None = None  # (cycle, backend time) of the latest full read
         self._speed = DEFAULT_SPEED_FRACTION * MAX_SPEED_RAD_S
@@ -171,11 +172,17 @@ class DynamixelArm(Arm):
 
     # --- safety ---------------------------------------------------------------------------
     def estop(self) -> None:
-        """E-stop, from any thread: torque is released at the next cycle boundary (within one cycle)."""
-        if self._estop_t is None:
+        """E-stop, from any thread: the control cycle in flight is interrupted and the torque-off
+        goes out from this thread at once (one packet exchange at most in between); the control
+        loop then stops at its next step, with torque release confirmed by every servo."""
+        first = self._estop_t is None
+        if first:
             self._estop_t = self.now()
             self._estop_wall0 = time.perf_counter()
         self._estop.set()
+        if first and not self._closed:
+            self.bridge.emergency_off()
+            self.estop_sent_wall_s = time.perf_counter()
 
     def close(self) -> None:
         if self._closed:
@@ -217,6 +224,8 @@ class DynamixelArm(Arm):
             self._fault = f"{e}; {good}; torque off tried, unconfirmed"
             raise PortLost(self._fault) from e
         except HardwareError as e:
+            if self._estop.is_set():
+                self._guard()  # the E-stop cut this operation short: its release and log, then raise
             self._fault = str(e)
             self.bridge.release_torque()
             raise

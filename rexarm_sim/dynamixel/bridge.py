@@ -12,6 +12,7 @@ interface in SI units; ticks are made and read back only through units.JointUnit
 from __future__ import annotations
 
 import math
+import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -64,6 +65,11 @@ class Bridge:
         self.warnings: list[str] = []
         self._srl: dict[int, int] = {}
         self.port_lost: str | None = None  # why the port failed in the latest transaction
+        # One transaction at a time: the E-stop sends its torque-off from its own thread,
+        # between two packet exchanges of the control loop.
+        self.lock = threading.RLock()
+        self.estopped = False  # after emergency_off() only torque release goes out
+        self._releasing: int | None = None  # the thread releasing torque (it may transact)
         self._mx = [i for i, (j, t) in enumerate(zip(self.joints, self.tables)) if t.protocol == 1.0 and t.bulk_read]
         self._p1_plain = [i for i, (j, t) in enumerate(zip(self.joints, self.tables)) if t.protocol == 1.0 and not t.bulk_read]
         self._p2 = [i for i, t in enumerate(self.tables) if t.protocol == 2.0]
@@ -93,11 +99,14 @@ class Bridge:
         t0 = time.monotonic()
         tries, last = 0, ""
         while True:
+            if self.estopped and self._releasing != threading.get_ident():
+                raise HardwareError("E-stop: torque released")
             tries += 1
             self.stats["transactions"] += 1
-            self.port.is_using = False  # an interrupted transaction must not leave the port "busy"
             try:
-                ok, value, last = attempt()
+                with self.lock:
+                    self.port.is_using = False  # an interrupted transaction must not leave the port "busy"
+                    ok, value, last = attempt()
             except PORT_ERRORS as e:  # the port itself failed: retried in the window, then PortLost
                 self.port_lost = f"{port_error_reason(e)}"
                 ok, value, last = False, None, f"port error: {self.port_lost}"
@@ -266,10 +275,37 @@ class Bridge:
             idx = wrong
         raise HardwareError(f"torque {'enable' if on else 'release'} not confirmed by {', '.join(self.joints[i].label() for i in idx)}")
 
+    def emergency_off(self) -> None:
+        """E-stop, from any thread: end the status wait in flight, then one unverified torque-off
+        sync write per protocol before anything else goes out; the control loop sends nothing
+        after it but the (verified) release_torque()."""
+        if self.port is None:
+            return
+        self.estopped = True
+        self.port.abort.set()
+        with self.lock:
+            self.port.abort.clear()
+            idx = list(range(len(self.joints)))
+            self._releasing = threading.get_ident()
+            try:
+                self._sync_write(idx, "torque_enable", {i: b"\x00" for i in idx}, max_tries=2)
+            except HardwareError:
+                pass  # release_torque() tries again, verified
+            finally:
+                self._releasing = None
+
     def release_torque(self) -> None:
         """Best effort, never raises: torque off on every servo (used on E-stop, exit, errors)."""
         if self.port is None:
             return
+        with self.lock:  # the whole release, so no other thread's packet goes out in between
+            self._releasing = threading.get_ident()
+            try:
+                self._release_torque()
+            finally:
+                self._releasing = None
+
+    def _release_torque(self) -> None:
         try:
             if self.port_lost is None:  # a lost port gets one unverified try, not a retry window
                 self.set_torque(range(len(self.joints)), False)

@@ -47,6 +47,13 @@ class Port(PortHandler):
 
     latency_timer_ms = 16.0
 
+    def __init__(self, port_name: str) -> None:
+        super().__init__(port_name)
+        self.abort = threading.Event()  # set by an E-stop: the status wait in flight ends now
+
+    def isPacketTimeout(self) -> bool:  # noqa: N802 (SDK name)
+        return self.abort.is_set() or super().isPacketTimeout()
+
     def setPacketTimeout(self, packet_length: int) -> None:  # noqa: N802 (SDK name)
         self.packet_start_time = self.getCurrentTime()
         self.packet_timeout = self.tx_time_per_byte * packet_length + 2.0 * self.latency_timer_ms + 2.0
