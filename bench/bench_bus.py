@@ -148,16 +148,27 @@ def bench_estop_wall(presses: int = 20, load: int = 2) -> None:
             bus = VirtualBus(realtime=True)
             path = bus.start()
             try:
-                with DynamixelArm(path, profile=prof) as arm:
+                try:
+                    arm = DynamixelArm(path, profile=prof)
+                except HardwareError as e:  # the in-process bus thread starved by the load
+                    print(f"   connect failed ({e}); press skipped")
+                    continue
+                with arm:
                     delay = float(rng.uniform(0.2, 0.4))
                     threading.Timer(delay, arm.estop).start()
                     arm.set_positions(np.radians([60, 30, 0, 0, 0, 0]))
+                    t0 = time.perf_counter()
                     try:
                         arm.wait(2.0)
-                    except HardwareError:
-                        pass
+                        print(f"   press not seen: wait ended after {time.perf_counter() - t0:.2f} s")
+                        continue
+                    except HardwareError as e:
+                        if arm.estop_wall_s is None:
+                            print(f"   run ended by {e} before the press")
+                            continue
                     w0, w1 = arm.estop_wall_s
-                    sent.append(arm.estop_sent_wall_s - w0)
+                    if getattr(arm, "estop_sent_wall_s", None) is not None:  # (absent before the in-flight E-stop)
+                        sent.append(arm.estop_sent_wall_s - w0)
                     confirmed.append(w1 - w0)
             finally:
                 bus.stop()
@@ -167,6 +178,8 @@ def bench_estop_wall(presses: int = 20, load: int = 2) -> None:
             p.join()
     cyc = prof.cycle_s
     for what, v in (("torque-off sent", sent), ("torque off confirmed by every servo", confirmed)):
+        if not v:
+            continue
         v = np.array(v)
         print(f"   estop() to {what}: median {np.median(v) * 1e3:.2f} ms, worst {v.max() * 1e3:.2f} ms "
               f"= {v.max() / cyc:.2f} control cycles of {cyc * 1e3:g} ms")

@@ -70,6 +70,7 @@ class Bridge:
         self.lock = threading.RLock()
         self.estopped = False  # after emergency_off() only torque release goes out
         self._releasing: int | None = None  # the thread releasing torque (it may transact)
+        self._emergency_sent = threading.Event()
         self._mx = [i for i, (j, t) in enumerate(zip(self.joints, self.tables)) if t.protocol == 1.0 and t.bulk_read]
         self._p1_plain = [i for i, (j, t) in enumerate(zip(self.joints, self.tables)) if t.protocol == 1.0 and not t.bulk_read]
         self._p2 = [i for i, t in enumerate(self.tables) if t.protocol == 2.0]
@@ -85,13 +86,14 @@ class Bridge:
             raise
 
     def close(self) -> None:
-        if self.port is not None and self.port.is_open:
-            self.port.is_using = False
-            try:
-                self.port.closePort()
-            except PORT_ERRORS:  # the port is already gone
-                pass
-        self.port = None
+        with self.lock:  # not in the middle of another thread's transaction
+            if self.port is not None and self.port.is_open:
+                self.port.is_using = False
+                try:
+                    self.port.closePort()
+                except PORT_ERRORS:  # the port is already gone
+                    pass
+            self.port = None
 
     # --- transactions ---------------------------------------------------------------------
     def _transact(self, what: str, attempt: Callable[[], tuple[bool, T, str]], max_tries: int | None = None) -> T:
@@ -279,25 +281,33 @@ class Bridge:
         """E-stop, from any thread: end the status wait in flight, then one unverified torque-off
         sync write per protocol before anything else goes out; the control loop sends nothing
         after it but the (verified) release_torque()."""
-        if self.port is None:
+        port = self.port
+        if port is None:
             return
         self.estopped = True
-        self.port.abort.set()
-        with self.lock:
-            self.port.abort.clear()
-            idx = list(range(len(self.joints)))
-            self._releasing = threading.get_ident()
-            try:
-                self._sync_write(idx, "torque_enable", {i: b"\x00" for i in idx}, max_tries=2)
-            except HardwareError:
-                pass  # release_torque() tries again, verified
-            finally:
-                self._releasing = None
+        port.abort.set()
+        try:
+            with self.lock:
+                port.abort.clear()
+                if self.port is None:  # closed meanwhile
+                    return
+                idx = list(range(len(self.joints)))
+                self._releasing = threading.get_ident()
+                try:
+                    self._sync_write(idx, "torque_enable", {i: b"\x00" for i in idx}, max_tries=2)
+                except HardwareError:
+                    pass  # release_torque() tries again, verified
+                finally:
+                    self._releasing = None
+        finally:
+            self._emergency_sent.set()
 
     def release_torque(self) -> None:
         """Best effort, never raises: torque off on every servo (used on E-stop, exit, errors)."""
         if self.port is None:
             return
+        if self.estopped:  # let the E-stop's own torque-off go out first: it is the fast one
+            self._emergency_sent.wait(0.5)
         with self.lock:  # the whole release, so no other thread's packet goes out in between
             self._releasing = threading.get_ident()
             try:
