@@ -24,6 +24,7 @@ from ..dynamixel.bridge import Bridge, State
 from ..dynamixel.connect import JointStatus
 from ..dynamixel.faults import parse_faults
 from ..dynamixel.profile import DEFAULT_PROFILE, HardwareProfile, load_profile
+from ..dynamixel.transport import PortLost
 from ..dynamixel.virtual_bus import VirtualBus
 from ..errors import BackendError, HardwareError
 from ..robot import JOINTS
@@ -80,7 +81,9 @@ class DynamixelArm(Arm):
         self._estop_t: float | None = None
         self.estop_wall_s: tuple[float, float] | None = None  # perf_counter at request, at release
         self._estop_wall0 = 0.0
+        self.estop_sent_wall_s: float | None = None  # perf_counter when the E-stop's torque-off was sent
         self._cycles = 0
+        self._good_cycle: tuple[int, float] | None = None  # (cycle, backend time) of the latest full read
         self._speed = DEFAULT_SPEED_FRACTION * MAX_SPEED_RAD_S
         self._speed_dirty: set[int] = set()
         self._goal = np.zeros(n)
@@ -163,7 +166,7 @@ class DynamixelArm(Arm):
     def now(self) -> float:
         return self.clock.now()
 
-    def wait(self, duration_s: float) -> None:
+    def _wait(self, duration_s: float) -> None:
         end = self.now() + duration_s
         while True:
             self._guard()
@@ -185,11 +188,17 @@ class DynamixelArm(Arm):
 
     # --- safety ---------------------------------------------------------------------------
     def estop(self) -> None:
-        """E-stop, from any thread: torque is released at the next cycle boundary (within one cycle)."""
-        if self._estop_t is None:
+        """E-stop, from any thread: the control cycle in flight is interrupted and the torque-off
+        goes out from this thread at once (one packet exchange at most in between); the control
+        loop then stops at its next step, with torque release confirmed by every servo."""
+        first = self._estop_t is None
+        if first:
             self._estop_t = self.now()
             self._estop_wall0 = time.perf_counter()
         self._estop.set()
+        if first and not self._closed:
+            self.bridge.emergency_off()
+            self.estop_sent_wall_s = time.perf_counter()
 
     def close(self) -> None:
         if self._closed:
@@ -224,7 +233,15 @@ class DynamixelArm(Arm):
         """Run a bus operation; on any bus error release torque and stop the arm."""
         try:
             return fn()
+        except PortLost as e:
+            self.bridge.release_torque()  # one unconfirmed try: nothing may be listening
+            good = (f"last good cycle {self._good_cycle[0]} at {self._good_cycle[1]:.2f} s"
+                    if self._good_cycle else "no good cycle yet")
+            self._fault = f"{e}; {good}; torque off tried, unconfirmed"
+            raise PortLost(self._fault) from e
         except HardwareError as e:
+            if self._estop.is_set():
+                self._guard()  # the E-stop cut this operation short: its release and log, then raise
             self._fault = str(e)
             self.bridge.release_torque()
             raise
@@ -240,6 +257,7 @@ class DynamixelArm(Arm):
             telemetry = self._cycles % self.profile.telemetry_every == 0
         st = self._run(lambda: self.bridge.read_state(telemetry))
         self.last_state = st
+        self._good_cycle = (self._cycles, self.now())
         if telemetry:
             self.temperatures_c, self.voltages_v = st.temperatures_c, st.voltages_v
         if self.log is not None:

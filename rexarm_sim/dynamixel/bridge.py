@@ -12,6 +12,7 @@ interface in SI units; ticks are made and read back only through units.JointUnit
 from __future__ import annotations
 
 import math
+import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -25,7 +26,7 @@ from .faults import FATAL, P2_ALERT, P2_ERRORS, ServoFault, decode_p1, decode_xl
 from .profile import HardwareProfile, JointProfile
 from .connect import JointStatus, connect
 from .tables import ControlTable, table_for
-from .transport import BusClock, Port, WallClock, open_port
+from .transport import PORT_ERRORS, BusClock, Port, PortLost, WallClock, open_port, port_error_reason
 from .clock_device import CLOCK_ID, CLOCK_MODEL
 
 __all__ = ["Bridge", "ServoFault", "State"]
@@ -63,6 +64,13 @@ class Bridge:
         self.retry_log: list[str] = []  # what was retried and why (the latest 100)
         self.warnings: list[str] = []
         self._srl: dict[int, int] = {}
+        self.port_lost: str | None = None  # why the port failed in the latest transaction
+        # One transaction at a time: the E-stop sends its torque-off from its own thread,
+        # between two packet exchanges of the control loop.
+        self.lock = threading.RLock()
+        self.estopped = False  # after emergency_off() only torque release goes out
+        self._releasing: int | None = None  # the thread releasing torque (it may transact)
+        self._emergency_sent = threading.Event()
         self._mx = [i for i, (j, t) in enumerate(zip(self.joints, self.tables)) if t.protocol == 1.0 and t.bulk_read]
         self._p1_plain = [i for i, (j, t) in enumerate(zip(self.joints, self.tables)) if t.protocol == 1.0 and not t.bulk_read]
         self._p2 = [i for i, t in enumerate(self.tables) if t.protocol == 2.0]
@@ -78,10 +86,14 @@ class Bridge:
             raise
 
     def close(self) -> None:
-        if self.port is not None and self.port.is_open:
-            self.port.is_using = False
-            self.port.closePort()
-        self.port = None
+        with self.lock:  # not in the middle of another thread's transaction
+            if self.port is not None and self.port.is_open:
+                self.port.is_using = False
+                try:
+                    self.port.closePort()
+                except PORT_ERRORS:  # the port is already gone
+                    pass
+            self.port = None
 
     # --- transactions ---------------------------------------------------------------------
     def _transact(self, what: str, attempt: Callable[[], tuple[bool, T, str]], max_tries: int | None = None) -> T:
@@ -89,12 +101,23 @@ class Bridge:
         t0 = time.monotonic()
         tries, last = 0, ""
         while True:
+            if self.estopped and self._releasing != threading.get_ident():
+                raise HardwareError("E-stop: torque released")
             tries += 1
             self.stats["transactions"] += 1
-            self.port.is_using = False  # an interrupted transaction must not leave the port "busy"
-            ok, value, last = attempt()
+            try:
+                with self.lock:
+                    self.port.is_using = False  # an interrupted transaction must not leave the port "busy"
+                    ok, value, last = attempt()
+            except PORT_ERRORS as e:  # the port itself failed: retried in the window, then PortLost
+                self.port_lost = f"{port_error_reason(e)}"
+                ok, value, last = False, None, f"port error: {self.port_lost}"
+                if tries >= (max_tries or self.profile.retries) or time.monotonic() - t0 > self.profile.retry_window_s:
+                    raise PortLost(f"port {self.port_name} lost ({self.port_lost}) during {what}, "
+                                   f"after {tries} tries in {time.monotonic() - t0:.2f} s") from e
             if ok:
-                return value
+                self.port_lost = None
+                return value  # type: ignore[return-value]
             self.stats["retries"] += 1
             self.retry_log = self.retry_log[-99:] + [f"{what}: {last}"]
             if tries >= (max_tries or self.profile.retries) or time.monotonic() - t0 > self.profile.retry_window_s:
@@ -193,7 +216,7 @@ class Bridge:
 
         self._transact(f"write {name} of {j.label()}", attempt)
 
-    def _sync_write(self, idx: Sequence[int], name: str, values: dict[int, bytes]) -> None:
+    def _sync_write(self, idx: Sequence[int], name: str, values: dict[int, bytes], max_tries: int | None = None) -> None:
         """One SYNC_WRITE per protocol of register `name` (may span the next registers)."""
         for ids, ph in ((self._p1_ids(idx), self.ph1), (self._p2_ids(idx), self.ph2)):
             if not ids:
@@ -209,7 +232,7 @@ class Bridge:
                 result = group.txPacket()
                 return result == COMM_SUCCESS, None, ph.getTxRxResult(result)
 
-            self._transact(f"sync write {name}", attempt)
+            self._transact(f"sync write {name}", attempt, max_tries)
 
     def _p1_ids(self, idx: Sequence[int]) -> list[int]:
         return [i for i in idx if self.tables[i].protocol == 1.0]
@@ -254,17 +277,56 @@ class Bridge:
             idx = wrong
         raise HardwareError(f"torque {'enable' if on else 'release'} not confirmed by {', '.join(self.joints[i].label() for i in idx)}")
 
+    def emergency_off(self) -> None:
+        """E-stop, from any thread: end the status wait in flight, then one unverified torque-off
+        sync write per protocol before anything else goes out; the control loop sends nothing
+        after it but the (verified) release_torque()."""
+        port = self.port
+        if port is None:
+            return
+        self.estopped = True
+        port.abort.set()
+        try:
+            with self.lock:
+                port.abort.clear()
+                if self.port is None:  # closed meanwhile
+                    return
+                idx = list(range(len(self.joints)))
+                self._releasing = threading.get_ident()
+                try:
+                    self._sync_write(idx, "torque_enable", {i: b"\x00" for i in idx}, max_tries=2)
+                except HardwareError:
+                    pass  # release_torque() tries again, verified
+                finally:
+                    self._releasing = None
+        finally:
+            self._emergency_sent.set()
+
     def release_torque(self) -> None:
         """Best effort, never raises: torque off on every servo (used on E-stop, exit, errors)."""
         if self.port is None:
             return
-        try:
-            self.set_torque(range(len(self.joints)), False)
-        except HardwareError:
+        if self.estopped:  # let the E-stop's own torque-off go out first: it is the fast one
+            self._emergency_sent.wait(0.5)
+        with self.lock:  # the whole release, so no other thread's packet goes out in between
+            self._releasing = threading.get_ident()
             try:
-                self.set_torque(range(len(self.joints)), False, verify=False)
-            except HardwareError:
-                pass
+                self._release_torque()
+            finally:
+                self._releasing = None
+
+    def _release_torque(self) -> None:
+        try:
+            if self.port_lost is None:  # a lost port gets one unverified try, not a retry window
+                self.set_torque(range(len(self.joints)), False)
+                return
+        except HardwareError:
+            pass
+        try:
+            idx = list(range(len(self.joints)))
+            self._sync_write(idx, "torque_enable", {i: b"\x00" for i in idx}, max_tries=1 if self.port_lost else None)
+        except HardwareError:
+            pass
 
     # --- reads (SI out) -------------------------------------------------------------------
     def read_state(self, telemetry: bool = False) -> State:
