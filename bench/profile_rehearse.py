@@ -1,0 +1,182 @@
+"""Where a rehearsal's wall time goes, per event: a table of shares by layer. Prints; asserts
+nothing.
+
+Layers, each timed exclusively (a layer's time excludes the layers it calls):
+  render     mujoco.Renderer scene updates and renders (RGB and depth)
+  sensor     SimKinect around the renders: distortion, noise, shadows, quantisation
+  detect     BlockDetector: registration, height map, blobs, faces, colour, fusion
+  plan       planning: IK, grasp search, clearance and sweep checks, trajectories, strokes
+  physics    Twin.step (mj_step in blocks)
+  record     the rerun recorder (only with --record)
+  other      the rest: state machine, trajectory following, policies, scoring hooks
+Set-up (twin compile, renderer and detector construction) is timed apart: the rehearsal's own
+speed figure (sim s / wall s) starts after it.
+
+    python bench/profile_rehearse.py [--seeds 0,1] [--only pick_n_stack,line_em_up] [--record]
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import inspect
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import mujoco
+
+from rexarm_sim import kinematics, trajectory
+from rexarm_sim.camera.sim import SimKinect
+from rexarm_sim.control import slide
+from rexarm_sim.perception import detect, registration
+from rexarm_sim.planning import grasps, pick_place
+from rexarm_sim.rehearsal import policies
+from rexarm_sim.rehearsal.policies import available
+from rexarm_sim.rehearsal.run import rehearse
+from rexarm_sim.rehearsal.spec import load_task
+from rexarm_sim.twin import Twin
+
+ROOT = Path(__file__).resolve().parents[1]
+LAYERS = ("render", "sensor", "detect", "plan", "physics", "record", "other")
+
+
+class LayerClock:
+    """Exclusive wall time per layer, from wrappers that push and pop a stack of layers."""
+
+    def __init__(self) -> None:
+        self.total = dict.fromkeys(LAYERS + ("setup",), 0.0)
+        self.calls = dict.fromkeys(LAYERS + ("setup",), 0)
+        self._stack: list[list] = []  # [layer, time spent in nested layers]
+
+    def wrap(self, layer: str, fn):
+        @functools.wraps(fn)
+        def timed(*args, **kwargs):
+            if self._stack and self._stack[-1][0] == layer:  # same layer nested: no bookkeeping
+                return fn(*args, **kwargs)
+            entry = [layer, 0.0]
+            self._stack.append(entry)
+            t0 = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                dt = time.perf_counter() - t0
+                self._stack.pop()
+                self.total[layer] += dt - entry[1]
+                self.calls[layer] += 1
+                if self._stack:
+                    self._stack[-1][1] += dt
+
+        return timed
+
+    def reset(self) -> None:
+        for k in self.total:
+            self.total[k], self.calls[k] = 0.0, 0
+
+
+def _patch_function(clock: LayerClock, layer: str, module, name: str) -> None:
+    """Wrap module.name and every rexarm_sim module's binding of the same function."""
+    orig = getattr(module, name)
+    timed = clock.wrap(layer, orig)
+    for mod in list(sys.modules.values()):
+        if getattr(mod, "__name__", "").startswith("rexarm_sim") and getattr(mod, name, None) is orig:
+            setattr(mod, name, timed)
+
+
+def _patch_module(clock: LayerClock, layer: str, module) -> None:
+    for name, obj in list(vars(module).items()):
+        if inspect.isfunction(obj) and obj.__module__ == module.__name__:
+            _patch_function(clock, layer, module, name)
+
+
+def _patch_method(clock: LayerClock, layer: str, cls, name: str) -> None:
+    raw = vars(cls).get(name)
+    if isinstance(raw, staticmethod):
+        setattr(cls, name, staticmethod(clock.wrap(layer, raw.__func__)))
+    else:
+        setattr(cls, name, clock.wrap(layer, getattr(cls, name)))
+
+
+def instrument(clock: LayerClock) -> None:
+    for name in ("update_scene", "render"):
+        _patch_method(clock, "render", mujoco.Renderer, name)
+    for name in ("grab", "render_rgb", "render_depth_m"):
+        _patch_method(clock, "sensor", SimKinect, name)
+    _patch_method(clock, "setup", SimKinect, "__init__")
+    _patch_method(clock, "setup", Twin, "__init__")
+    _patch_method(clock, "setup", detect.BlockDetector, "__init__")
+    for name in ("detect", "detect_fused"):
+        _patch_method(clock, "detect", detect.BlockDetector, name)
+    _patch_function(clock, "detect", registration, "fuse_frames")
+    for module in (kinematics, trajectory, grasps, pick_place):
+        _patch_module(clock, "plan", module)
+    for name in ("plan_stroke", "transit", "transit_clear", "hand_clear", "_walk", "_entries", "_could_push", "_solve"):
+        _patch_function(clock, "plan", slide, name)
+    _patch_method(clock, "plan", slide.Slider, "_plan_line")
+    for name in ("free_spots", "_plans_direct"):
+        if hasattr(policies, name):
+            _patch_function(clock, "plan", policies, name)
+    _patch_method(clock, "physics", Twin, "step")
+    try:
+        from rexarm_sim import record
+    except ImportError:
+        return
+    for name, obj in list(vars(record.Recorder).items()):
+        if inspect.isfunction(obj) and name.startswith("log_"):
+            _patch_method(clock, "record", record.Recorder, name)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", default="0", help="comma-separated seeds (default 0)")
+    ap.add_argument("--only", default="", help="comma-separated task file stems")
+    ap.add_argument("--record", action="store_true", help="record each run to a temporary .rrd")
+    args = ap.parse_args()
+    seeds = [int(s) for s in args.seeds.split(",")]
+    only = {s for s in args.only.split(",") if s}
+    clock = LayerClock()
+    instrument(clock)
+    head = f"{'task':<22}{'sim/wall':>9}{'wall s':>8}{'setup s':>8}" + "".join(f"{k:>8}" for k in LAYERS)
+    print("wall time of each rehearsal by layer, % of the run after set-up "
+          f"(seeds {','.join(map(str, seeds))}; one process, the layers timed exclusively)")
+    print(head)
+    for path in sorted((ROOT / "tasks").glob("*.toml")):
+        if only and path.stem not in only:
+            continue
+        spec = load_task(path)
+        if spec.event not in available():
+            continue
+        sim = wall = setup = 0.0
+        shares = dict.fromkeys(LAYERS, 0.0)
+        outcomes = []
+        for seed in seeds:
+            recorder = None
+            if args.record:
+                from rexarm_sim.record import Recorder
+
+                recorder = Recorder(Path(tempfile.mkdtemp()) / "run.rrd")
+            clock.reset()
+            t0 = time.perf_counter()
+            rec = rehearse(spec, seed, recorder=recorder)
+            total = time.perf_counter() - t0
+            if recorder is not None:
+                recorder.close()
+            ep = rec.episode
+            sim += ep.sim_time_s
+            wall += ep.wall_time_s
+            setup += clock.total["setup"]
+            # the layers' times inside the run (set-up and scoring fall outside ep.wall_time_s)
+            inside = {k: clock.total[k] for k in LAYERS if k != "other"}
+            inside["other"] = max(0.0, ep.wall_time_s - sum(inside.values()))
+            for k in LAYERS:
+                shares[k] += inside[k]
+            outcomes.append(f"{seed}:{rec.score.score:g}/{ep.sim_time_s:.3f}s")
+            del total
+        row = f"{spec.name:<22}{sim / wall:9.1f}{wall:8.2f}{setup:8.2f}"
+        row += "".join(f"{100 * shares[k] / wall:7.0f}%" for k in LAYERS)
+        print(row + "   " + " ".join(outcomes))
+
+
+if __name__ == "__main__":
+    main()
