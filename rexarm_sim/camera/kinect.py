@@ -7,6 +7,8 @@ seed eq. (16), m_to_raw its exact inverse.
 
 from __future__ import annotations
 
+import functools
+
 import cv2
 import mujoco
 import numpy as np
@@ -58,15 +60,49 @@ def m_to_raw(z_m: np.ndarray) -> np.ndarray:
     return (np.arctan(np.asarray(z_m) / DEPTH_A_M) - DEPTH_C) * DEPTH_B
 
 
+#: depth_to_raw looks the raw value up in bins of this width in z [m] (a fortieth of the
+#: finest raw step); bins that hold a raw step or a range limit are marked, and their pixels go
+#: through the formula, so the table gives the formula's values exactly.
+_TABLE_BIN_M = 2e-5
+_IN_STEP = np.uint16(0xFFFF)  # table entry of a bin that holds a raw step or a range limit
+
+
+def _formula_raw(z: np.ndarray) -> np.ndarray:
+    """Metres (float32) -> raw: rint(m_to_raw(z)) clipped to 11 bits, 2047 outside the range."""
+    ok = (z >= NEAR_M) & (z <= FAR_M)
+    raw = np.full(z.shape, DEPTH_INVALID, np.uint16)
+    raw[ok] = np.clip(np.rint(m_to_raw(z[ok])), 0, DEPTH_INVALID - 1)
+    return raw
+
+
+@functools.lru_cache(maxsize=1)
+def _raw_table() -> tuple[np.float32, np.float32, np.ndarray]:
+    """(z of the first bin's start, bins per metre, raw value per bin or _IN_STEP)."""
+    z0 = NEAR_M - 2 * _TABLE_BIN_M  # two bins either side of the range: 2047 (or a limit)
+    n = int(np.ceil((FAR_M - z0) / _TABLE_BIN_M)) + 2
+    # each bin's ends, widened by a hundredth of a bin (far more than the float32 rounding of
+    # the index), through the formula: equal ends and no range limit between -> one raw value
+    start = z0 + np.arange(n) * _TABLE_BIN_M
+    lo = (start - 0.01 * _TABLE_BIN_M).astype(np.float32)
+    hi = (start + 1.01 * _TABLE_BIN_M).astype(np.float32)
+    raw_lo, raw_hi = _formula_raw(lo), _formula_raw(hi)
+    one_value = (raw_lo == raw_hi) & ((hi < NEAR_M) | (lo > FAR_M) | ((lo >= NEAR_M) & (hi <= FAR_M)))
+    return np.float32(z0), np.float32(1.0 / _TABLE_BIN_M), np.where(one_value, raw_lo, _IN_STEP).astype(np.uint16)
+
+
 def depth_to_raw(z_m: np.ndarray, invalid: np.ndarray | None = None) -> np.ndarray:
     """Metres -> quantised raw uint16; 2047 outside [NEAR_M, FAR_M], where invalid, or NaN."""
     z = np.asarray(z_m, dtype=np.float32)
-    bad = ~((z >= NEAR_M) & (z <= FAR_M))  # also catches NaN
+    z0, scale, table = _raw_table()
+    # NaN, infinities and far-off values cast to an index outside the table: clipped to an end
+    # bin, 2047
+    with np.errstate(invalid="ignore", over="ignore"):
+        raw = np.take(table, ((z - z0) * scale).astype(np.int32), mode="clip")
+    in_step = np.flatnonzero(raw == _IN_STEP)
+    if in_step.size:
+        raw.ravel()[in_step] = _formula_raw(z.ravel()[in_step])
     if invalid is not None:
-        bad |= invalid
-    raw = np.rint(m_to_raw(np.where(bad, np.float32(1.0), z)))
-    raw = np.clip(raw, 0, DEPTH_INVALID - 1).astype(np.uint16)
-    raw[bad] = DEPTH_INVALID
+        raw[invalid] = DEPTH_INVALID
     return raw
 
 
@@ -87,16 +123,32 @@ def projector_shadow(z_m: np.ndarray, fx_px: float, projector_x_m: float = PROJE
     """
     z = np.asarray(z_m, dtype=np.float32)
     h, w = z.shape
+    shift = np.float32(fx_px * projector_x_m)
     with np.errstate(divide="ignore", invalid="ignore"):
-        u_p = np.arange(w, dtype=np.float32)[None, :] - np.float32(fx_px * projector_x_m) / z
-    u_p = np.where(np.isfinite(u_p), u_p, np.float32(-np.inf if projector_x_m < 0 else np.inf))
-    if projector_x_m < 0:  # projector on the -u side: compare with the running max from the left
-        seen = np.maximum.accumulate(u_p, axis=1)
-        shadow = np.zeros((h, w), bool)
+        q = shift / z
+        u_p = np.arange(w, dtype=np.float32)[None, :] - q
+    finite = np.isfinite(u_p)
+    all_finite = bool(finite.all())
+    if not all_finite:
+        np.copyto(u_p, np.float32(-np.inf if projector_x_m < 0 else np.inf), where=~finite)
+    # Only a point less than (max - min of q) columns away can hide another: a running max
+    # (min) over that window along the row (cv2.dilate / erode) equals the one from the row's
+    # start. 2 columns more cover float32 rounding.
+    q_lo, q_hi = cv2.minMaxLoc(q)[:2] if all_finite else (float(q[finite].min(initial=0)), float(q[finite].max(initial=0)))
+    width = int(np.ceil(q_hi - q_lo)) + 2
+    shadow = np.zeros((h, w), bool)
+    if width >= w:  # a near point in view: the whole row
+        if projector_x_m < 0:
+            shadow[:, 1:] = u_p[:, 1:] <= np.maximum.accumulate(u_p, axis=1)[:, :-1]
+        else:
+            shadow[:, :-1] = u_p[:, :-1] >= np.minimum.accumulate(u_p[:, ::-1], axis=1)[:, ::-1][:, 1:]
+        return shadow
+    kernel = np.ones((1, width), np.uint8)
+    if projector_x_m < 0:  # projector on the -u side: compare with the max of the columns before
+        seen = cv2.dilate(u_p, kernel, anchor=(width - 1, 0), borderType=cv2.BORDER_REPLICATE)
         shadow[:, 1:] = u_p[:, 1:] <= seen[:, :-1]
-    else:  # projector on the +u side: running min from the right
-        seen = np.minimum.accumulate(u_p[:, ::-1], axis=1)[:, ::-1]
-        shadow = np.zeros((h, w), bool)
+    else:  # projector on the +u side: the min of the columns after
+        seen = cv2.erode(u_p, kernel, anchor=(0, 0), borderType=cv2.BORDER_REPLICATE)
         shadow[:, :-1] = u_p[:, :-1] >= seen[:, 1:]
     return shadow
 
