@@ -172,3 +172,87 @@ def test_registry_and_the_optional_kinect():
     if ctypes.util.find_library("freenect_sync") is None:
         with pytest.raises(HardwareError, match="libfreenect_sync not found"):
             make_camera("kinect")
+
+
+# --- the sensor model against its plain definitions ------------------------------------------
+def _plain_raw(z: np.ndarray) -> np.ndarray:
+    """depth_to_raw as defined: rint of seed eq. (16)'s inverse, 2047 outside the range."""
+    z = np.asarray(z, np.float32)
+    bad = ~((z >= NEAR_M) & (z <= 4.0))
+    raw = np.clip(np.rint(m_to_raw(np.where(bad, np.float32(1.0), z))), 0, DEPTH_INVALID - 1).astype(np.uint16)
+    raw[bad] = DEPTH_INVALID
+    return raw
+
+
+def _plain_shadow(z: np.ndarray, fx: float, b: float) -> np.ndarray:
+    """projector_shadow as defined: a running max (min) of projector columns from the row's start."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u_p = np.arange(z.shape[1], dtype=np.float32)[None, :] - np.float32(fx * b) / z
+    u_p = np.where(np.isfinite(u_p), u_p, np.float32(-np.inf if b < 0 else np.inf))
+    shadow = np.zeros(z.shape, bool)
+    if b < 0:
+        shadow[:, 1:] = u_p[:, 1:] <= np.maximum.accumulate(u_p, axis=1)[:, :-1]
+    else:
+        shadow[:, :-1] = u_p[:, :-1] >= np.minimum.accumulate(u_p[:, ::-1], axis=1)[:, ::-1][:, 1:]
+    return shadow
+
+
+def test_quantisation_gives_the_formulas_raw_values_exactly():
+    rng = np.random.default_rng(0)
+    steps = m_to_raw(np.array([0.45, 4.1])).round().astype(int)
+    edges = (0.1236 * np.tan((np.arange(*steps) + 0.5) / 2842.5 + 1.1863)).astype(np.float32)
+    z = np.concatenate([
+        rng.uniform(0.3, 4.5, 200_000).astype(np.float32),
+        edges, np.nextafter(edges, np.float32(9)), np.nextafter(edges, np.float32(0)),
+        np.array([NEAR_M, 4.0, np.nan, np.inf, -np.inf, 0.0, -1.0, 1e12], np.float32),
+        np.nextafter(np.array([NEAR_M, 4.0], np.float32), np.array([0, 9], np.float32)),
+    ])
+    assert np.array_equal(depth_to_raw(z), _plain_raw(z))
+    invalid = rng.random(z.shape) < 0.2
+    expected = _plain_raw(z)
+    expected[invalid] = DEPTH_INVALID
+    assert np.array_equal(depth_to_raw(z, invalid), expected)
+
+
+def test_shadow_masks_equal_the_running_max_definition(scene):
+    twin, _ = scene
+    cam = SimKinect(twin, noise=False)
+    rendered = cam.render_depth_m()
+    cam.close()
+    rng = np.random.default_rng(1)
+    synthetic = rng.uniform(0.85, 0.93, (60, 640)).astype(np.float32)
+    for _ in range(30):  # raised boxes, some nearer than the arm's top
+        r, c = rng.integers(0, 55), rng.integers(0, 600)
+        synthetic[r : r + 5, c : c + rng.integers(3, 40)] = rng.uniform(0.3, 0.9)
+    synthetic[3, 50], synthetic[4, 60], synthetic[5, 70] = np.nan, 0.0, np.inf
+    near = synthetic.copy()
+    near[10, 20] = 0.01  # a window wider than the image: the row-wide fallback
+    for z in (rendered, synthetic, near):
+        for b in (PROJECTOR_X_FROM_IR_M, -PROJECTOR_X_FROM_IR_M):
+            assert np.array_equal(projector_shadow(z, 571.0, b), _plain_shadow(z, 571.0, b))
+
+
+def test_depth_noise_statistics_match_independent_draws_of_sigma_z(scene, monkeypatch):
+    """Per-pixel noise from the bank, quantised, against fresh N(0, sigma_z(Z)) draws quantised:
+    the same variance at every depth, growing like Z^2, and frames independent (the variance of
+    a two-frame mean is half)."""
+    twin, _ = scene
+    depths = np.array([0.6, 0.93, 1.5, 2.5], np.float32)
+    z = np.repeat(np.repeat(depths, 160)[None, :], 480, axis=0)  # four bands of columns
+    cam = SimKinect(twin, noise=True, shadows=False, seed=5)
+    monkeypatch.setattr(cam, "render_depth_m", lambda: z.copy())
+    n = 12
+    bank = np.stack([raw_to_m(cam.grab().depth_raw) for _ in range(n)])
+    cam.close()
+    rng = np.random.default_rng(7)
+    fresh = np.stack([raw_to_m(depth_to_raw(z + rng.standard_normal(z.shape, dtype=np.float32) * sigma_z_m(z)))
+                      for _ in range(n)])
+    for k, zk in enumerate(depths):
+        cols = slice(160 * k, 160 * (k + 1))
+        var_bank = bank[:, :, cols].var(axis=0).mean()
+        var_fresh = fresh[:, :, cols].var(axis=0).mean()
+        assert var_bank == pytest.approx(var_fresh, rel=0.05), zk
+        assert var_bank > sigma_z_m(float(zk)) ** 2  # the noise itself, plus quantisation
+        pairs = 0.5 * (bank[0::2, :, cols] + bank[1::2, :, cols])
+        fresh_pairs = 0.5 * (fresh[0::2, :, cols] + fresh[1::2, :, cols])
+        assert pairs.var(axis=0).mean() == pytest.approx(fresh_pairs.var(axis=0).mean(), rel=0.08), zk

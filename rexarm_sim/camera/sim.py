@@ -9,6 +9,8 @@ registering it to RGB is calibration's job, as on the real device.
 
 from __future__ import annotations
 
+import functools
+
 import cv2
 import mujoco
 import numpy as np
@@ -24,6 +26,20 @@ IR_CAMERA = "kinect_ir"
 #: RGB sensor noise, grey levels (one sigma) [infer: a typical webcam-class sensor].
 RGB_NOISE_SIGMA = 2.0
 _NOISE_BANK = 8
+#: Depth noise comes from a bank of this many frames' worth of standard normals, read from a
+#: random offset each frame: every pixel's draw is N(0, 1), independent of its neighbours and,
+#: but for a one-in-a-million offset repeat, of the other frames'.
+_DEPTH_NOISE_FRAMES = 4
+
+
+@functools.lru_cache(maxsize=4)
+def _fixed_point_maps(K: tuple[float, ...], dist: tuple[float, ...], shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """The lens distortion's remap maps in OpenCV's fixed-point form (half the remap's time)."""
+    mx, my = distortion_maps(np.array(K).reshape(3, 3), dist, shape)
+    maps = cv2.convertMaps(mx, my, cv2.CV_16SC2)
+    for a in maps:
+        a.setflags(write=False)
+    return maps
 
 
 def _render_option() -> mujoco.MjvOption:
@@ -56,16 +72,15 @@ class SimKinect(Camera):
         self.K_ir = camera_matrix(m, IR_CAMERA)
         self.noise, self.distortion, self.shadows = noise, distortion, shadows
         h, w = FRAME_SHAPE
-        self._rgb = mujoco.Renderer(m, h, w)
-        self._ir = mujoco.Renderer(m, h, w)
-        self._ir.enable_depth_rendering()
+        self._renderer = mujoco.Renderer(m, h, w)  # one GL context for both cameras
         self._opt = _render_option()
         self._rng = np.random.default_rng(seed)
-        self._maps = distortion_maps(self.K_rgb, RGB_DISTORTION, FRAME_SHAPE) if distortion else None
+        self._maps = _fixed_point_maps(tuple(self.K_rgb.ravel()), RGB_DISTORTION, FRAME_SHAPE) if distortion else None
         if noise:  # a bank of noise images, split in +/- parts for saturating uint8 adds
             n = self._rng.normal(0.0, RGB_NOISE_SIGMA, (_NOISE_BANK, h, w, 3)).round()
             self._noise_pos = np.clip(n, 0, 255).astype(np.uint8)
             self._noise_neg = np.clip(-n, 0, 255).astype(np.uint8)
+            self._depth_noise = self._rng.standard_normal(_DEPTH_NOISE_FRAMES * h * w, dtype=np.float32)
 
     def describe(self) -> str:
         parts = ["noise" if self.noise else "no noise", "distortion" if self.distortion else "no distortion"]
@@ -73,8 +88,9 @@ class SimKinect(Camera):
 
     def render_rgb(self) -> np.ndarray:
         """The RGB image as the sensor delivers it (distorted, noisy when enabled)."""
-        self._rgb.update_scene(self.twin.data, camera=RGB_CAMERA, scene_option=self._opt)
-        rgb = self._rgb.render()
+        self._renderer.disable_depth_rendering()
+        self._renderer.update_scene(self.twin.data, camera=RGB_CAMERA, scene_option=self._opt)
+        rgb = self._renderer.render()
         if self._maps is not None:
             rgb = cv2.remap(rgb, self._maps[0], self._maps[1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         if self.noise:
@@ -84,17 +100,20 @@ class SimKinect(Camera):
 
     def render_depth_m(self) -> np.ndarray:
         """Ideal metric z-depth [m] of the IR camera (before the sensor model)."""
-        self._ir.update_scene(self.twin.data, camera=IR_CAMERA, scene_option=self._opt)
-        return self._ir.render()
+        self._renderer.enable_depth_rendering()
+        self._renderer.update_scene(self.twin.data, camera=IR_CAMERA, scene_option=self._opt)
+        return self._renderer.render()
 
     def grab(self) -> Frame:
         rgb = self.render_rgb()
         z = self.render_depth_m()
         invalid = projector_shadow(z, self.K_ir[0, 0]) if self.shadows else None
         if self.noise:
-            z = z + self._rng.standard_normal(z.shape, dtype=np.float32) * sigma_z_m(z).astype(np.float32)
+            start = int(self._rng.integers(self._depth_noise.size - z.size + 1))
+            dz = sigma_z_m(z)
+            dz *= self._depth_noise[start : start + z.size].reshape(z.shape)
+            z = dz + z
         return Frame(rgb, depth_to_raw(z, invalid), self.twin.time_s)
 
     def close(self) -> None:
-        for r in (self._rgb, self._ir):
-            r.close()
+        self._renderer.close()
