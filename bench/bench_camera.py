@@ -1,8 +1,10 @@
 """Camera and perception figures. Prints; asserts nothing.
 
 - simulated Kinect frames per second (RGB + IR depth render, distortion, noise, shadows,
-  quantisation) at 640 x 480, against bare mujoco.Renderer renders of the same scene;
-- detection + colour milliseconds per frame on the seed's Table V set-up (16 blocks);
+  quantisation) at 640 x 480, against bare mujoco.Renderer renders of the same scene, timed
+  interleaved, on the seed's Table V set-up and on varied scenes (16 blocks in columns of up
+  to 3, fresh seeds);
+- detection + colour milliseconds per frame with 16 blocks, on both;
 - rendered vs real median RGB of each block colour;
 - the Table V experiment: 10 frames, per-colour accuracy, false negatives/positives,
   localisation error (seed: black and orange 70 %, others 100 %; mean 9 mm, max < 15 mm).
@@ -13,6 +15,7 @@ Calibration accuracy is printed by `rexarm calibrate --eval`.
 
 from __future__ import annotations
 
+import argparse
 import time
 from pathlib import Path
 
@@ -23,6 +26,7 @@ from rexarm_sim.camera.sim import IR_CAMERA, RGB_CAMERA, SimKinect
 from rexarm_sim.layout import load_layout
 from rexarm_sim.perception import BlockDetector, load_calibration
 from rexarm_sim.perception.evaluate import Comparison, compare
+from rexarm_sim.rehearsal.layouts import StacksGen
 from rexarm_sim.twin import Twin
 from rexarm_sim.workcell import BLOCK_COLOURS, BLOCK_SIZE_M, COLOUR_NAMES, TWIN_CALIBRATION
 
@@ -30,18 +34,13 @@ ROOT = Path(__file__).resolve().parents[1]
 N = 60
 
 
-def per_s(fn, n: int = N) -> float:
-    fn()
-    t0 = time.perf_counter()
-    for _ in range(n):
-        fn()
-    return n / (time.perf_counter() - t0)
+#: Varied scenes: all eight colours twice, in columns 1-3 high, 10 mm apart.
+VARIED = StacksGen(tuple(COLOUR_NAMES) * 2, (110.0, 250.0), 10.0, max_height=3)
 
 
-def main() -> None:
-    layout = load_layout(ROOT / "examples" / "table_v_layout.toml")
-    twin = Twin(blocks=layout.twin_blocks())
-    twin.step(300)
+def grab_vs_bare(twin: Twin, reps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Seconds per SimKinect.grab, per bare RGB render and per bare RGB + depth pair, the three
+    timed in turn ``reps`` times on one scene."""
     cam = SimKinect(twin, seed=1)
     bare = mujoco.Renderer(twin.model, 480, 640)
     bare_d = mujoco.Renderer(twin.model, 480, 640)
@@ -56,25 +55,65 @@ def main() -> None:
         bare_d.update_scene(twin.data, camera=IR_CAMERA)
         bare_d.render()
 
-    f_sim = per_s(cam.grab)
-    f_rgb = per_s(bare_rgb)
-    f_both = per_s(bare_both)
-    print("simulated Kinect at 640 x 480 (render + sensor model):")
-    print(f"  SimKinect.grab():               {f_sim:7.1f} frames/s")
-    print(f"  bare Renderer, RGB only:        {f_rgb:7.1f} renders/s  (ratio sim/bare {f_sim / f_rgb:.2f})")
-    print(f"  bare Renderer, RGB + depth:     {f_both:7.1f} pairs/s    (ratio sim/bare {f_sim / f_both:.2f})")
+    fns = (cam.grab, bare_rgb, bare_both)
+    out = np.zeros((3, reps))
+    for f in fns:
+        f()
+    for k in range(reps):
+        for i, f in enumerate(fns):
+            t0 = time.perf_counter()
+            f()
+            out[i, k] = time.perf_counter() - t0
+    for r in (cam, bare, bare_d):
+        r.close()
+    return out[0], out[1], out[2]
 
-    det = BlockDetector(load_calibration(TWIN_CALIBRATION))
-    frames = [cam.grab() for _ in range(10)]
+
+def detect_ms(det: BlockDetector, frames: list, reps: int = 5) -> float:
+    """Median over repetitions of the mean milliseconds per frame of detection + colour."""
     for f in frames[:2]:
         det.detect(f)
-    t0 = time.perf_counter()
-    reps = 5
+    per = []
     for _ in range(reps):
+        t0 = time.perf_counter()
         for f in frames:
             det.detect(f)
-    ms = (time.perf_counter() - t0) / (reps * len(frames)) * 1e3
-    print(f"detection + colour: {ms:.2f} ms per frame with {len(layout.blocks)} blocks")
+        per.append((time.perf_counter() - t0) / len(frames) * 1e3)
+    return float(np.median(per))
+
+
+def print_speed(label: str, grab: np.ndarray, rgb: np.ndarray, pair: np.ndarray) -> None:
+    print(f"  {label}: SimKinect.grab {1 / np.median(grab):5.1f} frames/s, bare RGB {1 / np.median(rgb):5.1f}/s, "
+          f"bare RGB + depth {1 / np.median(pair):5.1f} pairs/s; grab / pair {np.median(grab / pair):.2f} "
+          f"(grab / RGB {np.median(grab / rgb):.2f})")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenes", type=int, default=4, help="varied scenes (seeds 100..)")
+    ap.add_argument("--reps", type=int, default=20, help="timed frames per scene and kind")
+    args = ap.parse_args()
+    layout = load_layout(ROOT / "examples" / "table_v_layout.toml")
+    twin = Twin(blocks=layout.twin_blocks())
+    twin.step(300)
+    det = BlockDetector(load_calibration(TWIN_CALIBRATION))  # sets OpenCV's threads, as in a run
+    print("simulated Kinect at 640 x 480 (render + sensor model), medians of interleaved timings:")
+    print_speed("Table V set-up ", *grab_vs_bare(twin, args.reps))
+    runs = []
+    varied_frames = []
+    for seed in range(100, 100 + args.scenes):
+        t = Twin(blocks=VARIED.generate(seed).layout.twin_blocks())
+        t.step(300)
+        runs.append(grab_vs_bare(t, args.reps))
+        cam = SimKinect(t, seed=seed)
+        varied_frames += [cam.grab() for _ in range(5)]
+        cam.close()
+    print_speed(f"varied, {args.scenes} scenes", *(np.concatenate(x) for x in zip(*runs)))
+
+    cam = SimKinect(twin, seed=1)
+    frames = [cam.grab() for _ in range(10)]
+    print(f"detection + colour, 16 blocks: {detect_ms(det, frames):.2f} ms per frame on the Table V set-up, "
+          f"{detect_ms(det, varied_frames):.2f} ms on {args.scenes} varied scenes (columns up to 3)")
 
     quiet = SimKinect(twin, noise=False, distortion=False)
     rgb = quiet.render_rgb()
