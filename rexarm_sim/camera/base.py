@@ -45,7 +45,7 @@ class Frame:
 
     @property
     def valid_depth_fraction(self) -> float:
-        return float(np.mean(self.depth_raw != DEPTH_INVALID))
+        return np.count_nonzero(self.depth_raw != DEPTH_INVALID) / self.depth_raw.size
 
 
 class Camera(ABC):

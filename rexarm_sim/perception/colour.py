@@ -33,7 +33,8 @@ class ColourClassifier:
         """Pixels of an RGB image (H, W, 3) that show ``colour``."""
         lab = cv2.cvtColor(rgb_image.astype(np.float32) / 255.0, cv2.COLOR_RGB2Lab)
         ref = self._lab[self.names.index(colour)]
-        return np.sum((lab - ref) ** 2, axis=2) < PIXEL_DISTANCE_LAB**2
+        d = [np.square(lab[..., k] - ref[k]) for k in range(3)]  # summed in channel order, as np.sum
+        return (d[0] + d[1]) + d[2] < PIXEL_DISTANCE_LAB**2
 
     def classify(self, rgb: np.ndarray) -> tuple[str | None, float, float]:
         """(colour or None, Lab distance to it, confidence in [0, 1]) for one RGB value.

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from ..camera.base import Frame
+from ..camera.base import DEPTH_INVALID, Frame
 from ..errors import PerceptionError
 from ..layout import BASE_CLEARANCE_M
 from ..workcell import BLOCK_SIZE_M, BOARD_SIZE_M
@@ -94,7 +94,7 @@ class BlockDetector:
         """Blocks seen in one frame, or in several frames of a still scene fused first."""
         frames = [frames] if isinstance(frames, Frame) else list(frames)
         if len(frames) == 1:  # warp the raw values, convert only the board's window
-            if frames[0].valid_depth_fraction == 0.0:
+            if frames[0].depth_raw.min() == DEPTH_INVALID:
                 raise PerceptionError("the depth frame is invalid everywhere (2047): is the sensor covered?")
             raw = self.mapper.registered_raw(frames[0].depth_raw)
             z_rgb = np.full(raw.shape, np.nan, np.float32)
@@ -111,7 +111,8 @@ class BlockDetector:
         rows, cols = self.rows, self.cols
         h = self.mapper.height_map(z_rgb_m, rows, cols)
         usable = self._static_ok & (h < (MAX_LEVELS + 0.5) * BLOCK_SIZE_M)  # NaN compares False
-        height = np.where(usable, np.maximum(h, 0.0), 0.0).astype(np.float32)
+        height = np.maximum(h, np.float32(0.0)).astype(np.float32, copy=False)
+        height[~usable] = 0.0
 
         # Scale-normalised LoG; a cube's top face is a bright blob of radius ~ sqrt(2) sigma.
         # At half resolution (sigma ~ 4 px there): the peaks only seed the full-resolution faces.
@@ -159,13 +160,21 @@ class BlockDetector:
             if colour is None:
                 continue
             # The face's outline from RGB (sharp, no registration offset): pixels of this colour
-            # near the depth face, lit as a top face is, put on the plane z = h_top.
-            near_face = cv2.dilate(face_u8, _NEAR_KERNEL).astype(bool)
-            lit = win_rgb.max(axis=2) >= _SIDE_SHADE * max(sample)
-            rgb_face = (near_face & lit & self.classifier.mask(win_rgb, colour)).astype(np.uint8)
-            rgb_face = cv2.morphologyEx(rgb_face, cv2.MORPH_OPEN, _OPEN_KERNEL).astype(bool)  # stray pixels
-            use = rgb_face if rgb_face.sum() > 0.5 * face.sum() else face
-            fv, fu = np.nonzero(use)
+            # near the depth face, lit as a top face is, put on the plane z = h_top. Only the
+            # dilated face's bounding box can hold them (2 px more keep the opening exact).
+            near_face = cv2.dilate(face_u8, _NEAR_KERNEL)
+            bx, by, bw, bh = cv2.boundingRect(near_face)
+            ya, xa = max(0, by - 2), max(0, bx - 2)
+            box = slice(ya, by + bh + 2), slice(xa, bx + bw + 2)
+            box_rgb = win_rgb[box]
+            lit = np.maximum(np.maximum(box_rgb[..., 0], box_rgb[..., 1]), box_rgb[..., 2]) >= _SIDE_SHADE * max(sample)
+            rgb_face = (near_face[box].astype(bool) & lit & self.classifier.mask(box_rgb, colour)).astype(np.uint8)
+            rgb_face = cv2.morphologyEx(rgb_face, cv2.MORPH_OPEN, _OPEN_KERNEL)  # stray pixels
+            if cv2.countNonZero(rgb_face) > 0.5 * face.sum():
+                fv, fu = np.nonzero(rgb_face)
+                fv, fu = fv + ya, fu + xa
+            else:
+                fv, fu = np.nonzero(face)
             xy = self.mapper.xy_on_plane(fv + va + rows.start, fu + ua + cols.start, h_top)
             (cx, cy), _, angle = cv2.minAreaRect((xy * 1e3).astype(np.float32))
             conf = margin * min(1.0, area_ratio / 0.8) * min(1.0, 1.6 / max(area_ratio, 1e-9))

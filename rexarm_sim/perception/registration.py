@@ -50,7 +50,8 @@ class WorldMapper:
             n = cv2.undistortPoints(pts, cal.K, cal.dist)[:, 0, :]
             rays_cam = np.c_[n, np.ones(len(n))]  # camera frame, z = 1
             Rt = cal.R_cam_world.T
-            self._gain = (rays_cam @ Rt.T).T.reshape(3, h, w).astype(np.float32)  # R^T ray
+            # R^T ray, stored plane by plane (the product's layout interleaves x, y, z per pixel)
+            self._gain = np.ascontiguousarray((rays_cam @ Rt.T).T.reshape(3, h, w), dtype=np.float32)
             self._offset = (-Rt @ cal.t_cam_world).astype(np.float32)
         else:
             X1 = (uu - SEED_K[0, 2]) / SEED_K[0, 0]  # camera X per metre of depth
@@ -93,9 +94,14 @@ class WorldMapper:
 
     def xy_on_plane(self, vs: np.ndarray, us: np.ndarray, z_world_m: float) -> np.ndarray:
         """(N, 2) world x, y [m] where the rays of RGB pixels (vs, us) meet the plane z = z_world_m."""
-        g = self._gain[:, vs, us]
-        depth = (z_world_m - self._offset[2]) / g[2]
-        return np.stack([g[0] * depth + self._offset[0], g[1] * depth + self._offset[1]], axis=1)
+        flat = np.asarray(vs) * FRAME_SHAPE[1] + np.asarray(us)
+        g = self._gain.reshape(3, -1)
+        depth = (z_world_m - self._offset[2]) / g[2].take(flat)
+        xy = np.empty((flat.size, 2), np.float32)
+        for k in range(2):
+            np.multiply(g[k].take(flat), depth, out=xy[:, k])
+            xy[:, k] += self._offset[k]
+        return xy
 
     def pixel_to_world(self, u: float, v: float, z_m: float) -> np.ndarray:
         """World point [m] of one RGB pixel (sub-pixel positions interpolate the rays)."""
