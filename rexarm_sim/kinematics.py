@@ -19,7 +19,7 @@ import numpy as np
 from .errors import KinematicsError, UnreachableError
 from .robot import ARM_JOINTS, DH, L0_M, L1_M, L2_M, L3_M, LOWER_RAD, UPPER_RAD
 
-__all__ = ["dh_matrix", "fk", "fk_frames", "fk_many", "ik", "wrap_angle", "pose_error"]
+__all__ = ["dh_matrix", "fk", "fk_frames", "fk_many", "fk_frames_many", "ik", "wrap_angle", "pose_error"]
 
 _N = len(ARM_JOINTS)
 _LIMIT_TOL_RAD = 1e-9
@@ -74,23 +74,32 @@ def fk(q_rad: Sequence[float] | np.ndarray) -> np.ndarray:
 def fk_many(q_rad: Sequence[Sequence[float]] | np.ndarray) -> np.ndarray:
     """T_world_tcp for each row of an (N, 6) array of joint angles [rad], as (N, 4, 4): the
     same values as fk() row by row, ~5x faster for a path's samples."""
+    return fk_frames_many(q_rad)[:, _N]
+
+
+def fk_frames_many(q_rad: Sequence[Sequence[float]] | np.ndarray, last: int = _N) -> np.ndarray:
+    """fk_frames for each row of an (N, 6) array of joint angles [rad]: (N, last + 1, 4, 4),
+    frame i of row k equal to fk_frames(q_rad[k])[i]."""
     Q = np.asarray(q_rad, dtype=float)
     if Q.ndim != 2 or Q.shape[1] != _N:
         raise KinematicsError(f"expected rows of {_N} joint angles ({', '.join(ARM_JOINTS)}), got shape {Q.shape}")
     if not np.isfinite(Q).all():
         raise KinematicsError("joint angles must be finite")
     n = len(Q)
-    T = np.broadcast_to(np.eye(4), (n, 4, 4))
+    frames = np.empty((n, last + 1, 4, 4))
+    frames[:, 0] = np.eye(4)
+    T = frames[:, 0]
     A = np.zeros((n, 4, 4))
     A[:, 3, 3] = 1.0
-    for j, (offset, d, a, ca, sa) in enumerate(_DH_TRIG):  # _dh's entries, for every row at once
+    for j, (offset, d, a, ca, sa) in enumerate(_DH_TRIG[:last]):  # _dh's entries, for every row at once
         theta = (Q[:, j] + offset).tolist()  # math's cos and sin, as fk's: numpy's may differ in the last bit
         ct, st = np.array([math.cos(t) for t in theta]), np.array([math.sin(t) for t in theta])
         A[:, 0, 0], A[:, 0, 1], A[:, 0, 2], A[:, 0, 3] = ct, -st * ca, st * sa, a * ct
         A[:, 1, 0], A[:, 1, 1], A[:, 1, 2], A[:, 1, 3] = st, ct * ca, -ct * sa, a * st
         A[:, 2, 1], A[:, 2, 2], A[:, 2, 3] = sa, ca, d
         T = T @ A
-    return T
+        frames[:, j + 1] = T
+    return frames
 
 
 def wrap_angle(x: np.ndarray | float) -> np.ndarray | float:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from rexarm_sim.errors import KinematicsError, UnreachableError
-from rexarm_sim.kinematics import fk, fk_frames, fk_many, ik, pose_error, wrap_angle
+from rexarm_sim.kinematics import fk, fk_frames, fk_frames_many, fk_many, ik, pose_error, wrap_angle
 from rexarm_sim.robot import L0_M, L1_M, L2_M, L3_M, LOWER_RAD, UPPER_RAD
 
 N_RANDOM = 1000
@@ -111,6 +111,15 @@ def test_fk_many_is_fk_row_by_row_bit_for_bit(random_q):
     assert T.shape == (200, 4, 4)
     for q, T_q in zip(random_q[:200], T):
         assert T_q.tobytes() == fk(q).tobytes()
+
+
+def test_fk_frames_many_is_fk_frames_row_by_row_bit_for_bit(random_q):
+    F, F4 = fk_frames_many(random_q[:200]), fk_frames_many(random_q[:50], last=4)
+    assert F.shape == (200, 7, 4, 4) and F4.shape == (50, 5, 4, 4)
+    for q, frames in zip(random_q[:200], F):
+        assert all(a.tobytes() == b.tobytes() for a, b in zip(frames, fk_frames(q)))
+    for q, frames in zip(random_q[:50], F4):
+        assert all(a.tobytes() == b.tobytes() for a, b in zip(frames, fk_frames(q, last=4)))
 
 
 @pytest.mark.parametrize("bad", [np.zeros(6), np.zeros((3, 5)), np.full((2, 6), np.nan)])

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from rexarm_sim.errors import UnreachableError
-from rexarm_sim.kinematics import fk, fk_frames, ik
+from rexarm_sim.kinematics import fk, fk_frames, fk_frames_many, ik
 from rexarm_sim.perception.detect import Detection
 from rexarm_sim.planning import pick_place as pp
 from rexarm_sim.planning.grasps import grasp_candidates
@@ -191,3 +191,43 @@ def test_pick_n_stack_stacks_where_every_move_plans_without_a_re_grasp():
                                   pp.HOME_Q, place_yaw_rad=policy.stack_yaw,
                                   obstacles=policy.obstacles(order[level + 1:], d), full_only=True)
         assert plan.regrasp_at is None
+
+
+def _sweeps_one_at_a_time(q_a, q_b, obstacles, carrying, n=24):
+    """The sweep test sample by sample, from the single-configuration checks."""
+    below = pp._BELOW_CARRYING_M if carrying else pp._BELOW_EMPTY_M
+    boards_tcp = pp._BOARDS_CARRYING if carrying else pp._BOARDS_OPEN
+    n = max(n, int(math.ceil(float(np.max(np.abs(q_b - q_a))) / pp._SWEEP_STEP_RAD)) + 1)
+    for s in np.linspace(0.0, 1.0, n)[1:]:
+        q = q_a + s * (q_b - q_a)
+        if not pp._links_clear(q) or pp._links_hit(q, obstacles):
+            return True
+        f = fk_frames(q)
+        tcp, wrist = f[6][:3, 3], f[4][:3, 3]
+        boards = (boards_tcp @ f[6][:3, :3].T) + tcp
+        for o in obstacles:
+            near = np.hypot(boards[:, 0] - o.x_m, boards[:, 1] - o.y_m) < pp._BLOCK_HALF_DIAG_M + pp._BOARD_CLEAR_M
+            if np.any(near & (boards[:, 2] < o.top_m + pp._BOARD_CLEAR_M)):
+                return True
+            if math.hypot(tcp[0] - o.x_m, tcp[1] - o.y_m) < pp._CLEAR_SIDEWAYS_M and tcp[2] - below < o.top_m:
+                return True
+            if math.hypot(wrist[0] - o.x_m, wrist[1] - o.y_m) < pp._CLEAR_SIDEWAYS_M and wrist[2] < o.top_m + 0.02:
+                return True
+    return False
+
+
+def test_batched_clearance_checks_decide_as_the_per_configuration_ones():
+    rng = np.random.default_rng(3)
+    swept = 0
+    for _ in range(300):
+        q_a, q_b = rng.uniform(-2.0, 2.0, 6) * [1, 0.6, 0.6, 1, 1, 1], rng.uniform(-2.0, 2.0, 6) * [1, 0.6, 0.6, 1, 1, 1]
+        obstacles = [pp.Obstacle(*rng.uniform(-0.25, 0.25, 2), rng.uniform(0.02, 0.2)) for _ in range(rng.integers(0, 5))]
+        carrying = bool(rng.integers(2))
+        expected = _sweeps_one_at_a_time(q_a, q_b, obstacles, carrying)
+        assert pp._sweeps(q_a, q_b, obstacles, carrying) == expected
+        swept += expected
+        Q = q_a + np.linspace(0.0, 1.0, 6)[:, None] * (q_b - q_a)
+        F = fk_frames_many(Q)
+        assert pp._links_clear_many(F).tolist() == [pp._links_clear(q) for q in Q]
+        assert pp._links_hit_many(F, obstacles).tolist() == [pp._links_hit(q, obstacles) for q in Q]
+    assert 10 < swept < 290  # both answers exercised

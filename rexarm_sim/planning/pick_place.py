@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import PlanningError, UnreachableError
-from ..kinematics import fk_frames, ik
+from ..kinematics import fk_frames, fk_frames_many, ik
 from ..robot import L0_M, L1_M, L2_M, L3_M
 from ..workcell import BLOCK_SIZE_M
 from .grasps import (
@@ -125,6 +125,34 @@ def _links_hit(q: np.ndarray, obstacles: list[Obstacle]) -> bool:
     )
 
 
+def _links_clear_many(F: np.ndarray) -> np.ndarray:
+    """_links_clear for stacks of DH frames (N, 5 or more, 4, 4): one bool per row."""
+    p1, p2, p4 = F[:, 1, :3, 3], F[:, 2, :3, 3], F[:, 4, :3, 3]
+    z = (p2[:, 2], p4[:, 2], (0.5 * (p1 + p2))[:, 2], (0.5 * (p2 + p4))[:, 2])
+    return (z[0] > LINK_CLEARANCE_M) & (z[1] > LINK_CLEARANCE_M) & (z[2] > LINK_CLEARANCE_M) & (z[3] > LINK_CLEARANCE_M)
+
+
+_LINK_STEPS = np.linspace(0.0, 1.0, 6)[None, :, None]
+_HAND_STEPS = np.array(_HAND_POINTS_M)[None, :, None]
+
+
+def _links_hit_many(F: np.ndarray, obstacles: list[Obstacle]) -> np.ndarray:
+    """_links_hit for stacks of DH frames (N, 7, 4, 4): one bool per row."""
+    hit = np.zeros(len(F), bool)
+    if not obstacles:
+        return hit
+    elbow, wrist, tcp = F[:, 2, :3, 3], F[:, 4, :3, 3], F[:, 6, :3, 3]
+    axis = (wrist - tcp) / np.linalg.norm(wrist - tcp, axis=1)[:, None]
+    pts = np.concatenate([elbow[:, None] + _LINK_STEPS * (wrist - elbow)[:, None], tcp[:, None] + _HAND_STEPS * axis[:, None]], axis=1)
+    box = _HAND_BOX_TCP @ F[:, 6, :3, :3].transpose(0, 2, 1) + tcp[:, None]
+    reach = _LINK_RADIUS_M + _BLOCK_HALF_DIAG_M
+    for o in obstacles:
+        hit |= ((np.hypot(pts[..., 0] - o.x_m, pts[..., 1] - o.y_m) < reach) & (pts[..., 2] - _LINK_RADIUS_M < o.top_m)).any(axis=1)
+        hit |= ((np.hypot(box[..., 0] - o.x_m, box[..., 1] - o.y_m) < _BLOCK_HALF_DIAG_M + _HAND_BOX_CLEAR_M)
+                & (box[..., 2] < o.top_m + _HAND_BOX_CLEAR_M)).any(axis=1)
+    return hit
+
+
 def _near_full_stretch(T: np.ndarray) -> bool:
     wrist = T[:3, 3] - L3_M * T[:3, 2]
     return float(np.linalg.norm(wrist - [0.0, 0.0, L0_M])) > L1_M + L2_M - REACH_MARGIN_M
@@ -213,23 +241,20 @@ def _sweeps(q_a: np.ndarray, q_b: np.ndarray, obstacles: list[Obstacle], carryin
     below = _BELOW_CARRYING_M if carrying else _BELOW_EMPTY_M
     boards_tcp = _BOARDS_CARRYING if carrying else _BOARDS_OPEN
     n = max(n, int(math.ceil(float(np.max(np.abs(q_b - q_a))) / _SWEEP_STEP_RAD)) + 1)
-    for s in np.linspace(0.0, 1.0, n)[1:]:
-        if not _links_clear(q_a + s * (q_b - q_a)):
+    # every sample at once: the move sweeps when any sample fails any test
+    F = fk_frames_many(q_a + np.linspace(0.0, 1.0, n)[1:, None] * (q_b - q_a))
+    if not _links_clear_many(F).all() or _links_hit_many(F, obstacles).any():
+        return True
+    tcp, wrist = F[:, 6, :3, 3], F[:, 4, :3, 3]
+    boards = boards_tcp @ F[:, 6, :3, :3].transpose(0, 2, 1) + tcp[:, None]
+    for o in obstacles:
+        near = np.hypot(boards[..., 0] - o.x_m, boards[..., 1] - o.y_m) < _BLOCK_HALF_DIAG_M + _BOARD_CLEAR_M
+        if bool(np.any(near & (boards[..., 2] < o.top_m + _BOARD_CLEAR_M))):
             return True
-        q = q_a + s * (q_b - q_a)
-        if _links_hit(q, obstacles):
+        if bool(np.any((np.hypot(tcp[:, 0] - o.x_m, tcp[:, 1] - o.y_m) < _CLEAR_SIDEWAYS_M) & (tcp[:, 2] - below < o.top_m))):
             return True
-        f = fk_frames(q)
-        tcp, wrist = f[6][:3, 3], f[4][:3, 3]
-        boards = (boards_tcp @ f[6][:3, :3].T) + tcp
-        for o in obstacles:
-            near = np.hypot(boards[:, 0] - o.x_m, boards[:, 1] - o.y_m) < _BLOCK_HALF_DIAG_M + _BOARD_CLEAR_M
-            if bool(np.any(near & (boards[:, 2] < o.top_m + _BOARD_CLEAR_M))):
-                return True
-            if math.hypot(tcp[0] - o.x_m, tcp[1] - o.y_m) < _CLEAR_SIDEWAYS_M and tcp[2] - below < o.top_m:
-                return True
-            if math.hypot(wrist[0] - o.x_m, wrist[1] - o.y_m) < _CLEAR_SIDEWAYS_M and wrist[2] < o.top_m + 0.02:
-                return True
+        if bool(np.any((np.hypot(wrist[:, 0] - o.x_m, wrist[:, 1] - o.y_m) < _CLEAR_SIDEWAYS_M) & (wrist[:, 2] < o.top_m + 0.02))):
+            return True
     return False
 
 
