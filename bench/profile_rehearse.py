@@ -10,7 +10,9 @@ Layers, each timed exclusively (a layer's time excludes the layers it calls):
   record     the rerun recorder (only with --record)
   other      the rest: state machine, trajectory following, policies, scoring hooks
 Set-up (twin compile, renderer and detector construction) is timed apart: the rehearsal's own
-speed figure (sim s / wall s) starts after it.
+speed figure (sim s / wall s) starts after it. sim/cpu divides by the process's CPU time over
+the run instead (all threads, the renderer's included): what one core would need, and less
+at the mercy of other load on the machine than wall time.
 
     python bench/profile_rehearse.py [--seeds 0,1] [--only pick_n_stack,line_em_up] [--record]
 """
@@ -30,6 +32,7 @@ import mujoco
 from rexarm_sim import kinematics, trajectory
 from rexarm_sim.camera.sim import SimKinect
 from rexarm_sim.control import slide
+from rexarm_sim.control.state_machine import StateMachine
 from rexarm_sim.perception import detect, registration
 from rexarm_sim.planning import grasps, pick_place
 from rexarm_sim.rehearsal import policies
@@ -127,6 +130,21 @@ def instrument(clock: LayerClock) -> None:
             _patch_method(clock, "record", record.Recorder, name)
 
 
+def _cpu_clock(cpu: list[float]):
+    """Wrap StateMachine.run to add its process CPU time [s] to cpu[0]."""
+    run = StateMachine.run
+
+    @functools.wraps(run)
+    def timed(self):
+        t0 = time.process_time()
+        try:
+            return run(self)
+        finally:
+            cpu[0] += time.process_time() - t0
+
+    StateMachine.run = timed
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", default="0", help="comma-separated seeds (default 0)")
@@ -137,7 +155,9 @@ def main() -> None:
     only = {s for s in args.only.split(",") if s}
     clock = LayerClock()
     instrument(clock)
-    head = f"{'task':<22}{'sim/wall':>9}{'wall s':>8}{'setup s':>8}" + "".join(f"{k:>8}" for k in LAYERS)
+    cpu = [0.0]
+    _cpu_clock(cpu)
+    head = f"{'task':<22}{'sim/wall':>9}{'sim/cpu':>8}{'wall s':>8}{'setup s':>8}" + "".join(f"{k:>8}" for k in LAYERS)
     print("wall time of each rehearsal by layer, % of the run after set-up "
           f"(seeds {','.join(map(str, seeds))}; one process, the layers timed exclusively)")
     print(head)
@@ -148,6 +168,7 @@ def main() -> None:
         if spec.event not in available():
             continue
         sim = wall = setup = 0.0
+        cpu[0] = 0.0
         shares = dict.fromkeys(LAYERS, 0.0)
         outcomes = []
         for seed in seeds:
@@ -157,9 +178,7 @@ def main() -> None:
 
                 recorder = Recorder(Path(tempfile.mkdtemp()) / "run.rrd")
             clock.reset()
-            t0 = time.perf_counter()
             rec = rehearse(spec, seed, recorder=recorder)
-            total = time.perf_counter() - t0
             if recorder is not None:
                 recorder.close()
             ep = rec.episode
@@ -172,8 +191,7 @@ def main() -> None:
             for k in LAYERS:
                 shares[k] += inside[k]
             outcomes.append(f"{seed}:{rec.score.score:g}/{ep.sim_time_s:.3f}s")
-            del total
-        row = f"{spec.name:<22}{sim / wall:9.1f}{wall:8.2f}{setup:8.2f}"
+        row = f"{spec.name:<22}{sim / wall:9.1f}{sim / cpu[0]:8.1f}{wall:8.2f}{setup:8.2f}"
         row += "".join(f"{100 * shares[k] / wall:7.0f}%" for k in LAYERS)
         print(row + "   " + " ".join(outcomes))
 
