@@ -27,14 +27,24 @@ def fuse_frames(frames: list[Frame], cal: Calibration) -> tuple[np.ndarray, np.n
         if not np.isfinite(z1).any():
             raise PerceptionError("the depth frame is invalid everywhere (2047): is the sensor covered?")
         return frames[0].rgb, z1
-    z = np.stack([cal.raw_to_m(f.depth_raw) for f in frames])
-    valid = np.isfinite(z)
-    if not valid.any():
+    # Sums in frame order, as a NaN-skipping sum of the metric frames would: raw_to_m is NaN
+    # exactly at 2047, so a table with 0 there gives the same float32 sums.
+    to_m = np.nan_to_num(cal.raw_to_m(np.arange(DEPTH_INVALID + 1)), nan=0.0)
+    total = np.zeros(frames[0].depth_raw.shape, np.float32)
+    count = np.zeros(frames[0].depth_raw.shape, np.float32)
+    for f in frames:
+        total += to_m.take(f.depth_raw)
+        count += f.depth_raw != DEPTH_INVALID
+    if not count.any():
         raise PerceptionError(f"all {len(frames)} depth frames are invalid (2047 everywhere): is the sensor covered?")
-    count = valid.sum(axis=0)
-    with np.errstate(invalid="ignore"):
-        z_mean = np.where(count > 0, np.nansum(z, axis=0) / np.maximum(count, 1), np.nan).astype(np.float32)
-    rgb = np.mean([f.rgb for f in frames], axis=0).round().astype(np.uint8) if len(frames) > 1 else frames[0].rgb
+    with np.errstate(invalid="ignore"):  # 0 / 0: no frame had data there, NaN
+        z_mean = total / count  # float32 division rounds as float64's rounded to float32
+    # the mean RGB rounded half to even, from integer sums: S / n in float32 is exact where it
+    # is a half and otherwise further than float32's error from one
+    rgb_sum = np.zeros(frames[0].rgb.shape, np.uint16)
+    for f in frames:
+        rgb_sum += f.rgb
+    rgb = np.rint(rgb_sum.astype(np.float32) / np.float32(len(frames))).astype(np.uint8)
     return rgb, z_mean
 
 
