@@ -48,30 +48,52 @@ def fuse_frames(frames: list[Frame], cal: Calibration) -> tuple[np.ndarray, np.n
     return rgb, z_mean
 
 
+#: WorldMapper's rays by calibration (read-only arrays).
+_RAYS: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _rays_key(cal: Calibration) -> bytes:
+    parts = [cal.K, cal.dist, cal.R_cam_world, cal.t_cam_world, cal.corner_affine, cal.corner_plane]
+    return cal.method.encode() + b"".join(b"|" if a is None else np.asarray(a, float).tobytes() for a in parts)
+
+
+def _rays(cal: Calibration) -> tuple[np.ndarray, np.ndarray]:
+    """(3, H, W) gain and (3,) offset: world point = depth * gain[:, v, u] + offset."""
+    h, w = FRAME_SHAPE
+    uu, vv = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
+    if cal.method == "pnp":
+        pts = np.stack([uu.ravel(), vv.ravel()], axis=1)[:, None, :]
+        n = cv2.undistortPoints(pts, cal.K, cal.dist)[:, 0, :]
+        rays_cam = np.c_[n, np.ones(len(n))]  # camera frame, z = 1
+        Rt = cal.R_cam_world.T
+        # R^T ray, stored plane by plane (the product's layout interleaves x, y, z per pixel)
+        gain = np.ascontiguousarray((rays_cam @ Rt.T).T.reshape(3, h, w), dtype=np.float32)
+        offset = (-Rt @ cal.t_cam_world).astype(np.float32)
+    else:
+        X1 = (uu - SEED_K[0, 2]) / SEED_K[0, 0]  # camera X per metre of depth
+        Y1 = (vv - SEED_K[1, 2]) / SEED_K[1, 1]
+        A, p = cal.corner_affine, cal.corner_plane
+        gx = A[0, 0] * X1 + A[0, 1] * Y1
+        gy = A[1, 0] * X1 + A[1, 1] * Y1
+        gz = p[0] * X1 + p[1] * Y1 - 1.0  # height = plane depth - Z
+        gain = np.stack([gx, gy, gz]).astype(np.float32)
+        offset = np.array([A[0, 2], A[1, 2], p[2]], np.float32)
+    gain.setflags(write=False)
+    offset.setflags(write=False)
+    return gain, offset
+
+
 class WorldMapper:
     """World coordinates of RGB pixels for one calibration."""
 
     def __init__(self, cal: Calibration) -> None:
         self.cal = cal
-        h, w = FRAME_SHAPE
-        uu, vv = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
-        if cal.method == "pnp":
-            pts = np.stack([uu.ravel(), vv.ravel()], axis=1)[:, None, :]
-            n = cv2.undistortPoints(pts, cal.K, cal.dist)[:, 0, :]
-            rays_cam = np.c_[n, np.ones(len(n))]  # camera frame, z = 1
-            Rt = cal.R_cam_world.T
-            # R^T ray, stored plane by plane (the product's layout interleaves x, y, z per pixel)
-            self._gain = np.ascontiguousarray((rays_cam @ Rt.T).T.reshape(3, h, w), dtype=np.float32)
-            self._offset = (-Rt @ cal.t_cam_world).astype(np.float32)
-        else:
-            X1 = (uu - SEED_K[0, 2]) / SEED_K[0, 0]  # camera X per metre of depth
-            Y1 = (vv - SEED_K[1, 2]) / SEED_K[1, 1]
-            A, p = cal.corner_affine, cal.corner_plane
-            gx = A[0, 0] * X1 + A[0, 1] * Y1
-            gy = A[1, 0] * X1 + A[1, 1] * Y1
-            gz = p[0] * X1 + p[1] * Y1 - 1.0  # height = plane depth - Z
-            self._gain = np.stack([gx, gy, gz]).astype(np.float32)
-            self._offset = np.array([A[0, 2], A[1, 2], p[2]], np.float32)
+        key = _rays_key(cal)
+        if key not in _RAYS:  # every run of a rehearsal builds a detector on the same calibration
+            if len(_RAYS) >= 8:
+                _RAYS.clear()
+            _RAYS[key] = _rays(cal)
+        self._gain, self._offset = _RAYS[key]
 
     def registered_raw(self, raw: np.ndarray) -> np.ndarray:
         """Raw depth of the IR grid warped onto the RGB grid (nearest; 2047 = no data)."""
