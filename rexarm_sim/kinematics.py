@@ -205,8 +205,8 @@ def ik(
     C = wrap_angle(np.array(rows))
     ok = (C >= lo - _LIMIT_TOL_RAD).all(axis=1) & (C <= hi + _LIMIT_TOL_RAD).all(axis=1)
     if not ok.any():
-        raise UnreachableError(_limit_report(list(C), lo, hi))
-    inside = _dedupe(list(np.clip(C[ok], lo, hi)))
+        raise _LimitsExclude(list(C), lo, hi)
+    inside = _dedupe(list(np.minimum(np.maximum(C[ok], lo), hi)))  # np.clip's values, without its overhead
     if q_ref is not None:
         # Joint travel, not the wrapped difference: every joint's limits lie within +-180 deg, so
         # a servo at 170 deg reaches -170 deg the long way round (340 deg), never across. (A
@@ -227,6 +227,21 @@ def _dedupe(qs: list[np.ndarray]) -> list[np.ndarray]:
     d = np.abs(wrap_angle(Q[:, None, :] - Q[None, :, :])).max(axis=2)
     dup = ((d < 1e-9) & _EARLIER[: len(qs), : len(qs)]).any(axis=1)  # the same as an earlier one
     return [q for q, twin in zip(qs, dup.tolist()) if not twin]
+
+
+class _LimitsExclude(UnreachableError):
+    """UnreachableError for a pose whose every branch breaks a joint limit, the message worked
+    out when read: grasp searches raise and catch thousands of these and read none."""
+
+    def __init__(self, candidates: list[np.ndarray], lo: np.ndarray, hi: np.ndarray) -> None:
+        super().__init__()
+        self._why = (candidates, lo, hi)
+
+    def __str__(self) -> str:
+        return _limit_report(*self._why)
+
+    def __reduce__(self):  # pickles as a plain UnreachableError carrying the message
+        return UnreachableError, (str(self),)
 
 
 def _limit_report(candidates: list[np.ndarray], lo: np.ndarray, hi: np.ndarray) -> str:
