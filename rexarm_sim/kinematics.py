@@ -51,6 +51,8 @@ def _as_q(q_rad: Sequence[float] | np.ndarray, n: int = _N) -> np.ndarray:
 
 #: DH rows with cos(alpha), sin(alpha) worked out once: (offset, d, a, cos alpha, sin alpha).
 _DH_TRIG = tuple((offset, d, a, math.cos(alpha), math.sin(alpha)) for offset, d, a, alpha in DH)
+#: The same as columns (offset, d, a, cos alpha, sin alpha), one entry per joint.
+_DH_COLUMNS = tuple(np.array(c) for c in zip(*_DH_TRIG))
 
 
 def fk_frames(q_rad: Sequence[float] | np.ndarray, last: int = _N) -> list[np.ndarray]:
@@ -86,18 +88,22 @@ def fk_frames_many(q_rad: Sequence[Sequence[float]] | np.ndarray, last: int = _N
     if not np.isfinite(Q).all():
         raise KinematicsError("joint angles must be finite")
     n = len(Q)
+    # _dh's entries for every row and joint at once, with math's cos and sin, as fk's (numpy's
+    # may differ in the last bit on other machines)
+    theta = (Q[:, :last] + _DH_COLUMNS[0][:last]).ravel().tolist()
+    ct = np.fromiter(map(math.cos, theta), float, len(theta)).reshape(n, last)
+    st = np.fromiter(map(math.sin, theta), float, len(theta)).reshape(n, last)
+    _, d, a, ca, sa = (c[:last] for c in _DH_COLUMNS)
+    A = np.zeros((n, last, 4, 4))
+    A[..., 0, 0], A[..., 0, 1], A[..., 0, 2], A[..., 0, 3] = ct, -st * ca, st * sa, a * ct
+    A[..., 1, 0], A[..., 1, 1], A[..., 1, 2], A[..., 1, 3] = st, ct * ca, -ct * sa, a * st
+    A[..., 2, 1], A[..., 2, 2], A[..., 2, 3] = sa, ca, d
+    A[..., 3, 3] = 1.0
     frames = np.empty((n, last + 1, 4, 4))
     frames[:, 0] = np.eye(4)
     T = frames[:, 0]
-    A = np.zeros((n, 4, 4))
-    A[:, 3, 3] = 1.0
-    for j, (offset, d, a, ca, sa) in enumerate(_DH_TRIG[:last]):  # _dh's entries, for every row at once
-        theta = (Q[:, j] + offset).tolist()  # math's cos and sin, as fk's: numpy's may differ in the last bit
-        ct, st = np.array([math.cos(t) for t in theta]), np.array([math.sin(t) for t in theta])
-        A[:, 0, 0], A[:, 0, 1], A[:, 0, 2], A[:, 0, 3] = ct, -st * ca, st * sa, a * ct
-        A[:, 1, 0], A[:, 1, 1], A[:, 1, 2], A[:, 1, 3] = st, ct * ca, -ct * sa, a * st
-        A[:, 2, 1], A[:, 2, 2], A[:, 2, 3] = sa, ca, d
-        T = T @ A
+    for j in range(last):
+        T = T @ A[:, j]
         frames[:, j + 1] = T
     return frames
 
