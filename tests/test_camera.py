@@ -18,7 +18,7 @@ from rexarm_sim.camera.kinect import (
     sigma_z_m,
 )
 from rexarm_sim.camera.replay import FrameWriter, ReplayCamera
-from rexarm_sim.camera.sim import SimKinect
+from rexarm_sim.camera.sim import RGB_NOISE_SIGMA, SimKinect
 from rexarm_sim.errors import BackendError, FileFormatError, HardwareError, PerceptionError
 from rexarm_sim.perception.calibration import detect_tags
 from rexarm_sim.twin import Block, Twin
@@ -256,3 +256,16 @@ def test_depth_noise_statistics_match_independent_draws_of_sigma_z(scene, monkey
         pairs = 0.5 * (bank[0::2, :, cols] + bank[1::2, :, cols])
         fresh_pairs = 0.5 * (fresh[0::2, :, cols] + fresh[1::2, :, cols])
         assert pairs.var(axis=0).mean() == pytest.approx(fresh_pairs.var(axis=0).mean(), rel=0.08), zk
+
+
+def test_rgb_noise_has_its_sigma_and_frames_are_independent(scene):
+    twin, _ = scene
+    quiet = SimKinect(twin, noise=False).render_rgb().astype(float)
+    noisy = SimKinect(twin, noise=True, seed=2)
+    noise = np.stack([noisy.render_rgb().astype(float) - quiet for _ in range(4)])
+    noisy.close()
+    mid = (quiet > 20) & (quiet < 235)  # no saturation
+    per_frame = noise[:, mid]
+    assert np.sqrt(1 / 12 + RGB_NOISE_SIGMA**2) == pytest.approx(per_frame.std(), rel=0.03)  # rounded N(0, sigma)
+    assert abs(np.corrcoef(per_frame[0], per_frame[1])[0, 1]) < 0.01
+    assert abs(np.corrcoef(per_frame[0][:-1], per_frame[0][1:])[0, 1]) < 0.01  # neighbours

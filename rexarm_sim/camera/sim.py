@@ -25,10 +25,11 @@ RGB_CAMERA = "kinect_rgb"
 IR_CAMERA = "kinect_ir"
 #: RGB sensor noise, grey levels (one sigma) [infer: a typical webcam-class sensor].
 RGB_NOISE_SIGMA = 2.0
-_NOISE_BANK = 8
-#: Depth noise comes from a bank of this many frames' worth of standard normals, read from a
-#: random offset each frame: every pixel's draw is N(0, 1), independent of its neighbours and,
-#: but for a one-in-a-million offset repeat, of the other frames'.
+#: Noise comes from banks of this many frames' worth of draws (RGB: N(0, RGB_NOISE_SIGMA)
+#: rounded, split in +/- parts for saturating uint8 adds; depth: N(0, 1)), each frame read
+#: from a random offset: every pixel's draw is independent of its neighbours' and, but for a
+#: one-in-a-million offset repeat, of the other frames'.
+_RGB_NOISE_FRAMES = 2
 _DEPTH_NOISE_FRAMES = 4
 
 
@@ -76,8 +77,8 @@ class SimKinect(Camera):
         self._opt = _render_option()
         self._rng = np.random.default_rng(seed)
         self._maps = _fixed_point_maps(tuple(self.K_rgb.ravel()), RGB_DISTORTION, FRAME_SHAPE) if distortion else None
-        if noise:  # a bank of noise images, split in +/- parts for saturating uint8 adds
-            n = self._rng.normal(0.0, RGB_NOISE_SIGMA, (_NOISE_BANK, h, w, 3)).round()
+        if noise:
+            n = np.rint(self._rng.standard_normal(_RGB_NOISE_FRAMES * h * w * 3, dtype=np.float32) * RGB_NOISE_SIGMA)
             self._noise_pos = np.clip(n, 0, 255).astype(np.uint8)
             self._noise_neg = np.clip(-n, 0, 255).astype(np.uint8)
             self._depth_noise = self._rng.standard_normal(_DEPTH_NOISE_FRAMES * h * w, dtype=np.float32)
@@ -94,8 +95,9 @@ class SimKinect(Camera):
         if self._maps is not None:
             rgb = cv2.remap(rgb, self._maps[0], self._maps[1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         if self.noise:
-            k = int(self._rng.integers(_NOISE_BANK))
-            rgb = cv2.subtract(cv2.add(rgb, self._noise_pos[k]), self._noise_neg[k])
+            start = int(self._rng.integers(self._noise_pos.size - rgb.size + 1))
+            window = slice(start, start + rgb.size)
+            rgb = cv2.subtract(cv2.add(rgb, self._noise_pos[window].reshape(rgb.shape)), self._noise_neg[window].reshape(rgb.shape))
         return rgb
 
     def render_depth_m(self) -> np.ndarray:
