@@ -358,6 +358,13 @@ class Stroke:
         """The entry's (and exit's) pose for the block at xy: up_m up and moved by off_m."""
         return self.pose(xy - self.off_m[1] * self.d, up_m, self.off_m[0])
 
+    def approaches(self, xy: np.ndarray, ups_m: np.ndarray) -> np.ndarray:
+        """approach(xy, up) for each of ups_m, as (N, 4, 4) (the same values)."""
+        T = push_pose(xy - self.off_m[1] * self.d, self.d, self.pusher, self.tilt_rad, self.lateral_m + self.off_m[0], self.lean)
+        Ts = np.repeat(T[None], len(ups_m), axis=0)
+        Ts[:, 2, 3] += self.high_m + np.asarray(ups_m, dtype=float)
+        return Ts
+
     def pose(self, xy: np.ndarray, up_m: float = 0.0, side_m: float = 0.0) -> np.ndarray:
         """The tool on the block at xy, raised by up_m, moved side_m further towards the base."""
         T = push_pose(xy, self.d, self.pusher, self.tilt_rad, self.lateral_m + side_m, self.lean)
@@ -462,7 +469,7 @@ def _entries(st: Stroke, start_xy: np.ndarray, top_m: float, q_from: np.ndarray,
                 if off[0] > 0.0 and gap < sweep_gap_m - 1e-9:
                     continue
                 foot = start_xy - gap * st.d
-                if not all(hand_clear(sto.approach(foot, h), start_xy, top_m) for h in np.linspace(0.0, up, 5)):
+                if not hand_clear(sto.approaches(foot, np.linspace(0.0, up, 5)), start_xy, top_m):
                     continue
                 for q_ref in q_refs:
                     q_top = _solve(sto.approach(foot, up), q_ref, same_branch=False)
