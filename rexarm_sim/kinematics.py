@@ -19,7 +19,7 @@ import numpy as np
 from .errors import KinematicsError, UnreachableError
 from .robot import ARM_JOINTS, DH, L0_M, L1_M, L2_M, L3_M, LOWER_RAD, UPPER_RAD
 
-__all__ = ["dh_matrix", "fk", "fk_frames", "fk_many", "ik", "wrap_angle", "pose_error"]
+__all__ = ["dh_matrix", "fk", "fk_frames", "fk_many", "fk_frames_many", "ik", "wrap_angle", "pose_error"]
 
 _N = len(ARM_JOINTS)
 _LIMIT_TOL_RAD = 1e-9
@@ -51,6 +51,8 @@ def _as_q(q_rad: Sequence[float] | np.ndarray, n: int = _N) -> np.ndarray:
 
 #: DH rows with cos(alpha), sin(alpha) worked out once: (offset, d, a, cos alpha, sin alpha).
 _DH_TRIG = tuple((offset, d, a, math.cos(alpha), math.sin(alpha)) for offset, d, a, alpha in DH)
+#: The same as columns (offset, d, a, cos alpha, sin alpha), one entry per joint.
+_DH_COLUMNS = tuple(np.array(c) for c in zip(*_DH_TRIG))
 
 
 def fk_frames(q_rad: Sequence[float] | np.ndarray, last: int = _N) -> list[np.ndarray]:
@@ -74,23 +76,36 @@ def fk(q_rad: Sequence[float] | np.ndarray) -> np.ndarray:
 def fk_many(q_rad: Sequence[Sequence[float]] | np.ndarray) -> np.ndarray:
     """T_world_tcp for each row of an (N, 6) array of joint angles [rad], as (N, 4, 4): the
     same values as fk() row by row, ~5x faster for a path's samples."""
+    return fk_frames_many(q_rad)[:, _N]
+
+
+def fk_frames_many(q_rad: Sequence[Sequence[float]] | np.ndarray, last: int = _N) -> np.ndarray:
+    """fk_frames for each row of an (N, 6) array of joint angles [rad]: (N, last + 1, 4, 4),
+    frame i of row k equal to fk_frames(q_rad[k])[i]."""
     Q = np.asarray(q_rad, dtype=float)
     if Q.ndim != 2 or Q.shape[1] != _N:
         raise KinematicsError(f"expected rows of {_N} joint angles ({', '.join(ARM_JOINTS)}), got shape {Q.shape}")
     if not np.isfinite(Q).all():
         raise KinematicsError("joint angles must be finite")
     n = len(Q)
-    T = np.broadcast_to(np.eye(4), (n, 4, 4))
-    A = np.zeros((n, 4, 4))
-    A[:, 3, 3] = 1.0
-    for j, (offset, d, a, ca, sa) in enumerate(_DH_TRIG):  # _dh's entries, for every row at once
-        theta = (Q[:, j] + offset).tolist()  # math's cos and sin, as fk's: numpy's may differ in the last bit
-        ct, st = np.array([math.cos(t) for t in theta]), np.array([math.sin(t) for t in theta])
-        A[:, 0, 0], A[:, 0, 1], A[:, 0, 2], A[:, 0, 3] = ct, -st * ca, st * sa, a * ct
-        A[:, 1, 0], A[:, 1, 1], A[:, 1, 2], A[:, 1, 3] = st, ct * ca, -ct * sa, a * st
-        A[:, 2, 1], A[:, 2, 2], A[:, 2, 3] = sa, ca, d
-        T = T @ A
-    return T
+    # _dh's entries for every row and joint at once, with math's cos and sin, as fk's (numpy's
+    # may differ in the last bit on other machines)
+    theta = (Q[:, :last] + _DH_COLUMNS[0][:last]).ravel().tolist()
+    ct = np.fromiter(map(math.cos, theta), float, len(theta)).reshape(n, last)
+    st = np.fromiter(map(math.sin, theta), float, len(theta)).reshape(n, last)
+    _, d, a, ca, sa = (c[:last] for c in _DH_COLUMNS)
+    A = np.zeros((n, last, 4, 4))
+    A[..., 0, 0], A[..., 0, 1], A[..., 0, 2], A[..., 0, 3] = ct, -st * ca, st * sa, a * ct
+    A[..., 1, 0], A[..., 1, 1], A[..., 1, 2], A[..., 1, 3] = st, ct * ca, -ct * sa, a * st
+    A[..., 2, 1], A[..., 2, 2], A[..., 2, 3] = sa, ca, d
+    A[..., 3, 3] = 1.0
+    frames = np.empty((n, last + 1, 4, 4))
+    frames[:, 0] = np.eye(4)
+    T = frames[:, 0]
+    for j in range(last):
+        T = T @ A[:, j]
+        frames[:, j + 1] = T
+    return frames
 
 
 def wrap_angle(x: np.ndarray | float) -> np.ndarray | float:
@@ -196,8 +211,8 @@ def ik(
     C = wrap_angle(np.array(rows))
     ok = (C >= lo - _LIMIT_TOL_RAD).all(axis=1) & (C <= hi + _LIMIT_TOL_RAD).all(axis=1)
     if not ok.any():
-        raise UnreachableError(_limit_report(list(C), lo, hi))
-    inside = _dedupe(list(np.clip(C[ok], lo, hi)))
+        raise _LimitsExclude(list(C), lo, hi)
+    inside = _dedupe(list(np.minimum(np.maximum(C[ok], lo), hi)))  # np.clip's values, without its overhead
     if q_ref is not None:
         # Joint travel, not the wrapped difference: every joint's limits lie within +-180 deg, so
         # a servo at 170 deg reaches -170 deg the long way round (340 deg), never across. (A
@@ -218,6 +233,21 @@ def _dedupe(qs: list[np.ndarray]) -> list[np.ndarray]:
     d = np.abs(wrap_angle(Q[:, None, :] - Q[None, :, :])).max(axis=2)
     dup = ((d < 1e-9) & _EARLIER[: len(qs), : len(qs)]).any(axis=1)  # the same as an earlier one
     return [q for q, twin in zip(qs, dup.tolist()) if not twin]
+
+
+class _LimitsExclude(UnreachableError):
+    """UnreachableError for a pose whose every branch breaks a joint limit, the message worked
+    out when read: grasp searches raise and catch thousands of these and read none."""
+
+    def __init__(self, candidates: list[np.ndarray], lo: np.ndarray, hi: np.ndarray) -> None:
+        super().__init__()
+        self._why = (candidates, lo, hi)
+
+    def __str__(self) -> str:
+        return _limit_report(*self._why)
+
+    def __reduce__(self):  # pickles as a plain UnreachableError carrying the message
+        return UnreachableError, (str(self),)
 
 
 def _limit_report(candidates: list[np.ndarray], lo: np.ndarray, hi: np.ndarray) -> str:

@@ -27,15 +27,60 @@ def fuse_frames(frames: list[Frame], cal: Calibration) -> tuple[np.ndarray, np.n
         if not np.isfinite(z1).any():
             raise PerceptionError("the depth frame is invalid everywhere (2047): is the sensor covered?")
         return frames[0].rgb, z1
-    z = np.stack([cal.raw_to_m(f.depth_raw) for f in frames])
-    valid = np.isfinite(z)
-    if not valid.any():
+    # Sums in frame order, as a NaN-skipping sum of the metric frames would: raw_to_m is NaN
+    # exactly at 2047, so a table with 0 there gives the same float32 sums.
+    to_m = np.nan_to_num(cal.raw_to_m(np.arange(DEPTH_INVALID + 1)), nan=0.0)
+    total = np.zeros(frames[0].depth_raw.shape, np.float32)
+    count = np.zeros(frames[0].depth_raw.shape, np.float32)
+    for f in frames:
+        total += to_m.take(f.depth_raw)
+        count += f.depth_raw != DEPTH_INVALID
+    if not count.any():
         raise PerceptionError(f"all {len(frames)} depth frames are invalid (2047 everywhere): is the sensor covered?")
-    count = valid.sum(axis=0)
-    with np.errstate(invalid="ignore"):
-        z_mean = np.where(count > 0, np.nansum(z, axis=0) / np.maximum(count, 1), np.nan).astype(np.float32)
-    rgb = np.mean([f.rgb for f in frames], axis=0).round().astype(np.uint8) if len(frames) > 1 else frames[0].rgb
+    with np.errstate(invalid="ignore"):  # 0 / 0: no frame had data there, NaN
+        z_mean = total / count  # float32 division rounds as float64's rounded to float32
+    # the mean RGB rounded half to even, from integer sums: S / n in float32 is exact where it
+    # is a half and otherwise further than float32's error from one
+    rgb_sum = np.zeros(frames[0].rgb.shape, np.uint16)
+    for f in frames:
+        rgb_sum += f.rgb
+    rgb = np.rint(rgb_sum.astype(np.float32) / np.float32(len(frames))).astype(np.uint8)
     return rgb, z_mean
+
+
+#: WorldMapper's rays by calibration (read-only arrays).
+_RAYS: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _rays_key(cal: Calibration) -> bytes:
+    parts = [cal.K, cal.dist, cal.R_cam_world, cal.t_cam_world, cal.corner_affine, cal.corner_plane]
+    return cal.method.encode() + b"".join(b"|" if a is None else np.asarray(a, float).tobytes() for a in parts)
+
+
+def _rays(cal: Calibration) -> tuple[np.ndarray, np.ndarray]:
+    """(3, H, W) gain and (3,) offset: world point = depth * gain[:, v, u] + offset."""
+    h, w = FRAME_SHAPE
+    uu, vv = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
+    if cal.method == "pnp":
+        pts = np.stack([uu.ravel(), vv.ravel()], axis=1)[:, None, :]
+        n = cv2.undistortPoints(pts, cal.K, cal.dist)[:, 0, :]
+        rays_cam = np.c_[n, np.ones(len(n))]  # camera frame, z = 1
+        Rt = cal.R_cam_world.T
+        # R^T ray, stored plane by plane (the product's layout interleaves x, y, z per pixel)
+        gain = np.ascontiguousarray((rays_cam @ Rt.T).T.reshape(3, h, w), dtype=np.float32)
+        offset = (-Rt @ cal.t_cam_world).astype(np.float32)
+    else:
+        X1 = (uu - SEED_K[0, 2]) / SEED_K[0, 0]  # camera X per metre of depth
+        Y1 = (vv - SEED_K[1, 2]) / SEED_K[1, 1]
+        A, p = cal.corner_affine, cal.corner_plane
+        gx = A[0, 0] * X1 + A[0, 1] * Y1
+        gy = A[1, 0] * X1 + A[1, 1] * Y1
+        gz = p[0] * X1 + p[1] * Y1 - 1.0  # height = plane depth - Z
+        gain = np.stack([gx, gy, gz]).astype(np.float32)
+        offset = np.array([A[0, 2], A[1, 2], p[2]], np.float32)
+    gain.setflags(write=False)
+    offset.setflags(write=False)
+    return gain, offset
 
 
 class WorldMapper:
@@ -43,24 +88,12 @@ class WorldMapper:
 
     def __init__(self, cal: Calibration) -> None:
         self.cal = cal
-        h, w = FRAME_SHAPE
-        uu, vv = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
-        if cal.method == "pnp":
-            pts = np.stack([uu.ravel(), vv.ravel()], axis=1)[:, None, :]
-            n = cv2.undistortPoints(pts, cal.K, cal.dist)[:, 0, :]
-            rays_cam = np.c_[n, np.ones(len(n))]  # camera frame, z = 1
-            Rt = cal.R_cam_world.T
-            self._gain = (rays_cam @ Rt.T).T.reshape(3, h, w).astype(np.float32)  # R^T ray
-            self._offset = (-Rt @ cal.t_cam_world).astype(np.float32)
-        else:
-            X1 = (uu - SEED_K[0, 2]) / SEED_K[0, 0]  # camera X per metre of depth
-            Y1 = (vv - SEED_K[1, 2]) / SEED_K[1, 1]
-            A, p = cal.corner_affine, cal.corner_plane
-            gx = A[0, 0] * X1 + A[0, 1] * Y1
-            gy = A[1, 0] * X1 + A[1, 1] * Y1
-            gz = p[0] * X1 + p[1] * Y1 - 1.0  # height = plane depth - Z
-            self._gain = np.stack([gx, gy, gz]).astype(np.float32)
-            self._offset = np.array([A[0, 2], A[1, 2], p[2]], np.float32)
+        key = _rays_key(cal)
+        if key not in _RAYS:  # every run of a rehearsal builds a detector on the same calibration
+            if len(_RAYS) >= 8:
+                _RAYS.clear()
+            _RAYS[key] = _rays(cal)
+        self._gain, self._offset = _RAYS[key]
 
     def registered_raw(self, raw: np.ndarray) -> np.ndarray:
         """Raw depth of the IR grid warped onto the RGB grid (nearest; 2047 = no data)."""
@@ -93,9 +126,14 @@ class WorldMapper:
 
     def xy_on_plane(self, vs: np.ndarray, us: np.ndarray, z_world_m: float) -> np.ndarray:
         """(N, 2) world x, y [m] where the rays of RGB pixels (vs, us) meet the plane z = z_world_m."""
-        g = self._gain[:, vs, us]
-        depth = (z_world_m - self._offset[2]) / g[2]
-        return np.stack([g[0] * depth + self._offset[0], g[1] * depth + self._offset[1]], axis=1)
+        flat = np.asarray(vs) * FRAME_SHAPE[1] + np.asarray(us)
+        g = self._gain.reshape(3, -1)
+        depth = (z_world_m - self._offset[2]) / g[2].take(flat)
+        xy = np.empty((flat.size, 2), np.float32)
+        for k in range(2):
+            np.multiply(g[k].take(flat), depth, out=xy[:, k])
+            xy[:, k] += self._offset[k]
+        return xy
 
     def pixel_to_world(self, u: float, v: float, z_m: float) -> np.ndarray:
         """World point [m] of one RGB pixel (sub-pixel positions interpolate the rays)."""
