@@ -17,6 +17,8 @@ __all__ = [
     "HardwareError",
     "PerceptionError",
     "FileFormatError",
+    "ControllerError",
+    "TimeUp",
 ]
 
 
@@ -58,3 +60,12 @@ class PerceptionError(RexarmError):
 
 class FileFormatError(RexarmError):
     """A user-supplied file (waypoints, task, layout, profile) is missing or malformed."""
+
+
+class ControllerError(RexarmError):
+    """A plug-in controller (``FILE.py:NAME`` or ``module:NAME``) cannot be loaded or called."""
+
+
+class TimeUp(BaseException):
+    """A run's time limit has passed; raised at the controller's next arm command or wait.
+    Not an Exception, so that a controller's ``except Exception`` does not swallow it."""

@@ -66,11 +66,11 @@ def test_rehearse_bad_input(tmp_path, capsys, monkeypatch, argv, pattern):
 
 
 def test_estop_releases_torque_and_ends_the_run(monkeypatch):
-    import rexarm_sim.rehearsal.run as run_mod
+    import rexarm_sim.controllers as builtin_mod
 
     spec = load_task(PICK_N_STACK)
     machines = []
-    real = run_mod.StateMachine
+    real = builtin_mod.StateMachine
 
     class Tripwire(real):
         def __init__(self, *a, **kw):
@@ -86,12 +86,11 @@ def test_estop_releases_torque_and_ends_the_run(monkeypatch):
             super().__init__(*a, **kw)
             machines.append(self)
 
-    monkeypatch.setattr(run_mod, "StateMachine", Tripwire)
+    monkeypatch.setattr(builtin_mod, "StateMachine", Tripwire)
     ep = run_episode(spec.start(0), spec.event, spec.time_limit_s)
     assert ep.outcome.state is State.ESTOP
     assert ep.outcome.reason == "test e-stop"
-    m = machines[0]
-    assert np.all(m.arm.twin.model.actuator_forcerange == 0.0)  # torque off
+    assert machines and np.all(ep.twin.model.actuator_forcerange == 0.0)  # torque off
     assert ep.sim_time_s < 3.5  # stopped within a trajectory sample or two
 
 

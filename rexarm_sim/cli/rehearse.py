@@ -9,6 +9,7 @@ from pathlib import Path
 
 from ..errors import FileFormatError
 from ..layout import load_layout
+from ..rehearsal.controller import BUILTIN, load_controller
 from ..rehearsal.layouts import check_reach
 from ..rehearsal.spec import load_task
 from ..rehearsal.types import StartState
@@ -28,6 +29,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--port", help="with --backend hw: 'virtual' (an in-process virtual bus on the twin the camera sees)")
     p.add_argument("--faults", default="", help="with --port virtual: fault injection, as `rexarm bus serve --faults`")
     add_seeing_options(p, "rerun recording (several seeds: FILE_seedN.rrd)")
+    p.add_argument("--controller", default=BUILTIN, metavar="FILE.py:NAME",
+                   help=f"the controller, NAME(arm, camera, task) in a file or package.module:NAME (default: {BUILTIN})")
     p.add_argument("--json", metavar="FILE", help="write the runs as JSON")
     p.set_defaults(run=run)
 
@@ -55,17 +58,20 @@ def run(args: argparse.Namespace) -> int:
     if args.backend == "sim" and (args.port or args.faults):
         raise FileFormatError("--port and --faults are for --backend hw")
     check_seeing_options(args)
+    controller = load_controller(args.controller)
     from ..rehearsal.run import rehearse
 
     what = "MuJoCo twin" if args.backend == "sim" else "Dynamixel bridge over an in-process virtual bus on the twin"
-    print(f"backend: {args.backend} ({what}); camera: sim (simulated Kinect v1); task: {spec.name} ({spec.event})", flush=True)
+    print(f"backend: {args.backend} ({what}); camera: sim (simulated Kinect v1); task: {spec.name} ({spec.event}); "
+          f"controller: {args.controller}", flush=True)
     print(f"{'seed':>5} {'ok':>3} {'score':>13} {'camera':>8} {'sim_s':>7} {'wall_s':>7}  reason")
     runs = []
     for seed in seeds:
         print(f"  ... seed {seed}", end="\r", file=sys.stderr, flush=True)
         rec = recorder_for(args, _record_path(args.record, seed, len(seeds) > 1) if args.record else None)
         with rec, EStopKey():  # the arm lives inside rehearse(): its context releases torque
-            r = rehearse(spec, seed, start=start, recorder=rec if rec.enabled else None, backend=args.backend, faults=args.faults)
+            r = rehearse(spec, seed, start=start, recorder=rec if rec.enabled else None, backend=args.backend, faults=args.faults,
+                          controller=controller)
         runs.append(r)
         d = r.as_dict()
         print(f"{seed:>5} {'yes' if d['success'] else 'no':>3} {d['score']:>6.1f} / {d['max_score']:<4g} {d['camera_score']:>8.1f} "
@@ -78,5 +84,5 @@ def run(args: argparse.Namespace) -> int:
     print(f"success {ok}/{len(runs)} ({100 * ok / len(runs):.0f} %), mean score {mean:.1f} / {spec.max_score:g} "
           f"(camera {mean_cam:.1f}), {sim / wall:.1f} simulated s per wall s")
     if args.json:
-        write_json(args.json, {"task": spec.name, "runs": [r.as_dict() for r in runs]})
+        write_json(args.json, {"task": spec.name, "controller": args.controller, "runs": [r.as_dict() for r in runs]})
     return 0 if ok == len(runs) else 1

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..arm.base import Arm
 from ..camera.base import Camera
-from ..errors import PlanningError, RexarmError
+from ..errors import PlanningError, RexarmError, TimeUp
 from ..perception.detect import BlockDetector, Detection
 from ..planning.pick_place import HOME_Q, Obstacle, PickPlacePlan, Waypoint, plan_pick_place
 from ..workcell import BLOCK_SIZE_M
@@ -168,7 +168,7 @@ class StateMachine:
         if self._estop_reason is not None:
             return True
         if self.arm.now() - self._t0 > self.time_limit_s:
-            raise _TimeUp(f"time limit of {self.time_limit_s:g} s reached")
+            raise TimeUp(f"time limit of {self.time_limit_s:g} s reached")
         if self.step_hook is not None:
             self.step_hook()
         return False
@@ -177,7 +177,7 @@ class StateMachine:
         if self._estop_reason is not None:
             raise _EStop(self._estop_reason)
         if self.arm.now() - self._t0 > self.time_limit_s:
-            raise _TimeUp(f"time limit of {self.time_limit_s:g} s reached")
+            raise TimeUp(f"time limit of {self.time_limit_s:g} s reached")
         if self.step_hook is not None:
             self.step_hook()
 
@@ -281,7 +281,7 @@ class StateMachine:
         except (_EStop, Aborted):
             self.arm.disable_torque()
             self._go(State.ESTOP, self._estop_reason or "e-stop")
-        except _TimeUp as e:
+        except TimeUp as e:  # ours, or the harness's at an arm call past the limit
             self._go(State.FAILED, str(e))
         except RexarmError as e:  # a fault below (hardware, perception): stop safely
             self.arm.disable_torque()
@@ -329,6 +329,3 @@ class StateMachine:
 class _EStop(Exception):
     pass
 
-
-class _TimeUp(Exception):
-    pass

@@ -1,39 +1,38 @@
-"""One rehearsal run: the twin from a start state, the controller (state machine + the event's
-policy) seeing only camera frames and arm feedback, then scoring.
+"""One rehearsal run: a fresh twin from a start state, a controller (the built-in state machine
+or a plug-in, the same contract) driving the arm and camera it is handed, then scoring.
 
-Ground truth is read from the simulator only to fill the run log's "picked" list (a block left
-the board while held; for the block mover, a block that rose off what it stood on) and for the
-ground-truth scorer; the controller never sees it. The block mover's path (RunLog.slid_path_m)
-is the camera's: the positions of the slid block at the controller's looks.
+The controller sees only camera frames, arm feedback and the briefing (controller.TaskInfo).
+The harness watches its calls (watch.RunWatch): the camera's looks for the camera scorer, and
+from ground truth which blocks left where they stood, for the ground-truth scorer.
 """
 
 from __future__ import annotations
 
 import time
+import traceback
 from dataclasses import dataclass, field
+from pathlib import Path
 
-import numpy as np
-
-from ..arm.sim import SimArm
+from ..arm import make_arm
 from ..camera.sim import SimKinect
-from ..control.state_machine import Outcome, PickPlace, State, StateMachine, Transition
-from ..errors import BackendError
+from ..control.state_machine import Outcome, State, StateMachine, Transition  # noqa: F401  (StateMachine: the built-in's)
+from ..errors import BackendError, ControllerError, TimeUp
 from ..perception import BlockDetector, load_calibration
-from ..perception.detect import Detection
-from ..camera.sim import RGB_CAMERA
 from ..twin import Twin  # noqa: F401  (type of Episode.twin)
-from ..workcell import BLOCK_SIZE_M, TWIN_CALIBRATION
+from ..workcell import TWIN_CALIBRATION
+from .controller import BUILTIN, Controller, TaskInfo, load_controller
 from .fixtures import build_twin
-from .policies import policy_for
 from .scoring import score_camera, score_ground_truth
 from .spec import TaskSpec
-from .types import BlockPose, Briefing, Observation, RunLog, ScoreResult, StartState
+from .types import Briefing, RunLog, ScoreResult, StartState
+from .watch import LIFT_M, RunWatch, WatchedArm, WatchedCamera
 
-__all__ = ["Episode", "RunRecord", "run_episode", "rehearse", "LIFT_M"]
+__all__ = ["Episode", "RunRecord", "run_episode", "rehearse", "LIFT_M", "BACKENDS"]
 
-#: Scoring only (block mover): a block whose centre rises this far above where it stood at
-#: the start counts as lifted (ground truth; a tipped cube's centre rises ~1.5 mm per 5 deg) [m].
-LIFT_M = 0.005
+#: Backends a rehearsal runs on: the twin's actuators, or the Dynamixel bridge over a virtual
+#: bus on the twin the camera renders.
+BACKENDS = ("sim", "hw")
+_PACKAGE_DIR = Path(__file__).resolve().parents[1]
 
 
 @dataclass
@@ -50,8 +49,47 @@ class Episode:
         return self.outcome.state is State.DONE
 
 
-def _poses(dets: list[Detection]) -> tuple[BlockPose, ...]:
-    return tuple(BlockPose(d.colour, d.xyz_m.copy(), d.yaw_rad, d.level) for d in dets)
+def _arm_for(backend: str, twin: Twin, faults: str):  # noqa: ANN202  (Arm)
+    if backend not in BACKENDS:
+        raise BackendError(f"unknown backend {backend!r} for a rehearsal (accepted: {', '.join(BACKENDS)})")
+    if backend == "hw":  # the bridge on an in-process virtual bus of this twin
+        return make_arm("hw", port="virtual", twin=twin, faults=faults)
+    return make_arm(backend, twin=twin)
+
+
+def _where(e: BaseException, home: Path | None) -> str:
+    """file:line an exception came from: its deepest frame in the controller's file, else the
+    deepest outside this package, else the deepest."""
+    frames = traceback.extract_tb(e.__traceback__)
+    if not frames:
+        return "?"
+    mine = [f for f in frames if home is not None and Path(f.filename).resolve() == home]
+    theirs = [f for f in frames if not Path(f.filename).resolve().is_relative_to(_PACKAGE_DIR)]
+    f = (mine or theirs or frames)[-1]
+    name = f.filename
+    try:
+        name = str(Path(name).resolve().relative_to(Path.cwd()))
+    except ValueError:
+        pass
+    return f"{name}:{f.lineno}"
+
+
+def _call(controller: Controller, arm: WatchedArm, camera: WatchedCamera, task: TaskInfo) -> Outcome:
+    """Run the controller; its return (an Outcome, else success), its exception or the time
+    limit decide the run's end state."""
+    t0 = arm.now()
+    try:
+        ret = controller.fn(arm, camera, task)
+    except ControllerError:  # the controller cannot run this task at all: bad input, not a failed run
+        raise
+    except TimeUp as e:
+        return Outcome(State.FAILED, str(e), [Transition(arm.now(), State.IDLE, State.FAILED, str(e))])
+    except Exception as e:  # the controller's failure is the run's, with where it came from
+        reason = f"{type(e).__name__}: {e} ({_where(e, controller.where)})"
+        return Outcome(State.FAILED, reason, [Transition(arm.now(), State.IDLE, State.FAILED, reason)])
+    if isinstance(ret, Outcome):
+        return ret
+    return Outcome(State.DONE, "returned", [Transition(t0, State.IDLE, State.DONE, "returned")])
 
 
 def run_episode(
@@ -64,95 +102,43 @@ def run_episode(
     frames: int = 3,
     backend: str = "sim",
     faults: str = "",
+    controller: Controller | str = BUILTIN,
+    task_name: str = "",
 ) -> Episode:
     """Run one event from a start state in a fresh twin; returns the outcome and the run log.
 
     backend "sim" drives the twin's actuators directly; "hw" drives them through the Dynamixel
     bridge and an in-process virtual bus on the same twin (``faults`` as `rexarm bus serve
-    --faults`), so the camera renders the world the bus moves."""
-    policy = policy_for(event, Briefing.of(event, start))
+    --faults`), so the camera renders the world the bus moves. When the controller returns,
+    raises or runs out of time, the harness takes a last look (``frames`` frames, the arm where
+    the controller left it) and releases torque."""
+    ctrl = controller if isinstance(controller, Controller) else load_controller(controller)
     twin = build_twin(start)
     twin.step(int(0.3 / twin.timestep_s))  # let the blocks settle
-    if backend == "sim":
-        arm = SimArm(twin)
-    elif backend == "hw":
-        from ..arm.dynamixel import VIRTUAL, DynamixelArm
-
-        arm = DynamixelArm(VIRTUAL, twin=twin, faults=faults)
-    else:
-        raise BackendError(f"unknown backend {backend!r} for a rehearsal (accepted: sim, hw)")
+    inner = _arm_for(backend, twin, faults)
     cam = SimKinect(twin, seed=seed)
-    detector = BlockDetector(load_calibration(TWIN_CALIBRATION))
-    log = RunLog()
-    names = list(twin.block_names)
-
-    def on_detections(t: float, dets: list[Detection]) -> None:
-        log.observations.append(Observation(t, _poses(dets)))
-        if recorder is not None:
-            recorder.set_time(t)
-            recorder.log_detections(dets)
-
-    cam_id = twin.model.camera(RGB_CAMERA).id
-
-    def on_frames(fr: list) -> None:
-        if recorder is not None:
-            recorder.set_time(arm.now())
-            T = np.eye(4)
-            T[:3, :3] = twin.data.cam_xmat[cam_id].reshape(3, 3)
-            T[:3, 3] = twin.data.cam_xpos[cam_id]
-            z_rgb = detector.mapper.registered_depth_m(detector.cal.raw_to_m(fr[-1].depth_raw))
-            recorder.log_frame(fr[-1], detector.cal.K, T, z_rgb)
-
-    last_logged = [-1.0]
-    seat_z = [float(twin.body_pose(n)[2, 3]) for n in names]
-
-    def watch_lifts() -> None:  # scoring only: a slid block must never leave what it stands on
-        for i, n in enumerate(names):
-            colour = start.layout.blocks[i].colour
-            if colour not in log.picked and twin.body_pose(n)[2, 3] - seat_z[i] > LIFT_M:
-                log.picked.append(colour)
-
-    def step_hook() -> None:  # every trajectory sample: joints at 20 Hz, the arm at 10 Hz
-        if start.path_m:
-            watch_lifts()
-        if recorder is None:
-            return
-        t = arm.now()
-        recorder.set_time(t)
-        recorder.log_joints(arm.goals(), arm.feedback().positions_rad)
-        recorder.log_faults(arm)
-        if t - last_logged[0] >= 0.1:
-            recorder.log_arm(twin)
-            last_logged[0] = t
-
-    def on_grasp(action: PickPlace) -> None:
-        # Scoring only: which block is between the boards, lifted off what it stood on?
-        tcp = twin.tcp_pose()[:3, 3]
-        held = [n for n in names if np.linalg.norm(twin.body_pose(n)[:3, 3] - tcp) < BLOCK_SIZE_M]
-        if held:
-            colour = start.layout.blocks[names.index(held[0])].colour
-            log.picked.append(colour)
-
-    def on_transition(tr: Transition) -> None:
-        if recorder is not None:
-            recorder.set_time(tr.t_s)
-            recorder.log_state(tr.old.value, tr.new.value, tr.reason)
-
-    def on_slide_sample(t: float, xy: np.ndarray) -> None:  # the camera's view of a sliding block
-        log.slid_path_m.append(np.asarray(xy, dtype=float).copy())
-
-    machine = StateMachine(
-        arm, cam, detector, policy, time_limit_s=time_limit_s, frames=frames,
-        on_transition=on_transition, on_detections=on_detections, on_grasp=on_grasp,
-        on_frames=on_frames, step_hook=step_hook, on_slide_sample=on_slide_sample,
-    )
+    cal = load_calibration(TWIN_CALIBRATION)
+    watch = RunWatch(twin, start, BlockDetector(cal), inner, recorder)
+    log_state = None
+    if recorder is not None:
+        def log_state(old: str, new: str, reason: str) -> None:
+            recorder.set_time(inner.now())
+            recorder.log_state(old, new, reason)
+    task = TaskInfo.of(task_name or event, time_limit_s, cal, Briefing.of(event, start), log_state)
     wall0 = time.perf_counter()
-    with arm, cam:
-        outcome = machine.run()
+    with inner, cam:
+        arm = WatchedArm(inner, watch, time_limit_s)
+        outcome = _call(ctrl, arm, WatchedCamera(cam, watch), task)
+        watch.end_look()
+        sim_time = inner.now()
+        for _ in range(frames):  # the referee's last look: the world as it stands
+            watch.frame(cam.grab())
+        watch.end_look()
     wall = time.perf_counter() - wall0
-    log.sim_time_s = arm.now()
+    log = watch.log
+    log.sim_time_s = sim_time
     log.failure = "" if outcome.state is State.DONE else outcome.reason
-    return Episode(outcome, log, twin, arm.now(), wall, outcome.transitions)
+    return Episode(outcome, log, twin, sim_time, wall, outcome.transitions)
 
 
 @dataclass
@@ -174,17 +160,18 @@ class RunRecord:
             "sim_time_s": round(self.episode.sim_time_s, 3),
             "wall_time_s": round(self.episode.wall_time_s, 3),
             "reason": self.score.reason or self.episode.log.failure,
-            "controller": self.episode.outcome.state.value,
+            "end_state": self.episode.outcome.state.value,
             "breakdown": self.score.breakdown,
             "camera_breakdown": self.camera_score.breakdown,
         }
 
 
 def rehearse(spec: TaskSpec, seed: int, *, start: StartState | None = None, recorder=None,
-             backend: str = "sim", faults: str = "") -> RunRecord:
+             backend: str = "sim", faults: str = "", controller: Controller | str = BUILTIN) -> RunRecord:
     """Run a task once from its seeded start (or a given one) and score it both ways."""
     start = start if start is not None else spec.start(seed)
-    ep = run_episode(start, spec.event, spec.time_limit_s, seed=seed, recorder=recorder, backend=backend, faults=faults)
+    ep = run_episode(start, spec.event, spec.time_limit_s, seed=seed, recorder=recorder, backend=backend,
+                     faults=faults, controller=controller, task_name=spec.name)
     gt = score_ground_truth(spec, start, ep.twin, ep.log)
     cam = score_camera(spec, start, ep.log)
     if recorder is not None:

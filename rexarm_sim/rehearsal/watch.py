@@ -1,0 +1,195 @@
+"""What the harness sees of a run while any controller drives it: the arm and camera it hands
+over, wrapped, and one observer that turns their calls into the run log.
+
+The observer is the referee: the camera's looks (the frames a controller grabbed between two
+motion commands) are detected here, with the run's own detector, for the camera scorer; a
+block that rose off where it stood is noted from ground truth, for the ground-truth scorer.
+The controller sees none of it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..arm.base import Arm, Feedback
+from ..camera.base import Camera, Frame
+from ..errors import TimeUp
+from ..perception.detect import BlockDetector, Detection
+from ..twin import Twin
+from .types import BlockPose, Observation, RunLog, StartState
+
+__all__ = ["RunWatch", "WatchedArm", "WatchedCamera", "LIFT_M", "TRACK_M"]
+
+#: Scoring only: a block whose centre rises this far above where it stood at the start counts
+#: as lifted (ground truth; a tipped cube's centre rises ~1.5 mm per 5 deg) [m].
+LIFT_M = 0.005
+#: Block mover: the moved column's top is the detection of its colour and level nearest the
+#: previous camera sample, within this (a faster "move" is a lift, not a slide) [m].
+TRACK_M = 0.06
+#: The recorder draws the arm at 10 Hz of simulated time [s].
+_ARM_LOG_PERIOD_S = 0.1
+
+
+def _poses(dets: list[Detection]) -> tuple[BlockPose, ...]:
+    return tuple(BlockPose(d.colour, d.xyz_m.copy(), d.yaw_rad, d.level) for d in dets)
+
+
+class RunWatch:
+    """The run log of one run, kept from the calls of the arm and camera handed over."""
+
+    def __init__(self, twin: Twin, start: StartState, detector: BlockDetector, arm: Arm, recorder=None) -> None:
+        self.twin, self.start, self.detector, self.arm, self.recorder = twin, start, detector, arm, recorder
+        self.log = RunLog()
+        self._look: list[Frame] = []
+        self._names = list(twin.block_names)
+        self._seat_z = [float(twin.body_pose(n)[2, 3]) for n in self._names]
+        self._last_arm_log = -1.0
+        self._cam_id = twin.model.camera("kinect_rgb").id
+        top = max(start.layout.blocks, key=lambda b: b.level) if start.path_m else None
+        self._moved = (top.colour, top.level) if top is not None else None
+
+    # --- what the wrappers report -----------------------------------------------------------
+    def frame(self, frame: Frame) -> None:
+        self._look.append(frame)
+
+    def command(self) -> None:
+        """The arm is told to move: the frames grabbed since the last command were one look."""
+        self.end_look()
+
+    def waited(self) -> None:
+        self._watch_lifts()
+        rec = self.recorder
+        if rec is None:
+            return
+        t = self.arm.now()
+        rec.set_time(t)
+        rec.log_joints(self.arm.goals(), self.arm.feedback().positions_rad)
+        rec.log_faults(self.arm)
+        if t - self._last_arm_log >= _ARM_LOG_PERIOD_S:
+            rec.log_arm(self.twin)
+            self._last_arm_log = t
+
+    def end_look(self) -> None:
+        """Detect the pending look, if any, into the log's observations."""
+        if not self._look:
+            return
+        frames, self._look = self._look, []
+        seen = self.detector.detect(frames)
+        t = frames[-1].t_s
+        self.log.observations.append(Observation(t, _poses(seen)))
+        if self._moved is not None:
+            self._track(seen)
+        if self.recorder is not None:
+            self._record_look(t, frames[-1], seen)
+
+    # --- internals ---------------------------------------------------------------------------
+    def _watch_lifts(self) -> None:
+        for i, n in enumerate(self._names):
+            colour = self.start.layout.blocks[i].colour
+            if colour not in self.log.picked and self.twin.body_pose(n)[2, 3] - self._seat_z[i] > LIFT_M:
+                self.log.picked.append(colour)
+
+    def _track(self, seen: list[Detection]) -> None:
+        colour, level = self._moved
+        path = self.log.slid_path_m
+        ref = path[-1] if path else np.asarray(self.start.path_m[0], dtype=float)
+        same = [d for d in seen if d.colour == colour and d.level == level]
+        if not same:
+            return
+        near = min(same, key=lambda d: float(np.hypot(*(d.xyz_m[:2] - ref))))
+        if float(np.hypot(*(near.xyz_m[:2] - ref))) <= TRACK_M:
+            path.append(np.asarray(near.xyz_m[:2], dtype=float).copy())
+
+    def _record_look(self, t: float, frame: Frame, seen: list[Detection]) -> None:
+        rec, d = self.recorder, self.twin.data
+        rec.set_time(t)
+        T = np.eye(4)
+        T[:3, :3] = d.cam_xmat[self._cam_id].reshape(3, 3)
+        T[:3, 3] = d.cam_xpos[self._cam_id]
+        z_rgb = self.detector.mapper.registered_depth_m(self.detector.cal.raw_to_m(frame.depth_raw))
+        rec.log_frame(frame, self.detector.cal.K, T, z_rgb)
+        rec.log_detections(seen)
+
+
+class WatchedArm(Arm):
+    """The Arm a controller gets: the backend's arm behind the same interface, reporting to the
+    watch, and stopping the controller at its first command or wait past the time limit.
+
+    A wait is cut at the deadline. Reads (feedback, now) stay free, so a controller can still
+    look at where it is. Nothing else of the backend (its twin, its bus) is reachable."""
+
+    def __init__(self, inner: Arm, watch: RunWatch, time_limit_s: float) -> None:
+        self._inner, self._watch = inner, watch
+        self.backend = inner.backend
+        self.time_limit_s = float(time_limit_s)
+        self.deadline_s = inner.now() + self.time_limit_s
+
+    def _guard(self, waiting: bool = False) -> None:
+        now = self._inner.now()
+        if now > self.deadline_s + 1e-9 or (waiting and now >= self.deadline_s - 1e-9):
+            raise TimeUp(f"time limit of {self.time_limit_s:g} s reached")
+
+    def _write_goals(self, idx: np.ndarray, q_rad: np.ndarray) -> None:
+        self._guard()
+        self._watch.command()
+        self._inner._write_goals(idx, q_rad)
+
+    def _write_speeds(self, idx: np.ndarray, speed_rad_s: np.ndarray) -> None:
+        self._guard()
+        self._inner._write_speeds(idx, speed_rad_s)
+
+    def _write_torque_limits(self, idx: np.ndarray, fraction: np.ndarray) -> None:
+        self._guard()
+        self._inner._write_torque_limits(idx, fraction)
+
+    def _write_torque_enable(self, enabled: bool) -> None:
+        if enabled:  # releasing torque is always allowed
+            self._guard()
+        self._inner._write_torque_enable(enabled)
+
+    def feedback(self) -> Feedback:
+        return self._inner.feedback()
+
+    def now(self) -> float:
+        return self._inner.now()
+
+    def wait(self, duration_s: float) -> None:
+        self._guard(waiting=True)
+        self._inner.wait(min(duration_s, self.deadline_s - self._inner.now()))
+        self._watch.waited()
+
+    def goals(self) -> np.ndarray:
+        return self._inner.goals()
+
+    def estop(self) -> None:
+        """Release torque now (the hw backend within one control cycle, from any thread)."""
+        stop = getattr(self._inner, "estop", None)
+        if callable(stop):
+            stop()
+        else:
+            self._inner.disable_torque()
+
+    def describe(self) -> str:
+        return self._inner.describe()
+
+    def close(self) -> None:
+        """The harness owns the backend: it releases torque when the run ends."""
+
+
+class WatchedCamera(Camera):
+    """The Camera a controller gets: the backend's frames, each shown to the watch."""
+
+    def __init__(self, inner: Camera, watch: RunWatch) -> None:
+        self._inner, self._watch = inner, watch
+        self.backend = inner.backend
+
+    def grab(self) -> Frame:
+        frame = self._inner.grab()
+        self._watch.frame(frame)
+        return frame
+
+    def describe(self) -> str:
+        return self._inner.describe()
+
+    def close(self) -> None:
+        """The harness owns the device: it closes it when the run ends."""
