@@ -13,7 +13,7 @@ from .control.state_machine import Outcome, StateMachine
 from .errors import ControllerError, FileFormatError
 from .perception.detect import BlockDetector
 from .rehearsal.controller import TaskInfo
-from .rehearsal.policies import policy_for
+from .rehearsal.policies import available, policy_for
 from .rehearsal.types import EVENTS
 
 __all__ = ["builtin", *EVENTS]
@@ -36,6 +36,9 @@ def builtin(arm: Arm, camera: Camera, task: TaskInfo) -> Outcome:
     return machine.run()
 
 
+builtin.events = tuple(available())  # type: ignore[attr-defined]  (checked before any run)
+
+
 def _for_event(event: str):  # noqa: ANN202
     def control(arm: Arm, camera: Camera, task: TaskInfo) -> Outcome:
         if task.event != event:
@@ -43,6 +46,7 @@ def _for_event(event: str):  # noqa: ANN202
         return builtin(arm, camera, task)
 
     control.__name__ = control.__qualname__ = event
+    control.events = (event,)  # type: ignore[attr-defined]  (checked before any run)
     control.__doc__ = f"The built-in controller of {event} (builtin, for that event only)."
     return control
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from ..errors import FileFormatError
 from ..layout import load_layout
-from ..rehearsal.controller import BUILTIN, load_controller
+from ..rehearsal.controller import BUILTIN, check_event, load_controller
 from ..rehearsal.layouts import check_reach
 from ..rehearsal.spec import load_task
 from ..rehearsal.types import StartState
@@ -59,6 +59,7 @@ def run(args: argparse.Namespace) -> int:
         raise FileFormatError("--port and --faults are for --backend hw")
     check_seeing_options(args)
     controller = load_controller(args.controller)
+    check_event(controller, spec.event)
     from ..rehearsal.run import rehearse
 
     what = "MuJoCo twin" if args.backend == "sim" else "Dynamixel bridge over an in-process virtual bus on the twin"

@@ -22,7 +22,7 @@ from ..errors import ControllerError
 from ..perception.calibration import Calibration
 from .types import Briefing, Fixture
 
-__all__ = ["TaskInfo", "Controller", "load_controller", "BUILTIN"]
+__all__ = ["TaskInfo", "Controller", "load_controller", "check_event", "BUILTIN"]
 
 #: The built-in controllers: the state machine with each event's policy (rexarm_sim/controllers.py).
 BUILTIN = "rexarm_sim.controllers:builtin"
@@ -163,3 +163,12 @@ def load_controller(ref: str, base: Path | None = None) -> Controller:
         except TypeError:
             raise ControllerError(f"controller {ref!r}: {attr}{sig} cannot be called as {attr}(arm, camera, task)") from None
     return Controller(ref, obj)
+
+
+def check_event(controller: Controller, event: str) -> None:
+    """Refuse, before any run, an event the controller says it does not play: a callable may
+    list the events it plays in an ``events`` attribute (no attribute: any event)."""
+    events = getattr(controller.fn, "events", None)
+    if events is not None and event not in events:
+        raise ControllerError(f"controller {controller.ref!r} plays {', '.join(events) or 'no event'}, "
+                              f"not {event}")

@@ -150,6 +150,14 @@ class RunRecord:
     score: ScoreResult  # from the simulator's ground truth
     camera_score: ScoreResult  # from the camera's observations alone
 
+    @property
+    def reason(self) -> str:
+        """Why the run is not a success: the scorer's words, then the controller's failure."""
+        failure = self.episode.log.failure
+        if not self.score.reason or failure in self.score.reason:
+            return self.score.reason or failure
+        return f"{self.score.reason} ({failure})"
+
     def as_dict(self) -> dict:
         return {
             "seed": self.seed,
@@ -159,7 +167,7 @@ class RunRecord:
             "camera_score": round(self.camera_score.score, 2),
             "sim_time_s": round(self.episode.sim_time_s, 3),
             "wall_time_s": round(self.episode.wall_time_s, 3),
-            "reason": self.score.reason or self.episode.log.failure,
+            "reason": self.reason,
             "end_state": self.episode.outcome.state.value,
             "breakdown": self.score.breakdown,
             "camera_breakdown": self.camera_score.breakdown,
