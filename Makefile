@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 export MUJOCO_GL ?= egl
 
-.PHONY: setup demo test bench clean
+.PHONY: setup demo test regress bench clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -23,6 +23,10 @@ demo: setup
 test: setup
 	$(BIN)/python -m pytest -q
 
+## The five events with the built-in controllers, 4 seeds each, on every core.
+regress: setup
+	$(BIN)/rexarm regress suites/competition.toml --json regress.json --junit regress.xml --markdown regress.md
+
 ## Speed and accuracy figures (not tests: they print, they do not assert).
 bench: setup
 	$(BIN)/python bench/bench_arm.py
@@ -32,6 +36,7 @@ bench: setup
 	$(BIN)/python bench/bench_camera.py
 	$(BIN)/python bench/bench_rehearse.py
 	$(BIN)/python bench/bench_planning.py
+	$(BIN)/python bench/bench_regress.py
 	$(BIN)/rexarm calibrate --eval --out /tmp/rexarm_twin_calibration.toml
 
 clean:

@@ -11,11 +11,11 @@ import sys
 from collections.abc import Sequence
 
 from ..errors import RexarmError
-from . import bus, calibrate, execute, grab, hw, perceive, plot, rehearse, teach, view
+from . import bus, calibrate, execute, grab, hw, perceive, plot, regress, rehearse, teach, view
 
 __all__ = ["main"]
 
-_COMMANDS = (rehearse, execute, teach, grab, calibrate, perceive, bus, hw, view, plot)
+_COMMANDS = (rehearse, regress, execute, teach, grab, calibrate, perceive, bus, hw, view, plot)
 
 
 def build_parser() -> argparse.ArgumentParser:
