@@ -4,7 +4,7 @@ Observation: the simulated Kinect's frame (``rgb`` (480, 640, 3) uint8, ``depth_
 (480, 640) uint16 11-bit, 2047 = no data) and the servos' feedback (``joint_positions`` [rad],
 ``joint_speeds`` [rad/s], ``joint_loads`` [fraction of stall torque], robot.JOINTS order).
 Action: 7 joint targets [rad] (6 arm joints + gripper) written as goal positions through
-``SimArm`` (clipped to the joint limits, rounded to encoder ticks; moving speed at the course's
+the sim backend (clipped to the joint limits, rounded to encoder ticks; moving speed at the course's
 default 0.25 of maximum), then ``control_period_s`` (0.05 s, the seed's sample period, section
 III) of simulated time passes. Reward: the increment of the ground-truth score
 (scoring.score_ground_truth) over the step. The episode ends by termination on success, or by
@@ -22,7 +22,7 @@ import dm_env
 import numpy as np
 from dm_env import specs
 
-from ..arm.sim import SimArm
+from ..arm import Arm, make_arm
 from ..camera.base import DEPTH_INVALID, FRAME_SHAPE
 from ..camera.sim import SimKinect
 from ..robot import JOINTS, LOWER_RAD, UPPER_RAD
@@ -52,7 +52,7 @@ class TaskEnv(dm_env.Environment):
         self._episode = 0
         self._twin = None
         self._camera: SimKinect | None = None
-        self._arm: SimArm | None = None
+        self._arm: Arm | None = None
         self._reset_next = True
         self.start_state: StartState | None = None
         self.log = RunLog()
@@ -85,7 +85,7 @@ class TaskEnv(dm_env.Environment):
         self.start_state = self.spec.start(self.seed + self._episode)
         self._episode += 1
         self._twin = build_twin(self.start_state)
-        self._arm = SimArm(self._twin)
+        self._arm = make_arm("sim", twin=self._twin)
         self._camera = SimKinect(self._twin, noise=self.camera_noise, distortion=self.camera_noise, seed=self.seed + self._episode)
         self._t0 = self._twin.time_s
         self._rest_xy = self._moved_column_bottom()
@@ -126,7 +126,7 @@ class TaskEnv(dm_env.Environment):
         return self._twin
 
     @property
-    def arm(self) -> SimArm | None:
+    def arm(self) -> Arm | None:
         return self._arm
 
     # --- internals ------------------------------------------------------------------------
