@@ -22,7 +22,17 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _regress(suite: Path, out: Path, extra: list[str], env: dict[str, str] | None = None) -> float:
-    cmd = [sys.executable, "-m", "rexarm_sim", "regress", str(suite), "--no-progress", "--json", str(out), *extra]
+    cmd = [
+        sys.executable,
+        "-m",
+        "rexarm_sim",
+        "regress",
+        str(suite),
+        "--no-progress",
+        "--json",
+        str(out),
+        *extra,
+    ]
     t0 = time.perf_counter()
     subprocess.run(cmd, check=False, stdout=subprocess.DEVNULL, env={**os.environ, **(env or {})})
     return time.perf_counter() - t0
@@ -36,8 +46,10 @@ def main() -> None:
     runs = int(next((a for a in sys.argv[1:] if a.isdigit()), "8"))
     with_ray = "--no-ray" not in sys.argv
     cores = len(os.sched_getaffinity(0))
-    configs = [("--jobs 1", ["--jobs", "1"], None),
-               ("--jobs 1, LP_NUM_THREADS=1", ["--jobs", "1"], {"LP_NUM_THREADS": "1"})]
+    configs = [
+        ("--jobs 1", ["--jobs", "1"], None),
+        ("--jobs 1, LP_NUM_THREADS=1", ["--jobs", "1"], {"LP_NUM_THREADS": "1"}),
+    ]
     configs += [(f"--jobs {j}", ["--jobs", str(j)], None) for j in sorted({2, cores}) if j > 1]
     if with_ray:
         try:
@@ -58,7 +70,9 @@ def main() -> None:
             rows = _rows(out) if out.exists() else None
             if base is None:
                 base, first = wall, rows
-            same = "yes" if rows is not None and rows == first else "no" if rows is not None else "(no output)"
+            same = (
+                "yes" if rows is not None and rows == first else "no" if rows is not None else "(no output)"
+            )
             walls[label] = wall
             print(f"{label:<28} {wall:>7.1f} {base / wall:>11.2f}x  {same}", flush=True)
         jobs = f"--jobs {cores}"

@@ -30,8 +30,13 @@ def builtin(arm: Arm, camera: Camera, task: TaskInfo) -> Outcome:
     except FileFormatError as e:  # no policy for this event: the controller cannot run it at all
         raise ControllerError(str(e)) from e
     machine = StateMachine(
-        arm, camera, BlockDetector(task.calibration), policy, time_limit_s=task.time_limit_s,
-        frames=FRAMES_PER_LOOK, on_transition=lambda tr: task.log_state(tr.old.value, tr.new.value, tr.reason),
+        arm,
+        camera,
+        BlockDetector(task.calibration),
+        policy,
+        time_limit_s=task.time_limit_s,
+        frames=FRAMES_PER_LOOK,
+        on_transition=lambda tr: task.log_state(tr.old.value, tr.new.value, tr.reason),
     )
     return machine.run()
 
@@ -42,7 +47,9 @@ builtin.events = tuple(available())  # type: ignore[attr-defined]  (checked befo
 def _for_event(event: str):  # noqa: ANN202
     def control(arm: Arm, camera: Camera, task: TaskInfo) -> Outcome:
         if task.event != event:
-            raise ControllerError(f"rexarm_sim.controllers:{event} is for event {event}, this task is {task.event}")
+            raise ControllerError(
+                f"rexarm_sim.controllers:{event} is for event {event}, this task is {task.event}"
+            )
         return builtin(arm, camera, task)
 
     control.__name__ = control.__qualname__ = event

@@ -96,17 +96,25 @@ def test_the_built_in_for_another_event_is_refused_in_one_line(capsys):
     task = ROOT / "tasks" / "line_em_up.toml"
     assert main(["rehearse", str(task), "--controller", "rexarm_sim.controllers:pick_n_stack"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert err == ["rexarm rehearse: error: controller 'rexarm_sim.controllers:pick_n_stack' plays pick_n_stack, not line_em_up"]
+    assert err == [
+        "rexarm rehearse: error: controller 'rexarm_sim.controllers:pick_n_stack' plays pick_n_stack, not line_em_up"
+    ]
 
 
 @pytest.mark.parametrize(
     "ref, pattern",
     [
         ("missing.py:control", "no such file"),
-        ("{plugins}:nope", r"has no 'nope' \(its functions and classes: crash, helper, stubborn, two_args, wave\)$"),
+        (
+            "{plugins}:nope",
+            r"has no 'nope' \(its functions and classes: crash, helper, stubborn, two_args, wave\)$",
+        ),
         ("{plugins}:not_callable", "not_callable is a int, not callable"),
         ("{plugins}:two_args", r"two_args\(arm, camera\) cannot be called as two_args\(arm, camera, task\)$"),
-        ("{broken}:control", r"importing .* raised NameError: name 'undefined_thing' is not defined \(.*broken.py:2\)$"),
+        (
+            "{broken}:control",
+            r"importing .* raised NameError: name 'undefined_thing' is not defined \(.*broken.py:2\)$",
+        ),
         ("{syntax}:control", r"raised SyntaxError: .*syntax.py:1\)$"),
         ("no_such_package.mod:control", "no module named 'no_such_package.mod'"),
         ("rexarm_sim.controllers", "expected MODULE:NAME"),
@@ -132,7 +140,9 @@ def test_load_controller_names_the_builtin_in_its_hint():
 
 def test_the_example_controller_stacks_pick_n_stack_from_frames_alone(tmp_path):
     out = tmp_path / "runs.json"
-    assert main(["rehearse", str(PICK_N_STACK), "--seed", "7", "--controller", EXAMPLE, "--json", str(out)]) == 0
+    assert (
+        main(["rehearse", str(PICK_N_STACK), "--seed", "7", "--controller", EXAMPLE, "--json", str(out)]) == 0
+    )
     doc = json.loads(out.read_text())
     run = doc["runs"][0]
     assert doc["controller"] == EXAMPLE

@@ -55,13 +55,18 @@ def test_jobs_2_gives_the_runs_of_jobs_1_field_for_field_and_the_reports(suite, 
     one, two = tmp_path / "one.json", tmp_path / "two.json"
     junit, md = tmp_path / "runs.xml", tmp_path / "summary.md"
     argv = ["regress", str(suite), "--no-progress"]
-    assert main(argv + ["--jobs", "1", "--json", str(one), "--junit", str(junit), "--markdown", str(md)]) == 1  # 1 failed
+    assert (
+        main(argv + ["--jobs", "1", "--json", str(one), "--junit", str(junit), "--markdown", str(md)]) == 1
+    )  # 1 failed
     text = capsys.readouterr().out
     assert main(argv + ["--jobs", "2", "--json", str(two)]) == 1
     a, b = _runs(one), _runs(two)
     assert len(a) == 3 and _without_wall(a) == _without_wall(b)
-    assert [(r["seed"], r["controller"]) for r in a] == [(0, "rexarm_sim.controllers:builtin"), (5, "rexarm_sim.controllers:builtin"),
-                                                        (0, "quick.py:quit_early")]
+    assert [(r["seed"], r["controller"]) for r in a] == [
+        (0, "rexarm_sim.controllers:builtin"),
+        (5, "rexarm_sim.controllers:builtin"),
+        (0, "quick.py:quit_early"),
+    ]
     assert all(r["success"] for r in a[:2]) and a[0]["task"] == "pick_n_stack" and a[0]["backend"] == "sim"
     assert re.search(r"RuntimeError: nothing to do here \(.*quick.py:6\)", a[2]["reason"]), a[2]["reason"]
     # the table: a row per (task, controller)
@@ -77,23 +82,48 @@ def test_jobs_2_gives_the_runs_of_jobs_1_field_for_field_and_the_reports(suite, 
     # markdown: the table for a pull request
     rows = [line for line in md.read_text().splitlines() if line.startswith("| pick_n_stack")]
     sim = [f"{sum(r['sim_time_s'] for r in rs) / len(rs):.1f}" for rs in (a[:2], a[2:])]
-    assert rows == [f"| pick_n_stack | built-in | sim | 2/2 (100 %) | 92.5 / 100 | 92.5 | {sim[0]} |",
-                    f"| pick_n_stack | quick.py:quit_early | sim | 0/1 (0 %) | 0.0 / 100 | 0.0 | {sim[1]} |"]
+    assert rows == [
+        f"| pick_n_stack | built-in | sim | 2/2 (100 %) | 92.5 / 100 | 92.5 | {sim[0]} |",
+        f"| pick_n_stack | quick.py:quit_early | sim | 0/1 (0 %) | 0.0 / 100 | 0.0 | {sim[1]} |",
+    ]
 
 
 def test_a_baseline_fails_the_regression_only_beyond_its_tolerances(suite, tmp_path, capsys):
     quick = tmp_path / "quick_suite.toml"
     quick.write_text(f'[[run]]\ntask = "{PICK_N_STACK}"\nseeds = [0]\ncontroller = "quick.py:quit_early"\n')
     better = tmp_path / "better.json"  # an earlier --json in which the run succeeded with 90 points
-    better.write_text(json.dumps({"runs": [{"task": "pick_n_stack", "task_file": str(PICK_N_STACK), "controller": "quick.py:quit_early",
-                                            "backend": "sim", "seed": 0, "success": True, "score": 90.0, "max_score": 100.0,
-                                            "camera_score": 90.0, "sim_time_s": 30.0}]}))
+    better.write_text(
+        json.dumps(
+            {
+                "runs": [
+                    {
+                        "task": "pick_n_stack",
+                        "task_file": str(PICK_N_STACK),
+                        "controller": "quick.py:quit_early",
+                        "backend": "sim",
+                        "seed": 0,
+                        "success": True,
+                        "score": 90.0,
+                        "max_score": 100.0,
+                        "camera_score": 90.0,
+                        "sim_time_s": 30.0,
+                    }
+                ]
+            }
+        )
+    )
     md, now = tmp_path / "pr.md", tmp_path / "now.json"
     argv = ["regress", str(quick), "--no-progress", "--jobs", "1", "--baseline", str(better)]
     assert main(argv + ["--markdown", str(md), "--json", str(now)]) == 1
     out = capsys.readouterr().out
-    assert "regression: pick_n_stack (quick.py:quit_early, sim): success rate 0 % (baseline 100 %, tolerance 5 points)" in out
-    assert "regression: pick_n_stack (quick.py:quit_early, sim): mean score 0.0 (baseline 90.0, tolerance 2)" in out
+    assert (
+        "regression: pick_n_stack (quick.py:quit_early, sim): success rate 0 % (baseline 100 %, tolerance 5 points)"
+        in out
+    )
+    assert (
+        "regression: pick_n_stack (quick.py:quit_early, sim): mean score 0.0 (baseline 90.0, tolerance 2)"
+        in out
+    )
     assert "2 regression(s) against the baseline" in md.read_text()
     assert main(argv + ["--success-tolerance", "1", "--score-tolerance", "90"]) == 0  # within both tolerances
     assert "no regression" in capsys.readouterr().out
@@ -102,11 +132,23 @@ def test_a_baseline_fails_the_regression_only_beyond_its_tolerances(suite, tmp_p
 
 def test_regressions_compare_per_task_controller_and_backend():
     def row(seed, ok, score, controller="c.py:x"):
-        return {"task": "t", "task_file": "t.toml", "controller": controller, "backend": "sim", "seed": seed, "success": ok,
-                "score": score, "max_score": 100.0, "camera_score": score, "sim_time_s": 1.0}
+        return {
+            "task": "t",
+            "task_file": "t.toml",
+            "controller": controller,
+            "backend": "sim",
+            "seed": seed,
+            "success": ok,
+            "score": score,
+            "max_score": 100.0,
+            "camera_score": score,
+            "sim_time_s": 1.0,
+        }
 
     before = summarize([row(s, True, 90.0) for s in range(20)])
-    assert regressions(summarize([row(s, s != 0, 90.0) for s in range(20)]), before) == []  # 95 %: within 5 points
+    assert (
+        regressions(summarize([row(s, s != 0, 90.0) for s in range(20)]), before) == []
+    )  # 95 %: within 5 points
     assert len(regressions(summarize([row(s, s > 1, 90.0) for s in range(20)]), before)) == 1  # 90 %
     assert regressions(summarize([row(s, True, 88.5) for s in range(20)]), before) == []
     assert regressions(summarize([row(0, False, 0.0, "other.py:y")]), before) == []  # new: nothing to compare
@@ -115,18 +157,40 @@ def test_regressions_compare_per_task_controller_and_backend():
 @pytest.mark.parametrize(
     "body, pattern",
     [
-        ('[[run]]\ntask = "{task}"\nseeds = [0]\ncount = 3\n', r"suite.toml:1: run 1: give seeds = \[...\] or count = N \(exactly one\)"),
-        ('[[run]]\ntask = "{task}"\ncount = 0\n', r"suite.toml:3: run 1: count must be an integer 1-10000, got 0"),
+        (
+            '[[run]]\ntask = "{task}"\nseeds = [0]\ncount = 3\n',
+            r"suite.toml:1: run 1: give seeds = \[...\] or count = N \(exactly one\)",
+        ),
+        (
+            '[[run]]\ntask = "{task}"\ncount = 0\n',
+            r"suite.toml:3: run 1: count must be an integer 1-10000, got 0",
+        ),
         ('[[run]]\ntask = "{task}"\nseeds = [1, 1]\n', r"suite.toml:3: run 1: seed 1 is listed twice"),
-        ('[[run]]\ntask = "{task}"\ncount = 1\nbackend = "gpu"\n', r"suite.toml:4: run 1: unknown backend 'gpu' \(accepted: sim, hw\)"),
-        ('[[run]]\ntask = "{task}"\ncount = 1\nrandomize = "default"\n', r"suite.toml:4: run 1: randomize is not supported yet"),
-        ('[[run]]\ntask = "{task}"\ncount = 1\nplant = "x.toml"\n', r"suite.toml:4: run 1: unknown key 'plant' \(accepted: backend, "),
-        ('[[run]]\ntask = "nope.toml"\ncount = 1\n', r"suite.toml:2: run 1: .*nope.toml: cannot read task file"),
-        ('[[run]]\ntask = "{task}"\ncount = 1\n\n[[run]]\ntask = "{task}"\ncount = 1\ncontroller = "gone.py:control"\n',
-         r"suite.toml:8: run 2: controller 'gone.py:control': no such file"),
-        ('[[run]]\ntask = "{task}"\ncount = 1\ncontroller = "rexarm_sim.controllers:block_mover"\n',
-         r"suite.toml:4: run 1: controller 'rexarm_sim.controllers:block_mover' plays block_mover, not pick_n_stack"),
-        ('run = 3\n', r"suite.toml: run must be \[\[run\]\] tables \(at least one\)"),
+        (
+            '[[run]]\ntask = "{task}"\ncount = 1\nbackend = "gpu"\n',
+            r"suite.toml:4: run 1: unknown backend 'gpu' \(accepted: sim, hw\)",
+        ),
+        (
+            '[[run]]\ntask = "{task}"\ncount = 1\nrandomize = "default"\n',
+            r"suite.toml:4: run 1: randomize is not supported yet",
+        ),
+        (
+            '[[run]]\ntask = "{task}"\ncount = 1\nplant = "x.toml"\n',
+            r"suite.toml:4: run 1: unknown key 'plant' \(accepted: backend, ",
+        ),
+        (
+            '[[run]]\ntask = "nope.toml"\ncount = 1\n',
+            r"suite.toml:2: run 1: .*nope.toml: cannot read task file",
+        ),
+        (
+            '[[run]]\ntask = "{task}"\ncount = 1\n\n[[run]]\ntask = "{task}"\ncount = 1\ncontroller = "gone.py:control"\n',
+            r"suite.toml:8: run 2: controller 'gone.py:control': no such file",
+        ),
+        (
+            '[[run]]\ntask = "{task}"\ncount = 1\ncontroller = "rexarm_sim.controllers:block_mover"\n',
+            r"suite.toml:4: run 1: controller 'rexarm_sim.controllers:block_mover' plays block_mover, not pick_n_stack",
+        ),
+        ("run = 3\n", r"suite.toml: run must be \[\[run\]\] tables \(at least one\)"),
     ],
 )
 def test_a_bad_suite_stops_before_the_first_run_in_one_line(tmp_path, capsys, body, pattern):

@@ -91,9 +91,14 @@ def _grasp(block: Detection, seen: list[Detection]):
     for tilt in TILTS_DEG:
         for closing in (block.yaw_rad, block.yaw_rad + math.pi / 2):
             axis = np.array([math.cos(closing), math.sin(closing)])
-            if any(abs(v @ axis) < BOARDS_HALF_M + BLOCK_SIZE_M and abs(v @ [-axis[1], axis[0]]) < BLOCK_SIZE_M for v in others):
+            if any(
+                abs(v @ axis) < BOARDS_HALF_M + BLOCK_SIZE_M and abs(v @ [-axis[1], axis[0]]) < BLOCK_SIZE_M
+                for v in others
+            ):
                 continue  # a neighbour stands where a board would come down
-            for outward in (True, False) if near_base and tilt else (True,):  # close in: lean towards the base
+            for outward in (
+                (True, False) if near_base and tilt else (True,)
+            ):  # close in: lean towards the base
                 T = grasp_pose(centre, math.radians(tilt), closing, outward)
                 got = _reach(T)
                 if got is not None:
@@ -137,21 +142,27 @@ def _plan(block: Detection, seen: list[Detection], spot: np.ndarray, level: int)
     target = np.array([spot[0], spot[1], (level + 0.5) * BLOCK_SIZE_M + DROP_M])
     radial = math.atan2(spot[1], spot[0])
     for k in range(24):
-        T_place = _upright(target, radial + math.radians(15 * ((k + 1) // 2) * (-1) ** k)) @ np.linalg.inv(T_hand_block)
+        T_place = _upright(target, radial + math.radians(15 * ((k + 1) // 2) * (-1) ** k)) @ np.linalg.inv(
+            T_hand_block
+        )
         place = _reach(T_place)
         if place is not None:
             return T_pick, q_pick_up, pick_dz, T_place, place[1], place[2]
     return None
 
 
-def _choose(todo: list[Detection], seen: list[Detection], level: int, spots) -> tuple[np.ndarray, list[Detection]]:
+def _choose(
+    todo: list[Detection], seen: list[Detection], level: int, spots
+) -> tuple[np.ndarray, list[Detection]]:
     """A stack spot and an order of the blocks in which every move has a plan (a block that
     needs a tilted grasp may reach the stack's bottom but not its top)."""
     for spot in spots:
         for order in itertools.permutations(sorted(todo, key=lambda d: math.hypot(*d.xyz_m[:2]))):
             if all(_plan(d, seen, spot, level + k) is not None for k, d in enumerate(order)):
                 return spot, list(order)
-    raise RuntimeError(f"no stack spot and order of {', '.join(d.colour for d in todo)} with a plan for every move")
+    raise RuntimeError(
+        f"no stack spot and order of {', '.join(d.colour for d in todo)} with a plan for every move"
+    )
 
 
 def _move_block(arm: Arm, q: np.ndarray, plan) -> np.ndarray:
@@ -183,24 +194,40 @@ def _look_around(arm: Arm, camera: Camera, detector: BlockDetector) -> list[Dete
     arm.wait(SETTLE_S)
     more = _look(arm, camera, detector)
     _move(arm, q_lean, HOME_Q)
-    return seen + [d for d in more if d.xyz_m[2] < 0.12 and all(math.hypot(*(d.xyz_m[:2] - o.xyz_m[:2])) > 0.025 for o in seen)]
+    return seen + [
+        d
+        for d in more
+        if d.xyz_m[2] < 0.12 and all(math.hypot(*(d.xyz_m[:2] - o.xyz_m[:2])) > 0.025 for o in seen)
+    ]
 
 
 def control(arm: Arm, camera: Camera, task: TaskInfo) -> None:
     detector = BlockDetector(task.calibration)
     q = _move(arm, arm.feedback().positions_rad[:6], HOME_Q)
     seen = _look_around(arm, camera, detector)
-    spots = [np.array(xy) for xy in STACK_SPOTS_M if all(math.hypot(d.xyz_m[0] - xy[0], d.xyz_m[1] - xy[1]) > FREE_M for d in seen)]
+    spots = [
+        np.array(xy)
+        for xy in STACK_SPOTS_M
+        if all(math.hypot(d.xyz_m[0] - xy[0], d.xyz_m[1] - xy[1]) > FREE_M for d in seen)
+    ]
     level, tries = 0, 0
     while level < len(COLOURS):
-        todo = [d for d in seen if d.colour in COLOURS and all(math.hypot(*(d.xyz_m[:2] - p)) > ON_TOP_M for p in spots[:1])]
+        todo = [
+            d
+            for d in seen
+            if d.colour in COLOURS and all(math.hypot(*(d.xyz_m[:2] - p)) > ON_TOP_M for p in spots[:1])
+        ]
         if len(todo) < len(COLOURS) - level:
             raise RuntimeError(f"{len(COLOURS) - level - len(todo)} block(s) not in view")
         spot, order = _choose(todo, seen, level, spots)
         spots = [spot]  # from now on the stack stays where it is
         q = _move_block(arm, q, _plan(order[0], seen, spot, level))
         seen = _look_around(arm, camera, detector)
-        top = max((d for d in seen if math.hypot(*(d.xyz_m[:2] - spot)) < ON_TOP_M), key=lambda d: d.level, default=None)
+        top = max(
+            (d for d in seen if math.hypot(*(d.xyz_m[:2] - spot)) < ON_TOP_M),
+            key=lambda d: d.level,
+            default=None,
+        )
         if top is not None and top.colour == order[0].colour and top.level == level:
             level, tries = level + 1, 0
         elif (tries := tries + 1) > 2:

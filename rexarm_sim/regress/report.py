@@ -34,10 +34,19 @@ class Summary:
         return self.successes / self.runs
 
     def as_dict(self) -> dict:
-        return {"task": self.task, "task_file": self.task_file, "controller": self.controller, "backend": self.backend,
-                "runs": self.runs, "successes": self.successes, "success_rate": round(self.success_rate, 4),
-                "mean_score": round(self.mean_score, 2), "max_score": self.max_score,
-                "mean_camera_score": round(self.mean_camera_score, 2), "mean_sim_time_s": round(self.mean_sim_time_s, 2)}
+        return {
+            "task": self.task,
+            "task_file": self.task_file,
+            "controller": self.controller,
+            "backend": self.backend,
+            "runs": self.runs,
+            "successes": self.successes,
+            "success_rate": round(self.success_rate, 4),
+            "mean_score": round(self.mean_score, 2),
+            "max_score": self.max_score,
+            "mean_camera_score": round(self.mean_camera_score, 2),
+            "mean_sim_time_s": round(self.mean_sim_time_s, 2),
+        }
 
 
 def _key(r: dict) -> tuple[str, str, str]:
@@ -52,11 +61,20 @@ def summarize(runs: Sequence[dict]) -> list[Summary]:
     out = []
     for (task_file, controller, backend), rs in groups.items():
         n = len(rs)
-        out.append(Summary(
-            rs[0]["task"], task_file, controller, backend, n, sum(bool(r["success"]) for r in rs),
-            sum(r["score"] for r in rs) / n, rs[0]["max_score"], sum(r["camera_score"] for r in rs) / n,
-            sum(r["sim_time_s"] for r in rs) / n,
-        ))
+        out.append(
+            Summary(
+                rs[0]["task"],
+                task_file,
+                controller,
+                backend,
+                n,
+                sum(bool(r["success"]) for r in rs),
+                sum(r["score"] for r in rs) / n,
+                rs[0]["max_score"],
+                sum(r["camera_score"] for r in rs) / n,
+                sum(r["sim_time_s"] for r in rs) / n,
+            )
+        )
     return out
 
 
@@ -65,9 +83,18 @@ def _controller_label(ref: str) -> str:
 
 
 def _rows(summaries: Sequence[Summary]) -> list[list[str]]:
-    return [[s.task, _controller_label(s.controller), s.backend, f"{s.successes}/{s.runs} ({100 * s.success_rate:.0f} %)",
-             f"{s.mean_score:.1f} / {s.max_score:g}", f"{s.mean_camera_score:.1f}", f"{s.mean_sim_time_s:.1f}"]
-            for s in summaries]
+    return [
+        [
+            s.task,
+            _controller_label(s.controller),
+            s.backend,
+            f"{s.successes}/{s.runs} ({100 * s.success_rate:.0f} %)",
+            f"{s.mean_score:.1f} / {s.max_score:g}",
+            f"{s.mean_camera_score:.1f}",
+            f"{s.mean_sim_time_s:.1f}",
+        ]
+        for s in summaries
+    ]
 
 
 _HEAD = ["task", "controller", "backend", "success", "mean score", "camera", "sim s"]
@@ -80,7 +107,9 @@ def table(summaries: Sequence[Summary]) -> str:
     return "\n".join("  ".join(v.ljust(w) for v, w in zip(r, widths)).rstrip() for r in rows)
 
 
-def markdown(summaries: Sequence[Summary], regressions: Sequence[str] = (), title: str = "rexarm regress") -> str:
+def markdown(
+    summaries: Sequence[Summary], regressions: Sequence[str] = (), title: str = "rexarm regress"
+) -> str:
     """A summary for a pull-request comment: the table, then the regressions (if compared)."""
     lines = [f"### {title}", "", "| " + " | ".join(_HEAD) + " |", "|" + "---|" * len(_HEAD)]
     lines += ["| " + " | ".join(v.replace("|", "\\|") for v in r) + " |" for r in _rows(summaries)]
@@ -101,7 +130,9 @@ def write_junit(path: str | Path, runs: Sequence[dict], suite_name: str) -> None
         k = _key(r)
         if k not in suites:
             suites[k] = TestSuite(f"{r['task']} [{_controller_label(r['controller'])}, {k[2]}]")
-        case = TestCase(f"seed {r['seed']}", classname=f"{suite_name}.{r['task']}", time=float(r["wall_time_s"]))
+        case = TestCase(
+            f"seed {r['seed']}", classname=f"{suite_name}.{r['task']}", time=float(r["wall_time_s"])
+        )
         if not r["success"]:
             reason = r["reason"] or "not a success"
             case.result = [Failure(reason, type_="RunFailed")]

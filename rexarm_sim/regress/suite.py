@@ -60,17 +60,29 @@ class Suite:
 def _seeds(t: dict, where: tc.Where, i: int) -> list[int]:
     at = lambda key: where("run", key, i)  # noqa: E731
     if ("seeds" in t) == ("count" in t):
-        raise FileFormatError(f"{where('run', None, i)}: run {i + 1}: give seeds = [...] or count = N (exactly one)")
+        raise FileFormatError(
+            f"{where('run', None, i)}: run {i + 1}: give seeds = [...] or count = N (exactly one)"
+        )
     if "count" in t:
         n = t["count"]
         if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_COUNT:
-            raise FileFormatError(f"{at('count')}: run {i + 1}: count must be an integer 1-{MAX_COUNT}, got {n!r}")
+            raise FileFormatError(
+                f"{at('count')}: run {i + 1}: count must be an integer 1-{MAX_COUNT}, got {n!r}"
+            )
         return list(range(n))
     s = t["seeds"]
-    if not isinstance(s, list) or not s or not all(isinstance(x, int) and not isinstance(x, bool) and x >= 0 for x in s):
-        raise FileFormatError(f"{at('seeds')}: run {i + 1}: seeds must be a non-empty list of integers >= 0, got {s!r}")
+    if (
+        not isinstance(s, list)
+        or not s
+        or not all(isinstance(x, int) and not isinstance(x, bool) and x >= 0 for x in s)
+    ):
+        raise FileFormatError(
+            f"{at('seeds')}: run {i + 1}: seeds must be a non-empty list of integers >= 0, got {s!r}"
+        )
     if len(set(s)) != len(s):
-        raise FileFormatError(f"{at('seeds')}: run {i + 1}: seed {next(x for x in s if s.count(x) > 1)} is listed twice")
+        raise FileFormatError(
+            f"{at('seeds')}: run {i + 1}: seed {next(x for x in s if s.count(x) > 1)} is listed twice"
+        )
     return list(s)
 
 
@@ -90,20 +102,28 @@ def load_suite(path: str | Path) -> Suite:
     for i, t in enumerate(tables):
         unknown = sorted(set(t) - RUN_KEYS)
         if unknown:
-            raise FileFormatError(f"{where('run', unknown[0], i)}: run {i + 1}: unknown key {unknown[0]!r} "
-                                  f"(accepted: {', '.join(sorted(RUN_KEYS))})")
+            raise FileFormatError(
+                f"{where('run', unknown[0], i)}: run {i + 1}: unknown key {unknown[0]!r} "
+                f"(accepted: {', '.join(sorted(RUN_KEYS))})"
+            )
         if "task" not in t or not isinstance(t["task"], str):
-            raise FileFormatError(f"{where('run', None, i)}: run {i + 1}: task = \"FILE.toml\" is required")
+            raise FileFormatError(f'{where("run", None, i)}: run {i + 1}: task = "FILE.toml" is required')
         if "randomize" in t:
-            raise FileFormatError(f"{where('run', 'randomize', i)}: run {i + 1}: randomize is not supported yet "
-                                  "(accepted keys today: " + ", ".join(sorted(RUN_KEYS - {'randomize'})) + ")")
+            raise FileFormatError(
+                f"{where('run', 'randomize', i)}: run {i + 1}: randomize is not supported yet "
+                "(accepted keys today: " + ", ".join(sorted(RUN_KEYS - {"randomize"})) + ")"
+            )
         seeds = _seeds(t, where, i)
         backend = t.get("backend", "sim")
         if backend not in BACKENDS:
-            raise FileFormatError(f"{where('run', 'backend', i)}: run {i + 1}: unknown backend {backend!r} (accepted: {', '.join(BACKENDS)})")
+            raise FileFormatError(
+                f"{where('run', 'backend', i)}: run {i + 1}: unknown backend {backend!r} (accepted: {', '.join(BACKENDS)})"
+            )
         controller = t.get("controller", BUILTIN)
         if not isinstance(controller, str):
-            raise FileFormatError(f"{where('run', 'controller', i)}: run {i + 1}: controller must be a string FILE.py:NAME or module:NAME")
+            raise FileFormatError(
+                f"{where('run', 'controller', i)}: run {i + 1}: controller must be a string FILE.py:NAME or module:NAME"
+            )
         task = t["task"]
         if task not in tasks:
             try:
@@ -114,7 +134,9 @@ def load_suite(path: str | Path) -> Suite:
             try:
                 check_event(load_controller(controller, root), tasks[task].event)
             except ControllerError as e:
-                raise ControllerError(f"{where('run', 'controller' if 'controller' in t else 'task', i)}: run {i + 1}: {e}") from e
+                raise ControllerError(
+                    f"{where('run', 'controller' if 'controller' in t else 'task', i)}: run {i + 1}: {e}"
+                ) from e
             checked.add((controller, tasks[task].event))
         runs.extend(RunSpec(task, s, controller, backend, str(root)) for s in seeds)
     return Suite(path, tuple(runs), tasks)

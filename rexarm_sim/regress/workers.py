@@ -19,7 +19,12 @@ __all__ = ["execute", "run_local", "run_ray", "default_jobs", "WORKER_ENV"]
 
 #: Set in every worker before it renders: one render thread each (Mesa's llvmpipe otherwise
 #: starts one per core in every worker, and N workers on N cores fight over them).
-WORKER_ENV = {"LP_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+WORKER_ENV = {
+    "LP_NUM_THREADS": "1",
+    "OMP_NUM_THREADS": "1",
+    "OPENBLAS_NUM_THREADS": "1",
+    "MKL_NUM_THREADS": "1",
+}
 
 Progress = Callable[[RunSpec, dict], None]
 
@@ -48,8 +53,13 @@ def execute(run: RunSpec) -> dict:
 
     spec = _task(str(run.task_path()))
     rec = rehearse(spec, run.seed, backend=run.backend, controller=_controller(run.controller, run.root))
-    return {"task": spec.name, "task_file": run.task, "controller": run.controller, "backend": run.backend,
-            **rec.as_dict()}
+    return {
+        "task": spec.name,
+        "task_file": run.task,
+        "controller": run.controller,
+        "backend": run.backend,
+        **rec.as_dict(),
+    }
 
 
 def _init_worker(env: dict[str, str]) -> None:
@@ -69,8 +79,12 @@ def run_local(runs: Sequence[RunSpec], jobs: int, progress: Progress | None = No
         return out  # type: ignore[return-value]
     env = {**WORKER_ENV, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
     # spawn, not fork: a forked child would share the parent's GL and thread state
-    with ProcessPoolExecutor(max_workers=min(jobs, len(runs)), mp_context=get_context("spawn"),
-                             initializer=_init_worker, initargs=(env,)) as pool:
+    with ProcessPoolExecutor(
+        max_workers=min(jobs, len(runs)),
+        mp_context=get_context("spawn"),
+        initializer=_init_worker,
+        initargs=(env,),
+    ) as pool:
         futures = {pool.submit(execute, r): i for i, r in enumerate(runs)}
         try:
             for f in as_completed(futures):
@@ -96,7 +110,9 @@ def _import_ray():  # noqa: ANN202
     return ray
 
 
-def run_ray(runs: Sequence[RunSpec], address: str | None, root: Path, progress: Progress | None = None) -> list[dict]:
+def run_ray(
+    runs: Sequence[RunSpec], address: str | None, root: Path, progress: Progress | None = None
+) -> list[dict]:
     """Each run as a Ray task (one CPU each): no address starts Ray on this machine; an
     address joins that cluster, whose workers get the suite's folder as working directory."""
     ray = _import_ray()
@@ -104,14 +120,21 @@ def run_ray(runs: Sequence[RunSpec], address: str | None, root: Path, progress: 
     if address:
         outside = [r for r in runs for p in _files(r) if not p.resolve().is_relative_to(root)]
         if outside:
-            raise BackendError(f"with --ray ADDRESS every task and controller file must be inside the suite's folder "
-                               f"{root} (uploaded as the workers' working directory); {_files(outside[0])[0]} is not")
+            raise BackendError(
+                f"with --ray ADDRESS every task and controller file must be inside the suite's folder "
+                f"{root} (uploaded as the workers' working directory); {_files(outside[0])[0]} is not"
+            )
         runtime_env = {"working_dir": str(root), "excludes": [".git", ".venv", "*.rrd"], "env_vars": env}
         runs = [RunSpec(r.task, r.seed, r.controller, r.backend, ".") for r in runs]
     else:  # this machine: the workers see the same files and environment
         runtime_env = {"env_vars": env}
-    ray.init(address=address or None, runtime_env=runtime_env, include_dashboard=False, log_to_driver=False,
-             configure_logging=False)
+    ray.init(
+        address=address or None,
+        runtime_env=runtime_env,
+        include_dashboard=False,
+        log_to_driver=False,
+        configure_logging=False,
+    )
     try:
         remote = ray.remote(num_cpus=1, max_retries=0)(execute)
         refs = {remote.remote(r): i for i, r in enumerate(runs)}

@@ -47,10 +47,24 @@ class TaskInfo:
     _log_state: Callable[[str, str, str], None] | None = field(default=None, repr=False, compare=False)
 
     @classmethod
-    def of(cls, name: str, time_limit_s: float, calibration: Calibration, briefing: Briefing,
-           log_state: Callable[[str, str, str], None] | None = None) -> TaskInfo:
-        return cls(briefing.event, name, float(time_limit_s), calibration, briefing.fixtures,
-                   dict(briefing.pair_colours), briefing.path_m, log_state)
+    def of(
+        cls,
+        name: str,
+        time_limit_s: float,
+        calibration: Calibration,
+        briefing: Briefing,
+        log_state: Callable[[str, str, str], None] | None = None,
+    ) -> TaskInfo:
+        return cls(
+            briefing.event,
+            name,
+            float(time_limit_s),
+            calibration,
+            briefing.fixtures,
+            dict(briefing.pair_colours),
+            briefing.path_m,
+            log_state,
+        )
 
     @property
     def briefing(self) -> Briefing:
@@ -146,13 +160,22 @@ def load_controller(ref: str, base: Path | None = None) -> Controller:
     obj: object = mod
     for part in attr.split("."):
         if not hasattr(obj, part):
-            names = sorted(n for n, v in vars(mod).items() if callable(v) and not n.startswith("_")
-                           and getattr(v, "__module__", None) == getattr(mod, "__name__", None))
-            raise ControllerError(f"controller {ref!r}: {module} has no {attr!r} (its functions and classes: "
-                                  f"{', '.join(names) or 'none'})")
+            names = sorted(
+                n
+                for n, v in vars(mod).items()
+                if callable(v)
+                and not n.startswith("_")
+                and getattr(v, "__module__", None) == getattr(mod, "__name__", None)
+            )
+            raise ControllerError(
+                f"controller {ref!r}: {module} has no {attr!r} (its functions and classes: "
+                f"{', '.join(names) or 'none'})"
+            )
         obj = getattr(obj, part)
     if not callable(obj):
-        raise ControllerError(f"controller {ref!r}: {attr} is a {type(obj).__name__}, not callable as {attr}(arm, camera, task)")
+        raise ControllerError(
+            f"controller {ref!r}: {attr} is a {type(obj).__name__}, not callable as {attr}(arm, camera, task)"
+        )
     try:
         sig = inspect.signature(obj)
     except (TypeError, ValueError):
@@ -161,7 +184,9 @@ def load_controller(ref: str, base: Path | None = None) -> Controller:
         try:
             sig.bind(None, None, None)
         except TypeError:
-            raise ControllerError(f"controller {ref!r}: {attr}{sig} cannot be called as {attr}(arm, camera, task)") from None
+            raise ControllerError(
+                f"controller {ref!r}: {attr}{sig} cannot be called as {attr}(arm, camera, task)"
+            ) from None
     return Controller(ref, obj)
 
 
@@ -170,5 +195,6 @@ def check_event(controller: Controller, event: str) -> None:
     list the events it plays in an ``events`` attribute (no attribute: any event)."""
     events = getattr(controller.fn, "events", None)
     if events is not None and event not in events:
-        raise ControllerError(f"controller {controller.ref!r} plays {', '.join(events) or 'no event'}, "
-                              f"not {event}")
+        raise ControllerError(
+            f"controller {controller.ref!r} plays {', '.join(events) or 'no event'}, not {event}"
+        )

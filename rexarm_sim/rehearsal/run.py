@@ -121,9 +121,11 @@ def run_episode(
     watch = RunWatch(twin, start, BlockDetector(cal), inner, recorder)
     log_state = None
     if recorder is not None:
+
         def log_state(old: str, new: str, reason: str) -> None:
             recorder.set_time(inner.now())
             recorder.log_state(old, new, reason)
+
     task = TaskInfo.of(task_name or event, time_limit_s, cal, Briefing.of(event, start), log_state)
     wall0 = time.perf_counter()
     with inner, cam:
@@ -174,12 +176,29 @@ class RunRecord:
         }
 
 
-def rehearse(spec: TaskSpec, seed: int, *, start: StartState | None = None, recorder=None,
-             backend: str = "sim", faults: str = "", controller: Controller | str = BUILTIN) -> RunRecord:
+def rehearse(
+    spec: TaskSpec,
+    seed: int,
+    *,
+    start: StartState | None = None,
+    recorder=None,
+    backend: str = "sim",
+    faults: str = "",
+    controller: Controller | str = BUILTIN,
+) -> RunRecord:
     """Run a task once from its seeded start (or a given one) and score it both ways."""
     start = start if start is not None else spec.start(seed)
-    ep = run_episode(start, spec.event, spec.time_limit_s, seed=seed, recorder=recorder, backend=backend,
-                     faults=faults, controller=controller, task_name=spec.name)
+    ep = run_episode(
+        start,
+        spec.event,
+        spec.time_limit_s,
+        seed=seed,
+        recorder=recorder,
+        backend=backend,
+        faults=faults,
+        controller=controller,
+        task_name=spec.name,
+    )
     gt = score_ground_truth(spec, start, ep.twin, ep.log)
     cam = score_camera(spec, start, ep.log)
     if recorder is not None:

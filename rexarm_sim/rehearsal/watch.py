@@ -37,7 +37,9 @@ def _poses(dets: list[Detection]) -> tuple[BlockPose, ...]:
 class RunWatch:
     """The run log of one run, kept from the calls of the arm and camera handed over."""
 
-    def __init__(self, twin: Twin, start: StartState, detector: BlockDetector, arm: Arm, recorder=None) -> None:
+    def __init__(
+        self, twin: Twin, start: StartState, detector: BlockDetector, arm: Arm, recorder=None
+    ) -> None:
         self.twin, self.start, self.detector, self.arm, self.recorder = twin, start, detector, arm, recorder
         self.log = RunLog()
         self._look: list[Frame] = []
