@@ -182,11 +182,12 @@ def _move_block(arm: Arm, q: np.ndarray, plan) -> np.ndarray:
     return _move(arm, q, HOME_Q)
 
 
-def _look_around(arm: Arm, camera: Camera, detector: BlockDetector) -> list[Detection]:
-    """A look from home; when a colour is missing, a second one with the arm leaning away from
-    the blocks seen (the hand at home hides the board round the base), merged."""
+def _look_around(arm: Arm, camera: Camera, detector: BlockDetector, visible: int) -> list[Detection]:
+    """A look from home; when fewer than ``visible`` of the colours are seen, a second one with
+    the arm leaning away from the blocks seen (the hand at home hides the board round the
+    base), merged. (A stack shows only its top: the blocks under it are not missing.)"""
     seen = _look(arm, camera, detector)
-    if {d.colour for d in seen} >= set(COLOURS):
+    if len({d.colour for d in seen} & set(COLOURS)) >= visible:
         return seen
     xy = np.mean([d.xyz_m[:2] for d in seen], axis=0) if seen else np.array([1.0, 0.0])
     q_lean = np.array([math.atan2(-xy[1], -xy[0]), LEAN_RAD, 0.0, 0.0, 0.0, 0.0])
@@ -204,7 +205,7 @@ def _look_around(arm: Arm, camera: Camera, detector: BlockDetector) -> list[Dete
 def control(arm: Arm, camera: Camera, task: TaskInfo) -> None:
     detector = BlockDetector(task.calibration)
     q = _move(arm, arm.feedback().positions_rad[:6], HOME_Q)
-    seen = _look_around(arm, camera, detector)
+    seen = _look_around(arm, camera, detector, len(COLOURS))
     spots = [
         np.array(xy)
         for xy in STACK_SPOTS_M
@@ -222,7 +223,7 @@ def control(arm: Arm, camera: Camera, task: TaskInfo) -> None:
         spot, order = _choose(todo, seen, level, spots)
         spots = [spot]  # from now on the stack stays where it is
         q = _move_block(arm, q, _plan(order[0], seen, spot, level))
-        seen = _look_around(arm, camera, detector)
+        seen = _look_around(arm, camera, detector, len(COLOURS) - level)
         top = max(
             (d for d in seen if math.hypot(*(d.xyz_m[:2] - spot)) < ON_TOP_M),
             key=lambda d: d.level,
