@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -27,20 +28,29 @@ from rexarm_sim.workcell import BLOCK_SIZE_M
 
 COLOURS = ("red", "green", "blue")
 HOME_Q = np.zeros(6)  # straight up: out of the camera's view
-TRANSIT_RAD_S = 2.5  # joint moves between poses above the board
-LINE_M_S = 0.12  # straight lines down to a block and back up
-SLOW_RAD_S = 0.8  # ... or a slow joint move where no straight line stays on one IK branch
-ABOVE_M = (0.07, 0.05, 0.035)  # approach heights above a grasp or place pose, highest first
-TILTS_DEG = (0, 15, 30, 45, 60)  # straight down first
-STACK_SPOTS_M = ((-0.13, 0.0), (-0.13, 0.05), (-0.13, -0.05), (-0.16, 0.0))
-GRIP_S = 1.0  # time for the gripper to close or open
-SETTLE_S = 0.3  # time for the arm to come to rest before a look
-FREE_M = 0.07  # a stack spot keeps this far from every other block seen
-ON_TOP_M = 0.02  # a top seen this close to the stack spot is the stack's
-BOARDS_HALF_M = 0.042  # the open boards reach this far from the tcp along the closing axis
-DROP_M = 0.003  # the block is let go this far above where it lands
-INWARD_WITHIN_M = 0.13  # blocks closer to the base than this may be gripped leaning towards it
-LEAN_RAD = math.radians(40.0)  # a second look with the shoulder leaning: the hand at home hides the centre
+
+
+@dataclass(frozen=True)
+class Tunables:
+    """The controller's numbers, in one place: [rad/s], [m/s], [m], [deg], [s]."""
+
+    transit_rad_s: float = 2.5  # joint moves between poses above the board
+    line_m_s: float = 0.12  # straight lines down to a block and back up
+    slow_rad_s: float = 0.8  # ... or a slow joint move where no straight line stays on one IK branch
+    above_m: tuple[float, ...] = (0.07, 0.05, 0.035)  # approach heights above a grasp or place, highest first
+    tilts_deg: tuple[float, ...] = (0, 15, 30, 45, 60)  # grasp tilts, straight down first
+    stack_spots_m: tuple[tuple[float, float], ...] = ((-0.13, 0.0), (-0.13, 0.05), (-0.13, -0.05), (-0.16, 0.0))
+    grip_s: float = 1.0  # time for the gripper to close or open
+    settle_s: float = 0.3  # time for the arm to come to rest before a look
+    free_m: float = 0.07  # a stack spot keeps this far from every other block seen
+    on_top_m: float = 0.02  # a top seen this close to the stack spot is the stack's
+    boards_half_m: float = 0.042  # the open boards reach this far from the tcp along the closing axis
+    drop_m: float = 0.003  # the block is let go this far above where it lands
+    inward_within_m: float = 0.13  # blocks closer to the base may be gripped leaning towards it
+    lean_deg: float = 40.0  # the shoulder's lean for a second look (the hand at home hides the centre)
+
+
+TUNE = Tunables()
 
 
 def _facing(x: float, y: float) -> np.ndarray:
@@ -74,7 +84,7 @@ def _reach(T: np.ndarray):
         q = _nearest(T, _facing(T[0, 3], T[1, 3]))
     except UnreachableError:
         return None
-    for dz in ABOVE_M:
+    for dz in TUNE.above_m:
         try:
             return q, _nearest(_above(T, dz), q), dz
         except UnreachableError:
@@ -87,12 +97,12 @@ def _grasp(block: Detection, seen: list[Detection]):
     (84 mm across) keep clear of the other blocks: (T_tcp, q, q above)."""
     centre = block.xyz_m - [0.0, 0.0, BLOCK_SIZE_M / 2]
     others = [d.xyz_m[:2] - centre[:2] for d in seen if d is not block]
-    near_base = math.hypot(*centre[:2]) < INWARD_WITHIN_M
-    for tilt in TILTS_DEG:
+    near_base = math.hypot(*centre[:2]) < TUNE.inward_within_m
+    for tilt in TUNE.tilts_deg:
         for closing in (block.yaw_rad, block.yaw_rad + math.pi / 2):
             axis = np.array([math.cos(closing), math.sin(closing)])
             if any(
-                abs(v @ axis) < BOARDS_HALF_M + BLOCK_SIZE_M and abs(v @ [-axis[1], axis[0]]) < BLOCK_SIZE_M
+                abs(v @ axis) < TUNE.boards_half_m + BLOCK_SIZE_M and abs(v @ [-axis[1], axis[0]]) < BLOCK_SIZE_M
                 for v in others
             ):
                 continue  # a neighbour stands where a board would come down
@@ -107,16 +117,16 @@ def _grasp(block: Detection, seen: list[Detection]):
 
 
 def _move(arm: Arm, q_from: np.ndarray, q_to: np.ndarray) -> np.ndarray:
-    follow(arm, plan_segment(q_from, q_to, TRANSIT_RAD_S))
+    follow(arm, plan_segment(q_from, q_to, TUNE.transit_rad_s))
     return q_to
 
 
 def _line(arm: Arm, q_from: np.ndarray, T_to: np.ndarray) -> np.ndarray:
     """A straight tcp line, or a slow joint move where the line leaves the IK branch."""
     try:
-        traj = plan_line(fk(q_from), T_to, q_from, LINE_M_S, _nearest)
+        traj = plan_line(fk(q_from), T_to, q_from, TUNE.line_m_s, _nearest)
     except UnreachableError:
-        traj = plan_segment(q_from, _nearest(T_to, q_from), SLOW_RAD_S)
+        traj = plan_segment(q_from, _nearest(T_to, q_from), TUNE.slow_rad_s)
     follow(arm, traj)
     return traj.q_rad[-1]
 
@@ -139,7 +149,7 @@ def _plan(block: Detection, seen: list[Detection], spot: np.ndarray, level: int)
     # The block keeps its pose in the hand: it lands upright where the hand is its pick pose
     # carried to an upright block on the stack, turned by any yaw the arm reaches.
     T_hand_block = np.linalg.inv(T_pick) @ _upright(block.xyz_m - [0.0, 0.0, BLOCK_SIZE_M / 2], block.yaw_rad)
-    target = np.array([spot[0], spot[1], (level + 0.5) * BLOCK_SIZE_M + DROP_M])
+    target = np.array([spot[0], spot[1], (level + 0.5) * BLOCK_SIZE_M + TUNE.drop_m])
     radial = math.atan2(spot[1], spot[0])
     for k in range(24):
         T_place = _upright(target, radial + math.radians(15 * ((k + 1) // 2) * (-1) ** k)) @ np.linalg.inv(
@@ -172,12 +182,12 @@ def _move_block(arm: Arm, q: np.ndarray, plan) -> np.ndarray:
     q = _move(arm, q, q_pick_up)
     q = _line(arm, q, T_pick)
     arm.close_gripper()
-    arm.wait(GRIP_S)
+    arm.wait(TUNE.grip_s)
     q = _line(arm, q, _above(T_pick, pick_dz))
     q = _move(arm, q, q_place_up)
     q = _line(arm, q, T_place)
     arm.open_gripper()
-    arm.wait(GRIP_S)
+    arm.wait(TUNE.grip_s)
     q = _line(arm, q, _above(T_place, place_dz))
     return _move(arm, q, HOME_Q)
 
@@ -190,9 +200,9 @@ def _look_around(arm: Arm, camera: Camera, detector: BlockDetector, visible: int
     if len({d.colour for d in seen} & set(COLOURS)) >= visible:
         return seen
     xy = np.mean([d.xyz_m[:2] for d in seen], axis=0) if seen else np.array([1.0, 0.0])
-    q_lean = np.array([math.atan2(-xy[1], -xy[0]), LEAN_RAD, 0.0, 0.0, 0.0, 0.0])
+    q_lean = np.array([math.atan2(-xy[1], -xy[0]), math.radians(TUNE.lean_deg), 0.0, 0.0, 0.0, 0.0])
     _move(arm, HOME_Q, q_lean)
-    arm.wait(SETTLE_S)
+    arm.wait(TUNE.settle_s)
     more = _look(arm, camera, detector)
     _move(arm, q_lean, HOME_Q)
     return seen + [
@@ -208,15 +218,15 @@ def control(arm: Arm, camera: Camera, task: TaskInfo) -> None:
     seen = _look_around(arm, camera, detector, len(COLOURS))
     spots = [
         np.array(xy)
-        for xy in STACK_SPOTS_M
-        if all(math.hypot(d.xyz_m[0] - xy[0], d.xyz_m[1] - xy[1]) > FREE_M for d in seen)
+        for xy in TUNE.stack_spots_m
+        if all(math.hypot(d.xyz_m[0] - xy[0], d.xyz_m[1] - xy[1]) > TUNE.free_m for d in seen)
     ]
     level, tries = 0, 0
     while level < len(COLOURS):
         todo = [
             d
             for d in seen
-            if d.colour in COLOURS and all(math.hypot(*(d.xyz_m[:2] - p)) > ON_TOP_M for p in spots[:1])
+            if d.colour in COLOURS and all(math.hypot(*(d.xyz_m[:2] - p)) > TUNE.on_top_m for p in spots[:1])
         ]
         if len(todo) < len(COLOURS) - level:
             raise RuntimeError(f"{len(COLOURS) - level - len(todo)} block(s) not in view")
@@ -225,7 +235,7 @@ def control(arm: Arm, camera: Camera, task: TaskInfo) -> None:
         q = _move_block(arm, q, _plan(order[0], seen, spot, level))
         seen = _look_around(arm, camera, detector, len(COLOURS) - level)
         top = max(
-            (d for d in seen if math.hypot(*(d.xyz_m[:2] - spot)) < ON_TOP_M),
+            (d for d in seen if math.hypot(*(d.xyz_m[:2] - spot)) < TUNE.on_top_m),
             key=lambda d: d.level,
             default=None,
         )
