@@ -77,7 +77,6 @@ def _where(e: BaseException, home: Path | None) -> str:
 def _call(controller: Controller, arm: WatchedArm, camera: WatchedCamera, task: TaskInfo) -> Outcome:
     """Run the controller; its return (an Outcome, else success), its exception or the time
     limit decide the run's end state."""
-    t0 = arm.now()
     try:
         ret = controller.fn(arm, camera, task)
     except ControllerError:  # the controller cannot run this task at all: bad input, not a failed run
@@ -89,7 +88,7 @@ def _call(controller: Controller, arm: WatchedArm, camera: WatchedCamera, task: 
         return Outcome(State.FAILED, reason, [Transition(arm.now(), State.IDLE, State.FAILED, reason)])
     if isinstance(ret, Outcome):
         return ret
-    return Outcome(State.DONE, "returned", [Transition(t0, State.IDLE, State.DONE, "returned")])
+    return Outcome(State.DONE, "returned", [Transition(arm.now(), State.IDLE, State.DONE, "returned")])
 
 
 def run_episode(
