@@ -17,6 +17,8 @@ __all__ = [
     "HardwareError",
     "PerceptionError",
     "FileFormatError",
+    "ControllerError",
+    "TimeUp",
 ]
 
 
@@ -68,3 +70,12 @@ class FileFormatError(RexarmError):
 
 def _one_line(text: str) -> str:
     return "".join(c if c.isprintable() or c == " " else repr(c)[1:-1] for c in text)
+
+
+class ControllerError(RexarmError):
+    """A plug-in controller (``FILE.py:NAME`` or ``module:NAME``) cannot be loaded or called."""
+
+
+class TimeUp(BaseException):
+    """A run's time limit has passed; raised at the controller's next arm command or wait.
+    Not an Exception, so that a controller's ``except Exception`` does not swallow it."""
