@@ -54,14 +54,9 @@ def bridge_log(arm: Arm, path: str | None, plant: Plant | None = None):  # noqa:
 
     if path is None:
         return contextlib.nullcontext()
-    if getattr(arm, "backend", "") != "hw":
-        raise BackendError(f"--log records the Dynamixel bridge's cycles: it needs --backend hw, got {arm.backend}")
-    from ..sysid.log import BridgeLog
+    from ..sysid.log import open_bridge_log
 
-    log = BridgeLog(path, servo_ids=[j.id for j in arm.profile.joints], servo_models=[j.model for j in arm.profile.joints],
-                    cycle_s=arm.profile.cycle_s, backend=arm.describe(), plant=plant.source if plant else "")
-    arm.attach_log(log)
-    return log
+    return open_bridge_log(arm, path, plant)
 
 
 def plant_of(args: argparse.Namespace) -> Plant | None:

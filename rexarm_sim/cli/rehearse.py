@@ -13,7 +13,7 @@ from ..rehearsal.controller import BUILTIN, check_event, load_controller
 from ..rehearsal.layouts import check_reach
 from ..rehearsal.spec import load_task
 from ..rehearsal.types import StartState
-from .common import EStopKey, add_plant_option, plant_of, write_json
+from .common import EStopKey, add_log_option, add_plant_option, plant_of, write_json
 from .view import add_seeing_options, check_seeing_options, recorder_for
 
 
@@ -29,6 +29,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--port", help="with --backend hw: 'virtual' (an in-process virtual bus on the twin the camera sees)")
     p.add_argument("--faults", default="", help="with --port virtual: fault injection, as `rexarm bus serve --faults`")
     add_plant_option(p)
+    add_log_option(p)
     add_seeing_options(p, "rerun recording (several seeds: FILE_seedN.rrd)")
     p.add_argument("--controller", default=BUILTIN, metavar="FILE.py:NAME",
                    help=f"the controller, NAME(arm, camera, task) in a file or package.module:NAME (default: {BUILTIN})")
@@ -56,6 +57,8 @@ def run(args: argparse.Namespace) -> int:
             "--backend hw rehearses over --port virtual: the simulated camera must see the twin the bus moves "
             f"(a bus in another process has its own twin), got --port {args.port!r}"
         )
+    if args.backend == "sim" and args.log:
+        raise FileFormatError("--log records the Dynamixel bridge's cycles: it needs --backend hw --port virtual")
     if args.backend == "sim" and (args.port or args.faults):
         raise FileFormatError("--port and --faults are for --backend hw")
     check_seeing_options(args)
@@ -74,7 +77,8 @@ def run(args: argparse.Namespace) -> int:
         rec = recorder_for(args, _record_path(args.record, seed, len(seeds) > 1) if args.record else None)
         with rec, EStopKey():  # the arm lives inside rehearse(): its context releases torque
             r = rehearse(spec, seed, start=start, recorder=rec if rec.enabled else None, backend=args.backend,
-                         faults=args.faults, controller=controller, plant=plant)
+                         faults=args.faults, controller=controller, plant=plant,
+                         bridge_log=str(_record_path(args.log, seed, len(seeds) > 1)) if args.log else None)
         runs.append(r)
         d = r.as_dict()
         print(f"{seed:>5} {'yes' if d['success'] else 'no':>3} {d['score']:>6.1f} / {d['max_score']:<4g} {d['camera_score']:>8.1f} "

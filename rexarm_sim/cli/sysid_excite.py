@@ -37,10 +37,13 @@ def run(args: argparse.Namespace) -> int:
     plant = plant_of(args) if args.port == "virtual" else None
     if args.plant is not None and args.port != "virtual":
         raise BackendError(f"--plant sets the stand-in arm's physics: it needs --port virtual, got --port {args.port}")
-    if plant is not None:
+    if args.port == "virtual":
+        from ..dynamixel.checks import fast_profile
         from ..twin import Twin
 
-        arm_ctx = open_arm(argparse.Namespace(backend="hw", port="virtual"), twin=Twin(plant=plant))
+        # The in-process bus may wait for a core on a loaded machine; its clock is lockstep, so
+        # a wider retry window costs wall time only.
+        arm_ctx = open_arm(argparse.Namespace(backend="hw", port="virtual"), twin=Twin(plant=plant), profile=fast_profile())
     else:
         arm_ctx = open_arm(args)
     with arm_ctx as arm:

@@ -105,6 +105,7 @@ def run_episode(
     controller: Controller | str = BUILTIN,
     task_name: str = "",
     plant: Plant | None = None,
+    bridge_log: str | None = None,
 ) -> Episode:
     """Run one event from a start state in a fresh twin; returns the outcome and the run log.
 
@@ -113,7 +114,8 @@ def run_episode(
     --faults`), so the camera renders the world the bus moves. When the controller returns,
     raises or runs out of time, the harness takes a last look (``frames`` frames, the arm where
     the controller left it) and releases torque. ``plant`` sets the world's physics (default
-    nominal); the controller's own models stay nominal."""
+    nominal); the controller's own models stay nominal. ``bridge_log`` (backend "hw") is a
+    path for the bridge's log of the run, camera looks included."""
     ctrl = controller if isinstance(controller, Controller) else load_controller(controller)
     twin = build_twin(start, plant=plant)
     twin.step(int(0.3 / twin.timestep_s))  # let the blocks settle
@@ -121,6 +123,10 @@ def run_episode(
     cam = SimKinect(twin, seed=seed)
     cal = load_calibration(TWIN_CALIBRATION)
     watch = RunWatch(twin, start, BlockDetector(cal), inner, recorder)
+    if bridge_log is not None:
+        from ..sysid.log import open_bridge_log
+
+        watch.bridge_log = open_bridge_log(inner, bridge_log, plant)
     log_state = None
     if recorder is not None:
 
@@ -138,6 +144,8 @@ def run_episode(
         for _ in range(frames):  # the referee's last look: the world as it stands
             watch.frame(cam.grab())
         watch.end_look()
+    if watch.bridge_log is not None:
+        watch.bridge_log.close()
     wall = time.perf_counter() - wall0
     log = watch.log
     log.sim_time_s = sim_time
@@ -188,6 +196,7 @@ def rehearse(
     faults: str = "",
     controller: Controller | str = BUILTIN,
     plant: Plant | None = None,
+    bridge_log: str | None = None,
 ) -> RunRecord:
     """Run a task once from its seeded start (or a given one) and score it both ways."""
     start = start if start is not None else spec.start(seed)
@@ -202,6 +211,7 @@ def rehearse(
         controller=controller,
         task_name=spec.name,
         plant=plant,
+        bridge_log=bridge_log,
     )
     gt = score_ground_truth(spec, start, ep.twin, ep.log)
     cam = score_camera(spec, start, ep.log)

@@ -42,6 +42,7 @@ class RunWatch:
     ) -> None:
         self.twin, self.start, self.detector, self.arm, self.recorder = twin, start, detector, arm, recorder
         self.log = RunLog()
+        self.bridge_log = None  # a BridgeLog (rexarm_sim.sysid.log) that also gets every frame, or None
         self._look: list[Frame] = []
         self._names = list(twin.block_names)
         self._seat_z = [float(twin.body_pose(n)[2, 3]) for n in self._names]
@@ -53,6 +54,8 @@ class RunWatch:
     # --- what the wrappers report -----------------------------------------------------------
     def frame(self, frame: Frame) -> None:
         self._look.append(frame)
+        if self.bridge_log is not None:
+            self.bridge_log.look(frame.t_s, self.arm.feedback().positions_rad, frame.rgb, frame.depth_raw)
 
     def command(self) -> None:
         """The arm is told to move: the frames grabbed since the last command were one look."""
@@ -155,7 +158,7 @@ class WatchedArm(Arm):
     def now(self) -> float:
         return self._inner.now()
 
-    def wait(self, duration_s: float) -> None:
+    def _wait(self, duration_s: float) -> None:
         self._guard(waiting=True)
         self._inner.wait(min(duration_s, self.deadline_s - self._inner.now()))
         self._watch.waited()

@@ -28,10 +28,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import FileFormatError
+from ..errors import BackendError, FileFormatError
 from ..robot import JOINTS
 
-__all__ = ["BridgeLog", "LogData", "read_log", "LOG_FORMAT"]
+__all__ = ["BridgeLog", "LogData", "open_bridge_log", "read_log", "LOG_FORMAT"]
 
 LOG_FORMAT = "rexarm-bridge-log/1"
 _CHUNK = 512  # cycles per HDF5 chunk and per flush (~10 s at 50 Hz)
@@ -142,6 +142,16 @@ class BridgeLog:
 
     def __exit__(self, exc_type: object, exc: BaseException | None, tb: object) -> None:
         self.close()  # an interrupted command keeps what it logged: the cycles up to the stop are data
+
+
+def open_bridge_log(arm, path: str | Path, plant=None) -> BridgeLog:  # noqa: ANN001 (a DynamixelArm, a Plant)
+    """A BridgeLog at ``path`` attached to an hw arm: every control cycle from now on."""
+    if getattr(arm, "backend", "") != "hw":
+        raise BackendError(f"a bridge log records the Dynamixel bridge's cycles: it needs --backend hw, got {arm.backend}")
+    log = BridgeLog(path, servo_ids=[j.id for j in arm.profile.joints], servo_models=[j.model for j in arm.profile.joints],
+                    cycle_s=arm.profile.cycle_s, backend=arm.describe(), plant=plant.source if plant else "")
+    arm.attach_log(log)
+    return log
 
 
 @dataclass(frozen=True)

@@ -165,7 +165,7 @@ class ShadowedArm(Arm):
     def now(self) -> float:
         return self.arm.now()
 
-    def wait(self, duration_s: float) -> None:
+    def _wait(self, duration_s: float) -> None:
         """Run both for duration_s of the arm's clock, comparing them every control cycle."""
         end = self.arm.now() + duration_s
         while (left := end - self.arm.now()) > 1e-9:
