@@ -149,7 +149,7 @@ class _NoTwin(Arm):
     def now(self) -> float:
         return self._inner.now()
 
-    def wait(self, duration_s: float) -> None:
+    def _wait(self, duration_s: float) -> None:
         self._inner.wait(duration_s)
 
 
