@@ -47,7 +47,9 @@ class FitParams:
     min_travel_rad: float = 0.1  # a joint that moved less than this cannot show its dynamics
     min_duration_s: float = 4.0
     min_looks: int = 3
-    max_ci_fraction: float = 0.5  # a 95 % half-width over this fraction of the value: not identified
+    max_ci_fraction: float = 0.5  # a scale's 95 % half-width over this fraction of it: not identified
+    max_ci_offset_deg: float = 0.5  # an offset's, over this [deg]: not identified
+    max_ci_latency_ms: float = 2.0  # the latency's, over this [ms]: not identified
     max_iters: int = 25
     threads: int = 2
     look: LookParams = field(default_factory=LookParams)
@@ -169,13 +171,17 @@ def _rms_deg(residuals: list[np.ndarray]) -> dict[str, float]:
     return {j: float(np.degrees(np.sqrt(np.mean(r[:, i] ** 2)))) for i, j in enumerate(JOINTS)}
 
 
-def _judge(params: sysid.ParameterDict, names: list[str], x: np.ndarray, half: np.ndarray, fp: FitParams,
-           base: dict[str, float]) -> list[ParameterFit]:
+def _judge(names: list[str], x: np.ndarray, half: np.ndarray, fp: FitParams, base: dict[str, float]) -> list[ParameterFit]:
     out = []
     for name, value, hw in zip(names, x, half):
-        scale = abs(value) if not name.endswith("offset_deg") and not name.startswith("bus.") else 1.0
-        ok = bool(np.isfinite(hw)) and hw <= fp.max_ci_fraction * max(scale, 1e-9)
-        why = "" if ok else (f"its 95 % interval (+-{hw:.3g}) is wider than {fp.max_ci_fraction:.0%} of it" if np.isfinite(hw)
+        if name.endswith("offset_deg"):
+            limit, unit = fp.max_ci_offset_deg, f"{fp.max_ci_offset_deg:g} deg"
+        elif name.startswith("bus."):
+            limit, unit = fp.max_ci_latency_ms, f"{fp.max_ci_latency_ms:g} ms"
+        else:
+            limit, unit = fp.max_ci_fraction * abs(value), f"{fp.max_ci_fraction:.0%} of it"
+        ok = bool(np.isfinite(hw)) and hw <= limit
+        why = "" if ok else (f"its 95 % interval (+-{hw:.3g}) is wider than {unit}" if np.isfinite(hw)
                              else "the logs carry no information on it")
         out.append(ParameterFit(name, base[name], float(value), float(hw), ok, why))
     return out
@@ -226,7 +232,7 @@ def fit_plant(logs: list[LogData], base: Plant, cal: Calibration | None, fp: Fit
     opt, result, half = _fit(params, residual_fn, fp)
     after = residual_fn(opt.as_vector(), opt)[0]
     base_values = {n: float(params[n].nominal[0]) for n in params.get_non_frozen_parameter_names()}
-    fits = _judge(opt, opt.get_non_frozen_parameter_names(), opt.as_vector(), half, fp, base_values)
+    fits = _judge(opt.get_non_frozen_parameter_names(), opt.as_vector(), half, fp, base_values)
 
     looks = sum(len(log.look_t_s) for log in logs)
     look_report: dict = {}
@@ -288,7 +294,7 @@ def _fit_offsets(logs: list[LogData], idm: IdModel, cal: Calibration, fp: FitPar
     report.update(look_rms_before_mm=float(np.sqrt(np.mean(before**2)) * 1e3),
                   look_rms_after_mm=float(np.sqrt(np.mean(after**2)) * 1e3))
     base_values = {n: float(params[n].nominal[0]) for n in params.get_non_frozen_parameter_names()}
-    return _judge(opt, opt.get_non_frozen_parameter_names(), opt.as_vector(), half, fp, base_values)
+    return _judge(opt.get_non_frozen_parameter_names(), opt.as_vector(), half, fp, base_values)
 
 
 def save_report(result: FitResult, directory: str | Path) -> list[Path]:
