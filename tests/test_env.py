@@ -9,7 +9,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pytest
+
 import dm_env
+from rexarm_sim.errors import CommandError
 
 from rexarm_sim.rehearsal.env import CONTROL_PERIOD_S, make_env
 from rexarm_sim.robot import JOINTS, LOWER_RAD, UPPER_RAD
@@ -65,9 +67,15 @@ def test_actions_are_clipped_by_the_arm():
     env = make_env(TASKS[0], seed=0, time_limit_s=1.0, camera_noise=False)
     try:
         env.reset()
-        env.step(np.full(len(JOINTS), 100.0))
+        # base, wrist1, wrist3 and the gripper past their limits; the arm upright, clear of the board
+        wild = np.array([100.0, 0.0, 0.0, 100.0, 0.0, 100.0, 100.0])
+        env.step(wild)
         goals = env.arm.goals()
-        assert np.all(goals <= UPPER_RAD + 1e-9) and np.allclose(goals, UPPER_RAD, atol=0.01)
+        clipped = wild > 0
+        assert np.all(goals <= UPPER_RAD + 1e-9) and np.allclose(goals[clipped], UPPER_RAD[clipped], atol=0.01)
+        assert np.allclose(goals[~clipped], 0.0, atol=0.01)
+        with pytest.raises(CommandError, match="below the board"):  # the board guard, below the env too
+            env.step(np.full(len(JOINTS), 100.0))
         with pytest.raises(ValueError):
             env.step(np.zeros(3))
     finally:
