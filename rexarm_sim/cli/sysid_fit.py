@@ -44,9 +44,10 @@ def run(args: argparse.Namespace) -> int:
     cal = load_calibration(cal_path) if any(len(log.look_t_s) for log in logs) else None
     t0 = time.perf_counter()
     result = fit_plant(logs, base, cal, FitParams(max_iters=args.iterations))
-    print(f"{'parameter':34} {'base':>8} {'fitted':>9} {'95 % interval':>21}")
+    start = "nominal" if args.model is None else "--model"
+    print(f"{'parameter':34} {start:>8} {'fitted':>9} {'95 % interval':>21}")
     for p in result.parameters:
-        mark = "" if p.identified else "   (not identified: kept at base)"
+        mark = "" if p.identified else f"   (not identified: kept at {start})"
         print(f"{p.name:34} {p.base:>8.4g} {p.fitted:>9.4g}  [{p.fitted - p.half_width:>8.4g}, {p.fitted + p.half_width:>8.4g}]{mark}")
     before, after = result.rms_before_deg, result.rms_after_deg
     print("rollout residual, RMS [deg]: " + ", ".join(f"{j} {before[j]:.3f} -> {after[j]:.3f}" for j in before))
@@ -54,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"looks: hand position residual RMS {result.report['look_rms_before_mm']:.2f} -> "
               f"{result.report['look_rms_after_mm']:.2f} mm over {result.looks} looks")
     if result.unidentified:
-        print(f"not identified by these logs (kept at base): {', '.join(result.unidentified)}")
+        print(f"not identified by these logs (kept at {start}): {', '.join(result.unidentified)}")
     header = (f"Fitted by `rexarm sysid fit` from {', '.join(str(log.path) for log in logs)} "
               f"({result.duration_s:.0f} s of log, {result.looks} looks), starting from {base.source}.")
     write_text(out, result.plant.dumps(header))

@@ -2,8 +2,10 @@
 
 Two fits, each a mujoco.sysid least-squares problem over its own observations:
 - dynamics: per-joint servo stiffness and damping and the bus latency, from the joints'
-  measured positions, rolled out in short sequences from the measured states with the logged
-  commands' setpoints (delayed by the latency) as the servos' controls;
+  measured positions and the servos' load readings (torque: without it a joint that carries no
+  gravity load shows only the ratio of damping to stiffness), rolled out in short sequences from
+  the measured states with the logged commands' setpoints (delayed by the latency) as the
+  servos' controls;
 - horn offsets, from the camera looks of the hand (rexarm_sim.sysid.looks).
 A parameter the logs cannot identify (its joint hardly moved, no looks, or a 95 % interval
 wider than half its value) is reported and keeps its base value.
@@ -25,10 +27,10 @@ from mujoco import sysid
 from ..errors import FileFormatError
 from ..perception.calibration import Calibration
 from ..plant import Plant
-from ..robot import JOINTS
+from ..robot import JOINT_SERVO, JOINTS, SERVO_MODELS
 from .log import LogData
 from .looks import LookParams, hand_feature, reference_points
-from .model import JOINT_SENSORS, IdModel, latency_parameter, offset_parameter, scale_parameter
+from .model import FORCE_SENSORS, JOINT_SENSORS, IdModel, latency_parameter, offset_parameter, scale_parameter
 from .setpoints import commands_of, setpoints
 
 __all__ = ["FitParams", "FitResult", "ParameterFit", "fit_plant"]
@@ -50,6 +52,9 @@ class FitParams:
     max_ci_fraction: float = 0.5  # a scale's 95 % half-width over this fraction of it: not identified
     max_ci_offset_deg: float = 0.5  # an offset's, over this [deg]: not identified
     max_ci_latency_ms: float = 2.0  # the latency's, over this [ms]: not identified
+    #: A joint whose stiffness and damping estimates correlate beyond this: only their ratio
+    #: is identified (the lag behind a ramp is damping / stiffness; sag needs a gravity load).
+    max_correlation: float = 0.95
     max_iters: int = 25
     threads: int = 2
     look: LookParams = field(default_factory=LookParams)
@@ -83,6 +88,7 @@ def _quiet(fn, *a, **k):  # noqa: ANN001, ANN002, ANN003, ANN202
         return fn(*a, **k)
 
 
+_STALL_NM = np.array([SERVO_MODELS[JOINT_SERVO[j]].stall_torque_nm for j in JOINTS])  # datasheet
 #: Each log's control times are shifted by this much per log, so a sequence's first control
 #: time names its log and start (the rollout finds its commands by it).
 _LOG_TIME_SHIFT_S = 1e5
@@ -112,7 +118,9 @@ def _sequences(logs: list[LogData], idm: IdModel, fp: FitParams) -> tuple[list, 
                 ctrl = sysid.TimeSeries(grid + shift, setpoints(cmd, grid))
                 # MuJoCo's sensors read the state a step before their time stamp: measured
                 # samples are compared one step later so the latency is not biased by it.
-                meas = sysid.TimeSeries(t[start + 1:end + 1] - t0 + dt, log.q_rad[start + 1:end + 1])
+                rows = slice(start + 1, end + 1)
+                torque = log.load[rows] * _STALL_NM  # the load register: a fraction of stall torque
+                meas = sysid.TimeSeries(t[rows] - t0 + dt, np.hstack([log.q_rad[rows], torque]))
                 names.append(f"log{li}_t{t0:.2f}")
                 x0s.append(idm.initial_state(model, log.q_rad[start], log.qd_rad_s[start]))
                 controls.append(ctrl)
@@ -167,13 +175,17 @@ def _cached_build():  # noqa: ANN202
 
 
 def _rms_deg(residuals: list[np.ndarray]) -> dict[str, float]:
-    r = np.concatenate([np.asarray(x).reshape(-1, len(JOINTS)) for x in residuals])
+    """RMS of the joint-position residuals [deg] (the first 7 columns; the torques follow)."""
+    r = np.concatenate([np.asarray(x).reshape(-1, 2 * len(JOINTS))[:, : len(JOINTS)] for x in residuals])
     return {j: float(np.degrees(np.sqrt(np.mean(r[:, i] ** 2)))) for i, j in enumerate(JOINTS)}
 
 
-def _judge(names: list[str], x: np.ndarray, half: np.ndarray, fp: FitParams, base: dict[str, float]) -> list[ParameterFit]:
+def _judge(names: list[str], x: np.ndarray, half: np.ndarray, cov: np.ndarray, fp: FitParams,
+           base: dict[str, float]) -> list[ParameterFit]:
+    sd = np.sqrt(np.clip(np.diag(cov), 1e-300, None))
+    corr = cov / np.outer(sd, sd)
     out = []
-    for name, value, hw in zip(names, x, half):
+    for i, (name, value, hw) in enumerate(zip(names, x, half)):
         if name.endswith("offset_deg"):
             limit, unit = fp.max_ci_offset_deg, f"{fp.max_ci_offset_deg:g} deg"
         elif name.startswith("bus."):
@@ -183,6 +195,13 @@ def _judge(names: list[str], x: np.ndarray, half: np.ndarray, fp: FitParams, bas
         ok = bool(np.isfinite(hw)) and hw <= limit
         why = "" if ok else (f"its 95 % interval (+-{hw:.3g}) is wider than {unit}" if np.isfinite(hw)
                              else "the logs carry no information on it")
+        partner = name.replace("stiffness_scale", "damping_scale") if "stiffness" in name else name.replace(
+            "damping_scale", "stiffness_scale")
+        if ok and partner != name and partner in names:
+            r = float(corr[i, names.index(partner)])
+            if abs(r) > fp.max_correlation:
+                ok, why = False, (f"only the ratio of stiffness to damping is identified (their estimates correlate "
+                                  f"{r:+.3f}: the joint carries too little gravity load in the holds)")
         out.append(ParameterFit(name, base[name], float(value), float(hw), ok, why))
     return out
 
@@ -192,8 +211,8 @@ def _fit(params: sysid.ParameterDict, residual_fn, fp: FitParams):  # noqa: ANN0
     start.move_off_bounds()  # a latency of 0 sits on its bound, where the optimiser can stall
     opt, result = _quiet(sysid.optimize, start, residual_fn, optimizer="mujoco", verbose=False, max_iters=fp.max_iters)
     res = residual_fn(opt.as_vector(), opt, return_pred_all=True)[0]
-    _, half = sysid.calculate_intervals([np.ravel(r) for r in res], result.jac)
-    return opt, result, half
+    cov, half = sysid.calculate_intervals([np.ravel(r) for r in res], result.jac)
+    return opt, result, half, cov
 
 
 def fit_plant(logs: list[LogData], base: Plant, cal: Calibration | None, fp: FitParams = FitParams(),
@@ -223,16 +242,17 @@ def fit_plant(logs: list[LogData], base: Plant, cal: Calibration | None, fp: Fit
     params.add(latency_parameter(idm, fp.latency_max_ms))
     spec = idm.spec()
     ms = sysid.ModelSequences("arm", spec, names, x0s, controls,
-                              [sysid.TimeSeries.from_names(s.times, s.data, spec.compile(), list(JOINT_SENSORS)) for s in sensors])
+                              [sysid.TimeSeries.from_names(s.times, s.data, spec.compile(), [*JOINT_SENSORS, *FORCE_SENSORS])
+                               for s in sensors])
     residual_fn = sysid.build_residual_fn(models_sequences=[ms], custom_rollout=_delayed_rollout(commands),
                                           modify_residual=_raw_residual(), build_model=_cached_build(),
                                           n_threads=fp.threads)
     say(f"dynamics: {len(params)} parameters over {len(names)} sequences ({duration:.0f} s of log)")
     before = residual_fn(params.as_vector(), params)[0]
-    opt, result, half = _fit(params, residual_fn, fp)
+    opt, result, half, cov = _fit(params, residual_fn, fp)
     after = residual_fn(opt.as_vector(), opt)[0]
     base_values = {n: float(params[n].nominal[0]) for n in params.get_non_frozen_parameter_names()}
-    fits = _judge(opt.get_non_frozen_parameter_names(), opt.as_vector(), half, fp, base_values)
+    fits = _judge(opt.get_non_frozen_parameter_names(), opt.as_vector(), half, cov, fp, base_values)
 
     looks = sum(len(log.look_t_s) for log in logs)
     look_report: dict = {}
@@ -289,12 +309,12 @@ def _fit_offsets(logs: list[LogData], idm: IdModel, cal: Calibration, fp: FitPar
     residual_fn = sysid.build_residual_fn(models_sequences=group, modify_residual=_raw_residual(), n_threads=1)
     say(f"horn offsets: {len(params)} parameters from {len(seen)} camera looks")
     before = np.concatenate([np.ravel(r) for r in residual_fn(params.as_vector(), params)[0]])
-    opt, result, half = _fit(params, residual_fn, fp)
+    opt, result, half, cov = _fit(params, residual_fn, fp)
     after = np.concatenate([np.ravel(r) for r in residual_fn(opt.as_vector(), opt)[0]])
     report.update(look_rms_before_mm=float(np.sqrt(np.mean(before**2)) * 1e3),
                   look_rms_after_mm=float(np.sqrt(np.mean(after**2)) * 1e3))
     base_values = {n: float(params[n].nominal[0]) for n in params.get_non_frozen_parameter_names()}
-    return _judge(opt.get_non_frozen_parameter_names(), opt.as_vector(), half, fp, base_values)
+    return _judge(opt.get_non_frozen_parameter_names(), opt.as_vector(), half, cov, fp, base_values)
 
 
 def save_report(result: FitResult, directory: str | Path) -> list[Path]:

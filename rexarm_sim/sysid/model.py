@@ -19,10 +19,12 @@ from ..plant import Plant
 from ..robot import JOINTS
 from ..workcell import SCENE_XML
 
-__all__ = ["IdModel", "JOINT_SENSORS", "scale_parameter", "offset_parameter", "latency_parameter"]
+__all__ = ["IdModel", "JOINT_SENSORS", "FORCE_SENSORS", "scale_parameter", "offset_parameter", "latency_parameter"]
 
-#: Measured joint positions as sensors of the identification model, JOINTS order.
+#: Measured joint positions, then the servos' torques (their load readings), as sensors of the
+#: identification model, JOINTS order each.
 JOINT_SENSORS = tuple(f"{j}_pos" for j in JOINTS)
+FORCE_SENSORS = tuple(f"{j}_force" for j in JOINTS)
 
 
 @dataclass(frozen=True)
@@ -76,6 +78,9 @@ class IdModel:
         else:
             for j, name in zip(JOINTS, JOINT_SENSORS):
                 spec.add_sensor(name=name, type=mujoco.mjtSensor.mjSENS_JOINTPOS, objtype=mujoco.mjtObj.mjOBJ_JOINT, objname=j)
+            for j, name in zip(JOINTS, FORCE_SENSORS):
+                spec.add_sensor(name=name, type=mujoco.mjtSensor.mjSENS_ACTUATORFRC, objtype=mujoco.mjtObj.mjOBJ_ACTUATOR,
+                                objname=j)
         return spec
 
     def initial_state(self, model: mujoco.MjModel, q_rad: np.ndarray, qd_rad_s: np.ndarray) -> np.ndarray:
