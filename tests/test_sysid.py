@@ -130,3 +130,26 @@ def test_a_fit_recovers_a_known_plant_from_a_short_excitation(tmp_path, capsys):
     assert [got.joints[j].stiffness_scale for j in ("wrist3", "gripper")] == [1.0, 1.0]  # not fitted: nominal
     assert math.isclose(got.blocks.friction, Plant.nominal().blocks.friction)
     assert set(got.joints) == set(JOINTS)
+
+
+def test_execute_with_a_model_runs_a_twin_beside_the_arm_and_prints_the_divergence(tmp_path, capsys):
+    plant = tmp_path / "p.toml"
+    plant.write_text("[joints.shoulder]\nstiffness_scale = 0.7\n")
+    base = ["execute", "examples/shadow_waypoints.toml", "--backend", "hw", "--port", "virtual", "--plant", str(plant)]
+    assert main([*base, "--model", str(plant)]) == 0
+    same = capsys.readouterr().out
+    assert main(base + ["--model", "models/rexarm/plant.toml"]) == 0
+    nominal = capsys.readouterr().out
+    tcp = [float(o.split("model vs arm: tcp ")[1].split(" mm")[0]) for o in (same, nominal)]
+    assert tcp[0] < 0.05 < 1.0 < tcp[1]  # the arm's own plant predicts it; the nominal twin does not
+    assert main(["execute", "examples/shadow_waypoints.toml", "--model", str(plant)]) == 2
+
+
+def test_rehearse_through_the_bridge_logs_the_controllers_camera_looks(tmp_path, capsys):
+    path = tmp_path / "run.h5"
+    main(["rehearse", "tasks/pick_n_stack.toml", "--backend", "hw", "--port", "virtual", "--log", str(path)])
+    data = read_log(path)
+    assert data.duration_s > 10.0 and len(data.look_t_s) >= 3  # the state machine looks before each pick
+    assert data.look_rgb.shape[1:] == (480, 640, 3) and np.all(np.diff(data.look_t_s) >= 0)
+    assert main(["rehearse", "tasks/pick_n_stack.toml", "--log", str(tmp_path / "x.h5")]) == 2
+    assert "needs --backend hw" in capsys.readouterr().err
