@@ -28,8 +28,13 @@ OFFSET_JOINTS = ("base", "shoulder", "elbow")
 
 
 def draw(rng: np.random.Generator) -> dict:
-    joints = {j: {"stiffness_scale": round(float(rng.uniform(0.7, 1.4)), 3),
-                  "damping_scale": round(float(rng.uniform(0.7, 1.4)), 3)} for j in FITTED_JOINTS}
+    joints = {
+        j: {
+            "stiffness_scale": round(float(rng.uniform(0.7, 1.4)), 3),
+            "damping_scale": round(float(rng.uniform(0.7, 1.4)), 3),
+        }
+        for j in FITTED_JOINTS
+    }
     for j in OFFSET_JOINTS:
         joints[j]["offset_deg"] = round(float(rng.uniform(-1.5, 1.5)), 3)
     return {"joints": joints, "bus": {"latency_ms": round(float(rng.uniform(3.0, 15.0)), 2)}}
@@ -37,7 +42,9 @@ def draw(rng: np.random.Generator) -> dict:
 
 def rexarm(*args: str) -> tuple[str, float]:
     t = time.perf_counter()
-    out = subprocess.run([sys.executable, "-m", "rexarm_sim", *args], cwd=ROOT, capture_output=True, text=True)
+    out = subprocess.run(
+        [sys.executable, "-m", "rexarm_sim", *args], cwd=ROOT, capture_output=True, text=True
+    )
     if out.returncode not in (0, 1):
         raise SystemExit(f"rexarm {' '.join(args)} failed: {out.stderr.strip()}")
     return out.stdout, time.perf_counter() - t
@@ -61,7 +68,9 @@ def main() -> None:
             hidden = tmp / f"hidden{k}.toml"
             hidden.write_text(tomli_w.dumps(draw(rng)))
             log, fitted = tmp / f"ex{k}.h5", tmp / f"fitted{k}.toml"
-            _, t_excite = rexarm("sysid", "excite", "--port", "virtual", "--plant", str(hidden), "--out", str(log))
+            _, t_excite = rexarm(
+                "sysid", "excite", "--port", "virtual", "--plant", str(hidden), "--out", str(log)
+            )
             _, t_fit = rexarm("sysid", "fit", str(log), "--out", str(fitted))
             truth, got = load_plant(hidden), load_plant(fitted)
             err = {}
@@ -75,13 +84,27 @@ def main() -> None:
             shadow = {}
             for name, model in (("nominal", []), ("fitted", ["--model", str(fitted)])):
                 js = tmp / f"shadow{k}_{name}.json"
-                rexarm("sysid", "shadow", "examples/shadow_waypoints.toml", "--port", "virtual", "--plant", str(hidden),
-                       *model, "--json", str(js))
+                rexarm(
+                    "sysid",
+                    "shadow",
+                    "examples/shadow_waypoints.toml",
+                    "--port",
+                    "virtual",
+                    "--plant",
+                    str(hidden),
+                    *model,
+                    "--json",
+                    str(js),
+                )
                 shadow[name] = json.loads(js.read_text())["tcp_rms_mm"]
             rows.append((k, err, t_excite, t_fit, shadow))
-            print(f"stand-in {k}: " + ", ".join(f"{n} {v:.3g}" for n, v in err.items())
-                  + f"; excite {t_excite:.0f} s, fit {t_fit:.0f} s wall; shadow tcp RMS nominal {shadow['nominal']:.2f} mm, "
-                  f"fitted {shadow['fitted']:.2f} mm ({shadow['nominal'] / max(shadow['fitted'], 1e-9):.1f}x)", flush=True)
+            print(
+                f"stand-in {k}: "
+                + ", ".join(f"{n} {v:.3g}" for n, v in err.items())
+                + f"; excite {t_excite:.0f} s, fit {t_fit:.0f} s wall; shadow tcp RMS nominal {shadow['nominal']:.2f} mm, "
+                f"fitted {shadow['fitted']:.2f} mm ({shadow['nominal'] / max(shadow['fitted'], 1e-9):.1f}x)",
+                flush=True,
+            )
     print("\nworst over the stand-ins (target):")
     targets = {"stiff %": 10, "dampi %": 15, "offset deg": 0.15, "latency ms": 2}
     for name in rows[0][1]:

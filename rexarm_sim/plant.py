@@ -25,15 +25,33 @@ from .rehearsal.tomlcheck import Where
 from .robot import JOINTS
 
 __all__ = [
-    "JointParams", "LinkParams", "BlockParams", "BoardParams", "BusParams", "CameraParams",
-    "Plant", "NOMINAL_PLANT_TOML", "load_plant", "parse_plant", "ARM_BODIES",
+    "JointParams",
+    "LinkParams",
+    "BlockParams",
+    "BoardParams",
+    "BusParams",
+    "CameraParams",
+    "Plant",
+    "NOMINAL_PLANT_TOML",
+    "load_plant",
+    "parse_plant",
+    "ARM_BODIES",
 ]
 
 NOMINAL_PLANT_TOML = Path(__file__).resolve().parent.parent / "models" / "rexarm" / "plant.toml"
 
 #: Bodies whose masses [links].mass_scale scales: the arm from turntable to gripper boards.
-ARM_BODIES = ("turntable", "upper_arm", "elbow_link", "forearm", "wrist_link", "hand",
-              "gripper_horn", "board_left", "board_right")
+ARM_BODIES = (
+    "turntable",
+    "upper_arm",
+    "elbow_link",
+    "forearm",
+    "wrist_link",
+    "hand",
+    "gripper_horn",
+    "board_left",
+    "board_right",
+)
 #: The backlash joint's own damping [N m s/rad] and armature [kg m^2]: small against every
 #: servo's (0.03-0.43 / 0.0006-0.004), so the link flops freely within the play, but enough
 #: to keep the light wrist links stable at the 1 ms step.
@@ -90,8 +108,13 @@ class CameraParams:
 # (accepted range, open at the low end, unit note) per key; scales are relative to nominal.
 _SCALE = (0.0, 10.0, True)
 _JOINT_RANGES: dict[str, tuple[float, float, bool]] = {
-    "stiffness_scale": _SCALE, "damping_scale": _SCALE, "armature_scale": _SCALE, "torque_scale": _SCALE,
-    "friction_nm": (0.0, 5.0, False), "backlash_deg": (0.0, 10.0, False), "offset_deg": (-20.0, 20.0, False),
+    "stiffness_scale": _SCALE,
+    "damping_scale": _SCALE,
+    "armature_scale": _SCALE,
+    "torque_scale": _SCALE,
+    "friction_nm": (0.0, 5.0, False),
+    "backlash_deg": (0.0, 10.0, False),
+    "offset_deg": (-20.0, 20.0, False),
 }
 _TABLES: dict[str, tuple[type, dict[str, tuple[float, float, bool]]]] = {
     "links": (LinkParams, {"mass_scale": _SCALE}),
@@ -121,7 +144,9 @@ class Plant:
 
     def with_values(self, doc: Mapping[str, Any], source: str = "") -> Plant:
         """This plant with a plant document's values over it (the tables of a plant file)."""
-        return parse_plant(doc, base=self, where=Where(Path(source or "plant"), ""), source=source or self.source)
+        return parse_plant(
+            doc, base=self, where=Where(Path(source or "plant"), ""), source=source or self.source
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """The plant file's tables (what `--plant` reads back to the same plant)."""
@@ -197,10 +222,15 @@ class Plant:
                     nominal_key_adr = {j: int(compiled().jnt_qposadr[compiled().joint(j).id]) for j in JOINTS}
                 half = math.radians(p.backlash_deg) / 2
                 joint.parent.add_joint(
-                    name=f"{name}_play", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 0, 1],
-                    range=[-math.degrees(half), math.degrees(half)], limited=mujoco.mjtLimited.mjLIMITED_TRUE,
-                    damping=[PLAY_DAMPING, 0, 0], armature=PLAY_ARMATURE,
-                    solref_limit=list(PLAY_SOLREF), solimp_limit=list(PLAY_SOLIMP),
+                    name=f"{name}_play",
+                    type=mujoco.mjtJoint.mjJNT_HINGE,
+                    axis=[0, 0, 1],
+                    range=[-math.degrees(half), math.degrees(half)],
+                    limited=mujoco.mjtLimited.mjLIMITED_TRUE,
+                    damping=[PLAY_DAMPING, 0, 0],
+                    armature=PLAY_ARMATURE,
+                    solref_limit=list(PLAY_SOLREF),
+                    solimp_limit=list(PLAY_SOLIMP),
                 )
                 play.append(name)
         if play:
@@ -276,7 +306,9 @@ def _fields(cls: type, t: Mapping[str, Any], base: object, ranges: dict, table: 
     values = {}
     for k, v in t.items():
         if k not in accepted:
-            raise FileFormatError(f"{where(table, k)}: unknown key {k!r} in [{table}] (accepted: {', '.join(accepted)})")
+            raise FileFormatError(
+                f"{where(table, k)}: unknown key {k!r} in [{table}] (accepted: {', '.join(accepted)})"
+            )
         default = getattr(base, k)
         values[k] = _check_value(v, f"{table}.{k}", default, ranges[k], where(table, k))
     return replace(base, **values)
@@ -296,17 +328,23 @@ def parse_plant(doc: Mapping[str, Any], *, base: Plant | None = None, where: Whe
         jt = _table(doc, "joints", "", where)
         for name in jt:
             if name not in JOINTS:
-                raise FileFormatError(f"{where('joints', name)}: unknown joint {name!r} in [joints] (accepted: {', '.join(JOINTS)})")
+                raise FileFormatError(
+                    f"{where('joints', name)}: unknown joint {name!r} in [joints] (accepted: {', '.join(JOINTS)})"
+                )
             t = _table(jt, name, "joints", where)
             p = _fields(JointParams, t, joints[name], _JOINT_RANGES, f"joints.{name}", where)
             if name == "gripper" and p.backlash_deg:
-                raise FileFormatError(f"{where(f'joints.{name}', 'backlash_deg')}: joints.gripper.backlash_deg is not "
-                                      f"modelled (the slider linkage follows the servo); accepted: 0")
+                raise FileFormatError(
+                    f"{where(f'joints.{name}', 'backlash_deg')}: joints.gripper.backlash_deg is not "
+                    f"modelled (the slider linkage follows the servo); accepted: 0"
+                )
             joints[name] = p
     tables = {}
     for name, (cls, ranges) in _TABLES.items():
         if name in doc:
-            tables[name] = _fields(cls, _table(doc, name, "", where), getattr(base, name), ranges, name, where)
+            tables[name] = _fields(
+                cls, _table(doc, name, "", where), getattr(base, name), ranges, name, where
+            )
     return replace(base, joints=joints, source=source, **tables)
 
 
@@ -327,7 +365,8 @@ def _nominal() -> Plant:
         path, text, doc = read_toml(NOMINAL_PLANT_TOML, "plant")
         missing = [j for j in JOINTS if j not in doc.get("joints", {})]
         if missing:
-            raise FileFormatError(f"{path}: the nominal plant lacks [joints.{missing[0]}] (it must give all of {', '.join(JOINTS)})")
+            raise FileFormatError(
+                f"{path}: the nominal plant lacks [joints.{missing[0]}] (it must give all of {', '.join(JOINTS)})"
+            )
         _NOMINAL = parse_plant(doc, base=Plant(), where=Where(path, text), source="nominal")
     return _NOMINAL
-

@@ -26,8 +26,12 @@ def _plant(doc: dict) -> Plant:
 def test_the_nominal_plant_compiles_to_exactly_the_mjcf_model():
     raw = mujoco.MjSpec.from_file(str(SCENE_XML)).compile()
     twin = Twin()
-    differ = [name for name in dir(raw) if isinstance(getattr(raw, name, None), np.ndarray)
-              and not np.array_equal(getattr(raw, name), getattr(twin.model, name), equal_nan=True)]
+    differ = [
+        name
+        for name in dir(raw)
+        if isinstance(getattr(raw, name, None), np.ndarray)
+        and not np.array_equal(getattr(raw, name), getattr(twin.model, name), equal_nan=True)
+    ]
     assert differ == []
 
 
@@ -38,19 +42,37 @@ def test_the_nominal_file_gives_every_joint_and_key():
 
 
 def test_a_plant_written_and_read_back_is_the_same(tmp_path):
-    p = _plant({"joints": {"elbow": {"stiffness_scale": 1.23, "offset_deg": -0.7}}, "camera": {"tilt_deg": [0.1, 0, 0]}})
+    p = _plant(
+        {
+            "joints": {"elbow": {"stiffness_scale": 1.23, "offset_deg": -0.7}},
+            "camera": {"tilt_deg": [0.1, 0, 0]},
+        }
+    )
     path = tmp_path / "p.toml"
     path.write_text(p.dumps("a test plant"))
     q = load_plant(path)
     assert q.to_dict() == p.to_dict()
-    assert q.differences() == {"joints": {"elbow": {"stiffness_scale": 1.23, "offset_deg": -0.7}},
-                               "camera": {"tilt_deg": [0.1, 0.0, 0.0]}}
+    assert q.differences() == {
+        "joints": {"elbow": {"stiffness_scale": 1.23, "offset_deg": -0.7}},
+        "camera": {"tilt_deg": [0.1, 0.0, 0.0]},
+    }
 
 
 def test_servo_scales_reach_the_compiled_actuators_and_joints():
     nominal = Twin().model
-    p = _plant({"joints": {"shoulder": {"stiffness_scale": 1.3, "damping_scale": 0.7, "armature_scale": 2.0,
-                                        "friction_nm": 0.05, "torque_scale": 0.8}}})
+    p = _plant(
+        {
+            "joints": {
+                "shoulder": {
+                    "stiffness_scale": 1.3,
+                    "damping_scale": 0.7,
+                    "armature_scale": 2.0,
+                    "friction_nm": 0.05,
+                    "torque_scale": 0.8,
+                }
+            }
+        }
+    )
     twin = Twin(plant=p)
     m, a, j = twin.model, twin.model.actuator("shoulder").id, twin.model.joint("shoulder").id
     assert m.actuator_gainprm[a, 0] == pytest.approx(1.3 * nominal.actuator_gainprm[a, 0])
@@ -123,8 +145,14 @@ def test_bus_latency_delays_when_a_goal_starts_to_move_the_joint():
 
 
 def test_block_board_link_and_camera_keys_reach_the_model():
-    p = _plant({"blocks": {"friction": 0.45, "mass_scale": 1.1}, "board": {"friction": 0.3}, "links": {"mass_scale": 1.2},
-                "camera": {"offset_mm": [3, -2, 1], "tilt_deg": [0.5, 0, 0]}})
+    p = _plant(
+        {
+            "blocks": {"friction": 0.45, "mass_scale": 1.1},
+            "board": {"friction": 0.3},
+            "links": {"mass_scale": 1.2},
+            "camera": {"offset_mm": [3, -2, 1], "tilt_deg": [0.5, 0, 0]},
+        }
+    )
     nominal = Twin(blocks=[Block("b", (0.15, 0.0, 0.0))])
     twin = Twin(blocks=[Block("b", (0.15, 0.0, 0.0))], plant=p)
     m = twin.model
@@ -132,9 +160,13 @@ def test_block_board_link_and_camera_keys_reach_the_model():
     assert m.geom_friction[g, 0] == 0.45
     assert m.body_mass[m.body("b").id] == pytest.approx(1.1 * nominal.model.body_mass[m.body("b").id])
     assert m.geom_friction[m.geom("work_board").id, 0] == 0.3
-    assert m.body_mass[m.body("upper_arm").id] == pytest.approx(1.2 * nominal.model.body_mass[m.body("upper_arm").id])
+    assert m.body_mass[m.body("upper_arm").id] == pytest.approx(
+        1.2 * nominal.model.body_mass[m.body("upper_arm").id]
+    )
     cam = m.camera("kinect_rgb").id
-    assert twin.data.cam_xpos[cam] - nominal.data.cam_xpos[cam] == pytest.approx([0.003, -0.002, 0.001], abs=1e-9)
+    assert twin.data.cam_xpos[cam] - nominal.data.cam_xpos[cam] == pytest.approx(
+        [0.003, -0.002, 0.001], abs=1e-9
+    )
     axis = twin.data.cam_xmat[cam].reshape(3, 3)[:, 2] @ nominal.data.cam_xmat[cam].reshape(3, 3)[:, 2]
     assert math.degrees(math.acos(min(1.0, axis))) == pytest.approx(0.5, abs=1e-6)
 
@@ -142,12 +174,21 @@ def test_block_board_link_and_camera_keys_reach_the_model():
 @pytest.mark.parametrize(
     "text, message",
     [
-        ("[joints.shoulder]\ndamping_scale = -1\n", "plant.toml:2: joints.shoulder.damping_scale must be > 0"),
-        ("[joints.shoulder]\nstiffness_scale = 0\n", "plant.toml:2: joints.shoulder.stiffness_scale must be > 0"),
+        (
+            "[joints.shoulder]\ndamping_scale = -1\n",
+            "plant.toml:2: joints.shoulder.damping_scale must be > 0",
+        ),
+        (
+            "[joints.shoulder]\nstiffness_scale = 0\n",
+            "plant.toml:2: joints.shoulder.stiffness_scale must be > 0",
+        ),
         ("[joints.elbow]\nfriction_nm = -0.1\n", "plant.toml:2: joints.elbow.friction_nm must be >= 0"),
-        ("[joints.elbow]\nstifness_scale = 1.1\n", "plant.toml:2: unknown key 'stifness_scale' in [joints.elbow] (accepted: "),
+        (
+            "[joints.elbow]\nstifness_scale = 1.1\n",
+            "plant.toml:2: unknown key 'stifness_scale' in [joints.elbow] (accepted: ",
+        ),
         ("[joints.knee]\noffset_deg = 1\n", "unknown joint 'knee' in [joints] (accepted: base, shoulder"),
-        ("[blocks]\nfriction = \"high\"\n", "plant.toml:2: blocks.friction must be a number"),
+        ('[blocks]\nfriction = "high"\n', "plant.toml:2: blocks.friction must be a number"),
         ("[camera]\noffset_mm = [1, 2]\n", "plant.toml:2: camera.offset_mm must be a list of 3 numbers"),
         ("[wheels]\nfriction = 1\n", "unknown table 'wheels' (accepted: joints, links"),
         ("[joints.gripper]\nbacklash_deg = 1\n", "joints.gripper.backlash_deg is not modelled"),
@@ -177,7 +218,18 @@ def test_execute_with_a_plant_runs_on_an_arm_that_differs_from_nominal(tmp_path,
     path.write_text("[joints.shoulder]\nstiffness_scale = 0.7\n[joints.elbow]\nstiffness_scale = 0.7\n")
     out = {}
     for name, extra in (("nominal", []), ("soft", ["--plant", str(path)])):
-        assert main(["execute", "examples/course_waypoints.toml", "--json", str(tmp_path / f"{name}.json"), *extra]) == 0
+        assert (
+            main(
+                [
+                    "execute",
+                    "examples/course_waypoints.toml",
+                    "--json",
+                    str(tmp_path / f"{name}.json"),
+                    *extra,
+                ]
+            )
+            == 0
+        )
         out[name] = capsys.readouterr().out
     assert "plant: " in out["soft"] and "2 parameters off nominal" in out["soft"]
     import json

@@ -38,8 +38,13 @@ latency_ms = 7.0
 
 
 def _log(path, arm):  # noqa: ANN001, ANN202
-    return BridgeLog(path, servo_ids=[j.id for j in arm.profile.joints], servo_models=[j.model for j in arm.profile.joints],
-                     cycle_s=arm.profile.cycle_s, backend=arm.describe())
+    return BridgeLog(
+        path,
+        servo_ids=[j.id for j in arm.profile.joints],
+        servo_models=[j.model for j in arm.profile.joints],
+        cycle_s=arm.profile.cycle_s,
+        backend=arm.describe(),
+    )
 
 
 def test_every_excitation_pose_is_inside_the_limits_and_clear_of_the_board():
@@ -93,7 +98,9 @@ def test_bad_logs_get_one_line_naming_the_problem(tmp_path):
         log.close()
     with pytest.raises(FileFormatError, match="truncated log"):
         read_log(tmp_path / "truncated.h5")
-    with pytest.raises(FileFormatError, match=r"a log of another arm: servo ids \[1, 2, 3, 4, 5, 6, 7\], the profile has"):
+    with pytest.raises(
+        FileFormatError, match=r"a log of another arm: servo ids \[1, 2, 3, 4, 5, 6, 7\], the profile has"
+    ):
         read_log(tmp_path / "open.h5", expected_ids=[1, 2, 3, 4, 5, 6, 8])
     assert main(["sysid", "fit", str(tmp_path / "open.h5"), "--out", str(tmp_path / "f.toml")]) == 2
     assert not (tmp_path / "f.toml").exists()
@@ -101,7 +108,18 @@ def test_bad_logs_get_one_line_naming_the_problem(tmp_path):
 
 def test_execute_logs_through_the_bridge_and_refuses_a_log_on_the_sim_backend(tmp_path, capsys):
     path = tmp_path / "run.h5"
-    rc = main(["execute", "examples/course_waypoints.toml", "--backend", "hw", "--port", "virtual", "--log", str(path)])
+    rc = main(
+        [
+            "execute",
+            "examples/course_waypoints.toml",
+            "--backend",
+            "hw",
+            "--port",
+            "virtual",
+            "--log",
+            str(path),
+        ]
+    )
     assert rc == 0, capsys.readouterr().err
     data = read_log(path)
     assert data.duration_s > 5.0 and data.t_s.size > 200
@@ -115,7 +133,10 @@ def test_a_fit_recovers_a_known_plant_from_a_short_excitation(tmp_path, capsys):
     hidden = tmp_path / "hidden.toml"
     hidden.write_text(HIDDEN)
     log, fitted = tmp_path / "ex.h5", tmp_path / "fitted.toml"
-    assert main(["sysid", "excite", "--port", "virtual", "--plant", str(hidden), "--out", str(log), "--short"]) == 0
+    assert (
+        main(["sysid", "excite", "--port", "virtual", "--plant", str(hidden), "--out", str(log), "--short"])
+        == 0
+    )
     assert main(["sysid", "fit", str(log), "--out", str(fitted), "--iterations", "8"]) == 0
     out = capsys.readouterr().out
     assert "rollout residual" in out and "95 % interval" in out
@@ -135,7 +156,16 @@ def test_a_fit_recovers_a_known_plant_from_a_short_excitation(tmp_path, capsys):
 def test_execute_with_a_model_runs_a_twin_beside_the_arm_and_prints_the_divergence(tmp_path, capsys):
     plant = tmp_path / "p.toml"
     plant.write_text("[joints.shoulder]\nstiffness_scale = 0.7\n")
-    base = ["execute", "examples/shadow_waypoints.toml", "--backend", "hw", "--port", "virtual", "--plant", str(plant)]
+    base = [
+        "execute",
+        "examples/shadow_waypoints.toml",
+        "--backend",
+        "hw",
+        "--port",
+        "virtual",
+        "--plant",
+        str(plant),
+    ]
     assert main([*base, "--model", str(plant)]) == 0
     same = capsys.readouterr().out
     assert main(base + ["--model", "models/rexarm/plant.toml"]) == 0

@@ -37,8 +37,12 @@ class ExciteParams:
     #: span the hand-down reach (the wrist centre within 214 mm of the shoulder axis) and
     #: heights, so shoulder and elbow carry different loads in each.
     holds_r_bearing_z: tuple[tuple[float, float, float], ...] = (
-        (0.12, -40.0, 0.10), (0.18, -10.0, 0.07), (0.17, 25.0, 0.09),
-        (0.12, 55.0, 0.16), (0.08, 10.0, 0.14), (0.15, -45.0, 0.12),
+        (0.12, -40.0, 0.10),
+        (0.18, -10.0, 0.07),
+        (0.17, 25.0, 0.09),
+        (0.12, 55.0, 0.16),
+        (0.08, 10.0, 0.14),
+        (0.15, -45.0, 0.12),
     )
     hold_s: float = 1.6  # settling time before the look [s] (servo and sag settle in ~0.5 s)
     look_s: float = 0.5  # held further after the look [s]
@@ -72,7 +76,9 @@ def _down_pose(r_m: float, bearing_deg: float, z_m: float, q_ref: np.ndarray) ->
     best = None
     for yaw in (b, b + math.pi):
         T = np.eye(4)
-        T[:3, :3] = np.array([[math.cos(yaw), math.sin(yaw), 0], [math.sin(yaw), -math.cos(yaw), 0], [0, 0, -1]])
+        T[:3, :3] = np.array(
+            [[math.cos(yaw), math.sin(yaw), 0], [math.sin(yaw), -math.cos(yaw), 0], [0, 0, -1]]
+        )
         T[:3, 3] = [r_m * math.cos(b), r_m * math.sin(b), z_m]
         try:
             solutions = kinematics.ik(T, q_ref)
@@ -83,7 +89,9 @@ def _down_pose(r_m: float, bearing_deg: float, z_m: float, q_ref: np.ndarray) ->
             if best is None or cost < best[0]:
                 best = (cost, q)
     if best is None:
-        raise PlanningError(f"no hand-down pose reaches r {r_m * 1e3:.0f} mm, bearing {bearing_deg:g} deg, z {z_m * 1e3:.0f} mm")
+        raise PlanningError(
+            f"no hand-down pose reaches r {r_m * 1e3:.0f} mm, bearing {bearing_deg:g} deg, z {z_m * 1e3:.0f} mm"
+        )
     return best[1]
 
 
@@ -93,8 +101,10 @@ def _check(q: np.ndarray, what: str, clearance_m: float) -> None:
     frames = kinematics.fk_frames(q[:6])
     low = min(frames[-1][2, 3], frames[4][2, 3])
     if low < clearance_m:
-        raise PlanningError(f"excitation step {what!r} comes within {low * 1e3:.0f} mm of the board "
-                            f"(at least {clearance_m * 1e3:.0f} mm)")
+        raise PlanningError(
+            f"excitation step {what!r} comes within {low * 1e3:.0f} mm of the board "
+            f"(at least {clearance_m * 1e3:.0f} mm)"
+        )
 
 
 def _transit(q_from: np.ndarray, q_to: np.ndarray, p: ExciteParams) -> np.ndarray:
@@ -112,16 +122,24 @@ def excitation_plan(p: ExciteParams = ExciteParams(), *, short: bool = False) ->
     steps: list[Step] = []
     q = np.zeros(7)
 
-    def go(what: str, target: np.ndarray, hold_s: float, speed: np.ndarray | None = None, look: bool = False) -> None:
+    def go(
+        what: str, target: np.ndarray, hold_s: float, speed: np.ndarray | None = None, look: bool = False
+    ) -> None:
         nonlocal q
         _check(target, what, p.clearance_m)
-        steps.append(Step(what, target.copy(), _transit(q, target, p) if speed is None else speed, hold_s, look))
+        steps.append(
+            Step(what, target.copy(), _transit(q, target, p) if speed is None else speed, hold_s, look)
+        )
         q = target.copy()
 
     for i, (r, bearing, z) in enumerate(holds, 1):
         target = np.r_[_down_pose(r, bearing, z, q[:6]), GRIPPER_OPEN_RAD]
-        go(f"hold {i}/{len(holds)} at r {r * 1e3:.0f} mm, bearing {bearing:+.0f} deg, z {z * 1e3:.0f} mm",
-           target, p.hold_s, look=True)
+        go(
+            f"hold {i}/{len(holds)} at r {r * 1e3:.0f} mm, bearing {bearing:+.0f} deg, z {z * 1e3:.0f} mm",
+            target,
+            p.hold_s,
+            look=True,
+        )
         steps.append(Step(f"hold {i} (after the look)", target.copy(), np.full(7, 0.05), p.look_s))
     centre = np.r_[np.array(p.sweep_pose_rad), GRIPPER_OPEN_RAD]
     go("sweep pose", centre, p.transit_settle_s)
@@ -152,8 +170,15 @@ def plan_duration_s(steps: list[Step], q0: np.ndarray | None = None) -> float:
     return total
 
 
-def run_excitation(arm: Arm, camera: Camera | None, log: BridgeLog, steps: list[Step], *,
-                   torque_limit: float = ExciteParams.torque_limit, say: Callable[[str], None] = print) -> int:
+def run_excitation(
+    arm: Arm,
+    camera: Camera | None,
+    log: BridgeLog,
+    steps: list[Step],
+    *,
+    torque_limit: float = ExciteParams.torque_limit,
+    say: Callable[[str], None] = print,
+) -> int:
     """Run the program on the arm, logging (the arm's log must be ``log``); returns the looks taken."""
     arm.set_torque_limits(np.full(7, torque_limit))
     looks = 0

@@ -41,7 +41,11 @@ class FitParams:
     """Tunables of the fit (units in the names)."""
 
     dynamics_joints: tuple[str, ...] = ("base", "shoulder", "elbow", "wrist1", "wrist2")
-    offset_joints: tuple[str, ...] = ("base", "shoulder", "elbow")  # what looks of a down-pointing hand resolve
+    offset_joints: tuple[str, ...] = (
+        "base",
+        "shoulder",
+        "elbow",
+    )  # what looks of a down-pointing hand resolve
     scale_bounds: tuple[float, float] = (0.3, 3.0)
     latency_max_ms: float = 40.0
     offset_max_deg: float = 5.0
@@ -180,8 +184,9 @@ def _rms_deg(residuals: list[np.ndarray]) -> dict[str, float]:
     return {j: float(np.degrees(np.sqrt(np.mean(r[:, i] ** 2)))) for i, j in enumerate(JOINTS)}
 
 
-def _judge(names: list[str], x: np.ndarray, half: np.ndarray, cov: np.ndarray, fp: FitParams,
-           base: dict[str, float]) -> list[ParameterFit]:
+def _judge(
+    names: list[str], x: np.ndarray, half: np.ndarray, cov: np.ndarray, fp: FitParams, base: dict[str, float]
+) -> list[ParameterFit]:
     sd = np.sqrt(np.clip(np.diag(cov), 1e-300, None))
     corr = cov / np.outer(sd, sd)
     out = []
@@ -193,15 +198,30 @@ def _judge(names: list[str], x: np.ndarray, half: np.ndarray, cov: np.ndarray, f
         else:
             limit, unit = fp.max_ci_fraction * abs(value), f"{fp.max_ci_fraction:.0%} of it"
         ok = bool(np.isfinite(hw)) and hw <= limit
-        why = "" if ok else (f"its 95 % interval (+-{hw:.3g}) is wider than {unit}" if np.isfinite(hw)
-                             else "the logs carry no information on it")
-        partner = name.replace("stiffness_scale", "damping_scale") if "stiffness" in name else name.replace(
-            "damping_scale", "stiffness_scale")
+        why = (
+            ""
+            if ok
+            else (
+                f"its 95 % interval (+-{hw:.3g}) is wider than {unit}"
+                if np.isfinite(hw)
+                else "the logs carry no information on it"
+            )
+        )
+        partner = (
+            name.replace("stiffness_scale", "damping_scale")
+            if "stiffness" in name
+            else name.replace("damping_scale", "stiffness_scale")
+        )
         if ok and partner != name and partner in names:
             r = float(corr[i, names.index(partner)])
             if abs(r) > fp.max_correlation:
-                ok, why = False, (f"only the ratio of stiffness to damping is identified (their estimates correlate "
-                                  f"{r:+.3f}: the joint carries too little gravity load in the holds)")
+                ok, why = (
+                    False,
+                    (
+                        f"only the ratio of stiffness to damping is identified (their estimates correlate "
+                        f"{r:+.3f}: the joint carries too little gravity load in the holds)"
+                    ),
+                )
         out.append(ParameterFit(name, base[name], float(value), float(hw), ok, why))
     return out
 
@@ -209,44 +229,65 @@ def _judge(names: list[str], x: np.ndarray, half: np.ndarray, cov: np.ndarray, f
 def _fit(params: sysid.ParameterDict, residual_fn, fp: FitParams):  # noqa: ANN001, ANN202
     start = params.copy()
     start.move_off_bounds()  # a latency of 0 sits on its bound, where the optimiser can stall
-    opt, result = _quiet(sysid.optimize, start, residual_fn, optimizer="mujoco", verbose=False, max_iters=fp.max_iters)
+    opt, result = _quiet(
+        sysid.optimize, start, residual_fn, optimizer="mujoco", verbose=False, max_iters=fp.max_iters
+    )
     res = residual_fn(opt.as_vector(), opt, return_pred_all=True)[0]
     cov, half = sysid.calculate_intervals([np.ravel(r) for r in res], result.jac)
     return opt, result, half, cov
 
 
-def fit_plant(logs: list[LogData], base: Plant, cal: Calibration | None, fp: FitParams = FitParams(),
-              say=print) -> FitResult:  # noqa: ANN001
+def fit_plant(
+    logs: list[LogData], base: Plant, cal: Calibration | None, fp: FitParams = FitParams(), say=print
+) -> FitResult:  # noqa: ANN001
     """Fit the plant to the logs, starting from ``base``; ``cal`` maps the looks to the world."""
     duration = sum(log.duration_s for log in logs)
     if duration < fp.min_duration_s:
-        raise FileFormatError(f"{logs[0].path}: {duration:.1f} s of log is too short to identify anything "
-                              f"(at least {fp.min_duration_s:g} s; `rexarm sysid excite` logs ~85 s)")
+        raise FileFormatError(
+            f"{logs[0].path}: {duration:.1f} s of log is too short to identify anything "
+            f"(at least {fp.min_duration_s:g} s; `rexarm sysid excite` logs ~85 s)"
+        )
     limits = np.median(np.concatenate([log.torque_limit for log in logs]), axis=0)
     idm = IdModel(base, limits)
     names, x0s, controls, sensors, commands = _sequences(logs, idm, fp)
     if len(names) < 2:
-        raise FileFormatError(f"{logs[0].path}: the logs hold {len(names)} stretch(es) of {fp.sequence_s:g} s with "
-                              "torque on: too few to identify anything")
+        raise FileFormatError(
+            f"{logs[0].path}: the logs hold {len(names)} stretch(es) of {fp.sequence_s:g} s with "
+            "torque on: too few to identify anything"
+        )
     travel = np.max([np.ptp(log.goal_rad, axis=0) for log in logs], axis=0)
     unidentified: list[str] = []
     params = sysid.ParameterDict()
     for j in fp.dynamics_joints:
         if travel[JOINTS.index(j)] < fp.min_travel_rad:
             unidentified += [f"joints.{j}.stiffness_scale", f"joints.{j}.damping_scale"]
-            say(f"cannot identify joints.{j}.stiffness_scale, damping_scale: the joint moved "
-                f"{math.degrees(travel[JOINTS.index(j)]):.1f} deg in the logs (at least {math.degrees(fp.min_travel_rad):.0f})")
+            say(
+                f"cannot identify joints.{j}.stiffness_scale, damping_scale: the joint moved "
+                f"{math.degrees(travel[JOINTS.index(j)]):.1f} deg in the logs (at least {math.degrees(fp.min_travel_rad):.0f})"
+            )
             continue
         for kind in ("stiffness_scale", "damping_scale"):
             params.add(scale_parameter(idm, j, kind, *fp.scale_bounds))
     params.add(latency_parameter(idm, fp.latency_max_ms))
     spec = idm.spec()
-    ms = sysid.ModelSequences("arm", spec, names, x0s, controls,
-                              [sysid.TimeSeries.from_names(s.times, s.data, spec.compile(), [*JOINT_SENSORS, *FORCE_SENSORS])
-                               for s in sensors])
-    residual_fn = sysid.build_residual_fn(models_sequences=[ms], custom_rollout=_delayed_rollout(commands),
-                                          modify_residual=_raw_residual(), build_model=_cached_build(),
-                                          n_threads=fp.threads)
+    ms = sysid.ModelSequences(
+        "arm",
+        spec,
+        names,
+        x0s,
+        controls,
+        [
+            sysid.TimeSeries.from_names(s.times, s.data, spec.compile(), [*JOINT_SENSORS, *FORCE_SENSORS])
+            for s in sensors
+        ],
+    )
+    residual_fn = sysid.build_residual_fn(
+        models_sequences=[ms],
+        custom_rollout=_delayed_rollout(commands),
+        modify_residual=_raw_residual(),
+        build_model=_cached_build(),
+        n_threads=fp.threads,
+    )
     say(f"dynamics: {len(params)} parameters over {len(names)} sequences ({duration:.0f} s of log)")
     before = residual_fn(params.as_vector(), params)[0]
     opt, result, half, cov = _fit(params, residual_fn, fp)
@@ -258,8 +299,10 @@ def fit_plant(logs: list[LogData], base: Plant, cal: Calibration | None, fp: Fit
     look_report: dict = {}
     if looks < fp.min_looks:
         unidentified += [f"joints.{j}.offset_deg" for j in fp.offset_joints]
-        say(f"cannot identify the horn offsets: the logs hold {looks} camera looks (at least {fp.min_looks}; "
-            "run `rexarm sysid excite` with a camera)")
+        say(
+            f"cannot identify the horn offsets: the logs hold {looks} camera looks (at least {fp.min_looks}; "
+            "run `rexarm sysid excite` with a camera)"
+        )
     elif cal is None:
         raise FileFormatError("the logs have camera looks but no calibration was given for them")
     else:
@@ -277,11 +320,20 @@ def fit_plant(logs: list[LogData], base: Plant, cal: Calibration | None, fp: Fit
         else:
             values.setdefault(parts[0], {})[parts[1]] = round(f.fitted, 4)
     plant = base.with_values(values, source="fitted")
-    report = {"ms": [ms], "params": params, "opt": opt, "result": result, "residual_fn": residual_fn, **look_report}
+    report = {
+        "ms": [ms],
+        "params": params,
+        "opt": opt,
+        "result": result,
+        "residual_fn": residual_fn,
+        **look_report,
+    }
     return FitResult(plant, fits, _rms_deg(before), _rms_deg(after), unidentified, looks, duration, report)
 
 
-def _fit_offsets(logs: list[LogData], idm: IdModel, cal: Calibration, fp: FitParams, say, report: dict) -> list[ParameterFit]:  # noqa: ANN001
+def _fit_offsets(
+    logs: list[LogData], idm: IdModel, cal: Calibration, fp: FitParams, say, report: dict
+) -> list[ParameterFit]:  # noqa: ANN001
     """Horn offsets from the looks: one tiny model per look, its hand point as a framepos sensor."""
     from ..perception.registration import WorldMapper
 
@@ -306,13 +358,17 @@ def _fit_offsets(logs: list[LogData], idm: IdModel, cal: Calibration, fp: FitPar
         ctrl = sysid.TimeSeries(np.arange(4) * dt, np.tile(qi, (4, 1)))
         meas = sysid.TimeSeries.from_names(np.array([2 * dt]), c[None, :], model, [f"look{i}"])
         group.append(sysid.ModelSequences(f"look{i}", spec, f"look{i}", x0, ctrl, meas))
-    residual_fn = sysid.build_residual_fn(models_sequences=group, modify_residual=_raw_residual(), n_threads=1)
+    residual_fn = sysid.build_residual_fn(
+        models_sequences=group, modify_residual=_raw_residual(), n_threads=1
+    )
     say(f"horn offsets: {len(params)} parameters from {len(seen)} camera looks")
     before = np.concatenate([np.ravel(r) for r in residual_fn(params.as_vector(), params)[0]])
     opt, result, half, cov = _fit(params, residual_fn, fp)
     after = np.concatenate([np.ravel(r) for r in residual_fn(opt.as_vector(), opt)[0]])
-    report.update(look_rms_before_mm=float(np.sqrt(np.mean(before**2)) * 1e3),
-                  look_rms_after_mm=float(np.sqrt(np.mean(after**2)) * 1e3))
+    report.update(
+        look_rms_before_mm=float(np.sqrt(np.mean(before**2)) * 1e3),
+        look_rms_after_mm=float(np.sqrt(np.mean(after**2)) * 1e3),
+    )
     base_values = {n: float(params[n].nominal[0]) for n in params.get_non_frozen_parameter_names()}
     return _judge(opt.get_non_frozen_parameter_names(), opt.as_vector(), half, cov, fp, base_values)
 
@@ -323,6 +379,15 @@ def save_report(result: FitResult, directory: str | Path) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     r = result.report
     _quiet(sysid.save_results, out, r["ms"], r["params"], r["opt"], r["result"], r["residual_fn"])
-    _quiet(sysid.default_report, r["ms"], r["params"], r["opt"], r["residual_fn"], r["result"],
-           title="rexarm plant identification", save_path=out, generate_videos=False)
+    _quiet(
+        sysid.default_report,
+        r["ms"],
+        r["params"],
+        r["opt"],
+        r["residual_fn"],
+        r["result"],
+        title="rexarm plant identification",
+        save_path=out,
+        generate_videos=False,
+    )
     return sorted(out.iterdir())

@@ -37,26 +37,34 @@ class LookParams:
     min_points: int = 150  # fewer valid depth points than this: the look is unusable
 
 
-def hand_feature(frame: Frame, mapper: WorldMapper, q_rad: np.ndarray, p: LookParams = LookParams()) -> np.ndarray:
+def hand_feature(
+    frame: Frame, mapper: WorldMapper, q_rad: np.ndarray, p: LookParams = LookParams()
+) -> np.ndarray:
     """The hand's depth centroid [m, world] in a frame taken with the arm reading ``q_rad``."""
     z_ir = mapper.cal.raw_to_m(frame.depth_raw)
     z_rgb = mapper.registered_depth_m(z_ir)
     pts = mapper.world_maps(z_rgb).reshape(3, -1).T
     tcp = kinematics.fk(q_rad[:6])[:3, 3]
-    band = (pts[:, 2] > tcp[2] - p.band_below_m) & (pts[:, 2] < tcp[2] + p.band_above_m) & np.isfinite(pts[:, 2])
+    band = (
+        (pts[:, 2] > tcp[2] - p.band_below_m) & (pts[:, 2] < tcp[2] + p.band_above_m) & np.isfinite(pts[:, 2])
+    )
     pts = pts[band]
     centre = tcp[:2]
     sel = np.zeros(len(pts), dtype=bool)
     for _ in range(p.iterations):
         sel = np.hypot(pts[:, 0] - centre[0], pts[:, 1] - centre[1]) < p.radius_m
         if sel.sum() < p.min_points:
-            raise PerceptionError(f"the camera sees {int(sel.sum())} depth points of the hand near "
-                                  f"({tcp[0] * 1e3:.0f}, {tcp[1] * 1e3:.0f}) mm (at least {p.min_points})")
+            raise PerceptionError(
+                f"the camera sees {int(sel.sum())} depth points of the hand near "
+                f"({tcp[0] * 1e3:.0f}, {tcp[1] * 1e3:.0f}) mm (at least {p.min_points})"
+            )
         centre = pts[sel, :2].mean(axis=0)
     return pts[sel].mean(axis=0)
 
 
-def reference_points(base: Plant, cal: Calibration, look_q_rad: np.ndarray, p: LookParams = LookParams()) -> np.ndarray:
+def reference_points(
+    base: Plant, cal: Calibration, look_q_rad: np.ndarray, p: LookParams = LookParams()
+) -> np.ndarray:
     """(M, 3) the hand feature of each look as a point in the hand's frame, from noise-free
     renders of the base plant's twin at the looks' joint readings."""
     from ..camera.sim import SimKinect

@@ -19,7 +19,14 @@ from ..plant import Plant
 from ..robot import JOINTS
 from ..workcell import SCENE_XML
 
-__all__ = ["IdModel", "JOINT_SENSORS", "FORCE_SENSORS", "scale_parameter", "offset_parameter", "latency_parameter"]
+__all__ = [
+    "IdModel",
+    "JOINT_SENSORS",
+    "FORCE_SENSORS",
+    "scale_parameter",
+    "offset_parameter",
+    "latency_parameter",
+]
 
 #: Measured joint positions, then the servos' torques (their load readings), as sensors of the
 #: identification model, JOINTS order each.
@@ -47,7 +54,10 @@ class IdModel:
         self.nominal = _Nominal(
             kp={j: float(raw.actuator(j).gainprm[0]) for j in JOINTS},
             damping={j: float(raw.joint(j).damping[0]) for j in JOINTS},
-            body_quat={raw.joint(j).parent.name: m.body_quat[m.body(raw.joint(j).parent.name).id].copy() for j in JOINTS},
+            body_quat={
+                raw.joint(j).parent.name: m.body_quat[m.body(raw.joint(j).parent.name).id].copy()
+                for j in JOINTS
+            },
             joint_body={j: raw.joint(j).parent.name for j in JOINTS},
         )
         self.torque_limit = np.asarray(torque_limit, dtype=float)
@@ -60,7 +70,9 @@ class IdModel:
         if any(p.backlash_deg for p in base.joints.values()):
             base = base.with_values({"joints": {j: {"backlash_deg": 0.0} for j in JOINTS}})
         base.apply(spec)
-        spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT  # the excitation keeps clear of the board
+        spec.option.disableflags |= (
+            mujoco.mjtDisableBit.mjDSBL_CONTACT
+        )  # the excitation keeps clear of the board
         for s in list(spec.sensors):
             spec.delete(s)
         for i, j in enumerate(JOINTS):
@@ -74,13 +86,27 @@ class IdModel:
         if sites:
             for name, (body, pos) in sites.items():
                 spec.body(body).add_site(name=name, pos=list(pos))
-                spec.add_sensor(name=name, type=mujoco.mjtSensor.mjSENS_FRAMEPOS, objtype=mujoco.mjtObj.mjOBJ_SITE, objname=name)
+                spec.add_sensor(
+                    name=name,
+                    type=mujoco.mjtSensor.mjSENS_FRAMEPOS,
+                    objtype=mujoco.mjtObj.mjOBJ_SITE,
+                    objname=name,
+                )
         else:
             for j, name in zip(JOINTS, JOINT_SENSORS):
-                spec.add_sensor(name=name, type=mujoco.mjtSensor.mjSENS_JOINTPOS, objtype=mujoco.mjtObj.mjOBJ_JOINT, objname=j)
+                spec.add_sensor(
+                    name=name,
+                    type=mujoco.mjtSensor.mjSENS_JOINTPOS,
+                    objtype=mujoco.mjtObj.mjOBJ_JOINT,
+                    objname=j,
+                )
             for j, name in zip(JOINTS, FORCE_SENSORS):
-                spec.add_sensor(name=name, type=mujoco.mjtSensor.mjSENS_ACTUATORFRC, objtype=mujoco.mjtObj.mjOBJ_ACTUATOR,
-                                objname=j)
+                spec.add_sensor(
+                    name=name,
+                    type=mujoco.mjtSensor.mjSENS_ACTUATORFRC,
+                    objtype=mujoco.mjtObj.mjOBJ_ACTUATOR,
+                    objname=j,
+                )
         return spec
 
     def initial_state(self, model: mujoco.MjModel, q_rad: np.ndarray, qd_rad_s: np.ndarray) -> np.ndarray:
@@ -129,8 +155,13 @@ def offset_parameter(idm: IdModel, joint: str, limit_deg: float) -> sysid.Parame
         b.alt.type = mujoco.mjtOrientation.mjORIENTATION_QUAT
         b.quat = out
 
-    return sysid.Parameter(f"joints.{joint}.offset_deg", idm.base.joints[joint].offset_deg, -limit_deg, limit_deg,
-                           modifier=modify)
+    return sysid.Parameter(
+        f"joints.{joint}.offset_deg",
+        idm.base.joints[joint].offset_deg,
+        -limit_deg,
+        limit_deg,
+        modifier=modify,
+    )
 
 
 def latency_parameter(idm: IdModel, hi_ms: float) -> sysid.Parameter:
