@@ -105,7 +105,7 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         if args.ray is not None:
-            rows = run_ray(suite.runs, args.ray or None, suite.path.resolve().parent, progress)
+            rows = run_ray(suite.runs, args.ray or None, progress)
         else:
             rows = run_local(suite.runs, jobs, progress)
     finally:

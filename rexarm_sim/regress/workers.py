@@ -110,22 +110,23 @@ def _import_ray():  # noqa: ANN202
     return ray
 
 
-def run_ray(
-    runs: Sequence[RunSpec], address: str | None, root: Path, progress: Progress | None = None
-) -> list[dict]:
+def run_ray(runs: Sequence[RunSpec], address: str | None, progress: Progress | None = None) -> list[dict]:
     """Each run as a Ray task (one CPU each): no address starts Ray on this machine; an
-    address joins that cluster, whose workers get the suite's folder as working directory."""
+    address joins that cluster, whose workers get the working directory uploaded as theirs
+    (every task and controller file must be inside it; the twin installed on every node)."""
     ray = _import_ray()
     env = {**WORKER_ENV, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    sent = list(runs)
     if address:
-        outside = [r for r in runs for p in _files(r) if not p.resolve().is_relative_to(root)]
+        here = Path.cwd()
+        outside = [p for r in runs for p in _files(r) if not _abs(p).is_relative_to(here)]
         if outside:
             raise BackendError(
-                f"with --ray ADDRESS every task and controller file must be inside the suite's folder "
-                f"{root} (uploaded as the workers' working directory); {_files(outside[0])[0]} is not"
+                f"with --ray ADDRESS every task and controller file must be inside the working directory "
+                f"{here} (uploaded to the cluster's workers); {outside[0]} is not"
             )
-        runtime_env = {"working_dir": str(root), "excludes": [".git", ".venv", "*.rrd"], "env_vars": env}
-        runs = [RunSpec(r.task, r.seed, r.controller, r.backend, ".") for r in runs]
+        runtime_env = {"working_dir": str(here), "excludes": _UPLOAD_EXCLUDES, "env_vars": env}
+        sent = [_rooted(r, here) for r in runs]
     else:  # this machine: the workers see the same files and environment
         runtime_env = {"env_vars": env}
     ray.init(
@@ -137,18 +138,37 @@ def run_ray(
     )
     try:
         remote = ray.remote(num_cpus=1, max_retries=0)(execute)
-        refs = {remote.remote(r): i for i, r in enumerate(runs)}
+        refs = {remote.remote(r): i for i, r in enumerate(sent)}
         out: list[dict | None] = [None] * len(runs)
         pending = list(refs)
         while pending:
             done, pending = ray.wait(pending, num_returns=1)
             i = refs[done[0]]
-            out[i] = ray.get(done[0])
+            out[i] = {**ray.get(done[0]), "task_file": runs[i].task, "controller": runs[i].controller}  # as written
             if progress is not None:
                 progress(runs[i], out[i])
         return out  # type: ignore[return-value]
     finally:
         ray.shutdown()
+
+
+#: Not uploaded to a cluster with the working directory.
+_UPLOAD_EXCLUDES = [".git", ".venv", "venv", "__pycache__", "*.rrd"]
+
+
+def _abs(p: Path) -> Path:
+    """Absolute, without following links (a checkout linked into the folder is inside it)."""
+    return Path(os.path.normpath(Path.cwd() / p))
+
+
+def _rooted(r: RunSpec, here: Path) -> RunSpec:
+    """The run with its paths relative to ``here``, which becomes the workers' "."."""
+    task = str(_abs(Path(r.root) / r.task).relative_to(here))
+    module, sep, name = r.controller.rpartition(":")
+    controller = r.controller
+    if module.endswith(".py") or "/" in module:
+        controller = f"{_abs(Path(r.root) / module).relative_to(here)}{sep}{name}"
+    return RunSpec(task, r.seed, controller, r.backend, ".")
 
 
 def _files(r: RunSpec) -> list[Path]:
