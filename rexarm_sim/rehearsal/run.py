@@ -15,7 +15,7 @@ from pathlib import Path
 
 from ..arm import make_arm
 from ..camera.sim import SimKinect
-from ..control.state_machine import Outcome, State, StateMachine, Transition  # noqa: F401  (StateMachine: the built-in's)
+from ..control.state_machine import Outcome, State, Transition
 from ..errors import BackendError, ControllerError, TimeUp
 from ..perception import BlockDetector, load_calibration
 from ..twin import Twin  # noqa: F401  (type of Episode.twin)

@@ -13,6 +13,7 @@ import numpy as np
 
 from ..arm.base import Arm, Feedback
 from ..camera.base import Camera, Frame
+from ..camera.sim import RGB_CAMERA
 from ..errors import TimeUp
 from ..perception.detect import BlockDetector, Detection
 from ..twin import Twin
@@ -46,7 +47,7 @@ class RunWatch:
         self._names = list(twin.block_names)
         self._seat_z = [float(twin.body_pose(n)[2, 3]) for n in self._names]
         self._last_arm_log = -1.0
-        self._cam_id = twin.model.camera("kinect_rgb").id
+        self._cam_id = twin.model.camera(RGB_CAMERA).id
         top = max(start.layout.blocks, key=lambda b: b.level) if start.path_m else None
         self._moved = (top.colour, top.level) if top is not None else None
 
