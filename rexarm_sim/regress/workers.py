@@ -4,8 +4,9 @@ renderer), or as Ray tasks. Every way gives the same results, in the suite's ord
 from __future__ import annotations
 
 import os
+import threading
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import Future, ProcessPoolExecutor
 from functools import lru_cache
 from multiprocessing import get_context
 from pathlib import Path
@@ -66,37 +67,86 @@ def _init_worker(env: dict[str, str]) -> None:
     os.environ.update(env)
 
 
+class _Shared:
+    """The runs handed out one at a time to this process and its workers, and what came back."""
+
+    def __init__(self, runs: Sequence[RunSpec], progress: Progress | None) -> None:
+        self.runs, self.progress = runs, progress
+        self.out: list[dict | None] = [None] * len(runs)
+        self.done = 0
+        self.error: BaseException | None = None
+        self.cond = threading.Condition()
+        self._next = 0
+
+    def take(self) -> int | None:
+        with self.cond:
+            if self.error is not None or self._next >= len(self.runs):
+                return None
+            self._next += 1
+            return self._next - 1
+
+    def finish(self, i: int, row: dict | None, error: BaseException | None = None) -> None:
+        with self.cond:
+            if error is not None:
+                self.error = self.error or error
+            else:
+                self.out[i] = row
+                if self.progress is not None:
+                    self.progress(self.runs[i], row)
+            self.done += 1
+            self.cond.notify_all()
+
+
 def run_local(runs: Sequence[RunSpec], jobs: int, progress: Progress | None = None) -> list[dict]:
-    """Run in this process (jobs 1) or in ``jobs`` spawned worker processes."""
+    """Run in this process (jobs 1), or in it and ``jobs - 1`` spawned worker processes, each
+    taking the next run when it is free: this process has the twin loaded already, so it
+    works too rather than wait."""
     if jobs < 1:
         raise BackendError(f"--jobs must be >= 1, got {jobs}")
-    out: list[dict | None] = [None] * len(runs)
     if jobs == 1 or len(runs) == 1:
-        for i, r in enumerate(runs):
-            out[i] = execute(r)
+        out = []
+        for r in runs:
+            out.append(execute(r))
             if progress is not None:
-                progress(r, out[i])
-        return out  # type: ignore[return-value]
+                progress(r, out[-1])
+        return out
+    os.environ.setdefault("LP_NUM_THREADS", WORKER_ENV["LP_NUM_THREADS"])  # before this process renders
     env = {**WORKER_ENV, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    shared = _Shared(runs, progress)
     # spawn, not fork: a forked child would share the parent's GL and thread state
     with ProcessPoolExecutor(
-        max_workers=min(jobs, len(runs)),
+        max_workers=min(jobs, len(runs)) - 1,
         mp_context=get_context("spawn"),
         initializer=_init_worker,
         initargs=(env,),
     ) as pool:
-        futures = {pool.submit(execute, r): i for i, r in enumerate(runs)}
+
+        def feed() -> None:
+            i = shared.take()
+            if i is not None:
+                pool.submit(execute, runs[i]).add_done_callback(lambda f, i=i: returned(i, f))
+
+        def returned(i: int, f: Future) -> None:
+            if f.cancelled():
+                return
+            shared.finish(i, None if f.exception() else f.result(), f.exception())
+            feed()
+
+        for _ in range(min(jobs, len(runs)) - 1):
+            feed()
         try:
-            for f in as_completed(futures):
-                i = futures[f]
-                out[i] = f.result()
-                if progress is not None:
-                    progress(runs[i], out[i])
-        except BaseException:
-            for f in futures:
-                f.cancel()
+            while (i := shared.take()) is not None:
+                shared.finish(i, execute(runs[i]))
+        except BaseException as e:
+            shared.finish(-1, None, e)
+            pool.shutdown(wait=False, cancel_futures=True)
             raise
-    return out  # type: ignore[return-value]
+        with shared.cond:
+            shared.cond.wait_for(lambda: shared.done == len(runs) or shared.error is not None)
+        if shared.error is not None:
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise shared.error
+    return shared.out  # type: ignore[return-value]
 
 
 RAY_MISSING = "--ray needs Ray: pip install 'rexarm_sim[cluster]' (or pip install 'ray[default]>=2.40,<3')"
@@ -144,7 +194,8 @@ def run_ray(runs: Sequence[RunSpec], address: str | None, progress: Progress | N
         while pending:
             done, pending = ray.wait(pending, num_returns=1)
             i = refs[done[0]]
-            out[i] = {**ray.get(done[0]), "task_file": runs[i].task, "controller": runs[i].controller}  # as written
+            row = ray.get(done[0])
+            out[i] = {**row, "task_file": runs[i].task, "controller": runs[i].controller}  # as written
             if progress is not None:
                 progress(runs[i], out[i])
         return out  # type: ignore[return-value]
