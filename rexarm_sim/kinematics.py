@@ -209,30 +209,30 @@ def ik(
 
     # all branches at once (same values as one at a time): IK runs ~10^5 times a slide
     C = wrap_angle(np.array(rows))
-    ok = (C >= lo - _LIMIT_TOL_RAD).all(axis=1) & (C <= hi + _LIMIT_TOL_RAD).all(axis=1)
+    ok = ((C >= lo - _LIMIT_TOL_RAD) & (C <= hi + _LIMIT_TOL_RAD)).all(axis=1)
     if not ok.any():
         raise _LimitsExclude(list(C), lo, hi)
-    inside = _dedupe(list(np.minimum(np.maximum(C[ok], lo), hi)))  # np.clip's values, without its overhead
+    Q = _dedupe(np.minimum(np.maximum(C[ok], lo), hi))  # np.clip's values, without its overhead
     if q_ref is not None:
         # Joint travel, not the wrapped difference: every joint's limits lie within +-180 deg, so
         # a servo at 170 deg reaches -170 deg the long way round (340 deg), never across. (A
         # reference given unwrapped, e.g. a base direction of 315 deg, counts as -45.)
-        dist = np.abs(np.array(inside) - wrap_angle(q_ref)).sum(axis=1)
-        inside = [inside[i] for i in np.argsort(dist, kind="stable")]
-    return inside
+        dist = np.abs(Q - wrap_angle(q_ref)).sum(axis=1)
+        Q = Q[np.argsort(dist, kind="stable")]
+    return list(Q)
 
 
 #: _EARLIER[i, j]: j < i (up to the 8 branches).
 _EARLIER = np.tri(8, k=-1, dtype=bool)
 
 
-def _dedupe(qs: list[np.ndarray]) -> list[np.ndarray]:
-    if len(qs) < 2:
-        return qs
-    Q = np.array(qs)
+def _dedupe(Q: np.ndarray) -> np.ndarray:
+    """The rows of Q (solutions, one per row) not the same as an earlier row."""
+    if len(Q) < 2:
+        return Q
     d = np.abs(wrap_angle(Q[:, None, :] - Q[None, :, :])).max(axis=2)
-    dup = ((d < 1e-9) & _EARLIER[: len(qs), : len(qs)]).any(axis=1)  # the same as an earlier one
-    return [q for q, twin in zip(qs, dup.tolist()) if not twin]
+    dup = ((d < 1e-9) & _EARLIER[: len(Q), : len(Q)]).any(axis=1)
+    return Q[~dup] if dup.any() else Q
 
 
 class _LimitsExclude(UnreachableError):
