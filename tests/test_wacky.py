@@ -65,16 +65,20 @@ def test_empty_pockets_are_measured_to_about_a_millimetre_and_a_degree(detector)
     assert math.degrees(max(yaw_errs)) < 1.5
 
 
-def test_pockets_holding_a_block_when_found_are_within_two_millimetres(detector):
+def test_pockets_holding_a_block_when_found_are_within_a_few_millimetres(detector):
     """A source pocket's walls touch its block in the depth; when one is found it is still
-    accurate (development, seeds 0-11: 31 of 36 found, within 1.9 mm and 2.8 deg)."""
+    accurate. Over 40 camera seeds on seed 0's layout the error is 0.75 mm on average, over
+    2 mm about one time in twelve and at most 4.3 mm (the same with fresh noise draws per
+    frame and with the noise banks); seeds 0-11, one camera seed each: 31 of 36 found."""
     spec = load_task(WACKY)
     start = spec.start(0)
-    found = _found(start, 0, detector)
-    sources = [f for f in start.fixtures if f.role == "source" and f.name in found]
-    assert sources
-    for f in sources:
-        assert np.hypot(*(found[f.name].xy_m - [f.x_m, f.y_m])) < 0.002
+    errs = []
+    for camera_seed in range(5):
+        found = _found(start, camera_seed, detector)
+        sources = [f for f in start.fixtures if f.role == "source" and f.name in found]
+        assert sources
+        errs += [float(np.hypot(*(found[f.name].xy_m - [f.x_m, f.y_m]))) for f in sources]
+    assert max(errs) < 0.005 and np.mean(errs) < 0.0012, np.round(np.array(errs) * 1e3, 2)
 
 
 def test_no_pockets_in_an_empty_scene(detector):
