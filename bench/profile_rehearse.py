@@ -114,7 +114,8 @@ def instrument(clock: LayerClock) -> None:
     _patch_function(clock, "detect", registration, "fuse_frames")
     for module in (kinematics, trajectory, grasps, pick_place):
         _patch_module(clock, "plan", module)
-    for name in ("plan_stroke", "transit", "transit_clear", "hand_clear", "_walk", "_entries", "_could_push", "_solve"):
+    for name in ("plan_stroke", "transit", "transit_clear", "hand_clear", "_walk", "_entries", "_could_push",
+                 "_solve"):
         _patch_function(clock, "plan", slide, name)
     _patch_method(clock, "plan", slide.Slider, "_plan_line")
     for name in ("free_spots", "_plans_direct"):
@@ -157,7 +158,8 @@ def main() -> None:
     instrument(clock)
     cpu = [0.0]
     _cpu_clock(cpu)
-    head = f"{'task':<22}{'sim/wall':>9}{'sim/cpu':>8}{'wall s':>8}{'setup s':>8}" + "".join(f"{k:>8}" for k in LAYERS)
+    head = f"{'task':<22}{'sim/wall':>9}{'sim/cpu':>8}{'wall s':>8}{'setup s':>8}"
+    head += "".join(f"{k:>8}" for k in LAYERS)
     print("wall time of each rehearsal by layer, % of the run after set-up "
           f"(seeds {','.join(map(str, seeds))}; one process, the layers timed exclusively)")
     print(head)

@@ -87,7 +87,8 @@ def _raw_table() -> tuple[np.float32, np.float32, np.ndarray]:
     hi = (start + 1.01 * _TABLE_BIN_M).astype(np.float32)
     raw_lo, raw_hi = _formula_raw(lo), _formula_raw(hi)
     one_value = (raw_lo == raw_hi) & ((hi < NEAR_M) | (lo > FAR_M) | ((lo >= NEAR_M) & (hi <= FAR_M)))
-    return np.float32(z0), np.float32(1.0 / _TABLE_BIN_M), np.where(one_value, raw_lo, _IN_STEP).astype(np.uint16)
+    table = np.where(one_value, raw_lo, _IN_STEP).astype(np.uint16)
+    return np.float32(z0), np.float32(1.0 / _TABLE_BIN_M), table
 
 
 def depth_to_raw(z_m: np.ndarray, invalid: np.ndarray | None = None) -> np.ndarray:
@@ -134,7 +135,10 @@ def projector_shadow(z_m: np.ndarray, fx_px: float, projector_x_m: float = PROJE
     # Only a point less than (max - min of q) columns away can hide another: a running max
     # (min) over that window along the row (cv2.dilate / erode) equals the one from the row's
     # start. 2 columns more cover float32 rounding.
-    q_lo, q_hi = cv2.minMaxLoc(q)[:2] if all_finite else (float(q[finite].min(initial=0)), float(q[finite].max(initial=0)))
+    if all_finite:
+        q_lo, q_hi = cv2.minMaxLoc(q)[:2]
+    else:
+        q_lo, q_hi = float(q[finite].min(initial=0)), float(q[finite].max(initial=0))
     width = int(np.ceil(q_hi - q_lo)) + 2
     shadow = np.zeros((h, w), bool)
     if width >= w:  # a near point in view: the whole row

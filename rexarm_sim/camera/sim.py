@@ -34,7 +34,8 @@ _DEPTH_NOISE_FRAMES = 4
 
 
 @functools.lru_cache(maxsize=4)
-def _fixed_point_maps(K: tuple[float, ...], dist: tuple[float, ...], shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+def _fixed_point_maps(K: tuple[float, ...], dist: tuple[float, ...],
+                      shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
     """The lens distortion's remap maps in OpenCV's fixed-point form (half the remap's time)."""
     mx, my = distortion_maps(np.array(K).reshape(3, 3), dist, shape)
     maps = cv2.convertMaps(mx, my, cv2.CV_16SC2)
@@ -76,9 +77,12 @@ class SimKinect(Camera):
         self._renderer = mujoco.Renderer(m, h, w)  # one GL context for both cameras
         self._opt = _render_option()
         self._rng = np.random.default_rng(seed)
-        self._maps = _fixed_point_maps(tuple(self.K_rgb.ravel()), RGB_DISTORTION, FRAME_SHAPE) if distortion else None
+        self._maps = None
+        if distortion:
+            self._maps = _fixed_point_maps(tuple(self.K_rgb.ravel()), RGB_DISTORTION, FRAME_SHAPE)
         if noise:
-            n = np.rint(self._rng.standard_normal(_RGB_NOISE_FRAMES * h * w * 3, dtype=np.float32) * RGB_NOISE_SIGMA)
+            draws = self._rng.standard_normal(_RGB_NOISE_FRAMES * h * w * 3, dtype=np.float32)
+            n = np.rint(draws * RGB_NOISE_SIGMA)
             self._noise_pos = np.clip(n, 0, 255).astype(np.uint8)
             self._noise_neg = np.clip(-n, 0, 255).astype(np.uint8)
             self._depth_noise = self._rng.standard_normal(_DEPTH_NOISE_FRAMES * h * w, dtype=np.float32)
@@ -97,7 +101,8 @@ class SimKinect(Camera):
         if self.noise:
             start = int(self._rng.integers(self._noise_pos.size - rgb.size + 1))
             window = slice(start, start + rgb.size)
-            rgb = cv2.subtract(cv2.add(rgb, self._noise_pos[window].reshape(rgb.shape)), self._noise_neg[window].reshape(rgb.shape))
+            up, down = self._noise_pos[window].reshape(rgb.shape), self._noise_neg[window].reshape(rgb.shape)
+            rgb = cv2.subtract(cv2.add(rgb, up), down)
         return rgb
 
     def render_depth_m(self) -> np.ndarray:

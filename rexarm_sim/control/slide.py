@@ -360,7 +360,8 @@ class Stroke:
 
     def approaches(self, xy: np.ndarray, ups_m: np.ndarray) -> np.ndarray:
         """approach(xy, up) for each of ups_m, as (N, 4, 4) (the same values)."""
-        T = push_pose(xy - self.off_m[1] * self.d, self.d, self.pusher, self.tilt_rad, self.lateral_m + self.off_m[0], self.lean)
+        T = push_pose(xy - self.off_m[1] * self.d, self.d, self.pusher, self.tilt_rad, self.lateral_m + self.off_m[0],
+                      self.lean)
         Ts = np.repeat(T[None], len(ups_m), axis=0)
         Ts[:, 2, 3] += self.high_m + np.asarray(ups_m, dtype=float)
         return Ts

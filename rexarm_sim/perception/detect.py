@@ -167,8 +167,10 @@ class BlockDetector:
             ya, xa = max(0, by - 2), max(0, bx - 2)
             box = slice(ya, by + bh + 2), slice(xa, bx + bw + 2)
             box_rgb = win_rgb[box]
-            lit = np.maximum(np.maximum(box_rgb[..., 0], box_rgb[..., 1]), box_rgb[..., 2]) >= _SIDE_SHADE * max(sample)
-            rgb_face = (near_face[box].astype(bool) & lit & self.classifier.mask(box_rgb, colour)).astype(np.uint8)
+            brightest = np.maximum(np.maximum(box_rgb[..., 0], box_rgb[..., 1]), box_rgb[..., 2])
+            lit = brightest >= _SIDE_SHADE * max(sample)
+            rgb_face = near_face[box].astype(bool) & lit & self.classifier.mask(box_rgb, colour)
+            rgb_face = rgb_face.astype(np.uint8)
             rgb_face = cv2.morphologyEx(rgb_face, cv2.MORPH_OPEN, _OPEN_KERNEL)  # stray pixels
             if cv2.countNonZero(rgb_face) > 0.5 * face.sum():
                 fv, fu = np.nonzero(rgb_face)

@@ -54,7 +54,8 @@ _RAYS: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
 
 def _rays_key(cal: Calibration) -> bytes:
     parts = [cal.K, cal.dist, cal.R_cam_world, cal.t_cam_world, cal.corner_affine, cal.corner_plane]
-    return cal.method.encode() + b"".join(b"|" if a is None else np.asarray(a, float).tobytes() for a in parts)
+    return cal.method.encode() + b"".join(b"|" if a is None else np.asarray(a, float).tobytes()
+                                         for a in parts)
 
 
 def _rays(cal: Calibration) -> tuple[np.ndarray, np.ndarray]:

@@ -129,7 +129,8 @@ def _links_clear_many(F: np.ndarray) -> np.ndarray:
     """_links_clear for stacks of DH frames (N, 5 or more, 4, 4): one bool per row."""
     p1, p2, p4 = F[:, 1, :3, 3], F[:, 2, :3, 3], F[:, 4, :3, 3]
     z = (p2[:, 2], p4[:, 2], (0.5 * (p1 + p2))[:, 2], (0.5 * (p2 + p4))[:, 2])
-    return (z[0] > LINK_CLEARANCE_M) & (z[1] > LINK_CLEARANCE_M) & (z[2] > LINK_CLEARANCE_M) & (z[3] > LINK_CLEARANCE_M)
+    return ((z[0] > LINK_CLEARANCE_M) & (z[1] > LINK_CLEARANCE_M)
+            & (z[2] > LINK_CLEARANCE_M) & (z[3] > LINK_CLEARANCE_M))
 
 
 _LINK_STEPS = np.linspace(0.0, 1.0, 6)[None, :, None]
@@ -143,11 +144,13 @@ def _links_hit_many(F: np.ndarray, obstacles: list[Obstacle]) -> np.ndarray:
         return hit
     elbow, wrist, tcp = F[:, 2, :3, 3], F[:, 4, :3, 3], F[:, 6, :3, 3]
     axis = (wrist - tcp) / np.linalg.norm(wrist - tcp, axis=1)[:, None]
-    pts = np.concatenate([elbow[:, None] + _LINK_STEPS * (wrist - elbow)[:, None], tcp[:, None] + _HAND_STEPS * axis[:, None]], axis=1)
+    pts = np.concatenate([elbow[:, None] + _LINK_STEPS * (wrist - elbow)[:, None],
+                          tcp[:, None] + _HAND_STEPS * axis[:, None]], axis=1)
     box = _HAND_BOX_TCP @ F[:, 6, :3, :3].transpose(0, 2, 1) + tcp[:, None]
     reach = _LINK_RADIUS_M + _BLOCK_HALF_DIAG_M
     for o in obstacles:
-        hit |= ((np.hypot(pts[..., 0] - o.x_m, pts[..., 1] - o.y_m) < reach) & (pts[..., 2] - _LINK_RADIUS_M < o.top_m)).any(axis=1)
+        hit |= ((np.hypot(pts[..., 0] - o.x_m, pts[..., 1] - o.y_m) < reach)
+                & (pts[..., 2] - _LINK_RADIUS_M < o.top_m)).any(axis=1)
         hit |= ((np.hypot(box[..., 0] - o.x_m, box[..., 1] - o.y_m) < _BLOCK_HALF_DIAG_M + _HAND_BOX_CLEAR_M)
                 & (box[..., 2] < o.top_m + _HAND_BOX_CLEAR_M)).any(axis=1)
     return hit
@@ -251,9 +254,11 @@ def _sweeps(q_a: np.ndarray, q_b: np.ndarray, obstacles: list[Obstacle], carryin
         near = np.hypot(boards[..., 0] - o.x_m, boards[..., 1] - o.y_m) < _BLOCK_HALF_DIAG_M + _BOARD_CLEAR_M
         if bool(np.any(near & (boards[..., 2] < o.top_m + _BOARD_CLEAR_M))):
             return True
-        if bool(np.any((np.hypot(tcp[:, 0] - o.x_m, tcp[:, 1] - o.y_m) < _CLEAR_SIDEWAYS_M) & (tcp[:, 2] - below < o.top_m))):
+        if bool(np.any((np.hypot(tcp[:, 0] - o.x_m, tcp[:, 1] - o.y_m) < _CLEAR_SIDEWAYS_M)
+                       & (tcp[:, 2] - below < o.top_m))):
             return True
-        if bool(np.any((np.hypot(wrist[:, 0] - o.x_m, wrist[:, 1] - o.y_m) < _CLEAR_SIDEWAYS_M) & (wrist[:, 2] < o.top_m + 0.02))):
+        if bool(np.any((np.hypot(wrist[:, 0] - o.x_m, wrist[:, 1] - o.y_m) < _CLEAR_SIDEWAYS_M)
+                       & (wrist[:, 2] < o.top_m + 0.02))):
             return True
     return False
 
