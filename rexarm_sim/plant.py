@@ -26,7 +26,7 @@ from .robot import JOINTS
 
 __all__ = [
     "JointParams", "LinkParams", "BlockParams", "BoardParams", "BusParams", "CameraParams",
-    "Plant", "NOMINAL_PLANT_TOML", "load_plant", "parse_plant", "ARM_BODIES",
+    "LightingParams", "Plant", "NOMINAL_PLANT_TOML", "load_plant", "parse_plant", "ARM_BODIES",
 ]
 
 NOMINAL_PLANT_TOML = Path(__file__).resolve().parent.parent / "models" / "rexarm" / "plant.toml"
@@ -69,6 +69,8 @@ class LinkParams:
 class BlockParams:
     friction: float = 0.6  # sliding friction coefficient
     mass_scale: float = 1.0
+    size_delta_mm: float = 0.0  # every cube's side vs the layout's [mm]
+    tint_rgb: tuple[float, float, float] = (0.0, 0.0, 0.0)  # added to every colour's rendered RGB [0-255 levels]
 
 
 @dataclass(frozen=True)
@@ -85,6 +87,12 @@ class BusParams:
 class CameraParams:
     offset_mm: tuple[float, float, float] = (0.0, 0.0, 0.0)  # true mount vs nominal, world axes
     tilt_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)  # about the mount's x, y, z axes
+    depth_noise_scale: float = 1.0  # the depth sensor's axial noise, relative to the sensor model
+
+
+@dataclass(frozen=True)
+class LightingParams:
+    scale: float = 1.0  # every light's (and the headlight's) ambient and diffuse intensity
 
 
 # (accepted range, open at the low end, unit note) per key; scales are relative to nominal.
@@ -95,10 +103,13 @@ _JOINT_RANGES: dict[str, tuple[float, float, bool]] = {
 }
 _TABLES: dict[str, tuple[type, dict[str, tuple[float, float, bool]]]] = {
     "links": (LinkParams, {"mass_scale": _SCALE}),
-    "blocks": (BlockParams, {"friction": (0.0, 5.0, True), "mass_scale": _SCALE}),
+    "blocks": (BlockParams, {"friction": (0.0, 5.0, True), "mass_scale": _SCALE,
+                             "size_delta_mm": (-5.0, 5.0, False), "tint_rgb": (-100.0, 100.0, False)}),
     "board": (BoardParams, {"friction": (0.0, 5.0, True)}),
     "bus": (BusParams, {"latency_ms": (0.0, 1000.0, False)}),
-    "camera": (CameraParams, {"offset_mm": (-200.0, 200.0, False), "tilt_deg": (-20.0, 20.0, False)}),
+    "camera": (CameraParams, {"offset_mm": (-200.0, 200.0, False), "tilt_deg": (-20.0, 20.0, False),
+                              "depth_noise_scale": (0.0, 20.0, False)}),
+    "lighting": (LightingParams, {"scale": (0.0, 5.0, True)}),
 }
 
 
@@ -112,6 +123,7 @@ class Plant:
     board: BoardParams = BoardParams()
     bus: BusParams = BusParams()
     camera: CameraParams = CameraParams()
+    lighting: LightingParams = LightingParams()
     source: str = field(default="nominal", compare=False)  # where it came from; not a parameter
 
     @classmethod
@@ -165,7 +177,8 @@ class Plant:
 
     def apply(self, spec: mujoco.MjSpec) -> None:
         """Write this plant into a scene spec (the rexarm model included). Blocks added later
-        take their friction and mass from ``self.blocks`` (Twin does this)."""
+        take their friction, mass, size and tint from ``self.blocks`` (Twin does this); the
+        camera's depth noise is the sensor model's (SimKinect reads it from the twin's plant)."""
         resolved: mujoco.MjModel | None = None
 
         def compiled() -> mujoco.MjModel:  # body orientations resolved from euler attributes
@@ -211,6 +224,12 @@ class Plant:
                 body.mass *= self.links.mass_scale
                 body.inertia = np.asarray(body.inertia) * self.links.mass_scale
         spec.geom(BOARD_GEOM).friction[0] = self.board.friction
+        if self.lighting.scale != 1.0:
+            s = self.lighting.scale
+            head = spec.visual.headlight
+            head.ambient, head.diffuse = np.asarray(head.ambient) * s, np.asarray(head.diffuse) * s
+            for light in spec.lights:
+                light.ambient, light.diffuse = np.asarray(light.ambient) * s, np.asarray(light.diffuse) * s
         if any(self.camera.offset_mm) or any(self.camera.tilt_deg):
             cam = spec.body(CAMERA_BODY)
             q = compiled().body_quat[compiled().body(CAMERA_BODY).id].copy()

@@ -89,10 +89,12 @@ class Twin:
         try:
             spec = mujoco.MjSpec.from_file(str(scene))
             self.plant.apply(spec)
-            gain = top_face_light_gain(spec.compile()) if blocks or pillars else 1.0
+            # tinted for the nominal lights: a lighting scale brightens or darkens them
+            gain = top_face_light_gain(spec.compile()) / self.plant.lighting.scale if blocks or pillars else 1.0
             colours = {b.colour for b in blocks} | ({"yellow"} if pillars else set())
+            tint = np.asarray(self.plant.blocks.tint_rgb)
             for colour in sorted(colours):
-                rgb = np.array(BLOCK_COLOURS[colour]) / 255.0 / gain
+                rgb = np.clip(np.array(BLOCK_COLOURS[colour]) + tint, 0.0, 255.0) / 255.0 / gain
                 spec.add_material(name=f"block_{colour}", rgba=[*rgb, 1.0], specular=0.0, shininess=0.0, reflectance=0.0)
             for b in blocks:
                 self._add_block(spec, b, self.plant)
@@ -131,8 +133,12 @@ class Twin:
 
     @staticmethod
     def _add_block(spec: mujoco.MjSpec, b: Block, plant: Plant) -> None:
-        h = b.size_m / 2
-        body = spec.worldbody.add_body(name=b.name, pos=[b.xyz_m[0], b.xyz_m[1], b.xyz_m[2] + h])
+        size, z = b.size_m, b.xyz_m[2]
+        if plant.blocks.size_delta_mm:
+            size += plant.blocks.size_delta_mm * 1e-3
+            z *= size / b.size_m  # a block standing on others rises with their size
+        h = size / 2
+        body = spec.worldbody.add_body(name=b.name, pos=[b.xyz_m[0], b.xyz_m[1], z + h])
         body.quat = [np.cos(b.yaw_rad / 2), 0.0, 0.0, np.sin(b.yaw_rad / 2)]
         body.add_freejoint(name=b.name)
         body.add_geom(

@@ -15,7 +15,7 @@ from rexarm_sim.cli import main
 from rexarm_sim.errors import FileFormatError
 from rexarm_sim.plant import NOMINAL_PLANT_TOML, Plant, load_plant
 from rexarm_sim.robot import JOINTS
-from rexarm_sim.twin import Block, Twin
+from rexarm_sim.twin import Block, Twin, top_face_light_gain
 from rexarm_sim.workcell import SCENE_XML
 
 
@@ -139,6 +139,32 @@ def test_block_board_link_and_camera_keys_reach_the_model():
     assert math.degrees(math.acos(min(1.0, axis))) == pytest.approx(0.5, abs=1e-6)
 
 
+def test_block_size_tint_lighting_and_depth_noise_keys_reach_the_twin_and_its_camera():
+    from rexarm_sim.camera.sim import SimKinect
+    from rexarm_sim.workcell import BLOCK_SIZE_M
+
+    blocks = [Block("b", (0.15, 0.0, 0.0)), Block("top", (0.15, 0.0, BLOCK_SIZE_M))]
+    p = _plant({"blocks": {"size_delta_mm": 0.3, "tint_rgb": [10, -10, 5]}, "lighting": {"scale": 1.2}})
+    nominal, twin = Twin(blocks=blocks), Twin(blocks=blocks, plant=p)
+    m, n = twin.model, nominal.model
+    assert m.geom_size[m.geom("b").id] == pytest.approx([(BLOCK_SIZE_M + 3e-4) / 2] * 3, abs=1e-12)
+    assert m.body_pos[m.body("top").id][2] == pytest.approx(1.5 * (BLOCK_SIZE_M + 3e-4), abs=1e-12)
+    assert m.light_diffuse == pytest.approx(1.2 * n.light_diffuse)
+    assert m.vis.headlight.ambient == pytest.approx(1.2 * n.vis.headlight.ambient)
+    # the tint is an RGB offset of the colour the blocks render at under the nominal lights
+    gain = top_face_light_gain(n)
+    dr = m.mat_rgba[m.material("block_red").id, :3] - n.mat_rgba[n.material("block_red").id, :3]
+    assert dr * 255 * gain == pytest.approx([10, -10, 5], abs=1e-4)
+
+    def depth_spread(scale: float) -> float:
+        t = Twin(blocks=blocks, plant=_plant({"camera": {"depth_noise_scale": scale}}))
+        with SimKinect(t, seed=1) as noisy, SimKinect(t, noise=False) as ideal:
+            return float(np.std(noisy.grab().depth_raw.astype(float) - ideal.grab().depth_raw))
+
+    assert depth_spread(0.0) == 0.0
+    assert depth_spread(3.0) > 2.0 * depth_spread(1.0)
+
+
 @pytest.mark.parametrize(
     "text, message",
     [
@@ -152,6 +178,8 @@ def test_block_board_link_and_camera_keys_reach_the_model():
         ("[wheels]\nfriction = 1\n", "unknown table 'wheels' (accepted: joints, links"),
         ("[joints.gripper]\nbacklash_deg = 1\n", "joints.gripper.backlash_deg is not modelled"),
         ("[bus]\nlatency_ms = nan\n", "plant.toml:2: bus.latency_ms must be a number"),
+        ("[lighting]\nscale = 0\n", "plant.toml:2: lighting.scale must be > 0"),
+        ("[blocks]\ntint_rgb = [1, 2]\n", "plant.toml:2: blocks.tint_rgb must be a list of 3 numbers"),
         ("[joints]\nshoulder = 3\n", "joints.shoulder must be a table"),
         ("[blocks\nfriction = 1\n", "plant.toml: not valid TOML"),
     ],

@@ -72,6 +72,8 @@ class SimKinect(Camera):
         self.K_rgb = camera_matrix(m, RGB_CAMERA)
         self.K_ir = camera_matrix(m, IR_CAMERA)
         self.noise, self.distortion, self.shadows = noise, distortion, shadows
+        #: The plant's depth noise relative to the sensor model's sigma_z_m.
+        self.depth_noise_scale = self.twin.plant.camera.depth_noise_scale
         h, w = FRAME_SHAPE
         self._renderer = mujoco.Renderer(m, h, w)  # one GL context for both cameras
         self._opt = _render_option()
@@ -113,6 +115,8 @@ class SimKinect(Camera):
         if self.noise:
             start = int(self._rng.integers(self._depth_noise.size - z.size + 1))
             dz = sigma_z_m(z)
+            if self.depth_noise_scale != 1.0:
+                dz *= np.float32(self.depth_noise_scale)
             dz *= self._depth_noise[start : start + z.size].reshape(z.shape)
             z = dz + z
         return Frame(rgb, depth_to_raw(z, invalid), self.twin.time_s)
