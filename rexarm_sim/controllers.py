@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from .arm.base import Arm
 from .camera.base import Camera
+from .control.pace import speed
 from .control.state_machine import Outcome, StateMachine
 from .errors import ControllerError, FileFormatError
 from .perception.detect import BlockDetector
@@ -38,7 +39,8 @@ def builtin(arm: Arm, camera: Camera, task: TaskInfo) -> Outcome:
         frames=FRAMES_PER_LOOK,
         on_transition=lambda tr: task.log_state(tr.old.value, tr.new.value, tr.reason),
     )
-    return machine.run()
+    with speed(task.speed_scale):  # every move at the run's speed setting
+        return machine.run()
 
 
 builtin.events = tuple(available())  # type: ignore[attr-defined]  (checked before any run)

@@ -26,7 +26,7 @@ from .robot import JOINTS
 
 __all__ = [
     "JointParams", "LinkParams", "BlockParams", "BoardParams", "BusParams", "CameraParams",
-    "LightingParams", "Plant", "NOMINAL_PLANT_TOML", "load_plant", "parse_plant", "ARM_BODIES",
+    "LightingParams", "Plant", "NOMINAL_PLANT_TOML", "load_plant", "parse_plant", "ARM_BODIES", "UNMODELLED",
 ]
 
 NOMINAL_PLANT_TOML = Path(__file__).resolve().parent.parent / "models" / "rexarm" / "plant.toml"
@@ -42,6 +42,9 @@ PLAY_ARMATURE = 2e-5
 #: The play's end stops: stiff (gear teeth meeting), as the gripper boards' contacts.
 PLAY_SOLREF = (0.002, 1.0)
 PLAY_SOLIMP = (0.99, 0.999, 0.001, 0.5, 2.0)
+#: (joint, key) pairs the twin does not model: they must stay 0. The gripper's slider linkage
+#: follows its servo, so it has no backlash joint.
+UNMODELLED = frozenset({("gripper", "backlash_deg")})
 #: The work board's geom and the Kinect's mount body in scene.xml.
 BOARD_GEOM = "work_board"
 CAMERA_BODY = "kinect"
@@ -318,8 +321,8 @@ def parse_plant(doc: Mapping[str, Any], *, base: Plant | None = None, where: Whe
                 raise FileFormatError(f"{where('joints', name)}: unknown joint {name!r} in [joints] (accepted: {', '.join(JOINTS)})")
             t = _table(jt, name, "joints", where)
             p = _fields(JointParams, t, joints[name], _JOINT_RANGES, f"joints.{name}", where)
-            if name == "gripper" and p.backlash_deg:
-                raise FileFormatError(f"{where(f'joints.{name}', 'backlash_deg')}: joints.gripper.backlash_deg is not "
+            for key in (k for j, k in UNMODELLED if j == name and getattr(p, k)):
+                raise FileFormatError(f"{where(f'joints.{name}', key)}: joints.{name}.{key} is not "
                                       f"modelled (the slider linkage follows the servo); accepted: 0")
             joints[name] = p
     tables = {}

@@ -19,7 +19,8 @@ from ..arm import Arm, backend_names, make_arm
 from ..errors import BackendError
 from ..plant import Plant, load_plant
 
-__all__ = ["add_backend_option", "add_plant_option", "add_log_option", "plant_of", "open_arm", "bridge_log",
+__all__ = ["add_backend_option", "add_plant_option", "add_log_option", "add_randomize_options", "plant_of",
+           "randomization_of", "speed_of", "open_arm", "bridge_log",
            "write_json", "write_text", "EStopped", "EStopKey", "ESTOP_KEYS"]
 
 #: Keys that stop the arm while a motion command runs on a terminal (besides Ctrl-C).
@@ -41,6 +42,40 @@ def add_plant_option(p: argparse.ArgumentParser) -> None:
     p.add_argument("--plant", metavar="FILE",
                    help="the simulated world's physics: a plant file (keys of models/rexarm/plant.toml, any subset; "
                         "default nominal). The controller's own model stays nominal")
+
+
+def add_randomize_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--randomize", nargs="?", const="default", metavar="SPEC",
+                   help="each seed draws the world's plant from ranges (over --plant's values): SPEC is default "
+                        "(models/rexarm/randomize.toml), none or a randomization file, then KEY=LO:HI or KEY=VALUE "
+                        "overrides, comma-separated (e.g. default,blocks.friction=0.4:0.7)")
+    p.add_argument("--speed", type=float, default=1.0, metavar="SCALE",
+                   help="the controller's speed setting: a multiple of its designed move speeds (default 1; "
+                        "the built-in scales every transit, approach and line by it; 0.1-3)")
+
+
+def randomization_of(args: argparse.Namespace):  # noqa: ANN201  (Randomization | None)
+    """The randomisation of --randomize (None without it), announced on stdout."""
+    spec = getattr(args, "randomize", None)
+    if spec is None:
+        return None
+    from ..randomize import parse_spec
+
+    r = parse_spec(spec)
+    print(f"randomize: {spec} ({len(r.ranges)} plant key{'s' if len(r.ranges) != 1 else ''} drawn per seed)", flush=True)
+    return r
+
+
+def speed_of(args: argparse.Namespace) -> float:
+    """--speed, checked: FileFormatError naming the accepted range."""
+    from ..control.pace import MAX_SCALE, MIN_SCALE
+    from ..errors import FileFormatError
+
+    v = getattr(args, "speed", 1.0)
+    if not MIN_SCALE <= v <= MAX_SCALE:
+        raise FileFormatError(f"--speed must be {MIN_SCALE:g}-{MAX_SCALE:g} (a multiple of the controller's designed "
+                              f"speeds), got {v:g}")
+    return v
 
 
 def add_log_option(p: argparse.ArgumentParser) -> None:

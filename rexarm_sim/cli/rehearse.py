@@ -13,7 +13,8 @@ from ..rehearsal.controller import BUILTIN, check_event, load_controller
 from ..rehearsal.layouts import check_reach
 from ..rehearsal.spec import load_task
 from ..rehearsal.types import StartState
-from .common import EStopKey, add_log_option, add_plant_option, plant_of, write_json
+from .common import (EStopKey, add_log_option, add_plant_option, add_randomize_options, plant_of, randomization_of,
+                     speed_of, write_json)
 from .view import add_seeing_options, check_seeing_options, recorder_for
 
 
@@ -29,6 +30,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--port", help="with --backend hw: 'virtual' (an in-process virtual bus on the twin the camera sees)")
     p.add_argument("--faults", default="", help="with --port virtual: fault injection, as `rexarm bus serve --faults`")
     add_plant_option(p)
+    add_randomize_options(p)
     add_log_option(p)
     add_seeing_options(p, "rerun recording (several seeds: FILE_seedN.rrd)")
     p.add_argument("--controller", default=BUILTIN, metavar="FILE.py:NAME",
@@ -62,7 +64,9 @@ def run(args: argparse.Namespace) -> int:
     if args.backend == "sim" and (args.port or args.faults):
         raise FileFormatError("--port and --faults are for --backend hw")
     check_seeing_options(args)
+    speed = speed_of(args)
     plant = plant_of(args)
+    randomize = randomization_of(args)
     controller = load_controller(args.controller)
     check_event(controller, spec.event)
     from ..rehearsal.run import rehearse
@@ -77,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
         rec = recorder_for(args, _record_path(args.record, seed, len(seeds) > 1) if args.record else None)
         with rec, EStopKey():  # the arm lives inside rehearse(): its context releases torque
             r = rehearse(spec, seed, start=start, recorder=rec if rec.enabled else None, backend=args.backend,
-                         faults=args.faults, controller=controller, plant=plant,
+                         faults=args.faults, controller=controller, plant=plant, randomize=randomize, speed_scale=speed,
                          bridge_log=str(_record_path(args.log, seed, len(seeds) > 1)) if args.log else None)
         runs.append(r)
         d = r.as_dict()
@@ -94,5 +98,9 @@ def run(args: argparse.Namespace) -> int:
         doc = {"task": spec.name, "controller": args.controller, "runs": [r.as_dict() for r in runs]}
         if plant is not None:
             doc["plant"] = plant.to_dict()
+        if randomize is not None:
+            doc["randomize"] = args.randomize
+        if speed != 1.0:
+            doc["speed"] = speed
         write_json(args.json, doc)
     return 0 if ok == len(runs) else 1

@@ -2,7 +2,7 @@
 
 A plan's waypoints are joined by cubic joint trajectories (seed section III) from one commanded
 configuration to the next; transit segments run at TRANSIT_RAD_S, approach and retreat at
-APPROACH_RAD_S. The gripper acts on arrival at a waypoint. After closing, the gripper's own
+APPROACH_RAD_S, each times the run's speed setting (pace.py). The gripper acts on arrival at a waypoint. After closing, the gripper's own
 angle says whether a block is between the boards (an empty gripper closes fully).
 """
 
@@ -20,6 +20,7 @@ from ..planning.pick_place import HOME_Q, PickPlacePlan, Waypoint, raised
 from ..robot import ARM_JOINTS, GRIPPER_CLOSED_RAD, GRIPPER_OPEN_RAD
 from ..trajectory import plan_line, plan_segment
 from .follow import follow
+from .pace import scaled
 
 __all__ = ["GraspMissed", "run_waypoints", "go_home", "hold_at", "retreat_up", "resync", "TRANSIT_RAD_S", "APPROACH_RAD_S", "EMPTY_GRIP_RAD"]
 
@@ -72,11 +73,11 @@ def _segment(arm: Arm, q_from: np.ndarray, q_to: np.ndarray, slow: bool, abort: 
         T_a, T_b = fk(q_from), fk(q_to)
         if np.allclose(T_a[:3, :3], T_b[:3, :3], atol=1e-6):
             try:
-                follow(arm, plan_line(T_a, T_b, q_from, APPROACH_M_S, _nearest_ik), abort=abort)
+                follow(arm, plan_line(T_a, T_b, q_from, scaled(APPROACH_M_S), _nearest_ik), abort=abort)
                 return
             except UnreachableError:
                 pass  # the line leaves the workspace somewhere: fall back to joint space
-    follow(arm, plan_segment(q_from, q_to, APPROACH_RAD_S if slow else TRANSIT_RAD_S), abort=abort)
+    follow(arm, plan_segment(q_from, q_to, scaled(APPROACH_RAD_S if slow else TRANSIT_RAD_S)), abort=abort)
 
 
 def run_waypoints(

@@ -72,6 +72,7 @@ from ..planning.pick_place import HOME_Q, _links_clear, _near_full_stretch
 from ..trajectory import Trajectory, plan_line, plan_segment
 from ..workcell import BLOCK_SIZE_M
 from .follow import follow
+from .pace import scaled
 from .skills import HOLD_ITERATIONS, HOLD_MAX_CORRECTION_RAD, HOLD_SPEED_RAD_S, HOLD_TOL_RAD, HOLD_WAIT_S
 
 __all__ = [
@@ -714,7 +715,7 @@ class Slider:
             q = self._line(q, _raised(fk(q), rise), RISE_M_S)
         foot = self.xy - st.gap_m * d
         for q_next in transit(q, st.q_entry, self.xy, top):  # plan_stroke checked it exists
-            follow(self.arm, plan_segment(q, q_next, TRANSIT_RAD_S), abort=self.abort)
+            follow(self.arm, plan_segment(q, q_next, scaled(TRANSIT_RAD_S)), abort=self.abort)
             q = q_next
         self._bias = np.zeros(6)
         self._hold(q)  # settle, and measure the sag, before coming down beside the block
@@ -840,7 +841,7 @@ class Slider:
         """The straight tcp line from q's pose to T_to on q's IK branch, or None and why not
         (it leaves the workspace or the branch)."""
         try:
-            traj = plan_line(fk(q), T_to, q, v_m_s, _ik_near)
+            traj = plan_line(fk(q), T_to, q, scaled(v_m_s), _ik_near)
         except UnreachableError as e:
             if v_m_s in _SLOWER_M_S:  # fewer samples than a joint can turn between: slower
                 return Slider._plan_line(q, T_to, _SLOWER_M_S[v_m_s])

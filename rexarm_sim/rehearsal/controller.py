@@ -35,7 +35,9 @@ class TaskInfo:
     event: one of types.EVENTS; name: the task file's name; time_limit_s: simulated seconds
     from the controller's call (past it the next arm command or wait raises TimeUp);
     calibration: the calibration of the camera handed over (perception.BlockDetector takes
-    it); fixtures, pair_colours, path_m: as in types.Briefing (the handout's information)."""
+    it); fixtures, pair_colours, path_m: as in types.Briefing (the handout's information);
+    speed_scale: the run's speed setting, a multiple of the speeds the controller was designed
+    for (1: as designed; `rexarm rehearse --speed`); the built-in scales every move by it."""
 
     event: str
     name: str
@@ -45,6 +47,7 @@ class TaskInfo:
     pair_colours: dict[int, str] = field(default_factory=dict)
     path_m: tuple[tuple[float, float], ...] = ()
     _log_state: Callable[[str, str, str], None] | None = field(default=None, repr=False, compare=False)
+    speed_scale: float = 1.0
 
     @classmethod
     def of(
@@ -54,6 +57,7 @@ class TaskInfo:
         calibration: Calibration,
         briefing: Briefing,
         log_state: Callable[[str, str, str], None] | None = None,
+        speed_scale: float = 1.0,
     ) -> TaskInfo:
         return cls(
             briefing.event,
@@ -64,6 +68,7 @@ class TaskInfo:
             dict(briefing.pair_colours),
             briefing.path_m,
             log_state,
+            float(speed_scale),
         )
 
     @property

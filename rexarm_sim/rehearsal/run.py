@@ -19,6 +19,7 @@ from ..control.state_machine import Outcome, State, StateMachine, Transition  # 
 from ..errors import BackendError, ControllerError, TimeUp
 from ..perception import BlockDetector, load_calibration
 from ..plant import Plant
+from ..randomize import Randomization
 from ..twin import Twin  # noqa: F401  (type of Episode.twin)
 from ..workcell import TWIN_CALIBRATION
 from .controller import BUILTIN, Controller, TaskInfo, load_controller
@@ -106,6 +107,7 @@ def run_episode(
     task_name: str = "",
     plant: Plant | None = None,
     bridge_log: str | None = None,
+    speed_scale: float = 1.0,
 ) -> Episode:
     """Run one event from a start state in a fresh twin; returns the outcome and the run log.
 
@@ -115,7 +117,8 @@ def run_episode(
     raises or runs out of time, the harness takes a last look (``frames`` frames, the arm where
     the controller left it) and releases torque. ``plant`` sets the world's physics (default
     nominal); the controller's own models stay nominal. ``bridge_log`` (backend "hw") is a
-    path for the bridge's log of the run, camera looks included."""
+    path for the bridge's log of the run, camera looks included. ``speed_scale`` is the run's
+    speed setting, handed to the controller in TaskInfo (1: the speeds it was designed for)."""
     ctrl = controller if isinstance(controller, Controller) else load_controller(controller)
     twin = build_twin(start, plant=plant)
     twin.step(int(0.3 / twin.timestep_s))  # let the blocks settle
@@ -134,7 +137,7 @@ def run_episode(
             recorder.set_time(inner.now())
             recorder.log_state(old, new, reason)
 
-    task = TaskInfo.of(task_name or event, time_limit_s, cal, Briefing.of(event, start), log_state)
+    task = TaskInfo.of(task_name or event, time_limit_s, cal, Briefing.of(event, start), log_state, speed_scale)
     wall0 = time.perf_counter()
     with inner, cam:
         arm = WatchedArm(inner, watch, time_limit_s)
@@ -161,14 +164,18 @@ class RunRecord:
     episode: Episode
     score: ScoreResult  # from the simulator's ground truth
     camera_score: ScoreResult  # from the camera's observations alone
+    plant: Plant | None = None  # the world's physics, when not nominal (a --plant or a draw)
+    draw: str = ""  # the randomised draw in one line (Randomization.describe), when there is one
 
     @property
     def reason(self) -> str:
         """Why the run is not a success: the scorer's words, then the controller's failure."""
         failure = self.episode.log.failure
         if not self.score.reason or failure in self.score.reason:
-            return self.score.reason or failure
-        return f"{self.score.reason} ({failure})"
+            why = self.score.reason or failure
+        else:
+            why = f"{self.score.reason} ({failure})"
+        return f"{why} [{self.draw}]" if self.draw and not self.score.success else why
 
     def as_dict(self) -> dict:
         return {
@@ -183,6 +190,7 @@ class RunRecord:
             "end_state": self.episode.outcome.state.value,
             "breakdown": self.score.breakdown,
             "camera_breakdown": self.camera_score.breakdown,
+            **({"plant": self.plant.to_dict()} if self.plant is not None else {}),
         }
 
 
@@ -197,9 +205,15 @@ def rehearse(
     controller: Controller | str = BUILTIN,
     plant: Plant | None = None,
     bridge_log: str | None = None,
+    randomize: Randomization | None = None,
+    speed_scale: float = 1.0,
 ) -> RunRecord:
-    """Run a task once from its seeded start (or a given one) and score it both ways."""
+    """Run a task once from its seeded start (or a given one) and score it both ways. With
+    ``randomize`` the world is the seed's draw over ``plant`` (default nominal)."""
     start = start if start is not None else spec.start(seed)
+    draw = ""
+    if randomize is not None:
+        plant, draw = randomize.draw(seed, base=plant), randomize.describe(seed)
     ep = run_episode(
         start,
         spec.event,
@@ -212,6 +226,7 @@ def rehearse(
         task_name=spec.name,
         plant=plant,
         bridge_log=bridge_log,
+        speed_scale=speed_scale,
     )
     gt = score_ground_truth(spec, start, ep.twin, ep.log)
     cam = score_camera(spec, start, ep.log)
@@ -219,4 +234,4 @@ def rehearse(
         recorder.set_time(ep.sim_time_s)
         recorder.log_score(gt, "ground_truth")
         recorder.log_score(cam, "camera")
-    return RunRecord(seed, ep, gt, cam)
+    return RunRecord(seed, ep, gt, cam, plant, draw)
