@@ -171,8 +171,12 @@ def test_regressions_compare_per_task_controller_and_backend():
             r"suite.toml:4: run 1: unknown backend 'gpu' \(accepted: sim, hw\)",
         ),
         (
-            '[[run]]\ntask = "{task}"\ncount = 1\nrandomize = "default"\n',
-            r"suite.toml:4: run 1: randomize is not supported yet",
+            '[[run]]\ntask = "{task}"\ncount = 1\nrandomize = "blocks.frction=0.4:0.7"\n',
+            r"suite.toml:4: run 1: --randomize item 'blocks.frction=0.4:0.7': unknown plant key 'blocks.frction'",
+        ),
+        (
+            '[[run]]\ntask = "{task}"\ncount = 1\nspeed = 0\n',
+            r"suite.toml:4: run 1: speed must be a number 0.1-3",
         ),
         (
             '[[run]]\ntask = "{task}"\ncount = 1\nplant = "x.toml"\n',

@@ -14,11 +14,11 @@ import threading
 from collections.abc import Sequence
 
 from ..errors import RexarmError
-from . import bus, calibrate, execute, grab, hw, perceive, plot, regress, rehearse, sysid, teach, view
+from . import bus, calibrate, execute, grab, hw, perceive, plot, regress, rehearse, robustness, sysid, teach, view
 
 __all__ = ["main"]
 
-_COMMANDS = (rehearse, regress, execute, teach, grab, calibrate, perceive, bus, hw, view, plot, sysid)
+_COMMANDS = (rehearse, regress, robustness, execute, teach, grab, calibrate, perceive, bus, hw, view, plot, sysid)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -21,7 +21,7 @@ from ..plant import Plant, load_plant
 
 __all__ = ["add_backend_option", "add_plant_option", "add_log_option", "add_randomize_options", "plant_of",
            "randomization_of", "speed_of", "open_arm", "bridge_log",
-           "write_json", "write_text", "EStopped", "EStopKey", "ESTOP_KEYS"]
+           "write_json", "write_text", "write_bytes", "EStopped", "EStopKey", "ESTOP_KEYS"]
 
 #: Keys that stop the arm while a motion command runs on a terminal (besides Ctrl-C).
 ESTOP_KEYS = "e "
@@ -126,11 +126,16 @@ def open_arm(args: argparse.Namespace, **kwargs: object) -> Arm:
 
 def write_text(path: str | Path, text: str) -> None:
     """Write a text file atomically: a failed or interrupted run never leaves a half-written file."""
+    write_bytes(path, text.encode())
+
+
+def write_bytes(path: str | Path, data: bytes) -> None:
+    """Write a file atomically."""
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".", prefix=f".{path.name}.")
     try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

@@ -67,7 +67,7 @@ def regressions(
         b = old.get(s.key)
         if b is None:
             continue
-        who = f"{s.task} ({s.controller}, {s.backend})"
+        who = f"{s.task} ({s.controller}, {s.world})"
         if s.success_rate < b.success_rate - success_tol - 1e-9:
             out.append(
                 f"{who}: success rate {100 * s.success_rate:.0f} % (baseline {100 * b.success_rate:.0f} %, "

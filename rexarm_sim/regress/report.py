@@ -24,10 +24,19 @@ class Summary:
     max_score: float
     mean_camera_score: float
     mean_sim_time_s: float
+    randomize: str = ""  # the runs' --randomize SPEC ("": nominal plant)
+    speed: float = 1.0  # the runs' speed setting
 
     @property
-    def key(self) -> tuple[str, str, str]:
-        return (self.task_file, self.controller, self.backend)
+    def key(self) -> tuple[str, str, str, str, float]:
+        return (self.task_file, self.controller, self.backend, self.randomize, self.speed)
+
+    @property
+    def world(self) -> str:
+        """The backend, and the randomisation and speed setting when not the defaults."""
+        extra = [f"randomize {self.randomize}"] if self.randomize else []
+        extra += [f"speed {self.speed:g}"] if self.speed != 1.0 else []
+        return f"{self.backend} ({', '.join(extra)})" if extra else self.backend
 
     @property
     def success_rate(self) -> float:
@@ -46,20 +55,22 @@ class Summary:
             "max_score": self.max_score,
             "mean_camera_score": round(self.mean_camera_score, 2),
             "mean_sim_time_s": round(self.mean_sim_time_s, 2),
+            **({"randomize": self.randomize} if self.randomize else {}),
+            **({"speed": self.speed} if self.speed != 1.0 else {}),
         }
 
 
-def _key(r: dict) -> tuple[str, str, str]:
-    return (r["task_file"], r["controller"], r.get("backend", "sim"))
+def _key(r: dict) -> tuple[str, str, str, str, float]:
+    return (r["task_file"], r["controller"], r.get("backend", "sim"), r.get("randomize", ""), r.get("speed", 1.0))
 
 
 def summarize(runs: Sequence[dict]) -> list[Summary]:
     """One Summary per (task file, controller, backend), in the order they first appear."""
-    groups: dict[tuple[str, str, str], list[dict]] = {}
+    groups: dict[tuple[str, str, str, str, float], list[dict]] = {}
     for r in runs:
         groups.setdefault(_key(r), []).append(r)
     out = []
-    for (task_file, controller, backend), rs in groups.items():
+    for (task_file, controller, backend, randomize, speed), rs in groups.items():
         n = len(rs)
         out.append(
             Summary(
@@ -73,6 +84,8 @@ def summarize(runs: Sequence[dict]) -> list[Summary]:
                 rs[0]["max_score"],
                 sum(r["camera_score"] for r in rs) / n,
                 sum(r["sim_time_s"] for r in rs) / n,
+                randomize,
+                speed,
             )
         )
     return out
@@ -87,7 +100,7 @@ def _rows(summaries: Sequence[Summary]) -> list[list[str]]:
         [
             s.task,
             _controller_label(s.controller),
-            s.backend,
+            s.world,
             f"{s.successes}/{s.runs} ({100 * s.success_rate:.0f} %)",
             f"{s.mean_score:.1f} / {s.max_score:g}",
             f"{s.mean_camera_score:.1f}",
@@ -125,11 +138,12 @@ def write_junit(path: str | Path, runs: Sequence[dict], suite_name: str) -> None
     from junitparser import Failure, JUnitXml, TestCase, TestSuite
 
     xml = JUnitXml(suite_name)
-    suites: dict[tuple[str, str, str], TestSuite] = {}
+    suites: dict[tuple[str, str, str, str, float], TestSuite] = {}
     for r in runs:
         k = _key(r)
         if k not in suites:
-            suites[k] = TestSuite(f"{r['task']} [{_controller_label(r['controller'])}, {k[2]}]")
+            world = ", ".join([k[2]] + ([f"randomize {k[3]}"] if k[3] else []) + ([f"speed {k[4]:g}"] if k[4] != 1.0 else []))
+            suites[k] = TestSuite(f"{r['task']} [{_controller_label(r['controller'])}, {world}]")
         case = TestCase(
             f"seed {r['seed']}", classname=f"{suite_name}.{r['task']}", time=float(r["wall_time_s"])
         )

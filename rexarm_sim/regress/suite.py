@@ -7,6 +7,8 @@ Format (TOML; paths relative to the suite file)::
     seeds = [0, 1, 2, 3]              # or: count = 20 (seeds 0 .. 19)
     controller = "my_controller.py:control"   # optional; default the built-in
     backend = "sim"                   # optional; sim | hw (the bridge on a virtual bus)
+    randomize = "default"             # optional; each seed draws its plant (a --randomize SPEC)
+    speed = 1.0                       # optional; the controller's speed setting (--speed)
 
 A run is a pure function of its RunSpec: that is what makes worker processes, Ray and a
 baseline agree.
@@ -26,28 +28,31 @@ from ..rehearsal.spec import TaskSpec, load_task
 
 __all__ = ["RunSpec", "Suite", "load_suite", "RUN_KEYS"]
 
-RUN_KEYS = {"task", "seeds", "count", "controller", "backend", "randomize"}
+RUN_KEYS = {"task", "seeds", "count", "controller", "backend", "randomize", "speed"}
 #: Most seeds one [[run]] table may ask for with count.
 MAX_COUNT = 10_000
 
 
 @dataclass(frozen=True)
 class RunSpec:
-    """One run: a task file, a seed, a controller reference, a backend. Paths are relative to
-    ``root`` (the suite's folder; "." on a Ray cluster, where it is the working directory)."""
+    """One run: a task file, a seed, a controller reference, a backend, a randomisation SPEC
+    ("": the nominal plant) and a speed setting. Paths are relative to ``root`` (the suite's
+    folder; "." on a Ray cluster, where it is the working directory)."""
 
     task: str
     seed: int
     controller: str = BUILTIN
     backend: str = "sim"
     root: str = "."
+    randomize: str = ""
+    speed: float = 1.0
 
     def task_path(self) -> Path:
         return Path(self.root) / self.task
 
-    def key(self) -> tuple[str, str, str]:
-        """What a summary row and a baseline are per: (task file, controller, backend)."""
-        return (self.task, self.controller, self.backend)
+    def key(self) -> tuple[str, str, str, str, float]:
+        """What a summary row and a baseline are per."""
+        return (self.task, self.controller, self.backend, self.randomize, self.speed)
 
 
 @dataclass(frozen=True)
@@ -86,6 +91,33 @@ def _seeds(t: dict, where: tc.Where, i: int) -> list[int]:
     return list(s)
 
 
+def _randomize(t: dict, where: tc.Where, i: int, root: Path) -> str:
+    """The run's randomisation SPEC, checked here (a file in it relative to the suite)."""
+    spec = t.get("randomize", "")
+    if spec == "":
+        return ""
+    if not isinstance(spec, str):
+        raise FileFormatError(f'{where("run", "randomize", i)}: run {i + 1}: randomize must be a string '
+                              f'("default", a randomization file or a --randomize SPEC), got {spec!r}')
+    from ..randomize import parse_spec
+
+    try:
+        parse_spec(spec, root)
+    except FileFormatError as e:
+        raise FileFormatError(f"{where('run', 'randomize', i)}: run {i + 1}: {e}") from e
+    return spec
+
+
+def _speed(t: dict, where: tc.Where, i: int) -> float:
+    from ..control.pace import MAX_SCALE, MIN_SCALE
+
+    v = t.get("speed", 1.0)
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not MIN_SCALE <= v <= MAX_SCALE:
+        raise FileFormatError(f"{where('run', 'speed', i)}: run {i + 1}: speed must be a number {MIN_SCALE:g}-"
+                              f"{MAX_SCALE:g} (a multiple of the controller's designed speeds), got {v!r}")
+    return float(v)
+
+
 def load_suite(path: str | Path) -> Suite:
     """Read a suite; every task file and controller is loaded and checked here, so that a bad
     one stops the batch before its first run (FileFormatError / ControllerError, one line)."""
@@ -108,11 +140,7 @@ def load_suite(path: str | Path) -> Suite:
             )
         if "task" not in t or not isinstance(t["task"], str):
             raise FileFormatError(f'{where("run", None, i)}: run {i + 1}: task = "FILE.toml" is required')
-        if "randomize" in t:
-            raise FileFormatError(
-                f"{where('run', 'randomize', i)}: run {i + 1}: randomize is not supported yet "
-                "(accepted keys today: " + ", ".join(sorted(RUN_KEYS - {"randomize"})) + ")"
-            )
+        randomize, speed = _randomize(t, where, i, root), _speed(t, where, i)
         seeds = _seeds(t, where, i)
         backend = t.get("backend", "sim")
         if backend not in BACKENDS:
@@ -138,5 +166,5 @@ def load_suite(path: str | Path) -> Suite:
                     f"{where('run', 'controller' if 'controller' in t else 'task', i)}: run {i + 1}: {e}"
                 ) from e
             checked.add((controller, tasks[task].event))
-        runs.extend(RunSpec(task, s, controller, backend, str(root)) for s in seeds)
+        runs.extend(RunSpec(task, s, controller, backend, str(root), randomize, speed) for s in seeds)
     return Suite(path, tuple(runs), tasks)

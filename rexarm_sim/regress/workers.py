@@ -6,6 +6,7 @@ from __future__ import annotations
 import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import replace
 from functools import lru_cache
 from multiprocessing import get_context
 from pathlib import Path
@@ -48,18 +49,30 @@ def _controller(ref: str, root: str) -> Controller:
 
 
 def execute(run: RunSpec) -> dict:
-    """One run, scored: the rehearse JSON row plus task, task file, controller and backend."""
+    """One run, scored: the rehearse JSON row plus task, task file, controller and backend
+    (and the randomisation and speed setting, when not the defaults)."""
     from ..rehearsal.run import rehearse
 
     spec = _task(str(run.task_path()))
-    rec = rehearse(spec, run.seed, backend=run.backend, controller=_controller(run.controller, run.root))
+    rec = rehearse(spec, run.seed, backend=run.backend, controller=_controller(run.controller, run.root),
+                   randomize=_randomization(run.randomize, run.root) if run.randomize else None,
+                   speed_scale=run.speed)
     return {
         "task": spec.name,
         "task_file": run.task,
         "controller": run.controller,
         "backend": run.backend,
+        **({"randomize": run.randomize} if run.randomize else {}),
+        **({"speed": run.speed} if run.speed != 1.0 else {}),
         **rec.as_dict(),
     }
+
+
+@lru_cache(maxsize=None)
+def _randomization(spec: str, root: str):  # noqa: ANN202  (Randomization)
+    from ..randomize import parse_spec
+
+    return parse_spec(spec, Path(root))
 
 
 def _init_worker(env: dict[str, str]) -> None:
@@ -125,7 +138,7 @@ def run_ray(
                 f"{root} (uploaded as the workers' working directory); {_files(outside[0])[0]} is not"
             )
         runtime_env = {"working_dir": str(root), "excludes": [".git", ".venv", "*.rrd"], "env_vars": env}
-        runs = [RunSpec(r.task, r.seed, r.controller, r.backend, ".") for r in runs]
+        runs = [replace(r, root=".") for r in runs]
     else:  # this machine: the workers see the same files and environment
         runtime_env = {"env_vars": env}
     ray.init(
