@@ -239,3 +239,21 @@ def test_local_ray_gives_the_runs_of_jobs_1(suite, tmp_path):
     assert main(["regress", str(small), "--no-progress", "--jobs", "1", "--json", str(one)]) == 0
     assert main(["regress", str(small), "--no-progress", "--ray", "--json", str(ray_out)]) == 0
     assert _without_wall(_runs(one)) == _without_wall(_runs(ray_out))
+
+
+def test_a_randomized_suite_run_draws_each_seeds_plant_and_is_summarized_apart(tmp_path, capsys):
+    (tmp_path / "quick.py").write_text(QUICK)
+    path, out = tmp_path / "suite.toml", tmp_path / "runs.json"
+    body = f'[[run]]\ntask = "{PICK_N_STACK}"\ncontroller = "quick.py:quit_early"\n'
+    path.write_text(body + 'seeds = [0, 1]\nrandomize = "default,bus.latency_ms=3"\n\n' + body + "seeds = [0]\nspeed = 1.5\n")
+    assert main(["regress", str(path), "--no-progress", "--jobs", "1", "--json", str(out)]) == 1
+    from rexarm_sim.randomize import parse_spec
+
+    runs = _runs(out)
+    drawn = parse_spec("default,bus.latency_ms=3")
+    assert [r["plant"] for r in runs[:2]] == [drawn.draw(0).to_dict(), drawn.draw(1).to_dict()]
+    assert runs[0]["plant"]["bus"]["latency_ms"] == 3.0 and runs[0]["plant"] != runs[1]["plant"]
+    assert "plant" not in runs[2] and runs[2]["speed"] == 1.5
+    text = capsys.readouterr().out
+    assert re.search(r"quick.py:quit_early\s+sim \(randomize default,bus.latency_ms=3\)\s+0/2", text), text
+    assert re.search(r"quick.py:quit_early\s+sim \(speed 1.5\)\s+0/1", text), text
