@@ -19,6 +19,7 @@ from rexarm_sim.dynamixel.profile import load_profile
 from rexarm_sim.errors import RexarmError
 from rexarm_sim.layout import load_layout
 from rexarm_sim.perception import load_calibration
+from rexarm_sim.randomize import load_randomization
 from rexarm_sim.rehearsal.spec import load_task
 from rexarm_sim.waypoints import load_waypoints
 
@@ -40,6 +41,7 @@ PARSERS = {
     "waypoints": Parser(load_waypoints, (ROOT / "examples" / "course_waypoints.toml",)),
     "calibration": Parser(load_calibration, (ROOT / "models/rexarm/twin_calibration.toml", ROOT / "hw/calibration/kinect.toml")),
     "profile": Parser(load_profile, (ROOT / "hw" / "rexarm.toml",)),
+    "randomization": Parser(load_randomization, (ROOT / "models/rexarm/randomize.toml",), 200, 150),
 }
 
 

@@ -61,8 +61,8 @@ def test_overriding_one_range_leaves_every_other_key_drawn_as_before():
 @pytest.mark.parametrize(
     "spec, message",
     [
-        ("blocks.frction=0.4:0.7", "--randomize item 'blocks.frction=0.4:0.7': unknown plant key 'blocks.frction': "
-                                   "no 'frction' (accepted: friction, mass_scale, size_delta_mm, tint_rgb)"),
+        ("blocks.frction=0.4:0.7", ("--randomize item 'blocks.frction=0.4:0.7': unknown plant key 'blocks.frction': "
+                                    "no 'frction' (accepted: friction, mass_scale, size_delta_mm, tint_rgb)")),
         ("joints.knee.offset_deg=1", "no 'knee' (accepted: base, shoulder, elbow, wrist1, wrist2, wrist3, gripper, all)"),
         ("blocks.friction=0:0.5", "range of blocks.friction must be > 0 and <= 5, got 0"),
         ("blocks.friction=0.7:0.4", "blocks.friction low 0.7 is above high 0.4 (accepted: low <= high)"),

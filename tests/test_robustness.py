@@ -55,8 +55,8 @@ def test_a_speed_sweep_hands_each_value_to_the_controller(tmp_path, quit_ref):
         ("blocks.friction=0.8:0.4:3", "need finite LO <= HI"),
         ("blocks.friction=0.4:0.8:x", "LO and HI must be numbers and N an integer"),
         ("blocks.friction=0.4:0.8:0", "N must be 1-50"),
-        ("blocks.friction=0:0.8:3", "--vary blocks.friction at 0: --randomize item 'blocks.friction=0.0': range of "
-                                    "blocks.friction must be > 0"),
+        ("blocks.friction=0:0.8:3", ("--vary blocks.friction at 0: --randomize item 'blocks.friction=0.0': range of "
+                                     "blocks.friction must be > 0")),
         ("blocks.frict=0.4:0.8:3", "unknown plant key 'blocks.frict'"),
         ("speed=0.5:5:3", "--vary speed: 5 is outside the speed setting's 0.1-3"),
     ],

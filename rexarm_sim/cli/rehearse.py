@@ -13,8 +13,16 @@ from ..rehearsal.controller import BUILTIN, check_event, load_controller
 from ..rehearsal.layouts import check_reach
 from ..rehearsal.spec import load_task
 from ..rehearsal.types import StartState
-from .common import (EStopKey, add_log_option, add_plant_option, add_randomize_options, plant_of, randomization_of,
-                     speed_of, write_json)
+from .common import (
+    EStopKey,
+    add_log_option,
+    add_plant_option,
+    add_randomize_options,
+    plant_of,
+    randomization_of,
+    speed_of,
+    write_json,
+)
 from .view import add_seeing_options, check_seeing_options, recorder_for
 
 
