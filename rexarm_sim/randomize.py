@@ -97,8 +97,8 @@ def _set(doc: dict[str, Any], key: str, value: object) -> None:
 class Randomization:
     """Ranges by plant key path (joints.all expanded), and the plants seeds draw from them."""
 
-    def __init__(self, ranges: Mapping[str, Range] = (), name: str = "none") -> None:
-        self.ranges: dict[str, Range] = dict(ranges)
+    def __init__(self, ranges: Mapping[str, Range] | None = None, name: str = "none") -> None:
+        self.ranges: dict[str, Range] = dict(ranges or {})
         self.name = name
 
     def with_range(self, key: str, low: float, high: float, reason: str, where: str) -> Randomization:

@@ -2,8 +2,9 @@
 
 A plan's waypoints are joined by cubic joint trajectories (seed section III) from one commanded
 configuration to the next; transit segments run at TRANSIT_RAD_S, approach and retreat at
-APPROACH_RAD_S, each times the run's speed setting (pace.py). The gripper acts on arrival at a waypoint. After closing, the gripper's own
-angle says whether a block is between the boards (an empty gripper closes fully).
+APPROACH_RAD_S, each times the run's speed setting (pace.py). The gripper acts on arrival at a
+waypoint. After closing, the gripper's own angle says whether a block is between the boards (an
+empty gripper closes fully).
 """
 
 from __future__ import annotations
