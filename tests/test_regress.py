@@ -257,3 +257,10 @@ def test_a_randomized_suite_run_draws_each_seeds_plant_and_is_summarized_apart(t
     text = capsys.readouterr().out
     assert re.search(r"quick.py:quit_early\s+sim \(randomize default,bus.latency_ms=3\)\s+0/2", text), text
     assert re.search(r"quick.py:quit_early\s+sim \(speed 1.5\)\s+0/1", text), text
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "suites").glob("*.toml")), ids=lambda p: p.name)
+def test_every_suite_in_suites_loads(path):
+    from rexarm_sim.regress.suite import load_suite
+
+    assert load_suite(path).runs
