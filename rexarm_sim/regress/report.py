@@ -142,7 +142,8 @@ def write_junit(path: str | Path, runs: Sequence[dict], suite_name: str) -> None
     for r in runs:
         k = _key(r)
         if k not in suites:
-            world = ", ".join([k[2]] + ([f"randomize {k[3]}"] if k[3] else []) + ([f"speed {k[4]:g}"] if k[4] != 1.0 else []))
+            extra = ([f"randomize {k[3]}"] if k[3] else []) + ([f"speed {k[4]:g}"] if k[4] != 1.0 else [])
+            world = ", ".join([k[2], *extra])
             suites[k] = TestSuite(f"{r['task']} [{_controller_label(r['controller'])}, {world}]")
         case = TestCase(
             f"seed {r['seed']}", classname=f"{suite_name}.{r['task']}", time=float(r["wall_time_s"])
