@@ -246,8 +246,16 @@ def test_a_randomized_suite_run_draws_each_seeds_plant_and_is_summarized_apart(t
     path, out = tmp_path / "suite.toml", tmp_path / "runs.json"
     body = f'[[run]]\ntask = "{PICK_N_STACK}"\ncontroller = "quick.py:quit_early"\n'
     path.write_text(body + 'seeds = [0, 1]\nrandomize = "default,bus.latency_ms=3"\n\n' + body + "seeds = [0]\nspeed = 1.5\n")
-    assert main(["regress", str(path), "--no-progress", "--jobs", "1", "--json", str(out)]) == 1
+    junit = tmp_path / "runs.xml"
+    assert main(["regress", str(path), "--no-progress", "--jobs", "1", "--json", str(out), "--junit", str(junit)]) == 1
+    from junitparser import JUnitXml
+
     from rexarm_sim.randomize import parse_spec
+
+    assert [s.name for s in JUnitXml.fromfile(str(junit))] == [
+        "pick_n_stack [quick.py:quit_early, sim, randomize default,bus.latency_ms=3]",
+        "pick_n_stack [quick.py:quit_early, sim, speed 1.5]",
+    ]
 
     runs = _runs(out)
     drawn = parse_spec("default,bus.latency_ms=3")
