@@ -25,17 +25,8 @@ from .rehearsal.tomlcheck import Where
 from .robot import JOINTS
 
 __all__ = [
-    "JointParams",
-    "LinkParams",
-    "BlockParams",
-    "BoardParams",
-    "BusParams",
-    "CameraParams",
-    "Plant",
-    "NOMINAL_PLANT_TOML",
-    "load_plant",
-    "parse_plant",
-    "ARM_BODIES",
+    "JointParams", "LinkParams", "BlockParams", "BoardParams", "BusParams", "CameraParams",
+    "LightingParams", "Plant", "NOMINAL_PLANT_TOML", "load_plant", "parse_plant", "ARM_BODIES", "UNMODELLED",
 ]
 
 NOMINAL_PLANT_TOML = Path(__file__).resolve().parent.parent / "models" / "rexarm" / "plant.toml"
@@ -60,6 +51,9 @@ PLAY_ARMATURE = 2e-5
 #: The play's end stops: stiff (gear teeth meeting), as the gripper boards' contacts.
 PLAY_SOLREF = (0.002, 1.0)
 PLAY_SOLIMP = (0.99, 0.999, 0.001, 0.5, 2.0)
+#: (joint, key) pairs the twin does not model: they must stay 0. The gripper's slider linkage
+#: follows its servo, so it has no backlash joint.
+UNMODELLED = frozenset({("gripper", "backlash_deg")})
 #: The work board's geom and the Kinect's mount body in scene.xml.
 BOARD_GEOM = "work_board"
 CAMERA_BODY = "kinect"
@@ -87,6 +81,8 @@ class LinkParams:
 class BlockParams:
     friction: float = 0.6  # sliding friction coefficient
     mass_scale: float = 1.0
+    size_delta_mm: float = 0.0  # every cube's side vs the layout's [mm]
+    tint_rgb: tuple[float, float, float] = (0.0, 0.0, 0.0)  # added to every colour's rendered RGB [0-255 levels]
 
 
 @dataclass(frozen=True)
@@ -103,6 +99,12 @@ class BusParams:
 class CameraParams:
     offset_mm: tuple[float, float, float] = (0.0, 0.0, 0.0)  # true mount vs nominal, world axes
     tilt_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)  # about the mount's x, y, z axes
+    depth_noise_scale: float = 1.0  # the depth sensor's axial noise, relative to the sensor model
+
+
+@dataclass(frozen=True)
+class LightingParams:
+    scale: float = 1.0  # every light's (and the headlight's) ambient and diffuse intensity
 
 
 # (accepted range, open at the low end, unit note) per key; scales are relative to nominal.
@@ -118,10 +120,13 @@ _JOINT_RANGES: dict[str, tuple[float, float, bool]] = {
 }
 _TABLES: dict[str, tuple[type, dict[str, tuple[float, float, bool]]]] = {
     "links": (LinkParams, {"mass_scale": _SCALE}),
-    "blocks": (BlockParams, {"friction": (0.0, 5.0, True), "mass_scale": _SCALE}),
+    "blocks": (BlockParams, {"friction": (0.0, 5.0, True), "mass_scale": _SCALE,
+                             "size_delta_mm": (-5.0, 5.0, False), "tint_rgb": (-100.0, 100.0, False)}),
     "board": (BoardParams, {"friction": (0.0, 5.0, True)}),
     "bus": (BusParams, {"latency_ms": (0.0, 1000.0, False)}),
-    "camera": (CameraParams, {"offset_mm": (-200.0, 200.0, False), "tilt_deg": (-20.0, 20.0, False)}),
+    "camera": (CameraParams, {"offset_mm": (-200.0, 200.0, False), "tilt_deg": (-20.0, 20.0, False),
+                              "depth_noise_scale": (0.0, 20.0, False)}),
+    "lighting": (LightingParams, {"scale": (0.0, 5.0, True)}),
 }
 
 
@@ -135,6 +140,7 @@ class Plant:
     board: BoardParams = BoardParams()
     bus: BusParams = BusParams()
     camera: CameraParams = CameraParams()
+    lighting: LightingParams = LightingParams()
     source: str = field(default="nominal", compare=False)  # where it came from; not a parameter
 
     @classmethod
@@ -190,7 +196,8 @@ class Plant:
 
     def apply(self, spec: mujoco.MjSpec) -> None:
         """Write this plant into a scene spec (the rexarm model included). Blocks added later
-        take their friction and mass from ``self.blocks`` (Twin does this)."""
+        take their friction, mass, size and tint from ``self.blocks`` (Twin does this); the
+        camera's depth noise is the sensor model's (SimKinect reads it from the twin's plant)."""
         resolved: mujoco.MjModel | None = None
 
         def compiled() -> mujoco.MjModel:  # body orientations resolved from euler attributes
@@ -241,6 +248,12 @@ class Plant:
                 body.mass *= self.links.mass_scale
                 body.inertia = np.asarray(body.inertia) * self.links.mass_scale
         spec.geom(BOARD_GEOM).friction[0] = self.board.friction
+        if self.lighting.scale != 1.0:
+            s = self.lighting.scale
+            head = spec.visual.headlight
+            head.ambient, head.diffuse = np.asarray(head.ambient) * s, np.asarray(head.diffuse) * s
+            for light in spec.lights:
+                light.ambient, light.diffuse = np.asarray(light.ambient) * s, np.asarray(light.diffuse) * s
         if any(self.camera.offset_mm) or any(self.camera.tilt_deg):
             cam = spec.body(CAMERA_BODY)
             q = compiled().body_quat[compiled().body(CAMERA_BODY).id].copy()
@@ -333,11 +346,9 @@ def parse_plant(doc: Mapping[str, Any], *, base: Plant | None = None, where: Whe
                 )
             t = _table(jt, name, "joints", where)
             p = _fields(JointParams, t, joints[name], _JOINT_RANGES, f"joints.{name}", where)
-            if name == "gripper" and p.backlash_deg:
-                raise FileFormatError(
-                    f"{where(f'joints.{name}', 'backlash_deg')}: joints.gripper.backlash_deg is not "
-                    f"modelled (the slider linkage follows the servo); accepted: 0"
-                )
+            for key in (k for j, k in UNMODELLED if j == name and getattr(p, k)):
+                raise FileFormatError(f"{where(f'joints.{name}', key)}: joints.{name}.{key} is not "
+                                      f"modelled (the slider linkage follows the servo); accepted: 0")
             joints[name] = p
     tables = {}
     for name, (cls, ranges) in _TABLES.items():

@@ -171,8 +171,12 @@ def test_regressions_compare_per_task_controller_and_backend():
             r"suite.toml:4: run 1: unknown backend 'gpu' \(accepted: sim, hw\)",
         ),
         (
-            '[[run]]\ntask = "{task}"\ncount = 1\nrandomize = "default"\n',
-            r"suite.toml:4: run 1: randomize is not supported yet",
+            '[[run]]\ntask = "{task}"\ncount = 1\nrandomize = "blocks.frction=0.4:0.7"\n',
+            r"suite.toml:4: run 1: --randomize item 'blocks.frction=0.4:0.7': unknown plant key 'blocks.frction'",
+        ),
+        (
+            '[[run]]\ntask = "{task}"\ncount = 1\nspeed = 0\n',
+            r"suite.toml:4: run 1: speed must be a number 0.1-3",
         ),
         (
             '[[run]]\ntask = "{task}"\ncount = 1\nplant = "x.toml"\n',
@@ -235,3 +239,36 @@ def test_local_ray_gives_the_runs_of_jobs_1(suite, tmp_path):
     assert main(["regress", str(small), "--no-progress", "--jobs", "1", "--json", str(one)]) == 0
     assert main(["regress", str(small), "--no-progress", "--ray", "--json", str(ray_out)]) == 0
     assert _without_wall(_runs(one)) == _without_wall(_runs(ray_out))
+
+
+def test_a_randomized_suite_run_draws_each_seeds_plant_and_is_summarized_apart(tmp_path, capsys):
+    (tmp_path / "quick.py").write_text(QUICK)
+    path, out = tmp_path / "suite.toml", tmp_path / "runs.json"
+    body = f'[[run]]\ntask = "{PICK_N_STACK}"\ncontroller = "quick.py:quit_early"\n'
+    path.write_text(body + 'seeds = [0, 1]\nrandomize = "default,bus.latency_ms=3"\n\n' + body + "seeds = [0]\nspeed = 1.5\n")
+    junit = tmp_path / "runs.xml"
+    assert main(["regress", str(path), "--no-progress", "--jobs", "1", "--json", str(out), "--junit", str(junit)]) == 1
+    from junitparser import JUnitXml
+
+    from rexarm_sim.randomize import parse_spec
+
+    assert [s.name for s in JUnitXml.fromfile(str(junit))] == [
+        "pick_n_stack [quick.py:quit_early, sim, randomize default,bus.latency_ms=3]",
+        "pick_n_stack [quick.py:quit_early, sim, speed 1.5]",
+    ]
+
+    runs = _runs(out)
+    drawn = parse_spec("default,bus.latency_ms=3")
+    assert [r["plant"] for r in runs[:2]] == [drawn.draw(0).to_dict(), drawn.draw(1).to_dict()]
+    assert runs[0]["plant"]["bus"]["latency_ms"] == 3.0 and runs[0]["plant"] != runs[1]["plant"]
+    assert "plant" not in runs[2] and runs[2]["speed"] == 1.5
+    text = capsys.readouterr().out
+    assert re.search(r"quick.py:quit_early\s+sim \(randomize default,bus.latency_ms=3\)\s+0/2", text), text
+    assert re.search(r"quick.py:quit_early\s+sim \(speed 1.5\)\s+0/1", text), text
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "suites").glob("*.toml")), ids=lambda p: p.name)
+def test_every_suite_in_suites_loads(path):
+    from rexarm_sim.regress.suite import load_suite
+
+    assert load_suite(path).runs

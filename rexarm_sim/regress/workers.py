@@ -49,18 +49,30 @@ def _controller(ref: str, root: str) -> Controller:
 
 
 def execute(run: RunSpec) -> dict:
-    """One run, scored: the rehearse JSON row plus task, task file, controller and backend."""
+    """One run, scored: the rehearse JSON row plus task, task file, controller and backend
+    (and the randomisation and speed setting, when not the defaults)."""
     from ..rehearsal.run import rehearse
 
     spec = _task(str(run.task_path()))
-    rec = rehearse(spec, run.seed, backend=run.backend, controller=_controller(run.controller, run.root))
+    rec = rehearse(spec, run.seed, backend=run.backend, controller=_controller(run.controller, run.root),
+                   randomize=_randomization(run.randomize, run.root) if run.randomize else None,
+                   speed_scale=run.speed)
     return {
         "task": spec.name,
         "task_file": run.task,
         "controller": run.controller,
         "backend": run.backend,
+        **({"randomize": run.randomize} if run.randomize else {}),
+        **({"speed": run.speed} if run.speed != 1.0 else {}),
         **rec.as_dict(),
     }
+
+
+@lru_cache(maxsize=None)
+def _randomization(spec: str, root: str):  # noqa: ANN202  (Randomization)
+    from ..randomize import parse_spec
+
+    return parse_spec(spec, Path(root))
 
 
 def _init_worker(env: dict[str, str]) -> None:
