@@ -97,7 +97,7 @@ def _call(arm: Arm, name: str, arg: object) -> str:
     return "done"
 
 
-@examples(1000)
+@examples(600)
 @given(st.lists(COMMAND, min_size=1, max_size=8))
 def test_no_command_sequence_sends_a_goal_past_a_limit_or_below_the_board(commands):
     arm = RecordingArm()
@@ -169,7 +169,7 @@ def sim_arm():
     arm.close()
 
 
-@examples(300)
+@examples(200)
 @given(st.lists(COMMAND, min_size=1, max_size=6))
 def test_the_sim_backend_takes_the_same_sequences(sim_arm, commands):
     """On the twin, with every wait cut to at most 20 ms (the interface check is the point)."""

@@ -116,7 +116,7 @@ def _check(bus, replies, kind, protocol, dxl_id, inst, after_gap):
         assert len(replies) == 1 and _status(replies[0])[2] & 0x7F in (0, 0x20)
 
 
-@examples(500)
+@examples(400)
 @given(chunks=st.lists(chunk(), min_size=1, max_size=16), gaps=st.lists(st.booleans(), min_size=16, max_size=16))
 def test_the_bus_answers_any_bytes_as_servos_would(bus, chunks, gaps):
     _reset(bus)

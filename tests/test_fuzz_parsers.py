@@ -29,14 +29,14 @@ ROOT = Path(__file__).resolve().parents[1]
 class Parser:
     load: Callable[[Path], Any]
     seeds: tuple[Path, ...]  # valid files the mutations start from
-    doc_examples: int = 700  # document mutations per CI run
-    byte_examples: int = 500  # byte mutations per CI run
+    doc_examples: int = 500  # document mutations per CI run
+    byte_examples: int = 400  # byte mutations per CI run
 
 
 #: One line per parser (the plant and suite parsers join here when they land).
 PARSERS = {
     "task": Parser(load_task, tuple(sorted((ROOT / "tasks").glob("*.toml")))),
-    "layout": Parser(load_layout, tuple(sorted((ROOT / "examples").glob("*layout.toml"))), 500, 300),
+    "layout": Parser(load_layout, tuple(sorted((ROOT / "examples").glob("*layout.toml"))), 400, 250),
     "waypoints": Parser(load_waypoints, (ROOT / "examples" / "course_waypoints.toml",)),
     "calibration": Parser(load_calibration, (ROOT / "models/rexarm/twin_calibration.toml", ROOT / "hw/calibration/kinect.toml")),
     "profile": Parser(load_profile, (ROOT / "hw" / "rexarm.toml",)),

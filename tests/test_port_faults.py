@@ -2,6 +2,7 @@
 pulled) and one servo going silent. Each ends the move with one line naming what failed,
 torque off wherever something still listens."""
 
+import dataclasses
 import math
 import threading
 import time
@@ -18,7 +19,9 @@ from rexarm_sim.errors import HardwareError
 from rexarm_sim.trajectory import plan_segment
 from rexarm_sim.twin import Twin
 
-PROFILE = fast_profile()
+# More tries than fast_profile's 10: a loaded CI machine may starve the in-process bus thread
+# through ten 14 ms status timeouts at connect; a lost port fails every try at once anyway.
+PROFILE = dataclasses.replace(fast_profile(), retries=40)
 FAR = np.radians([60, 20, 20, 0, 30, 0])
 
 
