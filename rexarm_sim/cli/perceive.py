@@ -14,6 +14,7 @@ from ..camera.replay import FrameWriter
 from ..errors import FileFormatError
 from ..layout import load_layout
 from ..perception import BlockDetector, load_calibration
+from ..perception.arm_mask import ArmSilhouette
 from ..perception.evaluate import compare
 from ..record import Recorder, calibration_camera_pose
 from ..twin import Twin
@@ -66,7 +67,12 @@ def run(args: argparse.Namespace) -> int:
         writer = FrameWriter(args.save_frames)
         for f in frames:
             writer.write(f)
-    dets = detector.detect(frames)
+    # The arm's silhouette from its joints (the twin's; a replayed or real frame carries none):
+    # what it hides is left out, and a block it partly hides is reported occluded.
+    hidden = ArmSilhouette(detector.cal).mask(twin.joint_positions()) if twin is not None else None
+    dets = detector.detect(frames, hidden=hidden)
+    occluded = [d for d in dets if d.occluded]
+    dets = [d for d in dets if not d.occluded]
     with recorder_for(args) as rec:
         _record(rec, detector, frames, dets, twin)
 
@@ -75,7 +81,10 @@ def run(args: argparse.Namespace) -> int:
     for d in sorted(dets, key=lambda d: (COLOUR_NAMES.index(d.colour), d.xyz_m[0])):
         j = d.as_dict()
         print(f"{j['color']:<8}{j['x_mm']:>9.1f}{j['y_mm']:>9.1f}{j['z_mm']:>8.1f}{j['yaw_deg']:>9.1f}{j['level']:>6}{j['confidence']:>6.2f}")
-    doc: dict = {"blocks": [d.as_dict() for d in dets]}
+    for d in occluded:
+        print(f"{d.colour:<8} occluded: partly hidden by the arm (visible part near "
+              f"{d.xyz_m[0] * 1e3:.0f}, {d.xyz_m[1] * 1e3:.0f} mm); no centre reported")
+    doc: dict = {"blocks": [d.as_dict() for d in dets], "occluded": [d.colour for d in occluded]}
     if layout is not None and args.camera == "sim":
         cmp = compare(dets, layout)
         s = cmp.summary()

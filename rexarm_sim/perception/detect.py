@@ -17,6 +17,7 @@ from ..errors import PerceptionError
 from ..layout import BASE_CLEARANCE_M
 from ..workcell import BLOCK_SIZE_M, BOARD_SIZE_M
 from .calibration import Calibration
+from .arm_mask import Hidden
 from .colour import ColourClassifier
 from .registration import WorldMapper, fuse_frames
 
@@ -29,6 +30,8 @@ _MIN_HEIGHT_M = 0.5 * BLOCK_SIZE_M
 _ERODE_KERNEL = np.ones((5, 5), np.uint8)  # colour samples keep 2 px off the face's edges
 _NEAR_KERNEL = np.ones((7, 7), np.uint8)  # the RGB outline may reach 3 px past the depth face
 _OPEN_KERNEL = np.ones((3, 3), np.uint8)
+#: A face the arm cuts is still reported (as occluded) down to this fraction of a whole one.
+_MIN_OCCLUDED_AREA = 0.08
 #: The RGB outline keeps only pixels at least this bright (max channel) relative to the top
 #: face's sample: under the overhead light a side face is about a third as bright as the top
 #: (twin: 9 vs 31 for black, 43 vs 148 for blue). A dark block's sides otherwise pass its
@@ -45,6 +48,7 @@ class Detection:
     confidence: float  # [0, 1]
     pixel: tuple[float, float]  # RGB pixel of the top-face centre
     area_ratio: float  # top-face pixels / expected
+    occluded: bool = False  # the face touches what the arm hides: its centre is not to be trusted
 
     def as_dict(self) -> dict:
         return {
@@ -55,6 +59,7 @@ class Detection:
             "yaw_deg": round(math.degrees(self.yaw_rad), 2),
             "level": self.level,
             "confidence": round(self.confidence, 3),
+            "occluded": self.occluded,
         }
 
 
@@ -90,8 +95,11 @@ class BlockDetector:
         self._static_ok = (on & (np.hypot(x, y) > BASE_CLEARANCE_M + 0.01))[rows, cols]
         return rows, cols, float((cc.max() + 1 - cc.min()) / BOARD_SIZE_M)
 
-    def detect(self, frames: list[Frame] | Frame) -> list[Detection]:
-        """Blocks seen in one frame, or in several frames of a still scene fused first."""
+    def detect(self, frames: list[Frame] | Frame, hidden: Hidden | None = None) -> list[Detection]:
+        """Blocks seen in one frame, or in several frames of a still scene fused first.
+        ``hidden``: what the arm may cover (ArmSilhouette.mask): left out of the height map; a
+        block's outline may use the colour where only the arm's depth covers it; a block whose
+        outline reaches the arm in the RGB image is reported occluded."""
         frames = [frames] if isinstance(frames, Frame) else list(frames)
         if len(frames) == 1:  # warp the raw values, convert only the board's window
             if frames[0].valid_depth_fraction == 0.0:
@@ -99,18 +107,24 @@ class BlockDetector:
             raw = self.mapper.registered_raw(frames[0].depth_raw)
             z_rgb = np.full(raw.shape, np.nan, np.float32)
             z_rgb[self.rows, self.cols] = self.cal.raw_to_m(raw[self.rows, self.cols])
-            return self._detect(frames[0].rgb, z_rgb)
+            return self._detect(frames[0].rgb, z_rgb, hidden)
         rgb, z_ir = fuse_frames(frames, self.cal)
-        return self.detect_fused(rgb, z_ir)
+        return self.detect_fused(rgb, z_ir, hidden)
 
-    def detect_fused(self, rgb: np.ndarray, z_ir_m: np.ndarray) -> list[Detection]:
+    def detect_fused(self, rgb: np.ndarray, z_ir_m: np.ndarray, hidden: Hidden | None = None) -> list[Detection]:
         """Blocks in an RGB image and a depth image [m] of the IR grid (e.g. fused frames)."""
-        return self._detect(rgb, self.mapper.registered_depth_m(z_ir_m))
+        return self._detect(rgb, self.mapper.registered_depth_m(z_ir_m), hidden)
 
-    def _detect(self, rgb: np.ndarray, z_rgb_m: np.ndarray) -> list[Detection]:
+    def _detect(self, rgb: np.ndarray, z_rgb_m: np.ndarray, hidden: Hidden | None = None) -> list[Detection]:
         rows, cols = self.rows, self.cols
         h = self.mapper.height_map(z_rgb_m, rows, cols)
         usable = self._static_ok & (h < (MAX_LEVELS + 0.5) * BLOCK_SIZE_M)  # NaN compares False
+        hid_rgb = hid_depth_only = None
+        if hidden is not None:
+            hid_rgb = hidden.rgb[rows, cols]
+            usable &= ~hidden.depth[rows, cols]
+            hid_depth_only = (hidden.depth[rows, cols] & ~hid_rgb).astype(np.uint8)
+            hid_core = hidden.core[rows, cols]
         height = np.where(usable, np.maximum(h, 0.0), 0.0).astype(np.float32)
 
         # Scale-normalised LoG; a cube's top face is a bright blob of radius ~ sqrt(2) sigma.
@@ -148,7 +162,10 @@ class BlockDetector:
             face_u8 = face.astype(np.uint8)
             h_top = cv2.mean(hw, face_u8)[0]
             area_ratio = float(face.sum()) / expected_area
-            if not 0.35 < area_ratio < 2.2:
+            # Hidden pixels are out of `height`, so a face the arm cuts ends next to them.
+            cut = hid_depth_only is not None and bool(
+                (cv2.dilate(face_u8, _OPEN_KERNEL) & (hid_depth_only[va:vb, ua:ub] | hid_rgb[va:vb, ua:ub])).any())
+            if not (_MIN_OCCLUDED_AREA if cut else 0.35) < area_ratio < 2.2:
                 continue
             taken[va:vb, ua:ub] |= face
 
@@ -161,10 +178,17 @@ class BlockDetector:
             # The face's outline from RGB (sharp, no registration offset): pixels of this colour
             # near the depth face, lit as a top face is, put on the plane z = h_top.
             near_face = cv2.dilate(face_u8, _NEAR_KERNEL).astype(bool)
+            if cut:  # where only the arm's depth covers it, the colour still shows the block
+                reach = cv2.dilate(face_u8, np.ones((win, win), np.uint8)).astype(bool)
+                near_face |= reach & hid_depth_only[va:vb, ua:ub].astype(bool)
             lit = win_rgb.max(axis=2) >= _SIDE_SHADE * max(sample)
             rgb_face = (near_face & lit & self.classifier.mask(win_rgb, colour)).astype(np.uint8)
             rgb_face = cv2.morphologyEx(rgb_face, cv2.MORPH_OPEN, _OPEN_KERNEL).astype(bool)  # stray pixels
             use = rgb_face if rgb_face.sum() > 0.5 * face.sum() else face
+            # Occluded: the outline comes within 3 px of the arm's RGB silhouette (the arm's
+            # shadow darkens the pixels next to it), or little of the outline shows.
+            occluded = cut and bool((cv2.dilate(use.astype(np.uint8), _NEAR_KERNEL).astype(bool) & hid_core[va:vb, ua:ub]).any()
+                                    or rgb_face.sum() <= 0.5 * face.sum())
             fv, fu = np.nonzero(use)
             xy = self.mapper.xy_on_plane(fv + va + rows.start, fu + ua + cols.start, h_top)
             (cx, cy), _, angle = cv2.minAreaRect((xy * 1e3).astype(np.float32))
@@ -178,6 +202,7 @@ class BlockDetector:
                     confidence=float(np.clip(conf, 0.0, 1.0)),
                     pixel=(float(fu.mean() + ua + cols.start), float(fv.mean() + va + rows.start)),
                     area_ratio=area_ratio,
+                    occluded=occluded,
                 )
             )
         return _merge_duplicates(out)
