@@ -127,14 +127,20 @@ class BusClock:
 
     def __init__(self, bridge: Bridge) -> None:
         self._bridge = bridge
+        self._t = self._read()
+        self._written = False
+
+    def _read(self) -> float:
         adr, n = CLOCK_REGS["sim_time_us"]
-        data = bridge.read2(CLOCK_ID, adr, n, "clock")
-        self._t = int.from_bytes(bytes(data), "little") / 1e6
+        return int.from_bytes(bytes(self._bridge.read2(CLOCK_ID, adr, n, "clock")), "little") / 1e6
 
     def now(self) -> float:
         return self._t
 
     def advance(self, dt: float, interrupt: threading.Event | None = None) -> None:
+        if not self._written:  # `bus serve` runs on the wall clock until this first write
+            self._t = max(self._t, self._read())
+            self._written = True
         target = self._t + dt
         adr, n = CLOCK_REGS["target_time_us"]
         self._bridge.write2(CLOCK_ID, adr, round(target * 1e6).to_bytes(n, "little"), "clock", timeout_ms=2000)
