@@ -107,6 +107,8 @@ class Bridge:
             self.stats["transactions"] += 1
             try:
                 with self.lock:
+                    if self.port is None:  # closed by another thread meanwhile
+                        raise HardwareError(f"{what}: the port {self.port_name} was closed")
                     self.port.is_using = False  # an interrupted transaction must not leave the port "busy"
                     ok, value, last = attempt()
             except PORT_ERRORS as e:  # the port itself failed: retried in the window, then PortLost
