@@ -120,7 +120,7 @@ class Arm(ABC):
     def set_torque_limits(self, fraction: Sequence[float] | np.ndarray) -> np.ndarray:
         """Command torque limits as fractions of stall torque [0, 1]; returns what was sent."""
         idx, f = self._validate(fraction, "set_torque_limits", "fraction")
-        f = np.clip(np.round(f * 1023.0), 0, 1023) / 1023.0
+        f = np.round(np.clip(f, 0.0, 1.0) * 1023.0) / 1023.0
         self._write_torque_limits(idx, f)
         return f
 
