@@ -52,7 +52,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"rexarm {args.command}: interrupted{how}, torque released", file=sys.stderr)
         return 130
     finally:
-        if in_main:
+        if in_main and previous is not None:  # None: a handler set outside Python, left as it is
             signal.signal(signal.SIGTERM, previous)
 
 
