@@ -8,12 +8,12 @@ from pathlib import Path
 import pytest
 
 from rexarm_sim.cli import main
+from rexarm_sim.dynamixel.profile import load_profile
 from rexarm_sim.errors import FileFormatError
 from rexarm_sim.layout import load_layout
 from rexarm_sim.perception import load_calibration
 from rexarm_sim.rehearsal.spec import load_task
 from rexarm_sim.waypoints import MAX_SPEED_RAD_S, load_waypoints
-from rexarm_sim.dynamixel.profile import load_profile
 from rexarm_sim.workcell import BLOCK_COLOURS
 
 ROOT = Path(__file__).resolve().parents[1]

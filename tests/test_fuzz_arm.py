@@ -9,10 +9,10 @@ import threading
 
 import numpy as np
 import pytest
+from fuzzing import examples, tally
 from hypothesis import given
 from hypothesis import strategies as st
 
-from fuzzing import examples, tally
 from rexarm_sim.arm import Arm, Feedback, make_arm
 from rexarm_sim.arm.guard import BOARD_MARGIN_M, board_top_z_m, tool_lowest_z_m
 from rexarm_sim.errors import CommandError, RexarmError

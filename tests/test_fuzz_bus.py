@@ -6,10 +6,10 @@ servo (error bits where due), or silence."""
 from __future__ import annotations
 
 import pytest
+from fuzzing import examples, tally
 from hypothesis import given
 from hypothesis import strategies as st
 
-from fuzzing import examples, tally
 from rexarm_sim.dynamixel.clock_device import CLOCK_ID
 from rexarm_sim.dynamixel.protocol import BROADCAST_ID, STATUS_INST, Inst, PacketParser, instruction1, instruction2
 from rexarm_sim.dynamixel.servo import AMBIENT_C
@@ -92,7 +92,7 @@ def _devices(bus: VirtualBus) -> set[tuple[int, int]]:
 def _check(bus, replies, kind, protocol, dxl_id, inst, after_gap):
     devs = _devices(bus)  # after the packet: a WRITE to the ID register answers from the new id
     for r in replies:
-        rp, rid, err, data = _status(r)
+        rp, rid, _, _ = _status(r)
         assert (rid, rp) in devs, (rid, rp)
     if not after_gap or kind in ("truncated", "noise"):
         return

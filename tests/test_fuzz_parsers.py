@@ -5,16 +5,17 @@ documents (a value replaced, a key dropped or added, deep in the tables) and as 
 from __future__ import annotations
 
 import tomllib
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import pytest
 import tomli_w
+from fuzzing import examples, tally
 from hypothesis import given
 from hypothesis import strategies as st
 
-from fuzzing import examples, tally
 from rexarm_sim.dynamixel.profile import load_profile
 from rexarm_sim.errors import RexarmError
 from rexarm_sim.layout import load_layout
@@ -169,6 +170,6 @@ def test_any_bytes_parse_or_are_one_line_of_the_projects_error(name, workdir):
 
 
 def test_the_seed_files_parse():
-    for name, p in PARSERS.items():
+    for p in PARSERS.values():
         for s in p.seeds:
             p.load(s)

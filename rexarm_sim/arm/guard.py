@@ -17,7 +17,7 @@ import numpy as np
 from ..kinematics import fk
 from ..workcell import ROBOT_XML, SCENE_XML
 
-__all__ = ["BOARD_MARGIN_M", "tool_corners_tcp_m", "board_top_z_m", "tool_lowest_z_m"]
+__all__ = ["BOARD_MARGIN_M", "board_top_z_m", "tool_corners_tcp_m", "tool_lowest_z_m"]
 
 #: How far below the board top the tool's lowest point may be commanded [m] (estimated).
 #: Holding a block at its centre puts the finger tips 1 mm below its bottom face, so placing

@@ -24,7 +24,7 @@ from ..robot import JOINTS
 from ..workcell import ROBOT_XML, SCENE_XML
 from .calibration import Calibration
 
-__all__ = ["ArmSilhouette", "Hidden", "MARGIN_PX"]
+__all__ = ["MARGIN_PX", "ArmSilhouette", "Hidden"]
 
 
 class Hidden(NamedTuple):
