@@ -7,7 +7,7 @@ move of dynamixel/checks.py), then the next cycle carries it back. First on the 
 then through the Dynamixel bridge on an in-process virtual bus with lost and corrupted status
 packets. A cycle fails when it raises, the cube is not lifted 50 mm, or it lands more than
 10 mm from where it was taken. Printed per phase: failures, RSS at cycle 100 (or the first
-tenth) and at the end, open file descriptors and threads before and after, and the slowest
+half) and at the end, open file descriptors and threads before and after, and the slowest
 cycle's wall time against the median.
 """
 
@@ -49,7 +49,7 @@ def open_fds() -> int:
 
 
 def soak(name: str, arm, twin: Twin, cycles: int) -> dict:
-    mark = min(100, max(1, cycles // 10))
+    mark = min(100, max(1, cycles // 2))
     fds0, threads0 = open_fds(), threading.active_count()
     walls, failures, rss_mark = [], [], float("nan")
     ends = (PLACE_XY_M, PICK_XY_M)
