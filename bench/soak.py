@@ -6,8 +6,8 @@ Each cycle grasps the cube, carries it across the board and puts it down (the pi
 move of dynamixel/checks.py), then the next cycle carries it back. First on the sim backend,
 then through the Dynamixel bridge on an in-process virtual bus with lost and corrupted status
 packets. A cycle fails when it raises, the cube is not lifted 50 mm, or it lands more than
-10 mm from where it was taken. Printed per phase: failures, RSS at cycle 100 (or the first
-half) and at the end, open file descriptors and threads before and after, and the slowest
+10 mm from where it was to go. Printed per phase: failures, RSS at cycle 100 (or half way
+in a shorter run) and at the end, open file descriptors and threads before and after, and the slowest
 cycle's wall time against the median.
 """
 
