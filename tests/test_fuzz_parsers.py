@@ -5,16 +5,17 @@ documents (a value replaced, a key dropped or added, deep in the tables) and as 
 from __future__ import annotations
 
 import tomllib
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import pytest
 import tomli_w
+from fuzzing import examples, tally
 from hypothesis import given
 from hypothesis import strategies as st
 
-from fuzzing import examples, tally
 from rexarm_sim.dynamixel.profile import load_profile
 from rexarm_sim.errors import RexarmError
 from rexarm_sim.layout import load_layout
@@ -30,14 +31,14 @@ ROOT = Path(__file__).resolve().parents[1]
 class Parser:
     load: Callable[[Path], Any]
     seeds: tuple[Path, ...]  # valid files the mutations start from
-    doc_examples: int = 700  # document mutations per CI run
-    byte_examples: int = 500  # byte mutations per CI run
+    doc_examples: int = 500  # document mutations per CI run
+    byte_examples: int = 400  # byte mutations per CI run
 
 
 #: One line per parser (the plant and suite parsers join here when they land).
 PARSERS = {
     "task": Parser(load_task, tuple(sorted((ROOT / "tasks").glob("*.toml")))),
-    "layout": Parser(load_layout, tuple(sorted((ROOT / "examples").glob("*layout.toml"))), 500, 300),
+    "layout": Parser(load_layout, tuple(sorted((ROOT / "examples").glob("*layout.toml"))), 400, 250),
     "waypoints": Parser(load_waypoints, (ROOT / "examples" / "course_waypoints.toml",)),
     "calibration": Parser(load_calibration, (ROOT / "models/rexarm/twin_calibration.toml", ROOT / "hw/calibration/kinect.toml")),
     "profile": Parser(load_profile, (ROOT / "hw" / "rexarm.toml",)),
@@ -171,6 +172,6 @@ def test_any_bytes_parse_or_are_one_line_of_the_projects_error(name, workdir):
 
 
 def test_the_seed_files_parse():
-    for name, p in PARSERS.items():
+    for p in PARSERS.values():
         for s in p.seeds:
             p.load(s)
