@@ -17,6 +17,7 @@ import contextlib
 import dataclasses
 import io
 import math
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -60,6 +61,10 @@ class FitParams:
     #: is identified (the lag behind a ramp is damping / stiffness; sag needs a gravity load).
     max_correlation: float = 0.95
     max_iters: int = 25
+    #: Stop once a step changes the parameters by less than this, relative: a thousandth of a
+    #: scale is far inside what the logs resolve (the targets are 10-15 %), and the last
+    #: Gauss-Newton steps on quantised encoder data only polish the noise.
+    xtol: float = 1e-3
     threads: int = 2
     look: LookParams = field(default_factory=LookParams)
 
@@ -230,7 +235,7 @@ def _fit(params: sysid.ParameterDict, residual_fn, fp: FitParams):  # noqa: ANN0
     start = params.copy()
     start.move_off_bounds()  # a latency of 0 sits on its bound, where the optimiser can stall
     opt, result = _quiet(
-        sysid.optimize, start, residual_fn, optimizer="mujoco", verbose=False, max_iters=fp.max_iters
+        sysid.optimize, start, residual_fn, optimizer="mujoco", max_iters=fp.max_iters, xtol=fp.xtol
     )
     res = residual_fn(opt.as_vector(), opt, return_pred_all=True)[0]
     cov, half = sysid.calculate_intervals([np.ravel(r) for r in res], result.jac)
@@ -290,7 +295,9 @@ def fit_plant(
     )
     say(f"dynamics: {len(params)} parameters over {len(names)} sequences ({duration:.0f} s of log)")
     before = residual_fn(params.as_vector(), params)[0]
+    t0 = time.perf_counter()
     opt, result, half, cov = _fit(params, residual_fn, fp)
+    say(f"dynamics: {len(result.extras.get('objective', []))} iterations in {time.perf_counter() - t0:.0f} s")
     after = residual_fn(opt.as_vector(), opt)[0]
     base_values = {n: float(params[n].nominal[0]) for n in params.get_non_frozen_parameter_names()}
     fits = _judge(opt.get_non_frozen_parameter_names(), opt.as_vector(), half, cov, fp, base_values)

@@ -4,7 +4,7 @@ A servo's encoder reads its own horn, so a horn mounted a few ticks off is invis
 overhead camera sees where the hand really is. At each look the hand points down: the feature
 is the centroid of the depth points of the hand (within a radius of the centroid itself, in a
 height band above the tool), in world coordinates through the calibration. The same feature,
-taken on a noise-free render of the base model at the same joint readings, fixes where on the
+taken on renders of the base model at the same joint readings, fixes where on the
 hand it sits (a point in the hand's frame), so calibration and rendering biases cancel; the
 fit then asks which offsets carry that point to where the camera saw it.
 """
@@ -34,6 +34,10 @@ class LookParams:
     band_above_m: float = 0.16  # ... to 160 mm above it: the hand and wrist (the camera sees their top,
     #: ~135 mm above the tool centre), not the upper arm or the board
     iterations: int = 4  # re-centring passes (the window follows the hand, not the prediction)
+    #: Renders averaged per reference point, with the sensor's noise: the noise dithers the
+    #: depth quantisation (~1.2 mm steps at the hand's range) in the looks, so a noise-free
+    #: reference would sit up to half a step off them (0.15 deg of shoulder at 200 mm).
+    reference_frames: int = 6
     min_points: int = 150  # fewer valid depth points than this: the look is unusable
 
 
@@ -65,8 +69,8 @@ def hand_feature(
 def reference_points(
     base: Plant, cal: Calibration, look_q_rad: np.ndarray, p: LookParams = LookParams()
 ) -> np.ndarray:
-    """(M, 3) the hand feature of each look as a point in the hand's frame, from noise-free
-    renders of the base plant's twin at the looks' joint readings."""
+    """(M, 3) the hand feature of each look as a point in the hand's frame, from renders of the
+    base plant's twin at the looks' joint readings (the sensor model as in the looks)."""
     from ..camera.sim import SimKinect
     from ..twin import Twin
 
@@ -74,10 +78,10 @@ def reference_points(
     mapper = WorldMapper(cal)
     hand = twin.model.body("hand").id
     out = []
-    with SimKinect(twin, noise=False) as cam:  # the lens as in the looks: the calibration models it
+    with SimKinect(twin, seed=1234) as cam:
         for q in look_q_rad:
             twin.set_joint_positions(q)
-            c = hand_feature(cam.grab(), mapper, q, p)
+            c = np.mean([hand_feature(cam.grab(), mapper, q, p) for _ in range(p.reference_frames)], axis=0)
             R = twin.data.xmat[hand].reshape(3, 3)
             out.append(R.T @ (c - twin.data.xpos[hand]))
     return np.array(out)
