@@ -93,20 +93,11 @@ class IdModel:
                     objname=name,
                 )
         else:
-            for j, name in zip(JOINTS, JOINT_SENSORS):
-                spec.add_sensor(
-                    name=name,
-                    type=mujoco.mjtSensor.mjSENS_JOINTPOS,
-                    objtype=mujoco.mjtObj.mjOBJ_JOINT,
-                    objname=j,
-                )
-            for j, name in zip(JOINTS, FORCE_SENSORS):
-                spec.add_sensor(
-                    name=name,
-                    type=mujoco.mjtSensor.mjSENS_ACTUATORFRC,
-                    objtype=mujoco.mjtObj.mjOBJ_ACTUATOR,
-                    objname=j,
-                )
+            kinds = ((JOINT_SENSORS, mujoco.mjtSensor.mjSENS_JOINTPOS, mujoco.mjtObj.mjOBJ_JOINT),
+                     (FORCE_SENSORS, mujoco.mjtSensor.mjSENS_ACTUATORFRC, mujoco.mjtObj.mjOBJ_ACTUATOR))
+            for names, kind, obj in kinds:  # joints and actuators share the JOINTS names
+                for j, name in zip(JOINTS, names):
+                    spec.add_sensor(name=name, type=kind, objtype=obj, objname=j)
         return spec
 
     def initial_state(self, model: mujoco.MjModel, q_rad: np.ndarray, qd_rad_s: np.ndarray) -> np.ndarray:
