@@ -27,6 +27,7 @@ __all__ = [
     "ServoModel",
     "SERVO_MODELS",
     "JOINT_SERVO",
+    "STALL_TORQUE_NM",
     "LOWER_RAD",
     "UPPER_RAD",
     "GRIPPER_OPEN_RAD",
@@ -98,6 +99,10 @@ JOINT_SERVO: dict[str, str] = {
     "wrist3": "XL-320",
     "gripper": "XL-320",
 }
+
+#: Each joint's servo stall torque [N m] (datasheet), JOINTS order.
+STALL_TORQUE_NM = np.array([SERVO_MODELS[JOINT_SERVO[j]].stall_torque_nm for j in JOINTS])
+STALL_TORQUE_NM.setflags(write=False)
 
 # Joint limits [deg], measured on the course arms (REFERENCE.md section 1); gripper: seed II-C.
 _LIMITS_DEG: dict[str, tuple[float, float]] = {

@@ -18,7 +18,7 @@ import numpy as np
 
 from .errors import FileFormatError, ModelError
 from .plant import Plant
-from .robot import JOINT_SERVO, JOINTS, SERVO_MODELS
+from .robot import JOINTS, STALL_TORQUE_NM
 from .workcell import BLOCK_COLOURS, BLOCK_MASS_KG, BLOCK_SIZE_M, SCENE_XML
 
 __all__ = ["Block", "Pillar", "Twin", "top_face_light_gain"]
@@ -124,7 +124,7 @@ class Twin:
         self.qpos_adr = m.jnt_qposadr[self.joint_ids]
         self.dof_adr = m.jnt_dofadr[self.joint_ids]
         #: Each servo's stall torque [N m] in this plant, JOINTS order (force range at limit 1).
-        self.stall_torque_nm = np.array([SERVO_MODELS[JOINT_SERVO[j]].stall_torque_nm for j in JOINTS]) * self.plant.stall_torque_scale()
+        self.stall_torque_nm = STALL_TORQUE_NM * self.plant.stall_torque_scale()
         #: How long a register write takes to reach the servo [s] (the plant's bus latency).
         self.latency_s = self.plant.latency_s
         self._pending: list[tuple[float, int, Callable[[], None]]] = []
@@ -192,15 +192,17 @@ class Twin:
 
     def step(self, n: int = 1) -> None:
         """Advance the physics by n steps, carrying out delayed writes when they fall due."""
-        n = int(n)
+        n, dt = int(n), self.model.opt.timestep
         while self._pending and n > 0:
-            due = self._pending[0][0]
-            k = min(n, max(0, math.ceil((due - self.data.time) / self.model.opt.timestep - 1e-9)))
-            if k:
-                mujoco.mj_step(self.model, self.data, nstep=k)
-                n -= k
-            while self._pending and self._pending[0][0] <= self.data.time + 1e-12:
+            while self._pending and self._pending[0][0] <= self.data.time + 1e-9 * dt:  # due now
                 heapq.heappop(self._pending)[2]()
+            if not self._pending:
+                break
+            k = min(n, math.ceil((self._pending[0][0] - self.data.time) / dt - 1e-9))  # >= 1: not due yet
+            mujoco.mj_step(self.model, self.data, nstep=k)
+            n -= k
+        while self._pending and self._pending[0][0] <= self.data.time + 1e-9 * dt:
+            heapq.heappop(self._pending)[2]()
         if n > 0:
             mujoco.mj_step(self.model, self.data, nstep=n)
 

@@ -28,7 +28,7 @@ from mujoco import sysid
 from ..errors import FileFormatError
 from ..perception.calibration import Calibration
 from ..plant import Plant
-from ..robot import JOINT_SERVO, JOINTS, SERVO_MODELS
+from ..robot import JOINTS, STALL_TORQUE_NM
 from .log import LogData
 from .looks import LookParams, hand_feature, reference_points
 from .model import FORCE_SENSORS, JOINT_SENSORS, IdModel, latency_parameter, offset_parameter, scale_parameter
@@ -97,7 +97,6 @@ def _quiet(fn, *a, **k):  # noqa: ANN001, ANN002, ANN003, ANN202
         return fn(*a, **k)
 
 
-_STALL_NM = np.array([SERVO_MODELS[JOINT_SERVO[j]].stall_torque_nm for j in JOINTS])  # datasheet
 #: Each log's control times are shifted by this much per log, so a sequence's first control
 #: time names its log and start (the rollout finds its commands by it).
 _LOG_TIME_SHIFT_S = 1e5
@@ -128,7 +127,7 @@ def _sequences(logs: list[LogData], idm: IdModel, fp: FitParams) -> tuple[list, 
                 # MuJoCo's sensors read the state a step before their time stamp: measured
                 # samples are compared one step later so the latency is not biased by it.
                 rows = slice(start + 1, end + 1)
-                torque = log.load[rows] * _STALL_NM  # the load register: a fraction of stall torque
+                torque = log.load[rows] * STALL_TORQUE_NM  # the load register: a fraction of stall torque
                 meas = sysid.TimeSeries(t[rows] - t0 + dt, np.hstack([log.q_rad[rows], torque]))
                 names.append(f"log{li}_t{t0:.2f}")
                 x0s.append(idm.initial_state(model, log.q_rad[start], log.qd_rad_s[start]))
