@@ -21,6 +21,7 @@ import numpy as np
 from ..arm.base import Arm
 from ..camera.base import Camera
 from ..errors import PlanningError, RexarmError, TimeUp
+from ..perception.calibration import register_to_board
 from ..perception.detect import BlockDetector, Detection
 from ..planning.pick_place import HOME_Q, Obstacle, PickPlacePlan, Waypoint, plan_pick_place
 from ..workcell import BLOCK_SIZE_M
@@ -148,6 +149,7 @@ class StateMachine:
         self.outcome = Outcome(State.IDLE, "")
         self._estop_reason: str | None = None
         self._retries = 0
+        self._pending: list | None = None  # frames grabbed and not yet detected
         self._t0 = arm.now()
 
     # --- transitions ----------------------------------------------------------------------
@@ -192,9 +194,9 @@ class StateMachine:
             while self.state not in _TERMINAL:
                 self._check()
                 if self.state is State.CALIBRATE:
-                    # The calibration is loaded with the detector; here the arm leaves the view.
+                    # The arm leaves the view; the camera's pose is found again from the board's tags.
                     q_cmd = go_home(self.arm, abort=self._stopping)
-                    self._go(State.DETECT, f"calibration {self.detector.cal.source}")
+                    self._go(State.DETECT, self._register())
                 elif self.state is State.DETECT:
                     seen = self._perceive()
                     self._go(State.PLAN, f"{len(seen)} blocks seen")
@@ -290,6 +292,21 @@ class StateMachine:
         self.outcome.reason = self.outcome.transitions[-1].reason if self.outcome.transitions else ""
         return self.outcome
 
+    def _register(self) -> str:
+        """Solve the camera's extrinsics again from the board's tags, seen from home."""
+        self._pending = self._grab()  # the first detection's look: the arm stays put
+        cal, what = register_to_board(self.detector.cal, self._pending)
+        if cal is not self.detector.cal:
+            self.detector = BlockDetector(cal)
+        return what
+
+    def _grab(self) -> list:
+        frames = []
+        for _ in range(self.frames):  # the Kinect delivers 30 frames per second
+            self.arm.wait(FRAME_PERIOD_S)
+            frames.append(self.camera.grab())
+        return frames
+
     def _second_look(self, seen: list[Detection]) -> list[Detection]:
         """Look with the arm leaning over the blocks already seen; merge with the view from home."""
         xy = np.array([d.xyz_m[:2] for d in seen]) if seen else np.array([[-1.0, 0.0]])
@@ -312,10 +329,7 @@ class StateMachine:
             q = self.arm.feedback().positions_rad[:6]
             if np.max(np.abs(q - HOME_Q)) > HOME_TOL_RAD:
                 raise PlanningError(f"the arm did not get home to look (stuck at {np.degrees(q).round(0).tolist()} deg)")
-        frames = []
-        for _ in range(self.frames):  # the Kinect delivers 30 frames per second
-            self.arm.wait(FRAME_PERIOD_S)
-            frames.append(self.camera.grab())
+        frames, self._pending = (self._pending or self._grab()), None
         if self.on_frames is not None:
             self.on_frames(frames)
         self.policy.observe(frames, self.detector)

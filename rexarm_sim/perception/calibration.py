@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 import os
 import tempfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import cv2
@@ -38,6 +38,7 @@ __all__ = [
     "find_chessboard",
     "calibrate_intrinsics",
     "solve_extrinsics",
+    "register_to_board",
     "fit_corner_method",
     "load_calibration",
     "save_calibration",
@@ -105,8 +106,6 @@ class Calibration:
         return lut.take(np.minimum(raw, DEPTH_INVALID) if np.asarray(raw).max(initial=0) > DEPTH_INVALID else raw)
 
     def with_method(self, method: str) -> Calibration:
-        from dataclasses import replace
-
         return replace(self, method=method)
 
 
@@ -188,6 +187,40 @@ def solve_extrinsics(tags: dict[int, np.ndarray], K: np.ndarray, dist: np.ndarra
     proj, _ = cv2.projectPoints(obj, rvec, tvec, K, dist)
     rms = float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - img) ** 2, axis=1))))
     return cv2.Rodrigues(rvec)[0], tvec.ravel(), rms
+
+
+#: A re-registration is kept only at most this reprojection error [px]: a tag misread (a block
+#: or the arm over part of it) shows as several pixels; a clean fit is well under one.
+REGISTER_MAX_RMS_PX = 1.5
+
+
+def register_to_board(cal: Calibration, frames: list) -> tuple[Calibration, str]:
+    """The calibration with its extrinsics solved again from the board's AprilTags in these
+    frames (the intrinsics, depth model and registration kept), as a team does at the start of
+    each lab session: a Kinect mount re-clamped by a few mm or a fraction of a degree moves
+    every detection by up to ~10 mm. Returns the calibration to use and what was done, in a
+    few words; the one given when the tags do not give a clean fit (or for method "corners",
+    whose board fit is the seed's own procedure)."""
+    if cal.method != "pnp":
+        return cal, f"calibration {cal.source} (method {cal.method}: not re-registered)"
+    seen = [detect_tags(f.rgb) for f in frames]
+    ids = sorted(set.intersection(*(set(s) for s in seen))) if seen else []
+    if len(ids) < 2:
+        return cal, f"calibration {cal.source} (only {len(ids)} board tag(s) in view: not re-registered)"
+    obj = np.concatenate([tag_world_corners(i) for _ in seen for i in ids])
+    img = np.concatenate([s[i] for s in seen for i in ids])
+    ok, rvec, tvec = cv2.solvePnP(obj, img, cal.K, cal.dist, flags=cv2.SOLVEPNP_IPPE)
+    if not ok:
+        return cal, f"calibration {cal.source} (solvePnP failed on the board tags: not re-registered)"
+    rvec, tvec = cv2.solvePnPRefineLM(obj, img, cal.K, cal.dist, rvec, tvec)
+    proj, _ = cv2.projectPoints(obj, rvec, tvec, cal.K, cal.dist)
+    rms = float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - img) ** 2, axis=1))))
+    if rms > REGISTER_MAX_RMS_PX:
+        return cal, f"calibration {cal.source} (board tags fit to {rms:.1f} px: not re-registered)"
+    R, t = cv2.Rodrigues(rvec)[0], tvec.ravel()
+    moved_mm = float(np.linalg.norm(R.T @ t - cal.R_cam_world.T @ cal.t_cam_world)) * 1e3
+    return replace(cal, R_cam_world=R, t_cam_world=t), (f"calibration {cal.source}, extrinsics from {len(ids)} board tags "
+                 f"({rms:.2f} px, camera {moved_mm:.1f} mm from the file's pose)")
 
 
 def fit_corner_method(rgb_px: np.ndarray, depth_m: np.ndarray, world_xy_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

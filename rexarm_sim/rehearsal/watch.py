@@ -15,6 +15,7 @@ from ..arm.base import Arm, Feedback
 from ..camera.base import Camera, Frame
 from ..camera.sim import RGB_CAMERA
 from ..errors import TimeUp
+from ..perception.calibration import register_to_board
 from ..perception.detect import BlockDetector, Detection
 from ..twin import Twin
 from .types import BlockPose, Observation, RunLog, StartState
@@ -45,6 +46,7 @@ class RunWatch:
         self.log = RunLog()
         self.bridge_log = None  # a BridgeLog (rexarm_sim.sysid.log) that also gets every frame, or None
         self._look: list[Frame] = []
+        self._registered = False
         self._names = list(twin.block_names)
         self._seat_z = [float(twin.body_pose(n)[2, 3]) for n in self._names]
         self._last_arm_log = -1.0
@@ -80,6 +82,11 @@ class RunWatch:
         if not self._look:
             return
         frames, self._look = self._look, []
+        if not self._registered:  # the referee finds the camera's pose from the board, once
+            self._registered = True
+            cal, _ = register_to_board(self.detector.cal, frames)
+            if cal is not self.detector.cal:
+                self.detector = BlockDetector(cal)
         seen = self.detector.detect(frames)
         t = frames[-1].t_s
         self.log.observations.append(Observation(t, _poses(seen)))
