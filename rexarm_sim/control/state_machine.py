@@ -26,6 +26,7 @@ from ..perception.detect import BlockDetector, Detection
 from ..planning.pick_place import HOME_Q, Obstacle, PickPlacePlan, Waypoint, plan_pick_place
 from ..workcell import BLOCK_SIZE_M
 from .follow import Aborted
+from .place_correction import PlaceCorrection
 from .skills import GraspMissed, go_home, resync, retreat_up, run_waypoints, split_plan
 from .slide import Slide, Slider
 
@@ -137,6 +138,7 @@ class StateMachine:
         on_frames: Callable[[list], None] | None = None,
         step_hook: Callable[[], None] | None = None,
         on_slide_sample: Callable[[float, np.ndarray], None] | None = None,
+        correction: PlaceCorrection | None = None,
     ) -> None:
         self.arm, self.camera, self.detector, self.policy = arm, camera, detector, policy
         self.time_limit_s = time_limit_s
@@ -150,6 +152,7 @@ class StateMachine:
         self._estop_reason: str | None = None
         self._retries = 0
         self._pending: list | None = None  # frames grabbed and not yet detected
+        self.correction = correction if correction is not None else PlaceCorrection()
         self._t0 = arm.now()
 
     # --- transitions ----------------------------------------------------------------------
@@ -221,9 +224,10 @@ class StateMachine:
                                         self.on_slide_sample)
                         self._go(State.PICK, f"{action.label} (pushed, a look every {slider.step_m * 1e3:.0f} mm)")
                         continue
+                    place_cmd = np.r_[self.correction.command_for(action.place_bottom_m), action.place_bottom_m[2]]
                     try:
                         plan = plan_pick_place(
-                            action.block.xyz_m - [0.0, 0.0, BLOCK_SIZE_M / 2], action.block.yaw_rad, action.place_bottom_m,
+                            action.block.xyz_m - [0.0, 0.0, BLOCK_SIZE_M / 2], action.block.yaw_rad, place_cmd,
                             q_cmd if q_cmd is not None else self.arm.feedback().positions_rad[:6],
                             place_yaw_rad=action.place_yaw_rad, obstacles=self.policy.obstacles(seen, action.block),
                             regrasp_spots=self.policy.regrasp_spots(seen),
@@ -263,6 +267,8 @@ class StateMachine:
                 elif self.state is State.VERIFY:
                     seen = self._perceive()
                     self.outcome.moves += 1
+                    if isinstance(action, PickPlace):
+                        self._learn_landing(action, place_cmd, seen)
                     if self.policy.verify(action, seen):
                         self.policy.completed(action, seen)
                         self._retries = 0
@@ -291,6 +297,14 @@ class StateMachine:
         self.outcome.state = self.state
         self.outcome.reason = self.outcome.transitions[-1].reason if self.outcome.transitions else ""
         return self.outcome
+
+    def _learn_landing(self, action: PickPlace, place_cmd: np.ndarray, seen: list[Detection]) -> None:
+        """Where the block landed against where it was sent, for the next places."""
+        level = int(round(action.place_bottom_m[2] / BLOCK_SIZE_M))
+        same = [d for d in seen if d.colour == action.block.colour and d.level == level and not d.occluded]
+        if same:
+            d = min(same, key=lambda d: float(np.hypot(*(d.xyz_m[:2] - place_cmd[:2]))))
+            self.correction.record(place_cmd[:2], d.xyz_m[:2])
 
     def _register(self) -> str:
         """Solve the camera's extrinsics again from the board's tags, seen from home."""

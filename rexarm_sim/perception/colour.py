@@ -1,9 +1,12 @@
-"""Block colour: nearest reference colour in CIE Lab.
+"""Block colour: nearest reference colour in CIE Lab, after the look's exposure is found.
 
 The seed classified with fixed HSV boxes (Table IV) and confused black and orange 30 % of the
 time (Table V). Nearest-centroid in Lab, with the references stored in the calibration (the
 real blocks' median RGB by default), separates all eight by a wide margin: the closest pair,
-red and pink, are ~27 Lab units apart.
+red and pink, are ~27 Lab units apart. A lab's light is not the calibration's, though: a
+quarter less light makes a pink top read as red. Each look's exposure is found from the blocks
+themselves (the palette is known): the one scale of the references under which the seen tops
+sit closest to their nearest references, held near 1 by a prior when few tops are seen.
 """
 
 from __future__ import annotations
@@ -11,12 +14,21 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-__all__ = ["ColourClassifier", "MAX_DISTANCE_LAB"]
+__all__ = ["ColourClassifier", "MAX_DISTANCE_LAB", "EXPOSURE_RANGE", "estimate_exposure"]
 
 #: Farther than this from every reference: not a block (an arm part, the board, a shadow).
 MAX_DISTANCE_LAB = 35.0
 #: A pixel shows a given block colour when it is within this of the reference.
 PIXEL_DISTANCE_LAB = 25.0
+
+
+#: Exposures searched, relative to the calibration's light: the lab's light within +-35 %.
+EXPOSURE_RANGE = (0.65, 1.4)
+_EXPOSURE_STEP = 0.01
+#: Spread of the prior on the exposure (log scale), and of a top's Lab distance to its
+#: reference at the right exposure (camera noise, paint batches): one clear top moves it.
+_EXPOSURE_PRIOR_SIGMA = 0.25
+_TOP_SIGMA_LAB = 6.0
 
 
 def _lab(rgb: np.ndarray) -> np.ndarray:
@@ -25,9 +37,17 @@ def _lab(rgb: np.ndarray) -> np.ndarray:
 
 
 class ColourClassifier:
-    def __init__(self, references: dict[str, tuple[int, int, int]]) -> None:
+    def __init__(self, references: dict[str, tuple[int, int, int]], exposure: float = 1.0) -> None:
         self.names = list(references)
-        self._lab = _lab(np.array([references[n] for n in self.names]))
+        self.references = {n: tuple(references[n]) for n in self.names}
+        self.exposure = float(exposure)
+        # Under more or less light the camera sees every reference scaled, and clipped at 255.
+        rgb = np.clip(np.array([references[n] for n in self.names], float) * exposure, 0.0, 255.0)
+        self._lab = _lab(rgb)
+
+    def at_exposure(self, exposure: float) -> ColourClassifier:
+        """The same references as seen under ``exposure`` times the calibration's light."""
+        return self if exposure == self.exposure else ColourClassifier(self.references, exposure)
 
     def mask(self, rgb_image: np.ndarray, colour: str) -> np.ndarray:
         """Pixels of an RGB image (H, W, 3) that show ``colour``."""
@@ -46,3 +66,21 @@ class ColourClassifier:
         if d1 > MAX_DISTANCE_LAB:
             return None, d1, 0.0
         return self.names[order[0]], d1, (d2 - d1) / (d2 + d1 + 1e-9)
+
+
+def estimate_exposure(references: dict[str, tuple[int, int, int]], samples: np.ndarray) -> float:
+    """The light of a look relative to the calibration's, from the mean RGB of its blocks' top
+    faces (N, 3): the scale of the references that minimises the tops' squared Lab distances
+    to their nearest references (each capped at MAX_DISTANCE_LAB: a face that matches nothing
+    does not pull), plus a log-normal prior centred on 1."""
+    samples = np.asarray(samples, float).reshape(-1, 3)
+    if len(samples) == 0:
+        return 1.0
+    k = np.arange(EXPOSURE_RANGE[0], EXPOSURE_RANGE[1] + 1e-9, _EXPOSURE_STEP)
+    refs = np.array(list(references.values()), float)
+    ref_lab = _lab(np.clip(refs[None, :, :] * k[:, None, None], 0.0, 255.0)).reshape(len(k), len(refs), 3)
+    seen = _lab(samples)
+    d2 = np.sum((ref_lab[:, None, :, :] - seen[None, :, None, :]) ** 2, axis=-1).min(axis=-1)
+    cost = np.minimum(d2, MAX_DISTANCE_LAB**2).sum(axis=1) / (2.0 * _TOP_SIGMA_LAB**2)
+    cost += (np.log(k) / _EXPOSURE_PRIOR_SIGMA) ** 2 / 2.0
+    return float(k[int(np.argmin(cost))])

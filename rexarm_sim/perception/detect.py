@@ -18,7 +18,7 @@ from ..layout import BASE_CLEARANCE_M
 from ..workcell import BLOCK_SIZE_M, BOARD_SIZE_M
 from .calibration import Calibration
 from .arm_mask import Hidden
-from .colour import ColourClassifier
+from .colour import ColourClassifier, estimate_exposure
 from .registration import WorldMapper, fuse_frames
 
 __all__ = ["Detection", "BlockDetector", "MAX_LEVELS"]
@@ -144,7 +144,7 @@ class BlockDetector:
         win = int(round(1.2 * side_px))
         rgb_roi = rgb[rows, cols]
         taken = np.zeros(height.shape, bool)
-        out: list[Detection] = []
+        faces = []  # the top faces found in depth, with their mean RGB, before any colour
         for k in order:
             v0, u0 = int(vs[k]), int(us[k])
             if taken[v0, u0]:
@@ -169,11 +169,16 @@ class BlockDetector:
             if not (_MIN_OCCLUDED_AREA if cut else 0.35) < area_ratio < 2.2:
                 continue
             taken[va:vb, ua:ub] |= face
-
             core = cv2.erode(face_u8, _ERODE_KERNEL)
             win_rgb = rgb_roi[va:vb, ua:ub]
             sample = cv2.mean(win_rgb, core if cv2.countNonZero(core) >= 9 else face_u8)[:3]
-            colour, _, margin = self.classifier.classify(np.array(sample))
+            faces.append((va, vb, ua, ub, face, face_u8, h_top, area_ratio, cut, win_rgb, sample))
+
+        exposure = estimate_exposure(self.classifier.references, np.array([f[-1] for f in faces])) if faces else 1.0
+        classifier = self.classifier.at_exposure(exposure)
+        out: list[Detection] = []
+        for va, vb, ua, ub, face, face_u8, h_top, area_ratio, cut, win_rgb, sample in faces:
+            colour, _, margin = classifier.classify(np.array(sample))
             if colour is None:
                 continue
             # The face's outline from RGB (sharp, no registration offset): pixels of this colour
@@ -189,7 +194,7 @@ class BlockDetector:
             box_rgb = win_rgb[box]
             brightest = np.maximum(np.maximum(box_rgb[..., 0], box_rgb[..., 1]), box_rgb[..., 2])
             lit = brightest >= _SIDE_SHADE * max(sample)
-            rgb_face = near_face[box].astype(bool) & lit & self.classifier.mask(box_rgb, colour)
+            rgb_face = near_face[box].astype(bool) & lit & classifier.mask(box_rgb, colour)
             rgb_face = rgb_face.astype(np.uint8)
             rgb_face = cv2.morphologyEx(rgb_face, cv2.MORPH_OPEN, _OPEN_KERNEL)  # stray pixels
             outlined = cv2.countNonZero(rgb_face) > 0.5 * face.sum()

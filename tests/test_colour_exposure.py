@@ -1,0 +1,44 @@
+"""A look's exposure found from the blocks' own colours: under a quarter less or more light
+every colour is still named right, and a lone top keeps the calibration's exposure."""
+
+import numpy as np
+import pytest
+
+from rexarm_sim.camera.sim import SimKinect
+from rexarm_sim.perception import BlockDetector, load_calibration
+from rexarm_sim.perception.colour import ColourClassifier, estimate_exposure
+from rexarm_sim.plant import LightingParams, Plant
+from rexarm_sim.twin import Block, Twin
+from rexarm_sim.workcell import BLOCK_COLOURS, COLOUR_NAMES, TWIN_CALIBRATION
+
+
+@pytest.mark.parametrize("k", [0.72, 0.8, 1.0, 1.2])
+def test_the_exposure_of_the_whole_palette_is_found(k):
+    seen = np.clip(np.array(list(BLOCK_COLOURS.values()), float) * k, 0, 255)
+    assert estimate_exposure(BLOCK_COLOURS, seen) == pytest.approx(k, abs=0.03)
+
+
+def test_a_lone_top_under_the_calibrations_light_keeps_its_exposure():
+    one = np.array([BLOCK_COLOURS["red"]], float)
+    assert estimate_exposure(BLOCK_COLOURS, one) == pytest.approx(1.0, abs=0.03)
+    assert estimate_exposure(BLOCK_COLOURS, np.zeros((0, 3))) == 1.0
+
+
+def test_a_scaled_classifier_names_dimmed_colours_that_the_nominal_one_gets_wrong():
+    nominal = ColourClassifier(BLOCK_COLOURS)
+    dim_pink = np.array(BLOCK_COLOURS["pink"], float) * 0.72
+    assert nominal.classify(dim_pink)[0] != "pink"  # what the lab's dimmer light did before
+    assert nominal.at_exposure(0.72).classify(dim_pink)[0] == "pink"
+
+
+@pytest.mark.parametrize("scale", [0.75, 1.25])
+def test_every_colour_is_named_under_a_quarter_less_or_more_light(scale):
+    cal = load_calibration(TWIN_CALIBRATION)
+    blocks = [Block(f"b{i}", (0.17 * np.cos(np.radians(45 * i + 10)), 0.17 * np.sin(np.radians(45 * i + 10)), 0.0),
+                    yaw_rad=0.3, colour=c) for i, c in enumerate(COLOUR_NAMES)]
+    twin = Twin(blocks=blocks, plant=Plant(lighting=LightingParams(scale=scale)))
+    twin.step(50)
+    dets = BlockDetector(cal).detect([SimKinect(twin, seed=3).grab() for _ in range(2)])
+    for b in blocks:
+        d = min(dets, key=lambda d: float(np.hypot(*(d.xyz_m[:2] - b.xyz_m[:2]))))
+        assert np.hypot(*(d.xyz_m[:2] - b.xyz_m[:2])) < 0.01 and d.colour == b.colour, (b.colour, d.colour)
