@@ -24,7 +24,7 @@ def test_perceive_prints_detections_and_ground_truth(tmp_path, capsys):
     frames_dir = tmp_path / "frames"
     assert main(["perceive", "--layout", str(STACKS), "--frames", "3", "--json", str(out), "--save-frames", str(frames_dir)]) == 0
     text = capsys.readouterr().out
-    assert text.splitlines()[0].startswith("camera: sim")
+    assert text.splitlines()[0].startswith("backend: sim") and text.splitlines()[1].startswith("camera: sim")
     assert "ground truth" in text and "false positives: 0" in text
     doc = json.loads(out.read_text())
     assert {b["color"] for b in doc["blocks"]} == {"orange", "green", "blue", "violet", "pink"}
@@ -48,6 +48,10 @@ def test_perceive_prints_detections_and_ground_truth(tmp_path, capsys):
         (["perceive", "--camera", "replay"], "needs --replay DIR"),
         (["perceive", "--layout", str(STACKS), "--frames", "0"], "--frames must be >= 1"),
         (["perceive", "--layout", str(STACKS), "--calibration", "nope.toml"], "cannot read calibration file"),
+        (["perceive", "--camera", "kinect"], "--camera kinect: the arm leaves the camera's view first"),
+        (["perceive", "--camera", "kinect", "--backend", "hw", "--port", "virtual"], "--port virtual is the twin's arm"),
+        (["perceive", "--layout", str(STACKS), "--backend", "hw", "--port", "/dev/null"], "--camera sim sees the twin"),
+        (["perceive", "--camera", "replay", "--replay", "d", "--backend", "hw"], "there is no arm to move"),
         (["calibrate", "--out", "/no/such/dir/c.toml"], "folder /no/such/dir does not exist"),
         (["calibrate", "--picks", "p.toml"], "--picks/--pair need --frame"),
     ],

@@ -116,9 +116,10 @@ def open_arm(args: argparse.Namespace, **kwargs: object) -> Arm:
         if args.backend == "hw" and port != "virtual":
             raise BackendError("--plant sets the simulated world's physics: it needs --backend sim or --port virtual, "
                                f"got --backend hw --port {port}")
-        from ..twin import Twin
+        if "twin" not in kwargs:  # a twin given was built from the plant by the caller
+            from ..twin import Twin
 
-        kwargs.setdefault("twin", Twin(plant=plant_of(args)))
+            kwargs["twin"] = Twin(plant=plant_of(args))
     arm = make_arm(args.backend, **({"port": port} if port is not None else {}), **kwargs)
     print(f"backend: {arm.describe()}", flush=True)
     return arm

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -16,12 +17,12 @@ from ..camera.base import DEPTH_INVALID, Frame
 from ..errors import PerceptionError
 from ..layout import BASE_CLEARANCE_M
 from ..workcell import BLOCK_SIZE_M, BOARD_SIZE_M
-from .calibration import Calibration
 from .arm_mask import Hidden
+from .calibration import Calibration
 from .colour import ColourClassifier
 from .registration import WorldMapper, fuse_frames
 
-__all__ = ["Detection", "BlockDetector", "MAX_LEVELS"]
+__all__ = ["MAX_LEVELS", "BlockDetector", "BoardPatch", "Detection"]
 
 #: Tallest stack the detector looks for (the competition stacks eight).
 MAX_LEVELS = 8
@@ -63,6 +64,18 @@ class Detection:
         }
 
 
+class BoardPatch(NamedTuple):
+    """Board the camera cannot see (where blocks may stand: on the board, off the turntable)."""
+
+    area_m2: float
+    could_hide_block: bool  # a whole block's top face fits inside it: a block there goes unseen
+    xy_m: np.ndarray | None  # a point of where a block could hide (else of the patch), nearest its mean [m]
+
+    def describe(self) -> str:
+        x, y = self.xy_m * 1e3
+        return f"{self.area_m2 * 1e4:.1f} cm2 of the board near ({x:.0f}, {y:.0f}) mm"
+
+
 class BlockDetector:
     """Detects blocks in frames under one calibration. Construction precomputes the rays."""
 
@@ -93,7 +106,28 @@ class BlockDetector:
         rr, cc = np.nonzero(on)
         rows, cols = slice(rr.min(), rr.max() + 1), slice(cc.min(), cc.max() + 1)
         self._static_ok = (on & (np.hypot(x, y) > BASE_CLEARANCE_M + 0.01))[rows, cols]
+        self._board_xy = np.stack([x[rows, cols], y[rows, cols]], axis=-1)  # each pixel's ray on the board [m]
+        self._on_board = on[rows, cols]
+        self._may_stand = (np.hypot(x, y) >= BASE_CLEARANCE_M + BLOCK_SIZE_M / 2)[rows, cols]  # a block centre, by the layout rule
         return rows, cols, float((cc.max() + 1 - cc.min()) / BOARD_SIZE_M)
+
+    def hidden_board(self, hidden_rgb: np.ndarray) -> BoardPatch:
+        """The usable board that ``hidden_rgb`` covers (a (480, 640) bool image: Hidden.rgb, or
+        several looks' and-ed), and whether a block's top face could lie there unseen: a spot
+        where a block may stand whose disc of half the block's side is all out of sight (under
+        the arm, or on the turntable's ring, which the detector leaves out)."""
+        hidden = np.asarray(hidden_rgb, bool)[self.rows, self.cols] & self._on_board
+        m = hidden & self._static_ok
+        area = float(np.count_nonzero(m)) / self.px_per_m**2
+        if not m.any():
+            return BoardPatch(0.0, False, None)
+        unseen = hidden | (self._on_board & ~self._static_ok)
+        r = max(1, int(round(0.5 * BLOCK_SIZE_M * self.px_per_m)))
+        disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+        fits = cv2.erode(unseen.astype(np.uint8), disc, borderValue=0).astype(bool) & m & self._may_stand
+        xy = self._board_xy[fits if fits.any() else m]
+        centre = xy[np.argmin(np.linalg.norm(xy - xy.mean(axis=0), axis=1))]  # a point of it (a ring's mean is not)
+        return BoardPatch(area, bool(fits.any()), centre)
 
     def detect(self, frames: list[Frame] | Frame, hidden: Hidden | None = None) -> list[Detection]:
         """Blocks seen in one frame, or in several frames of a still scene fused first.
