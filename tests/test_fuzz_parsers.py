@@ -1,9 +1,14 @@
 """Every file parser, fuzzed: any input either parses or raises the project's own error with a
 one-line message. Inputs start from the shipped files and are mutated twice over: as parsed
-documents (a value replaced, a key dropped or added, deep in the tables) and as raw bytes."""
+documents (a value replaced, a key dropped or added, deep in the tables) and as raw bytes.
+
+One mutation code takes its choices from a ``pick(n)``: hypothesis's draws for the first SHRUNK
+inputs of each kind (a failure shrinks), a seeded Random for the bulk (hypothesis draws the seed;
+a draw through hypothesis costs ~10x the parse, so thousands per parser fit only this way)."""
 
 from __future__ import annotations
 
+import random
 import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -31,18 +36,21 @@ ROOT = Path(__file__).resolve().parents[1]
 class Parser:
     load: Callable[[Path], Any]
     seeds: tuple[Path, ...]  # valid files the mutations start from
-    doc_examples: int = 500  # document mutations per CI run
-    byte_examples: int = 400  # byte mutations per CI run
+    inputs: int = 1100  # inputs of each kind (documents, bytes) per CI run
 
+
+#: Inputs per kind from hypothesis's own choices; the rest come BATCH to a seeded Random.
+SHRUNK = 100
+BATCH = 25
 
 #: One line per parser (the plant and suite parsers join here when they land).
 PARSERS = {
     "task": Parser(load_task, tuple(sorted((ROOT / "tasks").glob("*.toml")))),
-    "layout": Parser(load_layout, tuple(sorted((ROOT / "examples").glob("*layout.toml"))), 400, 250),
+    "layout": Parser(load_layout, tuple(sorted((ROOT / "examples").glob("*layout.toml")))),
     "waypoints": Parser(load_waypoints, (ROOT / "examples" / "course_waypoints.toml",)),
     "calibration": Parser(load_calibration, (ROOT / "models/rexarm/twin_calibration.toml", ROOT / "hw/calibration/kinect.toml")),
     "profile": Parser(load_profile, (ROOT / "hw" / "rexarm.toml",)),
-    "randomization": Parser(load_randomization, (ROOT / "models/rexarm/randomize.toml",), 200, 150),
+    "randomization": Parser(load_randomization, (ROOT / "models/rexarm/randomize.toml",)),
 }
 
 
@@ -54,41 +62,58 @@ def _keys(doc: Any) -> set[str]:
     return set()
 
 
-SCALARS = st.one_of(
-    st.integers(), st.integers(-5, 300), st.floats(), st.floats(-1e3, 1e3), st.booleans(),
-    st.text(max_size=12), st.sampled_from(["red", "open", "closed", "pnp", "corners", "cubic", "MX-28", "XL-320", ""]),
-)
-VALUES = st.recursive(SCALARS, lambda inner: st.lists(inner, max_size=6) | st.dictionaries(st.text(max_size=8), inner, max_size=4), max_leaves=12)
+#: A choice among n: hypothesis's (shrinkable) or a seeded Random's (cheap, for the bulk).
+Pick = Callable[[int], int]
+
+SCALARS: list[Any] = [
+    0, 1, -1, 7, 300, -5, 2**31, 2**63, -(2**63) - 1, 10**30, 0.0, -0.0, 0.5, -1e3, 1e308, 5e-324,
+    float("nan"), float("inf"), float("-inf"), True, False, "", "red", "open", "closed", "pnp",
+    "corners", "cubic", "MX-28", "XL-320", "\u00e9\u4e2d", "a\nb", " ", "0x10", "1e9", "\x7f",
+]
+NEW_KEYS = ["x", "", " ", "\u00e9", "a.b", "[", "1", "name", "joints", "z_mm"]
 
 
-@st.composite
-def mutated_doc(draw, seed_doc: dict, vocabulary: list[str]) -> dict:
-    """The document with 1-4 edits, each at a random depth."""
+def _value(pick: Pick, depth: int = 0) -> Any:
+    """A TOML-ish value: a scalar (most often), a random number, a list or a table of values."""
+    kind = pick(8) if depth < 3 else 0
+    if kind <= 3:
+        return SCALARS[pick(len(SCALARS))]
+    if kind == 4:
+        return (pick(2001) - 1000) / (1 + pick(100))
+    if kind == 5:
+        return pick(1 << 20) - (1 << 19)
+    if kind == 6:
+        return [_value(pick, depth + 1) for _ in range(pick(5))]
+    return {NEW_KEYS[pick(len(NEW_KEYS))]: _value(pick, depth + 1) for _ in range(pick(4))}
+
+
+def mutate_doc(pick: Pick, seed_doc: dict, vocabulary: list[str]) -> dict:
+    """The document with 1-4 edits, each at a random depth: a value replaced, a key dropped or added."""
     import copy
 
     doc = copy.deepcopy(seed_doc)
-    for _ in range(draw(st.integers(1, 4))):
+    for _ in range(1 + pick(4)):
         node: Any = doc
         while True:  # walk down while the draw says so
             children = list(node) if isinstance(node, dict) else list(range(len(node)))
             kids = [c for c in children if isinstance(node[c], (dict, list)) and node[c]]
-            if not kids or not draw(st.booleans()):
+            if not kids or not pick(2):
                 break
-            node = node[draw(st.sampled_from(kids))]
+            node = node[kids[pick(len(kids))]]
         keys = list(node) if isinstance(node, dict) else list(range(len(node)))
-        op = draw(st.sampled_from(["replace", "delete", "add"] if keys else ["add"]))
+        op = ("add", "replace", "delete")[pick(3)] if keys else "add"
         if op == "add":
-            value = draw(VALUES)
+            value = _value(pick)
             if isinstance(node, dict):
-                node[draw(st.sampled_from(vocabulary) | st.text(min_size=1, max_size=8))] = value
+                node[vocabulary[pick(len(vocabulary))] if pick(2) else NEW_KEYS[pick(len(NEW_KEYS))]] = value
             else:
-                node.insert(draw(st.integers(0, len(node))), value)
+                node.insert(pick(len(node) + 1), value)
+        elif op == "delete":
+            del node[keys[pick(len(keys))]]
         else:
-            k = draw(st.sampled_from(keys))
-            if op == "delete":
-                del node[k]
-            else:
-                node[k] = draw(VALUES | st.sampled_from([[], {}, [[]], node[k]]))
+            k = keys[pick(len(keys))]
+            choice = pick(5)  # a new value (most often), an empty shape, or itself
+            node[k] = _value(pick) if choice < 3 else ([], {}, [[]])[pick(3)] if choice == 3 else node[k]
     return doc
 
 
@@ -97,23 +122,22 @@ TOKENS = [b"[", b"]", b"[[", b"]]", b"=", b'"', b"'", b"\n", b"#", b",", b".", b
           b"{", b"}", b"true", b"0x10", b"1979-05-27T07:32:00Z"]
 
 
-@st.composite
-def mutated_bytes(draw, text: bytes) -> bytes:
+def mutate_bytes(pick: Pick, text: bytes) -> bytes:
     """1-6 byte-level edits: insert a token or random bytes, delete a run, duplicate a line."""
     b = bytearray(text)
-    for _ in range(draw(st.integers(1, 6))):
-        i = draw(st.integers(0, len(b)))
-        op = draw(st.sampled_from(["token", "bytes", "delete", "line"]))
-        if op == "token":
-            b[i:i] = draw(st.sampled_from(TOKENS))
-        elif op == "bytes":
-            b[i:i] = draw(st.binary(min_size=1, max_size=8))
-        elif op == "delete":
-            del b[i : i + draw(st.integers(1, 40))]
+    for _ in range(1 + pick(6)):
+        i = pick(len(b) + 1)
+        op = pick(4)
+        if op == 0:
+            b[i:i] = TOKENS[pick(len(TOKENS))]
+        elif op == 1:
+            b[i:i] = bytes(pick(256) for _ in range(1 + pick(8)))
+        elif op == 2:
+            del b[i : i + 1 + pick(40)]
         else:
             lines = bytes(b).split(b"\n")
-            j = draw(st.integers(0, len(lines) - 1))
-            lines.insert(draw(st.integers(0, len(lines))), lines[j])
+            j = pick(len(lines))
+            lines.insert(pick(len(lines) + 1), lines[j])
             b = bytearray(b"\n".join(lines))
     return bytes(b)
 
@@ -135,40 +159,58 @@ def workdir(tmp_path_factory):
     return tmp_path_factory.mktemp("fuzz")
 
 
-@pytest.mark.parametrize("name", sorted(PARSERS))
-def test_any_document_parses_or_is_one_line_of_the_projects_error(name, workdir):
+def _inputs(name: str, kind: str):  # noqa: ANN202  (a function: pick -> bytes or None)
+    """The generator of one parser's inputs of one kind (documents or bytes), from picks."""
     p = PARSERS[name]
+    if kind == "bytes":
+        texts = [s.read_bytes() for s in p.seeds]
+        return lambda pick: mutate_bytes(pick, texts[pick(len(texts))])
     docs = [tomllib.loads(s.read_text()) for s in p.seeds]
     vocabulary = sorted(set().union(*(_keys(d) for d in docs)))
-    target = workdir / f"{name}.toml"
 
-    @examples(p.doc_examples)
-    @given(data=st.data())
-    def run(data):
-        doc = data.draw(mutated_doc(docs[data.draw(st.integers(0, len(docs) - 1))], vocabulary))
+    def document(pick: Pick) -> bytes | None:
         try:
-            text = tomli_w.dumps(doc)
+            return tomli_w.dumps(mutate_doc(pick, docs[pick(len(docs))], vocabulary)).encode()
         except (TypeError, ValueError):  # not representable in TOML (e.g. a nested empty key)
-            return
-        target.write_text(text)
-        check(f"{name} (documents)", p.load, target)
+            return None
 
-    run()
+    return document
 
 
+@pytest.mark.parametrize("kind", ["documents", "bytes"])
 @pytest.mark.parametrize("name", sorted(PARSERS))
-def test_any_bytes_parse_or_are_one_line_of_the_projects_error(name, workdir):
-    p = PARSERS[name]
-    texts = [s.read_bytes() for s in p.seeds]
-    target = workdir / f"{name}.bytes.toml"
+def test_any_input_parses_or_is_one_line_of_the_projects_error(name, kind, workdir):
+    """SHRUNK inputs from hypothesis's own choices (a failure shrinks to a small edit), then
+    the bulk in batches of BATCH from a seeded Random that hypothesis draws (a failure names
+    its seed and the input)."""
+    make, load = _inputs(name, kind), PARSERS[name].load
+    target = workdir / f"{name}.{kind}.toml"
+    label = f"{name} ({kind})"
 
-    @examples(p.byte_examples)
+    def one(pick: Pick) -> None:
+        data = make(pick)
+        if data is None:
+            return
+        target.write_bytes(data)
+        check(label, load, target)
+
+    @examples(SHRUNK)
     @given(data=st.data())
-    def run(data):
-        target.write_bytes(data.draw(mutated_bytes(texts[data.draw(st.integers(0, len(texts) - 1))])))
-        check(f"{name} (bytes)", p.load, target)
+    def shrinkable(data):
+        one(lambda n: data.draw(st.integers(0, n - 1)) if n > 1 else 0)
 
-    run()
+    @examples(max(1, (PARSERS[name].inputs - SHRUNK) // BATCH))
+    @given(seed=st.integers(0, 2**64 - 1))
+    def bulk(seed):
+        rnd = random.Random(seed)
+        for _ in range(BATCH):
+            try:
+                one(rnd.randrange)
+            except Exception as e:
+                raise AssertionError(f"seed {seed}: {target.read_bytes()[:2000]!r}") from e
+
+    shrinkable()
+    bulk()
 
 
 def test_the_seed_files_parse():
