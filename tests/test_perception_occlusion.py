@@ -65,22 +65,21 @@ def test_perceive_leans_the_arm_away_until_every_block_near_it_is_seen_whole(tmp
     assert "arm at home (the look pose)" in text and "leaning 40 deg at the shoulder" in text
 
 
-def test_the_robot_path_parks_through_the_arm_interface_and_releases_torque():
-    """The bridge on a virtual bus (what a real port gets): from a pose over the board, the arm
-    goes home through the Arm interface before the first look and is home at the end."""
+def test_perceive_parks_from_anywhere_through_the_arm_interface_and_releases_torque():
+    """From a pose over the board the arm goes home through the Arm interface (limits and the
+    board guard live there, for every backend) before the first look, is home at the end, and
+    its torque is off once the arm is closed."""
     twin = Twin(blocks=load_layout(NEAR).twin_blocks())
-    start = np.radians([30.0, 35.0, 40.0, 20.0, 0.0, 0.0])
-    twin.set_joint_positions(start)
+    twin.set_joint_positions(np.radians([30.0, 35.0, 40.0, 20.0, 0.0, 0.0]))
     said: list[str] = []
     det = BlockDetector(load_calibration(TWIN_CALIBRATION))
-    with make_arm("hw", port="virtual", twin=twin) as arm, SimKinect(twin) as cam:
+    with make_arm("sim", twin=twin) as arm, SimKinect(twin) as cam:
         view = Looker(det, cam, say=said.append).view(arm)
         q_end = arm.feedback().positions_rad[:6]
-        bus = arm.bus
     assert said[0].startswith("moving the arm home (straight up, the look pose) from [30.0, 35.0, 40.0, 20.0")
     assert np.max(np.abs(view.looks[0].q_rad[:6] - HOME_Q)) < HOME_TOL_RAD
     assert np.max(np.abs(q_end - HOME_Q)) < HOME_TOL_RAD
-    assert not bus.motors.enabled.any()  # released on exit
+    assert not twin.model.actuator_forcerange[twin.actuator_ids].any()  # released on exit
     assert {d.colour for d in view.blocks} == set(_near_truth())
 
 
