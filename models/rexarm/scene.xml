@@ -11,8 +11,12 @@
        loop would; implicitfast integrates the stiff joint damping stably. Elliptic cones with
        a high impratio are MuJoCo's recommendation for stable grasps. No noslip pass: it nearly
        doubled each step's cost, and without it the grip slip at full speed and an 8-high
-       stack's creep over 60 s are unchanged (bench/model_checks.py prints all three). -->
-  <option timestep="0.001" integrator="implicitfast" cone="elliptic" impratio="10"/>
+       stack's creep over 60 s are unchanged (bench/model_checks.py prints all three).
+       Sleep: a block at rest (every velocity under opt.sleep_tolerance) is left out of each step
+       until something awake touches it, with its contacts; the actuated arm never sleeps. -->
+  <option timestep="0.001" integrator="implicitfast" cone="elliptic" impratio="10">
+    <flag sleep="enable"/>
+  </option>
   <size memory="8M"/>
 
   <visual>
