@@ -35,8 +35,7 @@ from rexarm_sim.control import slide
 from rexarm_sim.control.state_machine import StateMachine
 from rexarm_sim.perception import detect, registration
 from rexarm_sim.planning import grasps, pick_place
-from rexarm_sim.rehearsal import policies
-from rexarm_sim.rehearsal.policies import available
+from rexarm_sim.policies import available, line_up, stacking, wacky
 from rexarm_sim.rehearsal.run import rehearse
 from rexarm_sim.rehearsal.spec import load_task
 from rexarm_sim.twin import Twin
@@ -118,9 +117,10 @@ def instrument(clock: LayerClock) -> None:
                  "_solve"):
         _patch_function(clock, "plan", slide, name)
     _patch_method(clock, "plan", slide.Slider, "_plan_line")
-    for name in ("free_spots", "_plans_direct"):
-        if hasattr(policies, name):
-            _patch_function(clock, "plan", policies, name)
+    for module in (stacking, wacky, line_up):
+        for name in ("free_spots", "_plans_direct"):
+            if hasattr(module, name):
+                _patch_function(clock, "plan", module, name)
     _patch_method(clock, "physics", Twin, "step")
     try:
         from rexarm_sim import record

@@ -1,7 +1,7 @@
 """The built-in controllers, under the plug-in contract ``NAME(arm, camera, task)``.
 
 ``rexarm rehearse TASK --controller rexarm_sim.controllers:builtin`` is what runs by default:
-the state machine (control/state_machine.py) with the event's policy (rehearsal/policies.py),
+the state machine (control/state_machine.py) with the event's policy (policies/),
 seeing only frames and feedback. A team can start from a copy of ``builtin``.
 """
 
@@ -14,7 +14,7 @@ from .control.state_machine import Outcome, StateMachine
 from .errors import ControllerError, FileFormatError
 from .perception.detect import BlockDetector
 from .rehearsal.controller import TaskInfo
-from .rehearsal.policies import available, policy_for
+from .policies import available, policy_for
 from .rehearsal.types import EVENTS
 
 __all__ = ["builtin", *EVENTS]

@@ -18,6 +18,10 @@ __all__ = [
     "COLOUR_NAMES",
     "REACH_MIN_M",
     "REACH_MAX_M",
+    "POCKET_CLEARANCE_M",
+    "POCKET_WALL_M",
+    "POCKET_HEIGHT_M",
+    "POCKET_OUTER_HALF_M",
     "CHESSBOARD_SQUARES",
     "CHESSBOARD_SQUARE_M",
     "MODELS_DIR",
@@ -54,6 +58,13 @@ BOARD_RGB: tuple[int, int, int] = (244, 239, 240)
 #: Course reach rule: blocks start 60 mm to 300 mm from the base centre.
 REACH_MIN_M = 0.060
 REACH_MAX_M = 0.300
+
+#: Fixture pocket (wacky pick n' place): clearance around the cube, wall thickness and height
+#: [m] [interpretation: the handout gives no drawing; a low pocket that holds a cube at a set yaw].
+POCKET_CLEARANCE_M = 0.002
+POCKET_WALL_M = 0.003
+POCKET_HEIGHT_M = 0.010
+POCKET_OUTER_HALF_M = BLOCK_SIZE_M / 2 + POCKET_CLEARANCE_M + POCKET_WALL_M
 
 #: AprilTag 36h11 fiducials printed on the board: id -> centre (x, y) [m], black square side.
 #: Near the corners, outside the 300 mm reach circle, so blocks never cover them.

@@ -1,5 +1,5 @@
 """Event 5, block mover: the slide rehearsed end to end, and the pieces of control/slide.py
-and rehearsal/block_mover.py that decide where to push and what the camera path holds."""
+and policies/block_mover.py that decide where to push and what the camera path holds."""
 
 import math
 from pathlib import Path
@@ -17,7 +17,7 @@ from rexarm_sim.errors import PlanningError
 from rexarm_sim.perception.detect import Detection
 from rexarm_sim.planning.pick_place import HOME_Q
 from rexarm_sim.rehearsal import run as run_module
-from rexarm_sim.rehearsal.block_mover import BlockMover, remaining_path
+from rexarm_sim.policies.block_mover import BlockMover, remaining_path
 from rexarm_sim.rehearsal.rules import columns
 from rexarm_sim.rehearsal.run import rehearse
 from rexarm_sim.rehearsal.scoring import scene_from_twin

@@ -15,16 +15,21 @@ from rexarm_sim.errors import PlanningError
 from rexarm_sim.perception.detect import Detection
 from rexarm_sim.camera.sim import SimKinect
 from rexarm_sim.perception import BlockDetector, load_calibration
-from rexarm_sim.rehearsal.line_up import (
-    ALONG_TOL_M, CORRIDOR_HALF_M, FULL_FACE_RATIO, GAP_BAND_M, GAP_M, HIDDEN_CLEAR_M, MAX_GAP_M, ORDER, PLACE_TOL_M, LineEmUp,
-    _unbiased, choose_line, hidden_points,
-)
+from rexarm_sim.perception.hidden import FULL_FACE_RATIO, hidden_points, uncut
+from rexarm_sim.policies.line_up import ORDER, LineEmUp, LineEmUpParams, choose_line
 from rexarm_sim.rehearsal.run import rehearse
 from rexarm_sim.rehearsal.spec import load_task
 from rexarm_sim.twin import Twin
 from rexarm_sim.workcell import BLOCK_SIZE_M, BOARD_SIZE_M, TWIN_CALIBRATION
 
 ROOT = Path(__file__).resolve().parents[1]
+_P = LineEmUpParams()
+ALONG_TOL_M, CORRIDOR_HALF_M, GAP_BAND_M, GAP_M = _P.along_tol_m, _P.corridor_half_m, _P.gap_band_m, _P.gap_m
+HIDDEN_CLEAR_M, MAX_GAP_M, PLACE_TOL_M = _P.hidden_clear_m, _P.max_gap_m, _P.place_tol_m
+
+
+def _unbiased(seen, hidden):
+    return uncut(seen, hidden, _P.cut_face_near_m)
 
 
 def _det(colour: str, x: float, y: float, level: int = 0, yaw_deg: float = 20.0) -> Detection:

@@ -12,7 +12,7 @@ from rexarm_sim.kinematics import fk, fk_frames, fk_frames_many, ik
 from rexarm_sim.perception.detect import Detection
 from rexarm_sim.planning import pick_place as pp
 from rexarm_sim.planning.grasps import grasp_candidates
-from rexarm_sim.rehearsal.policies import in_shadow, stack_spot
+from rexarm_sim.policies.stacking import in_shadow, stack_spot
 from rexarm_sim.trajectory import plan_line
 from rexarm_sim.workcell import BLOCK_SIZE_M
 
@@ -176,7 +176,7 @@ def test_a_plan_ends_where_the_swing_home_clears_the_column_it_built(level, yaw)
 def test_pick_n_stack_stacks_where_every_move_plans_without_a_re_grasp():
     # pick_n_stack seed 4's start: from the default spot (-130, 0) mm two of the three moves
     # need a re-grasp (or fail); the chosen spot has direct full-approach plans for all three.
-    from rexarm_sim.rehearsal.policies import PickNStack
+    from rexarm_sim.policies.stacking import PickNStack
     from rexarm_sim.rehearsal.spec import load_task
 
     blocks = load_task(Path(__file__).resolve().parents[1] / "tasks" / "pick_n_stack.toml").start(4).layout.blocks

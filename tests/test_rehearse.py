@@ -101,9 +101,9 @@ def test_time_limit_ends_the_run_as_failed():
 
 
 def test_no_controller_for_an_event_is_a_clear_error(monkeypatch):
-    from rexarm_sim.rehearsal import policies
+    from rexarm_sim import policies
 
-    monkeypatch.setitem(policies.POLICIES, "fake_event", f"{policies.__package__}.no_such_module:Nothing")
+    monkeypatch.setitem(policies.POLICIES, "fake_event", f"{policies.__name__}.no_such_module:Nothing")
     spec = load_task(PICK_N_STACK)
     with pytest.raises(Exception, match=r"no controller for event 'fake_event' yet; available: block_mover, line_em_up, pick_n_stack, stack_em_high, wacky_pick_n_place$"):
         run_episode(spec.start(0), "fake_event", 10.0)

@@ -14,7 +14,7 @@ import pytest
 from rexarm_sim.errors import FileFormatError
 from rexarm_sim.layout import PlacedBlock, load_layout
 from rexarm_sim.rehearsal.fixtures import build_twin
-from rexarm_sim.rehearsal.layouts import POCKET_OUTER_HALF_M
+from rexarm_sim.workcell import POCKET_OUTER_HALF_M
 from rexarm_sim.rehearsal.spec import load_task
 from rexarm_sim.rehearsal.types import EVENTS
 from rexarm_sim.workcell import BLOCK_SIZE_M, BOARD_SIZE_M, COLOUR_NAMES, REACH_MAX_M, REACH_MIN_M

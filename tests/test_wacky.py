@@ -16,10 +16,13 @@ from rexarm_sim.perception.detect import Detection
 from rexarm_sim.perception.pockets import match_pockets, pockets_in_frames
 from rexarm_sim.planning.pick_place import HOME_Q, plan_pick_place
 from rexarm_sim.rehearsal.fixtures import build_twin
-from rexarm_sim.rehearsal.layouts import POCKET_HEIGHT_M, POCKET_OUTER_HALF_M, POCKET_WALL_M
+from rexarm_sim.workcell import POCKET_HEIGHT_M, POCKET_OUTER_HALF_M, POCKET_WALL_M
 from rexarm_sim.rehearsal.spec import load_task
 from rexarm_sim.rehearsal.types import Briefing
-from rexarm_sim.rehearsal.wacky import _DEFER_AFTER_MISSES, _MAX_MISSES, GRIP_RAISE_M, STAGE_M, WALL_MARGIN_M, WackyPickNPlace
+from rexarm_sim.policies.wacky import WackyParams, WackyPickNPlace
+
+_P = WackyParams()
+GRIP_RAISE_M, STAGE_M, WALL_MARGIN_M = _P.grip_raise_m, _P.stage_m, _P.wall_margin_m
 from rexarm_sim.workcell import BLOCK_SIZE_M, TWIN_CALIBRATION
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -184,9 +187,9 @@ def test_a_block_that_keeps_missing_its_pocket_waits_for_the_others_then_is_give
     beside = _at("green", xy[0] - 0.040, xy[1], yaw)  # near enough to go straight in
     seen = [beside if b.colour == "green" else _at(b.colour, b.x_m, b.y_m, b.yaw_rad) for b in start.layout.blocks]
     missed = _at("green", xy[0] + 0.004, xy[1], yaw)  # flat, on the board, 4 mm off
-    for k in range(_MAX_MISSES):
+    for k in range(_P.max_misses):
         move = policy.next_action(seen)
-        if k >= _DEFER_AFTER_MISSES:  # the others go first
+        if k >= _P.defer_after_misses:  # the others go first
             assert move.block.colour != "green", move.label
             move = policy._into_pocket(1, beside, seen)
         elif k > 0:  # after a miss: out beside the pocket again, then in
@@ -197,5 +200,5 @@ def test_a_block_that_keeps_missing_its_pocket_waits_for_the_others_then_is_give
         assert move.label.startswith("green into target1"), move.label
         assert not policy.verify(move, [missed if d is beside else d for d in seen])
     done = [beside] + [_at(policy.colours[p], *policy.pockets[f"target{p}"][0], policy.pockets[f"target{p}"][1]) for p in (0, 2)]
-    with pytest.raises(PlanningError, match=f"gave up on the green block \\({_MAX_MISSES} misses of its pocket"):
+    with pytest.raises(PlanningError, match=f"gave up on the green block \\({_P.max_misses} misses of its pocket"):
         policy.next_action(done)

@@ -2,7 +2,7 @@
 
 Use as ``Twin(blocks=..., extras=[fixture_extras(start.fixtures)])``. The walls collide with
 blocks and the arm like the board does (contype 1, conaffinity 3, scene.xml's world class) and
-are visible to the camera (group 0). Sizes: layouts.POCKET_* [interpretation].
+are visible to the camera (group 0). Sizes: workcell.POCKET_* [interpretation].
 """
 
 from __future__ import annotations
@@ -12,9 +12,8 @@ from collections.abc import Callable, Sequence
 
 import mujoco
 
-from .layouts import POCKET_CLEARANCE_M, POCKET_HEIGHT_M, POCKET_WALL_M
 from ..twin import Twin
-from ..workcell import BLOCK_SIZE_M
+from ..workcell import BLOCK_SIZE_M, POCKET_CLEARANCE_M, POCKET_HEIGHT_M, POCKET_WALL_M
 from .types import Fixture, StartState
 
 __all__ = ["fixture_extras", "build_twin", "POCKET_RGBA"]

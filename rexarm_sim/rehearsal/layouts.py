@@ -19,7 +19,7 @@ import numpy as np
 
 from ..errors import FileFormatError
 from ..layout import Layout, parse_layout
-from ..workcell import BLOCK_SIZE_M, REACH_MAX_M, REACH_MIN_M
+from ..workcell import BLOCK_SIZE_M, POCKET_OUTER_HALF_M, REACH_MAX_M, REACH_MIN_M
 from .types import Fixture, StartState
 
 __all__ = [
@@ -31,18 +31,7 @@ __all__ = [
     "GENERATORS",
     "check_reach",
     "layout_from_blocks",
-    "POCKET_CLEARANCE_M",
-    "POCKET_WALL_M",
-    "POCKET_HEIGHT_M",
-    "POCKET_OUTER_HALF_M",
 ]
-
-#: Fixture pocket: clearance around the cube, wall thickness and height [m] [interpretation:
-#: the handout gives no drawing; a low pocket that holds a cube at a set yaw].
-POCKET_CLEARANCE_M = 0.002
-POCKET_WALL_M = 0.003
-POCKET_HEIGHT_M = 0.010
-POCKET_OUTER_HALF_M = BLOCK_SIZE_M / 2 + POCKET_CLEARANCE_M + POCKET_WALL_M
 
 _TRIES = 10_000
 # A square of side s at any yaw fits in a circle of radius s / sqrt(2).

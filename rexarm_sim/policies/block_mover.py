@@ -5,38 +5,47 @@ how). The camera tells where the column is; the Briefing gives only the path.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from ..control.slide import Slide
 from ..control.state_machine import NeedAnotherLook, Policy
 from ..errors import FileFormatError, PlanningError
 from ..perception.detect import Detection
-from .types import Briefing
+from ..rehearsal.types import Briefing
 
-__all__ = ["BlockMover", "remaining_path"]
-
-#: A column whose top is seen this close (xy) to the path's first corner is the one to move [m].
-START_RADIUS_M = 0.04
-#: The last corner counts as reached when the column's centre is seen this close to it [m]
-#: (the task files allow 20 mm; the slide aims at that corner itself) ...
-REACHED_M = 0.010
-#: ... and one on the way, this close: a side's push stops up to CORNER_CUT_M + ARRIVE_M short
-#: of its end corner (slide.py), and the next side goes on from there.
-PASSED_M = 0.018
+__all__ = ["BlockMover", "BlockMoverParams", "remaining_path"]
 
 
-def remaining_path(path_m: np.ndarray, xy: np.ndarray) -> tuple[tuple[float, float], ...]:
+@dataclass(frozen=True)
+class BlockMoverParams:
+    """BlockMover's tunables."""
+
+    #: A column whose top is seen this close (xy) to the path's first corner is the one to
+    #: move [m]: a block side, so a neighbour is not taken for it.
+    start_radius_m: float = 0.04
+    #: The last corner counts as reached when the column's centre is seen this close to it [m]
+    #: (the task files allow 20 mm; the slide aims at that corner itself) ...
+    reached_m: float = 0.010
+    #: ... and one on the way, this close [m]: a side's push stops up to CORNER_CUT_M +
+    #: ARRIVE_M short of its end corner (control/slide.py), and the next side goes on from there.
+    passed_m: float = 0.018
+
+
+def remaining_path(path_m: np.ndarray, xy: np.ndarray,
+                   params: BlockMoverParams = BlockMoverParams()) -> tuple[tuple[float, float], ...]:
     """The corners still ahead of a column at xy: the ones after the side it is nearest to
     (the later side where two are equally near, i.e. at a corner), nothing when it stands on
     the last corner."""
-    if np.hypot(*(xy - path_m[-1])) <= REACHED_M:
+    if np.hypot(*(xy - path_m[-1])) <= params.reached_m:
         return ()
     dist = []
     for a, b in zip(path_m[:-1], path_m[1:]):
         t = float(np.clip((xy - a) @ (b - a) / ((b - a) @ (b - a)), 0.0, 1.0))
         dist.append(float(np.hypot(*(xy - a - t * (b - a)))))
     best = min(range(len(dist)), key=lambda i: (round(dist[i], 3), -i))
-    if best + 2 < len(path_m) and np.hypot(*(xy - path_m[best + 1])) <= PASSED_M:
+    if best + 2 < len(path_m) and np.hypot(*(xy - path_m[best + 1])) <= params.passed_m:
         best += 1  # standing on the side's end corner: the next side is ahead
     return tuple((float(x), float(y)) for x, y in path_m[best + 1 :])
 
@@ -45,7 +54,8 @@ class BlockMover(Policy):
     """Slide the column found on the path's first corner along the whole path, once; a slide
     that does not end on the last corner is retried from where the camera sees the column."""
 
-    def __init__(self, briefing: Briefing) -> None:
+    def __init__(self, briefing: Briefing, params: BlockMoverParams = BlockMoverParams()) -> None:
+        self.params = params
         if len(briefing.path_m) < 2:
             raise FileFormatError(f"block mover needs a path of at least two corners, got {len(briefing.path_m)}")
         self.path_m = np.array(briefing.path_m, dtype=float)
@@ -53,7 +63,7 @@ class BlockMover(Policy):
 
     def _column_top(self, seen: list[Detection]) -> Detection | None:
         if self.top is None:
-            here = [d for d in seen if np.hypot(*(d.xyz_m[:2] - self.path_m[0])) <= START_RADIUS_M]
+            here = [d for d in seen if np.hypot(*(d.xyz_m[:2] - self.path_m[0])) <= self.params.start_radius_m]
             return max(here, key=lambda d: d.level) if here else None
         same = [d for d in seen if d.colour == self.top.colour and d.level == self.top.level]
         return min(same, key=lambda d: min(float(np.hypot(*(d.xyz_m[:2] - p))) for p in self.path_m)) if same else None
@@ -67,7 +77,7 @@ class BlockMover(Policy):
             raise PlanningError(f"no column {where} in view from either pose")
         self.top = self.top or top
         xy = np.asarray(top.xyz_m[:2], dtype=float)
-        ahead = remaining_path(self.path_m, xy)
+        ahead = remaining_path(self.path_m, xy, self.params)
         if not ahead:
             return None
         return Slide(top, ((float(xy[0]), float(xy[1])),) + ahead,
@@ -75,4 +85,4 @@ class BlockMover(Policy):
 
     def verify(self, action: Slide, seen: list[Detection]) -> bool:
         top = self._column_top(seen)
-        return top is not None and float(np.hypot(*(top.xyz_m[:2] - action.path_m[-1]))) <= REACHED_M
+        return top is not None and float(np.hypot(*(top.xyz_m[:2] - action.path_m[-1]))) <= self.params.reached_m

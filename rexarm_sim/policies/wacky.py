@@ -4,7 +4,7 @@ turned to the target's yaw (REFERENCE.md 6.2).
 The pockets' 10 mm walls leave 2 mm around the cube, so a plain pick and place does not do:
 
 * The boards must stay above the walls. Every grasp is planned on a block centre raised by
-  GRIP_RAISE_M, which lifts the whole grasp (the boards grip the cube's upper part); the block
+  params.grip_raise_m, which lifts the whole grasp (the boards grip the cube's upper part); the block
   then hangs that much lower in the hand than the planner thinks. The policy plans each move
   itself first (the planner is a pure function of what the state machine will give it) and
   moves the place target against the offset, so the cube itself lands on the pocket's centre.
@@ -23,7 +23,7 @@ The pockets' 10 mm walls leave 2 mm around the cube, so a plain pick and place d
   (Measured on seed 9: on the way down into a pocket the servos lag their goals by 3-4 mm
   sideways, so the cube comes down on a wall's edge; skills.hold_at takes the lag out at
   the bottom, before the boards open, and the cube mostly slides in.)
-  A block that keeps missing waits for the others, and is given up after _MAX_MISSES tries.
+  A block that keeps missing waits for the others, and is given up after params.max_misses tries.
 * A pocket's pose comes from the camera when frames are given to ``observe`` (see
   perception/pockets.py); until then, from the briefing (where staff were told to put it).
 
@@ -34,7 +34,7 @@ Moves the planner can only make through a re-grasp are likewise split in two ver
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -44,68 +44,84 @@ from ..errors import PlanningError
 from ..perception.detect import BlockDetector, Detection
 from ..perception.pockets import Pocket, match_pockets, pockets_in_frames
 from ..planning.pick_place import HOME_Q, Obstacle, plan_pick_place
-from ..workcell import BLOCK_SIZE_M
-from .layouts import POCKET_HEIGHT_M, POCKET_OUTER_HALF_M, POCKET_WALL_M
-from .policies import free_spots
-from .types import Briefing, Fixture
+from ..rehearsal.types import Briefing, Fixture
+from ..workcell import BLOCK_SIZE_M, POCKET_HEIGHT_M, POCKET_OUTER_HALF_M, POCKET_WALL_M
+from .spots import free_spots
 
-__all__ = ["WackyPickNPlace", "GRIP_RAISE_M", "IN_POCKET_M", "IN_POCKET_YAW_RAD", "STAGE_M", "WALL_MARGIN_M"]
+__all__ = ["WackyPickNPlace", "WackyParams"]
 
-#: Grasps are planned this far above the block's centre [m]: the boards' lower edge then
-#: stays ~17 mm above the board (planning/grasps.py: 7 mm at a plain grasp), over the 10 mm
-#: walls with room for the arm's ~5 mm sag at full reach.
-GRIP_RAISE_M = 0.010
-#: A place into a pocket is planned no lower than this above the board [m] (the boards' edge
-#: 10 mm above that, so 18 mm up), even when the cube hangs level with the planner's idea.
-MIN_PLACE_RAISE_M = 0.008
-#: Pockets are obstacles this much higher than their walls [m]: a carried cube arrived low
-#: enough at a pocket to catch its walls on the way in (seed 0), the arm sagging under it.
-WALL_MARGIN_M = 0.015
-#: A place into a pocket releases the cube this much higher than a plain place [m]: the arm
-#: ends lower than planned (~10 mm seen at 200 mm reach) and a cube pressed onto a wall tips.
-POCKET_RELEASE_M = 0.005
-#: A block counts as in its pocket, as the camera sees it, within these (the scorer allows 5
-#: mm and 5 deg; a block resting on a wall is off by more).
-IN_POCKET_M = 0.0035
-IN_POCKET_YAW_RAD = math.radians(4.0)
-#: A block set aside counts as there within this of the spot [m].
-_ASIDE_TOL_M = 0.025
-#: A block farther than this from its target is first set down beside it, STAGE_M from the
-#: pocket's centre (a pocket's corner is 34 mm out, a cube's 27 mm) and within STAGE_RADII_M
-#: of the base (the generator's pockets reach 220 mm) [m].
-_NEAR_TARGET_M = 0.085
-STAGE_M = 0.068
-STAGE_RADII_M = (0.10, 0.23)
-_STAGE_CANDIDATES = 6
-#: A measured pocket is taken for the briefed one within this [m].
-_MATCH_M = 0.020
-_SAME_BLOCK_M = 0.010
-#: A cube resting flat shows its top this close to 37.6 mm up (37.4-37.8 seen); one tipped
-#: onto a wall ~4 mm higher [m].
-_FLAT_TOL_M = 0.0025
-#: After a place that missed, the next try aims against the miss seen: this fraction of a
-#: flat cube's miss, at most _AIM_MAX_M; for a cube tipped onto a wall, _AIM_MAX_M towards
-#: where its top leans (its foot fell short the other way) [m].
-_AIM_GAIN = 0.7
-_AIM_MAX_M = 0.003
-#: A pair whose block missed its pocket this many times waits until the others are done; after
-#: _MAX_MISSES, or _MAX_MOVES moves planned for it, it is given up (the state machine's retry
-#: count restarts at every verified move, and setting a block down beside its pocket is one;
-#: a pair takes two moves, and two more per miss).
-_DEFER_AFTER_MISSES = 2
-_MAX_MISSES = 5
-_MAX_MOVES = 14
-#: A plan is level when it moves the hanging cube's centre at most this far sideways from
-#: where the planner puts it [m] (a face-down landing allows 5 deg: 0.9 mm at GRIP_RAISE_M).
-_LEVEL_OFF_M = 0.0015
-#: A place target counts as a fixed point of plan-and-correct within this [m] ...
-_FIXED_POINT_M = 2e-4
-#: ... reached in at most this many plans.
-_SHIFT_ITERATIONS = 4
-#: A place into a pocket with no level plan is tried released this much lower, in turn [m]:
-#: lower, the wrist is nearer the shoulder and a pocket at the edge of reach gets the place
-#: at the pick's tilt (the cube is then 2-8 mm inside the walls when let go).
-_LOWER_RELEASE_M = (0.0, 0.002, 0.004, 0.006)
+
+@dataclass(frozen=True)
+class WackyParams:
+    """WackyPickNPlace's tunables."""
+
+    #: Grasps are planned this far above the block's centre [m]: the boards' lower edge then
+    #: stays ~17 mm above the board (planning/grasps.py: 7 mm at a plain grasp), over the 10 mm
+    #: walls with room for the arm's ~5 mm sag at full reach.
+    grip_raise_m: float = 0.010
+    #: A place into a pocket is planned no lower than this above the board [m] (the boards' edge
+    #: 10 mm above that, so 18 mm up), even when the cube hangs level with the planner's idea.
+    min_place_raise_m: float = 0.008
+    #: Pockets are obstacles this much higher than their walls [m]: a carried cube arrived low
+    #: enough at a pocket to catch its walls on the way in, the arm sagging under it.
+    wall_margin_m: float = 0.015
+    #: A place into a pocket releases the cube this much higher than a plain place [m]: the arm
+    #: ends lower than planned at long reach and a cube pressed onto a wall tips.
+    pocket_release_m: float = 0.005
+    #: A block counts as in its pocket, as the camera sees it, within this [m] ...
+    in_pocket_m: float = 0.0035
+    #: ... and this [rad] (the scorer allows 5 mm and 5 deg; a block resting on a wall is off by more).
+    in_pocket_yaw_rad: float = math.radians(4.0)
+    #: A block set aside counts as there within this of the spot [m]: well inside a block side.
+    aside_tol_m: float = 0.025
+    #: A block farther than this from its target is first set down beside it [m]: nearer, the
+    #: move into the pocket starts from nearly the pose it ends in.
+    near_target_m: float = 0.085
+    #: Staging spots are this far from the pocket's centre [m] (a pocket's corner is 34 mm out,
+    #: a cube's 27 mm) ...
+    stage_m: float = 0.068
+    #: ... every this many degrees round it [deg] ...
+    stage_step_deg: float = 15.0
+    #: ... within these distances of the base [m] (the generator's pockets reach 220 mm) ...
+    stage_radii_m: tuple[float, float] = (0.10, 0.23)
+    #: ... and the least tilted of the first this many that work is taken.
+    stage_candidates: int = 6
+    #: A measured pocket is taken for the briefed one within this [m]: the staff's placing error.
+    match_m: float = 0.020
+    #: A detection this close (xy) to the moving block is that block [m].
+    same_block_m: float = 0.010
+    #: A cube resting flat shows its top this close to a block side up [m]; one tipped onto a
+    #: wall shows it ~4 mm higher.
+    flat_tol_m: float = 0.0025
+    #: After a place that missed, the next try aims against the miss seen: this fraction of a
+    #: flat cube's miss, at most aim_max_m; for a cube tipped onto a wall, aim_max_m towards
+    #: where its top leans (its foot fell short the other way) ...
+    aim_gain: float = 0.7
+    #: ... [m].
+    aim_max_m: float = 0.003
+    #: A pair whose block missed its pocket this many times waits until the others are done ...
+    defer_after_misses: int = 2
+    #: ... and after this many misses, or max_moves moves planned for it, it is given up (the
+    #: state machine's retry count restarts at every verified move, and setting a block down
+    #: beside its pocket is one; a pair takes two moves, and two more per miss).
+    max_misses: int = 5
+    max_moves: int = 14
+    #: A plan is level when it moves the hanging cube's centre at most this far sideways from
+    #: where the planner puts it [m] (a face-down landing allows 5 deg: 0.9 mm at grip_raise_m).
+    level_off_m: float = 0.0015
+    #: A place target counts as a fixed point of plan-and-correct within this [m] ...
+    fixed_point_m: float = 2e-4
+    #: ... reached in at most this many plans.
+    shift_iterations: int = 4
+    #: A place into a pocket with no level plan is tried released this much lower, in turn [m]:
+    #: lower, the wrist is nearer the shoulder and a pocket at the edge of reach gets the place
+    #: at the pick's tilt (the cube is then 2-8 mm inside the walls when let go).
+    lower_release_m: tuple[float, ...] = (0.0, 0.002, 0.004, 0.006)
+    #: Re-grasp spots (a move that needs one is two moves here, via a spot): rings a
+    #: straight-down grasp reaches [m] ...
+    aside_radii_m: tuple[float, ...] = (0.16, 0.22)
+    #: ... with no detection or pocket within this, room for the open hand [m].
+    aside_clear_m: float = 0.065
 
 
 def _yaw_diff(a: float, b: float) -> float:
@@ -115,7 +131,8 @@ def _yaw_diff(a: float, b: float) -> float:
 class WackyPickNPlace(Policy):
     """Three pairs: the pair's colour goes from wherever it is seen into its target pocket."""
 
-    def __init__(self, briefing: Briefing) -> None:
+    def __init__(self, briefing: Briefing, params: WackyParams = WackyParams()) -> None:
+        self.params = params
         self.targets: dict[int, Fixture] = {f.pair: f for f in briefing.fixtures if f.role == "target"}
         missing = sorted(set(briefing.pair_colours) ^ set(self.targets))
         if not self.targets or missing:
@@ -138,7 +155,8 @@ class WackyPickNPlace(Policy):
             return
         seen = pockets_in_frames(frames, detector, wall_height_m=POCKET_HEIGHT_M,
                                  outer_side_m=2 * POCKET_OUTER_HALF_M, wall_m=POCKET_WALL_M)
-        self.measured = match_pockets({n: xy for n, (xy, _) in self.pockets.items()}, seen, _MATCH_M) if seen else {}
+        briefed = {n: xy for n, (xy, _) in self.pockets.items()}
+        self.measured = match_pockets(briefed, seen, self.params.match_m) if seen else {}
         for name, p in self.measured.items():
             self.pockets[name] = (p.xy_m.copy(), p.yaw_rad)
 
@@ -148,8 +166,9 @@ class WackyPickNPlace(Policy):
     # --- Policy ---------------------------------------------------------------------------
     def _in_target(self, pair: int, d: Detection) -> bool:
         xy, yaw = self._target(pair)
-        return (d.level == 0 and abs(float(d.xyz_m[2]) - BLOCK_SIZE_M) < _FLAT_TOL_M
-                and float(np.hypot(*(d.xyz_m[:2] - xy))) < IN_POCKET_M and _yaw_diff(d.yaw_rad, yaw) < IN_POCKET_YAW_RAD)
+        p = self.params
+        return (d.level == 0 and abs(float(d.xyz_m[2]) - BLOCK_SIZE_M) < p.flat_tol_m
+                and float(np.hypot(*(d.xyz_m[:2] - xy))) < p.in_pocket_m and _yaw_diff(d.yaw_rad, yaw) < p.in_pocket_yaw_rad)
 
     def next_action(self, seen: list[Detection], final: bool = False) -> PickPlace | None:
         todo, unseen = [], []
@@ -171,7 +190,7 @@ class WackyPickNPlace(Policy):
         errors: list[str] = []
         # Nearest its pocket first; a pair that keeps missing waits for the others.
         live = [t for t in todo if not self._given_up(t[0])]
-        for pair, d in sorted(live, key=lambda t: (self._misses[t[0]] >= _DEFER_AFTER_MISSES,
+        for pair, d in sorted(live, key=lambda t: (self._misses[t[0]] >= self.params.defer_after_misses,
                                                    float(np.hypot(*(t[1].xyz_m[:2] - self._target(t[0])[0]))))):
             move = self._next_move(pair, d, seen, errors)
             if move is not None:
@@ -184,7 +203,8 @@ class WackyPickNPlace(Policy):
     def _next_move(self, pair: int, d: Detection, seen: list[Detection], errors: list[str]) -> PickPlace | None:
         """Into the pocket when near it (and not just missed), else beside it first; None, with
         the reasons added to errors, when neither can be planned."""
-        near = pair not in self._restage and float(np.hypot(*(d.xyz_m[:2] - self._target(pair)[0]))) <= _NEAR_TARGET_M
+        near = (pair not in self._restage
+                and float(np.hypot(*(d.xyz_m[:2] - self._target(pair)[0]))) <= self.params.near_target_m)
         if near:
             try:
                 return self._into_pocket(pair, d, seen)
@@ -200,13 +220,13 @@ class WackyPickNPlace(Policy):
         return None
 
     def _given_up(self, pair: int) -> bool:
-        return self._misses[pair] >= _MAX_MISSES or self._moves[pair] >= _MAX_MOVES
+        return self._misses[pair] >= self.params.max_misses or self._moves[pair] >= self.params.max_moves
 
     def verify(self, action: PickPlace, seen: list[Detection]) -> bool:
         near = [d for d in seen if d.colour == action.block.colour]
         if action is self._aside:
             spot = action.place_bottom_m[:2]
-            return any(d.level == 0 and float(np.hypot(*(d.xyz_m[:2] - spot))) < _ASIDE_TOL_M for d in near)
+            return any(d.level == 0 and float(np.hypot(*(d.xyz_m[:2] - spot))) < self.params.aside_tol_m for d in near)
         pair = next(p for p, c in self.colours.items() if c == action.block.colour)
         if any(self._in_target(pair, d) for d in near):
             return True
@@ -217,13 +237,14 @@ class WackyPickNPlace(Policy):
             d = max(near, key=lambda d: d.confidence)
             miss = d.xyz_m[:2] - xy
             n = float(np.linalg.norm(miss))
-            if 1e-4 < n < 4 * _AIM_MAX_M:
-                if abs(float(d.xyz_m[2]) - BLOCK_SIZE_M) < _FLAT_TOL_M:  # flat: it is where it shows
-                    self._aim[pair] -= _AIM_GAIN * miss * min(1.0, _AIM_MAX_M / (_AIM_GAIN * n))
+            p = self.params
+            if 1e-4 < n < 4 * p.aim_max_m:
+                if abs(float(d.xyz_m[2]) - BLOCK_SIZE_M) < p.flat_tol_m:  # flat: it is where it shows
+                    self._aim[pair] -= p.aim_gain * miss * min(1.0, p.aim_max_m / (p.aim_gain * n))
                 else:  # on a wall: it fell short of the top's shift, which leans away from that wall
-                    self._aim[pair] += _AIM_MAX_M * miss / n
+                    self._aim[pair] += p.aim_max_m * miss / n
                 n_aim = float(np.linalg.norm(self._aim[pair]))  # the arm's own misses are smaller than this
-                self._aim[pair] *= min(1.0, _AIM_MAX_M / max(n_aim, 1e-9))
+                self._aim[pair] *= min(1.0, p.aim_max_m / max(n_aim, 1e-9))
         return False
 
     def completed(self, action: PickPlace, seen: list[Detection]) -> None:
@@ -234,8 +255,9 @@ class WackyPickNPlace(Policy):
     def obstacles(self, seen: list[Detection], moving: Detection) -> list[Obstacle]:
         """Other blocks (their tops) and every pocket's walls (with a margin)."""
         out = [Obstacle(float(d.xyz_m[0]), float(d.xyz_m[1]), float(d.xyz_m[2])) for d in seen
-               if not (d.colour == moving.colour and float(np.hypot(*(d.xyz_m[:2] - moving.xyz_m[:2]))) < _SAME_BLOCK_M)]
-        top = POCKET_HEIGHT_M + WALL_MARGIN_M
+               if not (d.colour == moving.colour
+                       and float(np.hypot(*(d.xyz_m[:2] - moving.xyz_m[:2]))) < self.params.same_block_m)]
+        top = POCKET_HEIGHT_M + self.params.wall_margin_m
         return out + [Obstacle(float(xy[0]), float(xy[1]), top) for xy, _ in self.pockets.values()]
 
     def regrasp_spots(self, seen: list[Detection]) -> list[np.ndarray]:
@@ -245,28 +267,28 @@ class WackyPickNPlace(Policy):
     def _move(self, d: Detection, xy: np.ndarray, yaw: float | None, seen: list[Detection], label: str,
               floor_m: float = 0.0, lift_m: float = 0.0, lower_m: tuple[float, ...] = (0.0,)) -> PickPlace:
         """A PickPlace whose cube lands on xy, released lift_m higher than a plain place: the
-        grasp raised by GRIP_RAISE_M, the target moved against the offset that the planned
+        grasp raised by params.grip_raise_m, the target moved against the offset that the planned
         grasps turn the hanging cube by, and planned no lower than floor_m. The state machine
         plans again from that target, so it must be a fixed point (the plan made for it
         shifts the cube by what the target allows for), and the plan must be level (see the
         module's docstring). Where the first release height has none, it is tried lower by
         each of ``lower_m``. Raises PlanningError when no direct, level, settled plan exists."""
-        held = replace(d, xyz_m=d.xyz_m + [0.0, 0.0, GRIP_RAISE_M])
+        held = replace(d, xyz_m=d.xyz_m + [0.0, 0.0, self.params.grip_raise_m])
         obstacles = self.obstacles(seen, held)
         why = ""
         for lower in lower_m:
-            goal = np.array([xy[0], xy[1], max(floor_m, lift_m - lower + GRIP_RAISE_M)])
-            for _ in range(_SHIFT_ITERATIONS):
+            goal = np.array([xy[0], xy[1], max(floor_m, lift_m - lower + self.params.grip_raise_m)])
+            for _ in range(self.params.shift_iterations):
                 plan = plan_pick_place(held.xyz_m - [0.0, 0.0, BLOCK_SIZE_M / 2], held.yaw_rad, goal, HOME_Q,
                                        place_yaw_rad=yaw, obstacles=obstacles)
                 R_pick, R_place = plan.pick.T_world_tcp[:3, :3], plan.place.T_world_tcp[:3, :3]
-                off = R_place @ R_pick.T @ np.array([0.0, 0.0, -GRIP_RAISE_M])  # true - planned cube centre
+                off = R_place @ R_pick.T @ np.array([0.0, 0.0, -self.params.grip_raise_m])  # true - planned cube centre
                 new = np.array([xy[0] - off[0], xy[1] - off[1], max(floor_m, lift_m - lower - off[2])])
-                if float(np.hypot(*off[:2])) > _LEVEL_OFF_M:
+                if float(np.hypot(*off[:2])) > self.params.level_off_m:
                     why = (f"the plan places with the hand turned (pick tilt {math.degrees(plan.pick.tilt_rad):.0f} deg, "
                            f"place tilt {math.degrees(plan.place.tilt_rad):.0f} deg)")
                     break
-                if np.linalg.norm(new - goal) < _FIXED_POINT_M:
+                if np.linalg.norm(new - goal) < self.params.fixed_point_m:
                     self.last_plan = plan  # what the state machine will plan for this move
                     return PickPlace(held, goal, yaw, label)
                 goal = new
@@ -280,7 +302,8 @@ class WackyPickNPlace(Policy):
         name = self.targets[pair].name
         src = "measured" if name in self.measured else "briefed"
         return self._move(d, xy, yaw, seen, f"{d.colour} into {name} ({xy[0] * 1e3:.0f}, {xy[1] * 1e3:.0f}) mm, "
-                          f"{math.degrees(yaw):.0f} deg ({src})", MIN_PLACE_RAISE_M, POCKET_RELEASE_M, _LOWER_RELEASE_M)
+                          f"{math.degrees(yaw):.0f} deg ({src})", self.params.min_place_raise_m,
+                          self.params.pocket_release_m, self.params.lower_release_m)
 
     def _stage(self, pair: int, d: Detection, seen: list[Detection]) -> PickPlace | None:
         """Set the block down beside its target first, turned to the target's yaw: the move into
@@ -291,10 +314,12 @@ class WackyPickNPlace(Policy):
         others = [o.xyz_m[:2] for o in seen if o is not d] + [xy for xy, _ in self.pockets.values()]
         r_t = float(np.hypot(*xy_t))
         spots = []
-        for a in np.radians(np.arange(0.0, 360.0, 15.0)):
-            p = xy_t + STAGE_M * np.array([math.cos(a), math.sin(a)])
+        par = self.params
+        for a in np.radians(np.arange(0.0, 360.0, par.stage_step_deg)):
+            p = xy_t + par.stage_m * np.array([math.cos(a), math.sin(a)])
             r = float(np.hypot(*p))
-            if STAGE_RADII_M[0] <= r <= STAGE_RADII_M[1] and all(np.hypot(*(p - o)) >= STAGE_M - 1e-9 for o in others):
+            if (par.stage_radii_m[0] <= r <= par.stage_radii_m[1]
+                    and all(np.hypot(*(p - o)) >= par.stage_m - 1e-9 for o in others)):
                 spots.append((abs(r - r_t), float(np.hypot(*(p - d.xyz_m[:2]))), p))
         best: tuple[float, PickPlace] | None = None
         tried = 0
@@ -315,7 +340,7 @@ class WackyPickNPlace(Policy):
             if best is None or tilt < best[0] - 1e-6:
                 best = (tilt, move)
             tried += 1
-            if tilt < 1e-6 or tried >= _STAGE_CANDIDATES:
+            if tilt < 1e-6 or tried >= self.params.stage_candidates:
                 break
         if best is None:
             return None
@@ -325,7 +350,8 @@ class WackyPickNPlace(Policy):
     def _set_aside(self, pair: int, d: Detection, seen: list[Detection], why: str) -> PickPlace:
         """No direct move into the pocket: put the block down first where it can go on from."""
         avoid = [np.array([xy[0], xy[1], 0.0]) for xy, _ in self.pockets.values()]
-        spots = sorted(free_spots(seen, avoid), key=lambda p: float(np.hypot(*(p[:2] - d.xyz_m[:2]))))
+        spots = sorted(free_spots(seen, avoid, radii_m=self.params.aside_radii_m, clear_m=self.params.aside_clear_m),
+                       key=lambda p: float(np.hypot(*(p[:2] - d.xyz_m[:2]))))
         xy_t, yaw_t = self._target(pair)
         for spot in spots:
             for yaw_at in (math.atan2(spot[1], spot[0]), None):

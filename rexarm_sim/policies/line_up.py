@@ -29,95 +29,115 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
-import cv2
 import numpy as np
 
 from ..control.state_machine import NeedAnotherLook, PickPlace, Policy
 from ..errors import PlanningError
-from ..layout import BASE_CLEARANCE_M
-from ..perception.detect import MAX_LEVELS, BlockDetector, Detection
-from ..perception.registration import fuse_frames
+from ..perception.detect import BlockDetector, Detection
+from ..perception.hidden import hidden_points, uncut
 from ..planning.pick_place import HOME_Q, Obstacle, PickPlacePlan, plan_pick_place
+from ..rehearsal.types import Briefing
 from ..workcell import BLOCK_SIZE_M, COLOUR_NAMES
-from .policies import free_spots
-from .types import Briefing
+from .spots import free_spots
 
-__all__ = [
-    "Line", "LineEmUp", "choose_line", "hidden_points", "ORDER", "GAP_M", "GAP_BAND_M", "PLACE_TOL_M", "ALONG_TOL_M",
-    "MAX_GAP_M", "CORRIDOR_HALF_M", "HIDDEN_CLEAR_M",
-    "FULL_FACE_RATIO",
-]
+__all__ = ["Line", "LineEmUp", "LineEmUpParams", "choose_line", "ORDER"]
 
 #: The handout's order along the line: black, red, orange, yellow, green, blue, violet, pink.
 ORDER = COLOUR_NAMES
-#: Gap between neighbours' faces [m]: the handout allows 10 mm. Less, and a block set down
-#: between two neighbours (the open boards a little wider than the block, the hand tilted far
-#: out) now and then knocks one of them.
-GAP_M = 0.006
-#: Distances of the line from the base tried, and the directions of its normal [m, rad].
-LINE_DIST_M = (0.115, 0.12, 0.125)
-LINE_NORMALS_RAD = tuple(np.radians(np.arange(0.0, 360.0, 5.0)))
-#: The corridor kept free around the line: half its width (the open boards reach 34 mm from a
-#: held block's centre, plus half a turned block beside them) and how far past the end slots [m].
-CORRIDOR_HALF_M = 0.062
-CORRIDOR_END_M = 0.045
-#: A block goes to its slot, moved (along the line) to within this band of gaps to each placed
-#: neighbour's faces where one position does for both (else half-way between them): a neighbour
-#: seen off its slot does not widen the gap, and a landing ~1 mm off keeps it under MAX_GAP_M [m].
-GAP_BAND_M = (0.005, 0.0065)
-#: A block this close (xy) to a slot stands on it; it counts as placed within PLACE_TOL_M of the
-#: line (the handout allows 10 mm off one straight line; a landing block closing across the line
-#: now and then slides 5-7 mm across it, and taking it out again disturbs its neighbours) and
-#: ALONG_TOL_M of its slot [m].
-ON_SLOT_M = 0.025
-PLACE_TOL_M = 0.0075
-ALONG_TOL_M = 0.006
-#: Neighbours' faces further apart than this, as the camera sees them, are not both placed:
-#: the handout allows 10 mm, and the camera reads a block ~1 mm off [m].
-MAX_GAP_M = 0.008
-#: A block's top face as the camera sees it, whole, relative to a block side squared (1.06-1.16
-#: on the board in the twin: the RGB outline takes in a pixel or so around it).
-FULL_FACE_RATIO = 1.1
-#: A face cut by what the arm hides has hidden points this close to its centre as seen (less
-#: than HIDDEN_CLEAR_M: a block in a slot is never taken for one) [m].
-CUT_FACE_NEAR_M = 0.028
-#: Every slot's centre keeps this far (xy) from the board points the camera cannot see with the
-#: arm at home: a block's half diagonal plus a margin [m].
-HIDDEN_CLEAR_M = 0.03
-#: A detection this close (xy) to an aside spot is the block put there [m].
-ON_SPOT_M = 0.025
-#: Aside spots: rings a straight-down grasp reaches [m].
-ASIDE_RADII_M = (0.13, 0.155, 0.18)
-#: A pick the planner would reach only by its last resort, a transit from home straight to the
-#: pre-grasp pose that nothing checks for sweeps (far out, on a tall stack), swings the open hand
-#: into the stack. Aimed this much nearer the base, the same pick gets a checked approach [m].
-PICK_SHIFTS_M = (0.0, 0.004, 0.008)
-#: A block whose pick would bring the open boards down on a neighbour (the planner's choice, by
-#: least joint motion; in the line: closing along it) is aimed at these few degrees off its yaw,
-#: which tips the choice the other way; the closing boards turn the block square to them [rad].
-PICK_YAW_NUDGES_RAD = tuple(np.radians((4.0, -4.0, 8.0, -8.0)))
-#: A detection this close (xy) to a move's aim is the block it moves [m].
-_SAME_PLACE_M = 0.015
-#: A block goes aside when no other move is left (or as the neighbour of one that open boards
-#: cannot reach) at most this often.
-RESCUES = 2
-#: A block set down next to a placed neighbour by a hand tilted more than this (the pick's tilt,
-#: from a tall stack or far out) lands a few mm off now and then and knocks the neighbour
-#: (seen at 30 deg in the twin, not at 15): it is set down at a free spot first [rad].
-MAX_BESIDE_TILT_RAD = math.radians(20.0)
-#: Yaws tried for a block set down to be re-grasped across the line [rad].
-TURN_YAWS_RAD = tuple(np.radians((0.0, 45.0, 22.5, 67.5)))
+
+
+@dataclass(frozen=True)
+class LineEmUpParams:
+    """LineEmUp's tunables."""
+
+    #: Gap between neighbours' faces [m]: the handout allows 10 mm. Less, and a block set down
+    #: between two neighbours (the open boards a little wider than the block, the hand tilted far
+    #: out) now and then knocks one of them.
+    gap_m: float = 0.006
+    #: Distances of the line from the base tried [m]: every slot within 200 mm, where
+    #: straight-down grasps reach ...
+    line_dist_m: tuple[float, ...] = (0.115, 0.12, 0.125)
+    #: ... and the directions of its normal [rad].
+    line_normals_rad: tuple[float, ...] = tuple(np.radians(np.arange(0.0, 360.0, 5.0)))
+    #: The corridor kept free around the line: half its width (the open boards reach 34 mm from a
+    #: held block's centre, plus half a turned block beside them) [m] ...
+    corridor_half_m: float = 0.062
+    #: ... and how far past the end slots [m].
+    corridor_end_m: float = 0.045
+    #: A block goes to its slot, moved (along the line) to within this band of gaps to each placed
+    #: neighbour's faces where one position does for both (else half-way between them): a
+    #: neighbour seen off its slot does not widen the gap, and a landing ~1 mm off keeps it under
+    #: max_gap_m [m].
+    gap_band_m: tuple[float, float] = (0.005, 0.0065)
+    #: A block this close (xy) to a slot stands on it [m]: well inside a block side.
+    on_slot_m: float = 0.025
+    #: It counts as placed within this of the line [m] (the handout allows 10 mm off one straight
+    #: line; a landing block closing across the line now and then slides 5-7 mm across it, and
+    #: taking it out again disturbs its neighbours) ...
+    place_tol_m: float = 0.0075
+    #: ... and within this of its slot along the line [m].
+    along_tol_m: float = 0.006
+    #: Neighbours' faces further apart than this, as the camera sees them, are not both placed:
+    #: the handout allows 10 mm, and the camera reads a block ~1 mm off [m].
+    max_gap_m: float = 0.008
+    #: A face cut by what the arm hides has hidden points this close to its centre as seen (less
+    #: than hidden_clear_m: a block in a slot is never taken for one) [m].
+    cut_face_near_m: float = 0.028
+    #: Every slot's centre keeps this far (xy) from the board points the camera cannot see with
+    #: the arm at home: a block's half diagonal plus a margin [m].
+    hidden_clear_m: float = 0.03
+    #: A detection this close (xy) to an aside spot is the block put there [m].
+    on_spot_m: float = 0.025
+    #: Aside spots: rings a straight-down grasp reaches [m] ...
+    aside_radii_m: tuple[float, ...] = (0.13, 0.155, 0.18)
+    #: ... with no detection or slot within this, room for the open hand [m].
+    aside_clear_m: float = 0.065
+    #: A move aside tries the nearest this many spots (each costs a plan).
+    aside_tries: int = 6
+    #: A block set down turned tries the nearest this many spots, each at every turn_yaws_rad.
+    turn_tries: int = 4
+    #: A pick the planner would reach only by its last resort, a transit from home straight to the
+    #: pre-grasp pose that nothing checks for sweeps (far out, on a tall stack), swings the open
+    #: hand into the stack. Aimed this much nearer the base, the same pick gets a checked
+    #: approach [m].
+    pick_shifts_m: tuple[float, ...] = (0.0, 0.004, 0.008)
+    #: A block whose pick would bring the open boards down on a neighbour (the planner's choice,
+    #: by least joint motion; in the line: closing along it) is aimed at these few degrees off its
+    #: yaw, which tips the choice the other way; the closing boards turn the block square to
+    #: them [rad].
+    pick_yaw_nudges_rad: tuple[float, ...] = tuple(np.radians((4.0, -4.0, 8.0, -8.0)))
+    #: The open boards reach this far past a block side along their closing axis [m] (they stand
+    #: 7-15 mm beyond the block's faces).
+    boards_reach_m: float = 0.02
+    #: A detection this close (xy) to a move's aim is the block it moves [m].
+    same_place_m: float = 0.015
+    #: A block goes aside when no other move is left (or as the neighbour of one that open boards
+    #: cannot reach) at most this often.
+    rescues: int = 2
+    #: A block set down next to a placed neighbour by a hand tilted more than this (the pick's
+    #: tilt, from a tall stack or far out) lands a few mm off now and then and knocks the
+    #: neighbour: it is set down at a free spot first [rad].
+    max_beside_tilt_rad: float = math.radians(20.0)
+    #: Yaws tried for a block set down to be re-grasped across the line [rad].
+    turn_yaws_rad: tuple[float, ...] = tuple(np.radians((0.0, 45.0, 22.5, 67.5)))
 
 
 @dataclass(frozen=True)
 class Line:
     """Slots along a straight line: the middle (x, y), the unit direction from slot 0 on, the
-    slot count and the pitch between centres [m]."""
+    slot count, the pitch between centres and the corridor kept free around it (half its
+    width, how far past the end slots) [m]."""
 
     centre_m: np.ndarray
     dir_xy: np.ndarray
     n: int = len(ORDER)
-    pitch_m: float = BLOCK_SIZE_M + GAP_M
+    pitch_m: float = BLOCK_SIZE_M + LineEmUpParams.gap_m
+    corridor_half_m: float = LineEmUpParams.corridor_half_m
+    corridor_end_m: float = LineEmUpParams.corridor_end_m
+
+    @classmethod
+    def of(cls, centre_m: np.ndarray, dir_xy: np.ndarray, n: int, params: LineEmUpParams) -> Line:
+        return cls(centre_m, dir_xy, n, BLOCK_SIZE_M + params.gap_m, params.corridor_half_m, params.corridor_end_m)
 
     @property
     def normal_xy(self) -> np.ndarray:
@@ -143,61 +163,30 @@ class Line:
 
     def in_corridor(self, xy: np.ndarray) -> bool:
         s, off = self.along_across(xy)
-        end = (self.n - 1) / 2 * self.pitch_m + CORRIDOR_END_M
-        return off < CORRIDOR_HALF_M and abs(s) < end
+        end = (self.n - 1) / 2 * self.pitch_m + self.corridor_end_m
+        return off < self.corridor_half_m and abs(s) < end
 
 
-def hidden_points(frames: list, detector: BlockDetector) -> np.ndarray:
-    """(N, 2) points [m] on the plane of a standing block's top face that a look from home
-    cannot see because of the arm: the patch of pixels with no depth or a height above any stack
-    (the arm, its projector shadow) that reaches the base. Empty when there is none."""
-    _, z_ir = fuse_frames(frames, detector.cal)
-    rows, cols = detector.rows, detector.cols
-    h = detector.mapper.height_map(detector.mapper.registered_depth_m(z_ir), rows, cols)
-    unseen = (~(h < (MAX_LEVELS + 0.5) * BLOCK_SIZE_M)).astype(np.uint8)  # NaN: no depth
-    _, labels = cv2.connectedComponents(unseen, connectivity=8)
-    vs, us = np.nonzero(labels)
-    xy = detector.mapper.xy_on_plane(vs + rows.start, us + cols.start, BLOCK_SIZE_M)
-    at_base = np.unique(labels[vs, us][np.hypot(xy[:, 0], xy[:, 1]) < BASE_CLEARANCE_M])
-    return xy[np.isin(labels[vs, us], at_base)]
-
-
-def choose_line(seen: list[Detection], n: int = len(ORDER), hidden: np.ndarray | None = None) -> Line:
+def choose_line(seen: list[Detection], n: int = len(ORDER), hidden: np.ndarray | None = None,
+                params: LineEmUpParams = LineEmUpParams()) -> Line:
     """The line with the fewest slots near a point the camera cannot see (``hidden``: none, as
     a rule), then in the way of the fewest blocks (counted by column height: each must be moved
     aside), then nearest the base; slot 0 at the end turned clockwise seen from above."""
     hidden = np.zeros((0, 2)) if hidden is None else np.asarray(hidden, float).reshape(-1, 2)
 
     def cost(line: Line) -> tuple[int, int, int]:
-        unseen = sum(1 for p in line.slots() if len(hidden) and np.hypot(*(hidden - p[:2]).T).min() < HIDDEN_CLEAR_M)
+        unseen = sum(1 for p in line.slots()
+                     if len(hidden) and np.hypot(*(hidden - p[:2]).T).min() < params.hidden_clear_m)
         in_way = sum(d.level + 1 for d in seen if line.in_corridor(d.xyz_m))
-        near = sum(1 for d in seen if line.along_across(d.xyz_m)[1] < 2 * CORRIDOR_HALF_M)
+        near = sum(1 for d in seen if line.along_across(d.xyz_m)[1] < 2 * line.corridor_half_m)
         return unseen, in_way, near
 
     lines = []
-    for d_m in LINE_DIST_M:  # nearest the base first: min keeps the first of equal costs
-        for th in LINE_NORMALS_RAD:
+    for d_m in params.line_dist_m:  # nearest the base first: min keeps the first of equal costs
+        for th in params.line_normals_rad:
             nrm = np.array([math.cos(th), math.sin(th)])
-            lines.append(Line(d_m * nrm, np.array([nrm[1], -nrm[0]]), n))
+            lines.append(Line.of(d_m * nrm, np.array([nrm[1], -nrm[0]]), n, params))
     return min(lines, key=cost)
-
-
-def _unbiased(seen: list[Detection], hidden: np.ndarray | None = None) -> list[Detection]:
-    """The detections, those whose top face is cut by what the arm at home hides (``hidden``:
-    a face a quarter or more short of FULL_FACE_RATIO, hidden points within CUT_FACE_NEAR_M of
-    its centre) moved towards the hidden points by half the part of a side they are short: the
-    camera saw only the rest."""
-    hidden = np.zeros((0, 2)) if hidden is None else hidden
-    out = []
-    for d in seen:
-        short = 1.0 - d.area_ratio / FULL_FACE_RATIO
-        near = hidden[np.hypot(*(hidden - d.xyz_m[:2]).T) < CUT_FACE_NEAR_M] if len(hidden) and short > 0.25 else hidden[:0]
-        if len(near):
-            u = near.mean(axis=0) - d.xyz_m[:2]
-            u /= max(float(np.hypot(*u)), 1e-9)
-            d = replace(d, xyz_m=d.xyz_m + [*(u * short * BLOCK_SIZE_M / 2), 0.0])
-        out.append(d)
-    return out
 
 
 def _blind(plan: PickPlacePlan) -> bool:
@@ -205,9 +194,9 @@ def _blind(plan: PickPlacePlan) -> bool:
     return [w.name for w in plan.waypoints[:2]] == ["C0", "C2"]
 
 
-def _same(a: Detection, b: Detection) -> bool:
-    """Is b the block a (b may be a aimed at a few mm or degrees off)?"""
-    return a.colour == b.colour and float(np.hypot(*(a.xyz_m[:2] - b.xyz_m[:2]))) < _SAME_PLACE_M
+def _same(a: Detection, b: Detection, near_m: float) -> bool:
+    """Is b the block a (b may be a aimed at a few mm or degrees off; near_m [m])?"""
+    return a.colour == b.colour and float(np.hypot(*(a.xyz_m[:2] - b.xyz_m[:2]))) < near_m
 
 
 def _nearer_base(d: Detection, by_m: float) -> Detection:
@@ -229,7 +218,9 @@ def _plan(action: PickPlace, policy: Policy, seen: list[Detection]) -> PickPlace
 class LineEmUp(Policy):
     """Event 3: black, red, orange, yellow, green, blue, violet, pink along one line."""
 
-    def __init__(self, briefing: Briefing | None = None, order: tuple[str, ...] = ORDER) -> None:
+    def __init__(self, briefing: Briefing | None = None, order: tuple[str, ...] = ORDER,
+                 params: LineEmUpParams = LineEmUpParams()) -> None:
+        self.params = params
         self.order = tuple(order)
         self.line: Line | None = None
         self._hidden: np.ndarray | None = None  # what the first look from home could not see
@@ -237,13 +228,16 @@ class LineEmUp(Policy):
         self._rescues: dict[str, int] = {}  # colour -> moves aside when nothing else worked
 
     # --- what is where ----------------------------------------------------------------------
+    def _same(self, a: Detection, b: Detection) -> bool:
+        return _same(a, b, self.params.same_place_m)
+
     def _occupant(self, seen: list[Detection], i: int) -> Detection | None:
-        here = [d for d in seen if np.hypot(*(d.xyz_m[:2] - self.line.slot(i)[:2])) < ON_SLOT_M]
+        here = [d for d in seen if np.hypot(*(d.xyz_m[:2] - self.line.slot(i)[:2])) < self.params.on_slot_m]
         return max(here, key=lambda d: d.xyz_m[2]) if here else None
 
     def _placed(self, seen: list[Detection]) -> dict[int, Detection]:
-        """Slots holding their block, alone on the board, within PLACE_TOL_M of the line and
-        ALONG_TOL_M of the slot's centre, and its faces at most MAX_GAP_M from a placed
+        """Slots holding their block, alone on the board, within params.place_tol_m of the line and
+        params.along_tol_m of the slot's centre, and its faces at most params.max_gap_m from a placed
         neighbour's: of a pair too far apart (the widest gap first), the block further off its
         slot does not count; it is placed again."""
         out, off = {}, {}
@@ -252,11 +246,11 @@ class LineEmUp(Policy):
             if d is not None and d.colour == colour and d.level == 0:
                 along, across = self.line.along_across(d.xyz_m)
                 off[i] = abs(along - self._slot_along(i))
-                if across < PLACE_TOL_M and off[i] < ALONG_TOL_M:
+                if across < self.params.place_tol_m and off[i] < self.params.along_tol_m:
                     out[i] = d
         while True:
             wide = [(self._gap(out[i], out[i + 1]), i) for i in range(self.line.n - 1) if i in out and i + 1 in out]
-            wide = [w for w in wide if w[0] > MAX_GAP_M]
+            wide = [w for w in wide if w[0] > self.params.max_gap_m]
             if not wide:
                 return out
             i = max(wide)[1]
@@ -276,13 +270,13 @@ class LineEmUp(Policy):
 
     def _target(self, i: int, placed: dict[int, Detection]) -> np.ndarray:
         """Where slot i's block goes: on the line at the slot's centre, moved along it to the
-        nearest position within GAP_BAND_M of each placed neighbour's faces where one position
+        nearest position within params.gap_band_m of each placed neighbour's faces where one position
         does for both, else half-way between the two."""
         lo, hi, nbs = -math.inf, math.inf, []
         for j in (i - 1, i + 1):
             if j in placed:
                 nbs.append(self.line.along_across(placed[j].xyz_m)[0])
-                ends = [nbs[-1] + (i - j) * (BLOCK_SIZE_M + g) for g in GAP_BAND_M]
+                ends = [nbs[-1] + (i - j) * (BLOCK_SIZE_M + g) for g in self.params.gap_band_m]
                 lo, hi = max(lo, min(ends)), min(hi, max(ends))
         s = min(max(self._slot_along(i), lo), hi) if lo <= hi else sum(nbs) / 2
         xy = self.line.centre_m + s * self.line.dir_xy
@@ -292,7 +286,7 @@ class LineEmUp(Policy):
         """No block but the moving one (and those placed in their slots) within a block's
         diagonal of slot i's centre."""
         c = self.line.slot(i)[:2]
-        return all(_same(d, moving) or np.hypot(*(d.xyz_m[:2] - c)) >= BLOCK_SIZE_M * math.sqrt(2) for d in loose)
+        return all(self._same(d, moving) or np.hypot(*(d.xyz_m[:2] - c)) >= BLOCK_SIZE_M * math.sqrt(2) for d in loose)
 
     def _boards_clear(self, seen: list[Detection], xy: np.ndarray, moving: Detection, closing_rad: float | None = None) -> bool:
         """No block but the moving one where open boards closing at xy along ``closing_rad``
@@ -300,7 +294,8 @@ class LineEmUp(Policy):
         c = self.line.dir_xy if closing_rad is None else np.array([math.cos(closing_rad), math.sin(closing_rad)])
         for d in seen:
             v = d.xyz_m[:2] - xy[:2]
-            if not _same(d, moving) and abs(float(v @ [-c[1], c[0]])) < BLOCK_SIZE_M and abs(float(v @ c)) < BLOCK_SIZE_M + 0.02:
+            if (not self._same(d, moving) and abs(float(v @ [-c[1], c[0]])) < BLOCK_SIZE_M
+                    and abs(float(v @ c)) < BLOCK_SIZE_M + self.params.boards_reach_m):
                 return False
         return True
 
@@ -320,9 +315,9 @@ class LineEmUp(Policy):
             self._hidden = hidden_points(frames, detector)
 
     def next_action(self, seen: list[Detection], final: bool = False) -> PickPlace | None:
-        seen = _unbiased(seen, self._hidden)
+        seen = uncut(seen, self._hidden, self.params.cut_face_near_m)
         if self.line is None:
-            self.line = choose_line(seen, len(self.order), self._hidden)
+            self.line = choose_line(seen, len(self.order), self._hidden, self.params)
         placed = self._placed(seen)
         if len(placed) == len(self.order):
             return None
@@ -362,7 +357,7 @@ class LineEmUp(Policy):
             if act is not None:
                 return act
         # A block in the line that open boards cannot reach between its neighbours: a
-        # neighbour goes aside (it is placed again later), each at most RESCUES times.
+        # neighbour goes aside (it is placed again later), each at most params.rescues times.
         for d in in_way:
             for nb in placed.values():
                 if not self._boards_clear([nb], d.xyz_m, d):
@@ -371,7 +366,7 @@ class LineEmUp(Policy):
                         return act
         # Nothing else works: a loose block goes aside, the one nearest a column first (it may
         # stand in the way of the column's top; from the aside ring, nearer the base, its own slot
-        # move may plan), each at most RESCUES times so that none goes back and forth for ever.
+        # move may plan), each at most params.rescues times so that none goes back and forth for ever.
         def to_column(d: Detection) -> float:
             return min((float(np.hypot(*(d.xyz_m[:2] - o.xyz_m[:2]))) for o in stacked), default=0.0)
 
@@ -408,16 +403,17 @@ class LineEmUp(Policy):
         except PlanningError:
             return None
         beside = any(j in placed for j in (i - 1, i + 1))
-        steep = beside and plan.place.tilt_rad > MAX_BESIDE_TILT_RAD
+        steep = beside and plan.place.tilt_rad > self.params.max_beside_tilt_rad
         return self._boards_clear(seen, act.place_bottom_m, d, plan.place.closing_rad) and not steep, act
 
     def _spots(self, seen: list[Detection], near: np.ndarray) -> list[np.ndarray]:
-        spots = [p for p in free_spots(seen, self.line.slots(), radii=ASIDE_RADII_M) if not self.line.in_corridor(p)]
+        free = free_spots(seen, self.line.slots(), radii_m=self.params.aside_radii_m, clear_m=self.params.aside_clear_m)
+        spots = [p for p in free if not self.line.in_corridor(p)]
         return sorted(spots, key=lambda p: float(np.hypot(*(p[:2] - near[:2]))))
 
     def _aside(self, d: Detection, seen: list[Detection]) -> PickPlace | None:
         """A move of d to the nearest free spot off the line that can be planned, or None."""
-        for spot in self._spots(seen, d.xyz_m)[:6]:
+        for spot in self._spots(seen, d.xyz_m)[:self.params.aside_tries]:
             try:
                 act, _ = self._planned(PickPlace(d, spot, None, f"{d.colour} aside to ({spot[0] * 1e3:.0f}, {spot[1] * 1e3:.0f}) mm"), seen)
             except PlanningError:
@@ -426,8 +422,8 @@ class LineEmUp(Policy):
         return None
 
     def _rescue(self, d: Detection, seen: list[Detection]) -> PickPlace | None:
-        """d aside when nothing better is left, unless it went aside so RESCUES times already."""
-        if self._rescues.get(d.colour, 0) >= RESCUES:
+        """d aside when nothing better is left, unless it went aside so params.rescues times already."""
+        if self._rescues.get(d.colour, 0) >= self.params.rescues:
             return None
         act = self._aside(d, seen)
         if act is not None:
@@ -438,8 +434,8 @@ class LineEmUp(Policy):
         """A move to a free spot, at a yaw from which the block's move to its slot closes across
         the line; None when no tried spot and yaw does."""
         d = act.block
-        for spot in self._spots(seen, d.xyz_m)[:4]:
-            for dyaw in TURN_YAWS_RAD:
+        for spot in self._spots(seen, d.xyz_m)[:self.params.turn_tries]:
+            for dyaw in self.params.turn_yaws_rad:
                 yaw = (self.line.yaw_rad + dyaw) % (math.pi / 2)
                 first = PickPlace(d, spot, yaw, f"{d.colour} set down turned at ({spot[0] * 1e3:.0f}, {spot[1] * 1e3:.0f}) mm "
                                   "to be grasped across the line")
@@ -448,25 +444,27 @@ class LineEmUp(Policy):
                 except PlanningError:
                     continue
                 there = Detection(d.colour, spot + [0.0, 0.0, BLOCK_SIZE_M], p1.place_yaw_rad, 0, d.confidence, d.pixel, d.area_ratio)
-                after = [there if _same(o, d) else o for o in seen]
+                after = [there if self._same(o, d) else o for o in seen]
                 try:
                     p2 = _plan(PickPlace(there, act.place_bottom_m, act.place_yaw_rad), self, after)
                 except PlanningError:
                     continue
-                if self._across(p2.place.closing_rad) and p2.place.tilt_rad <= MAX_BESIDE_TILT_RAD:
+                if self._across(p2.place.closing_rad) and p2.place.tilt_rad <= self.params.max_beside_tilt_rad:
                     return self._remember(first, "aside")
         return None
 
     def _planned(self, act: PickPlace, seen: list[Detection]) -> tuple[PickPlace, PickPlacePlan]:
         """The move and its plan, its pick aimed nearer the base where that avoids a blind
-        approach (PICK_SHIFTS_M) and off the block's yaw where the open boards would otherwise
-        come down on a neighbour (PICK_YAW_NUDGES_RAD); raises PlanningError when no aim works.
+        approach (params.pick_shifts_m) and off the block's yaw where the open boards would otherwise
+        come down on a neighbour (params.pick_yaw_nudges_rad); raises PlanningError when no aim works.
         Off the line, a pick whose boards come down by a neighbour is the last choice; in the
         line it is none."""
         d = act.block
         in_line = self.line.in_corridor(d.xyz_m)
         best: tuple[tuple[bool, bool], PickPlace, PickPlacePlan] | None = None
-        for shift, dyaw in [(shift, 0.0) for shift in PICK_SHIFTS_M] + [(0.0, dyaw) for dyaw in PICK_YAW_NUDGES_RAD]:
+        aims = ([(shift, 0.0) for shift in self.params.pick_shifts_m]
+                + [(0.0, dyaw) for dyaw in self.params.pick_yaw_nudges_rad])
+        for shift, dyaw in aims:
             aimed = replace(act, block=replace(_nearer_base(d, shift), yaw_rad=(d.yaw_rad + dyaw) % (math.pi / 2)))
             try:
                 plan = _plan(aimed, self, seen)
@@ -487,7 +485,7 @@ class LineEmUp(Policy):
     def obstacles(self, seen: list[Detection], moving: Detection) -> list[Obstacle]:
         """Every block seen but the moving one (which may be aimed at a few mm off its detection)."""
         return [Obstacle(float(d.xyz_m[0]), float(d.xyz_m[1]), float(d.xyz_m[2])) for d in seen
-                if not _same(d, moving)]
+                if not self._same(d, moving)]
 
     def _remember(self, act: PickPlace, kind: str) -> PickPlace:
         self._kind = {id(act): kind}
@@ -495,9 +493,9 @@ class LineEmUp(Policy):
 
 
     def verify(self, action: PickPlace, seen: list[Detection]) -> bool:
-        seen = _unbiased(seen, self._hidden)
+        seen = uncut(seen, self._hidden, self.params.cut_face_near_m)
         target = action.place_bottom_m[:2]
-        here = [d for d in seen if np.hypot(*(d.xyz_m[:2] - target)) < ON_SPOT_M]
+        here = [d for d in seen if np.hypot(*(d.xyz_m[:2] - target)) < self.params.on_spot_m]
         top = max(here, key=lambda d: d.xyz_m[2]) if here else None
         if top is None or top.colour != action.block.colour or top.level != 0:
             return False
