@@ -10,7 +10,7 @@ from __future__ import annotations
 from .arm.base import Arm
 from .camera.base import Camera
 from .control.pace import speed
-from .control.state_machine import Outcome, StateMachine
+from .control.state_machine import Observer, Outcome, StateMachine, Transition
 from .errors import ControllerError, FileFormatError
 from .perception.detect import BlockDetector
 from .rehearsal.controller import TaskInfo
@@ -21,6 +21,16 @@ __all__ = ["builtin", *EVENTS]
 
 #: Frames fused per look (the Kinect delivers 30 a second).
 FRAMES_PER_LOOK = 3
+
+
+class _StateLog(Observer):
+    """Shows the machine's state changes in the run's recording (TaskInfo.log_state)."""
+
+    def __init__(self, task: TaskInfo) -> None:
+        self.task = task
+
+    def on_transition(self, tr: Transition) -> None:
+        self.task.log_state(tr.old.value, tr.new.value, tr.reason)
 
 
 def builtin(arm: Arm, camera: Camera, task: TaskInfo) -> Outcome:
@@ -37,7 +47,7 @@ def builtin(arm: Arm, camera: Camera, task: TaskInfo) -> Outcome:
         policy,
         time_limit_s=task.time_limit_s,
         frames=FRAMES_PER_LOOK,
-        on_transition=lambda tr: task.log_state(tr.old.value, tr.new.value, tr.reason),
+        observer=_StateLog(task),
     )
     with speed(task.speed_scale):  # every move at the run's speed setting
         return machine.run()

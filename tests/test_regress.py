@@ -168,7 +168,7 @@ def test_regressions_compare_per_task_controller_and_backend():
         ('[[run]]\ntask = "{task}"\nseeds = [1, 1]\n', r"suite.toml:3: run 1: seed 1 is listed twice"),
         (
             '[[run]]\ntask = "{task}"\ncount = 1\nbackend = "gpu"\n',
-            r"suite.toml:4: run 1: unknown backend 'gpu' \(accepted: sim, hw\)",
+            r"suite.toml:4: run 1: unknown backend 'gpu' \(accepted: hw, sim\)",
         ),
         (
             '[[run]]\ntask = "{task}"\ncount = 1\nrandomize = "blocks.frction=0.4:0.7"\n',

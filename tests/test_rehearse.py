@@ -74,16 +74,15 @@ def test_estop_releases_torque_and_ends_the_run(monkeypatch):
 
     class Tripwire(real):
         def __init__(self, *a, **kw):
-            hook = kw.get("step_hook")
+            super().__init__(*a, **kw)
+            inner_step = self.observer.on_step
 
-            def step():
-                if hook is not None:
-                    hook()
+            def step():  # the machine's observer, with a tripwire at every step
+                inner_step()
                 if self.arm.now() > 3.0 and self._estop_reason is None:
                     self.request_estop("test e-stop")
 
-            kw["step_hook"] = step
-            super().__init__(*a, **kw)
+            self.observer.on_step = step
             machines.append(self)
 
     monkeypatch.setattr(builtin_mod, "StateMachine", Tripwire)

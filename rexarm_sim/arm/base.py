@@ -28,7 +28,7 @@ from ..robot import (
     SERVO_MODELS,
 )
 
-__all__ = ["Arm", "Feedback", "register_backend", "make_arm", "backend_names"]
+__all__ = ["Arm", "Feedback", "register_backend", "make_arm", "make_twin_arm", "backend_names"]
 
 _SERVOS = [SERVO_MODELS[JOINT_SERVO[j]] for j in JOINTS]
 #: Smallest moving speed a driver may send: register value 1 (0 means "no speed control").
@@ -217,13 +217,19 @@ def _finite_real(value: object) -> bool:
 
 # --- registry -----------------------------------------------------------------------------
 _BACKENDS: dict[str, Callable[..., Arm]] = {}
+#: Per backend, the options that make it drive a given twin (besides ``twin=``).
+_ON_TWIN: dict[str, dict[str, object]] = {}
 
 
-def register_backend(name: str) -> Callable[[Callable[..., Arm]], Callable[..., Arm]]:
-    """Class decorator: make an Arm implementation available as ``--backend name``."""
+def register_backend(
+    name: str, *, on_twin: dict[str, object] | None = None
+) -> Callable[[Callable[..., Arm]], Callable[..., Arm]]:
+    """Class decorator: make an Arm implementation available as ``--backend name``;
+    ``on_twin``: the options that, with ``twin=``, make it drive that twin (make_twin_arm)."""
 
     def deco(factory: Callable[..., Arm]) -> Callable[..., Arm]:
         _BACKENDS[name] = factory
+        _ON_TWIN[name] = dict(on_twin or {})
         return factory
 
     return deco
@@ -242,6 +248,15 @@ def make_arm(name: str, **kwargs: object) -> Arm:
     except KeyError:
         raise BackendError(f"unknown arm backend {name!r}; available: {', '.join(sorted(_BACKENDS))}") from None
     return factory(**kwargs)
+
+
+def make_twin_arm(name: str, twin: object, **kwargs: object) -> Arm:
+    """The backend registered as ``name`` driving ``twin`` (the bus backend through a virtual
+    bus served on it), so a camera on the same twin sees the world the arm moves."""
+    _load_builtin_backends()
+    if name not in _BACKENDS:
+        make_arm(name)  # raises, listing the valid names
+    return make_arm(name, twin=twin, **_ON_TWIN[name], **kwargs)
 
 
 def _load_builtin_backends() -> None:

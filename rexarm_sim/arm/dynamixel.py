@@ -38,7 +38,7 @@ __all__ = ["DynamixelArm", "VIRTUAL"]
 VIRTUAL = "virtual"
 
 
-@register_backend("hw")
+@register_backend("hw", on_twin={"port": VIRTUAL})
 class DynamixelArm(Arm):
     """Six joints + gripper on a Dynamixel bus (real, or `rexarm bus serve`)."""
 

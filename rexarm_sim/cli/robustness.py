@@ -8,9 +8,9 @@ import argparse
 import sys
 from pathlib import Path
 
+from ..arm import backend_names
 from ..errors import FileFormatError
 from ..rehearsal.controller import BUILTIN, check_event, load_controller
-from ..rehearsal.run import BACKENDS
 from ..rehearsal.spec import load_task
 from .common import write_json
 
@@ -25,7 +25,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--randomize", nargs="?", const="default", metavar="SPEC",
                    help="draw the other plant keys per seed (as rehearse --randomize); default: nominal")
     p.add_argument("--controller", default=BUILTIN, metavar="FILE.py:NAME", help=f"the controller (default: {BUILTIN})")
-    p.add_argument("--backend", default="sim", choices=list(BACKENDS), help="sim, or hw: the bridge on a virtual bus")
+    p.add_argument("--backend", default="sim", choices=backend_names(), help="sim, or hw: the bridge on a virtual bus")
     p.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
     p.add_argument("--json", metavar="FILE", help="write the values' summaries and every run as JSON")
     p.add_argument("--png", metavar="FILE", help="plot success rate and mean score against the factor")

@@ -6,14 +6,16 @@ every state (request_estop(), e.g. from a Ctrl-C handler or a fault): torque is 
 once and the run ends. After each place the scene is perceived again; a missed grasp or a
 block that is not where it was put is retried from a fresh detection, up to max_retries.
 
-The controller sees only camera frames and arm feedback; what to do next is the policy's call.
+The controller sees only camera frames and arm feedback; what to do next is the policy's call,
+how to carry it out the executor's of that kind of action (executors.py); one Observer
+(observer.py) is told every transition, look and grasp.
 """
 
 from __future__ import annotations
 
 import enum
 from abc import ABC, abstractmethod
-from collections.abc import Callable
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -22,13 +24,16 @@ from ..arm.base import Arm
 from ..camera.base import Camera
 from ..errors import PlanningError, RexarmError, TimeUp
 from ..perception.detect import BlockDetector, Detection
-from ..planning.pick_place import HOME_Q, Obstacle, PickPlacePlan, Waypoint, plan_pick_place
-from ..workcell import BLOCK_SIZE_M
+from ..planning.pick_place import HOME_Q, Obstacle, Waypoint
+from .actions import PickPlace
+from .executors import EXECUTORS, ActionFailed, Execution, Executor, Retry
 from .follow import Aborted
-from .skills import GraspMissed, go_home, resync, retreat_up, run_waypoints, split_plan
-from .slide import Slide, Slider
+from .observer import Observer
+from .skills import go_home, resync, retreat_up, run_waypoints
+from .slide import Slide
 
-__all__ = ["State", "Transition", "PickPlace", "Slide", "Policy", "StateMachine", "Outcome", "NeedAnotherLook", "FRAME_PERIOD_S"]
+__all__ = ["State", "Transition", "PickPlace", "Slide", "Policy", "StateMachine", "Outcome", "NeedAnotherLook",
+           "Observer", "FRAME_PERIOD_S"]
 
 #: Kinect v1 frame period [s] (30 Hz).
 FRAME_PERIOD_S = 1.0 / 30.0
@@ -59,16 +64,6 @@ class Transition:
     old: State
     new: State
     reason: str
-
-
-@dataclass(frozen=True)
-class PickPlace:
-    """Move the detected block to stand on place_bottom_m (bottom-face centre) [m]."""
-
-    block: Detection
-    place_bottom_m: np.ndarray
-    place_yaw_rad: float | None = None
-    label: str = ""
 
 
 class NeedAnotherLook(RexarmError):
@@ -130,20 +125,16 @@ class StateMachine:
         time_limit_s: float,
         frames: int = 3,
         max_retries: int = 3,
-        on_transition: Callable[[Transition], None] | None = None,
-        on_detections: Callable[[float, list[Detection]], None] | None = None,
-        on_grasp: Callable[[PickPlace], None] | None = None,
-        on_frames: Callable[[list], None] | None = None,
-        step_hook: Callable[[], None] | None = None,
-        on_slide_sample: Callable[[float, np.ndarray], None] | None = None,
+        observer: Observer | None = None,
+        executors: Mapping[type, Executor] = EXECUTORS,
     ) -> None:
+        """``executors``: how each type of action the policy returns is carried out (default
+        the pick-and-place and the slide); ``observer`` is told of every event of the run."""
         self.arm, self.camera, self.detector, self.policy = arm, camera, detector, policy
         self.time_limit_s = time_limit_s
         self.frames, self.max_retries = frames, max_retries
-        self.on_transition, self.on_detections, self.on_grasp = on_transition, on_detections, on_grasp
-        self.step_hook = step_hook  # called before every trajectory sample and between states
-        self.on_frames = on_frames
-        self.on_slide_sample = on_slide_sample  # (t, (x, y)) of a sliding block, as the camera saw it
+        self.observer = observer if observer is not None else Observer()
+        self.executors = dict(executors)
         self.state = State.IDLE
         self.outcome = Outcome(State.IDLE, "")
         self._estop_reason: str | None = None
@@ -155,22 +146,21 @@ class StateMachine:
         tr = Transition(self.arm.now(), self.state, new, reason)
         self.outcome.transitions.append(tr)
         self.state = new
-        if self.on_transition is not None:
-            self.on_transition(tr)
+        self.observer.on_transition(tr)
 
     def request_estop(self, reason: str) -> None:
         """E-stop from any state: torque off now; the run loop stops at its next check."""
         self._estop_reason = reason
         self.arm.disable_torque()
 
-    def _stopping(self) -> bool:
-        """Checked before every trajectory sample: E-stop and the time limit end a move."""
+    def stopping(self) -> bool:
+        """Checked before every trajectory sample (an executor's abort): E-stop and the time
+        limit end a move."""
         if self._estop_reason is not None:
             return True
         if self.arm.now() - self._t0 > self.time_limit_s:
             raise TimeUp(f"time limit of {self.time_limit_s:g} s reached")
-        if self.step_hook is not None:
-            self.step_hook()
+        self.observer.on_step()
         return False
 
     def _check(self) -> None:
@@ -178,14 +168,13 @@ class StateMachine:
             raise _EStop(self._estop_reason)
         if self.arm.now() - self._t0 > self.time_limit_s:
             raise TimeUp(f"time limit of {self.time_limit_s:g} s reached")
-        if self.step_hook is not None:
-            self.step_hook()
+        self.observer.on_step()
 
     # --- the loop -------------------------------------------------------------------------
     def run(self) -> Outcome:
         seen: list[Detection] = []
         action: PickPlace | Slide | None = None
-        plan: PickPlacePlan | None = None
+        execution: Execution | None = None
         q_cmd: np.ndarray | None = None
         self._go(State.CALIBRATE, "start")
         try:
@@ -193,10 +182,10 @@ class StateMachine:
                 self._check()
                 if self.state is State.CALIBRATE:
                     # The calibration is loaded with the detector; here the arm leaves the view.
-                    q_cmd = go_home(self.arm, abort=self._stopping)
+                    q_cmd = go_home(self.arm, abort=self.stopping)
                     self._go(State.DETECT, f"calibration {self.detector.cal.source}")
                 elif self.state is State.DETECT:
-                    seen = self._perceive()
+                    seen = self.perceive()
                     self._go(State.PLAN, f"{len(seen)} blocks seen")
                 elif self.state is State.PLAN:
                     try:
@@ -214,52 +203,33 @@ class StateMachine:
                     if action is None:
                         self._go(State.DONE, "event complete")
                         break
-                    if isinstance(action, Slide):  # pick = the pusher against it, place = the slide
-                        slider = Slider(self.arm, action, lambda: self._perceive(at_home=False), self._stopping,
-                                        self.on_slide_sample)
-                        self._go(State.PICK, f"{action.label} (pushed, a look every {slider.step_m * 1e3:.0f} mm)")
-                        continue
-                    try:
-                        plan = plan_pick_place(
-                            action.block.xyz_m - [0.0, 0.0, BLOCK_SIZE_M / 2], action.block.yaw_rad, action.place_bottom_m,
-                            q_cmd if q_cmd is not None else self.arm.feedback().positions_rad[:6],
-                            place_yaw_rad=action.place_yaw_rad, obstacles=self.policy.obstacles(seen, action.block),
-                            regrasp_spots=self.policy.regrasp_spots(seen),
-                        )
-                    except PlanningError as e:
-                        self._go(State.FAILED, f"{action.label}: {e}")
+                    make = next((self.executors[t] for t in type(action).__mro__ if t in self.executors), None)
+                    if make is None:
+                        known = ", ".join(sorted(t.__name__ for t in self.executors))
+                        self._go(State.FAILED, f"no executor for a {type(action).__name__} (known: {known})")
                         break
-                    self._go(State.PICK, f"{action.label} (pick tilt {np.degrees(plan.pick.tilt_rad):.0f} deg, "
-                             f"place tilt {np.degrees(plan.place.tilt_rad):.0f} deg"
-                             + (", via a re-grasp" if plan.regrasp_at is not None else "") + ")")
-                elif self.state is State.PICK and isinstance(action, Slide):
-                    q_cmd = slider.engage(q_cmd if q_cmd is not None else self.arm.feedback().positions_rad[:6])
-                    self._go(State.PLACE, f"pushing the {action.block.colour} {'stack' if action.block.level else 'block'}")
-                elif self.state is State.PLACE and isinstance(action, Slide):
-                    q_cmd = go_home(self.arm, slider.slide(q_cmd), abort=self._stopping)
-                    self._go(State.VERIFY, "slid")
-                elif self.state is State.PICK:
-                    first, rest = split_plan(plan)
                     try:
-                        q_cmd = run_waypoints(self.arm, first, q_start=q_cmd, abort=self._stopping)
-                    except GraspMissed as e:
+                        execution = make(self, action, seen, q_cmd)
+                    except ActionFailed as e:
+                        self._go(State.FAILED, str(e))
+                        break
+                    self._go(State.PICK, execution.reason)
+                elif self.state is State.PICK:
+                    try:
+                        q_cmd, why = execution.first(q_cmd)
+                    except Retry as e:
                         self._go(State.RECOVER, str(e))
                         continue
-                    if self.on_grasp is not None:
-                        self.on_grasp(action)
-                    self._rest = rest
-                    self._go(State.PLACE, f"holding the {action.block.colour} block")
+                    self._go(State.PLACE, why)
                 elif self.state is State.PLACE:
                     try:
-                        q_cmd = run_waypoints(self.arm, self._rest, q_start=q_cmd, abort=self._stopping)
-                    except GraspMissed as e:  # a re-grasp that found nothing
+                        q_cmd, why = execution.second(q_cmd)
+                    except Retry as e:
                         self._go(State.RECOVER, str(e))
                         continue
-                    q_cmd = retreat_up(self.arm, q_cmd, abort=self._stopping)
-                    q_cmd = go_home(self.arm, q_cmd, abort=self._stopping)
-                    self._go(State.VERIFY, "placed")
+                    self._go(State.VERIFY, why)
                 elif self.state is State.VERIFY:
-                    seen = self._perceive()
+                    seen = self.perceive()
                     self.outcome.moves += 1
                     if self.policy.verify(action, seen):
                         self.policy.completed(action, seen)
@@ -276,7 +246,7 @@ class StateMachine:
                     self.arm.open_gripper()
                     self.arm.wait(0.5)
                     q_here = resync(self.arm)
-                    q_cmd = go_home(self.arm, retreat_up(self.arm, q_here, abort=self._stopping), abort=self._stopping)
+                    q_cmd = go_home(self.arm, retreat_up(self.arm, q_here, abort=self.stopping), abort=self.stopping)
                     self._go(State.DETECT, f"retry {self._retries} of {self.max_retries}")
         except (_EStop, Aborted):
             self.arm.disable_torque()
@@ -296,16 +266,18 @@ class StateMachine:
         c = xy.mean(axis=0)
         base = float(np.arctan2(c[1], c[0]))
         q_lean = np.array([base, LEAN_SHOULDER_RAD, 0.0, 0.0, 0.0, 0.0])
-        run_waypoints(self.arm, [Waypoint("look", q_lean)], q_start=HOME_Q, abort=self._stopping)
-        more = self._perceive(at_home=False)
-        go_home(self.arm, q_lean, abort=self._stopping)
+        run_waypoints(self.arm, [Waypoint("look", q_lean)], q_start=HOME_Q, abort=self.stopping)
+        more = self.perceive(at_home=False)
+        go_home(self.arm, q_lean, abort=self.stopping)
         merged = list(seen)
         for d in more:
             if d.xyz_m[2] <= LEAN_MAX_TOP_M and all(np.hypot(*(d.xyz_m[:2] - o.xyz_m[:2])) > 0.025 for o in seen):
                 merged.append(d)
         return merged
 
-    def _perceive(self, at_home: bool = True) -> list[Detection]:
+    def perceive(self, at_home: bool = True) -> list[Detection]:
+        """A look: frames from the camera (the arm at home unless ``at_home`` is False), shown to
+        the policy, detected."""
         q = self.arm.feedback().positions_rad[:6]
         if at_home and np.max(np.abs(q - HOME_Q)) > HOME_TOL_RAD:  # the arm would be in the picture
             self.arm.wait(1.0)
@@ -316,13 +288,11 @@ class StateMachine:
         for _ in range(self.frames):  # the Kinect delivers 30 frames per second
             self.arm.wait(FRAME_PERIOD_S)
             frames.append(self.camera.grab())
-        if self.on_frames is not None:
-            self.on_frames(frames)
+        self.observer.on_frames(frames)
         self.policy.observe(frames, self.detector)
         seen = self.detector.detect(frames)
         self.outcome.observations.append((self.arm.now(), seen))
-        if self.on_detections is not None:
-            self.on_detections(self.arm.now(), seen)
+        self.observer.on_detections(self.arm.now(), seen)
         return seen
 
 

@@ -19,11 +19,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..arm import backend_names
 from ..errors import ControllerError, FileFormatError
 from ..files import read_toml
 from ..rehearsal import tomlcheck as tc
 from ..rehearsal.controller import BUILTIN, check_event, load_controller
-from ..rehearsal.run import BACKENDS
 from ..rehearsal.spec import TaskSpec, load_task
 
 __all__ = ["RunSpec", "Suite", "load_suite", "RUN_KEYS"]
@@ -143,9 +143,9 @@ def load_suite(path: str | Path) -> Suite:
         randomize, speed = _randomize(t, where, i, root), _speed(t, where, i)
         seeds = _seeds(t, where, i)
         backend = t.get("backend", "sim")
-        if backend not in BACKENDS:
+        if backend not in backend_names():
             raise FileFormatError(
-                f"{where('run', 'backend', i)}: run {i + 1}: unknown backend {backend!r} (accepted: {', '.join(BACKENDS)})"
+                f"{where('run', 'backend', i)}: run {i + 1}: unknown backend {backend!r} (accepted: {', '.join(backend_names())})"
             )
         controller = t.get("controller", BUILTIN)
         if not isinstance(controller, str):

@@ -4,7 +4,8 @@ Observation: the simulated Kinect's frame (``rgb`` (480, 640, 3) uint8, ``depth_
 (480, 640) uint16 11-bit, 2047 = no data) and the servos' feedback (``joint_positions`` [rad],
 ``joint_speeds`` [rad/s], ``joint_loads`` [fraction of stall torque], robot.JOINTS order).
 Action: 7 joint targets [rad] (6 arm joints + gripper) written as goal positions through
-the sim backend (clipped to the joint limits, rounded to encoder ticks; moving speed at the course's
+the arm backend (``backend``, default "sim"; "hw": the Dynamixel bridge on a virtual bus of
+the same twin) (clipped to the joint limits, rounded to encoder ticks; moving speed at the course's
 default 0.25 of maximum), then ``control_period_s`` (0.05 s, the seed's sample period, section
 III) of simulated time passes. Reward: the increment of the ground-truth score
 (scoring.score_ground_truth) over the step. The episode ends by termination on success, or by
@@ -22,7 +23,7 @@ import dm_env
 import numpy as np
 from dm_env import specs
 
-from ..arm import Arm, make_arm
+from ..arm import Arm, make_twin_arm
 from ..camera.base import DEPTH_INVALID, FRAME_SHAPE
 from ..camera.sim import SimKinect
 from ..robot import JOINTS, LOWER_RAD, UPPER_RAD
@@ -44,8 +45,10 @@ _LIFT_M = 0.005
 class TaskEnv(dm_env.Environment):
     """One task of tasks/ in the twin, stepped at the control period."""
 
-    def __init__(self, spec: TaskSpec, seed: int = 0, *, control_period_s: float = CONTROL_PERIOD_S, camera_noise: bool = True) -> None:
+    def __init__(self, spec: TaskSpec, seed: int = 0, *, control_period_s: float = CONTROL_PERIOD_S,
+                 camera_noise: bool = True, backend: str = "sim") -> None:
         self.spec = spec
+        self.backend = backend
         self.seed = int(seed)
         self.control_period_s = float(control_period_s)
         self.camera_noise = camera_noise
@@ -85,7 +88,7 @@ class TaskEnv(dm_env.Environment):
         self.start_state = self.spec.start(self.seed + self._episode)
         self._episode += 1
         self._twin = build_twin(self.start_state)
-        self._arm = make_arm("sim", twin=self._twin)
+        self._arm = make_twin_arm(self.backend, self._twin)
         self._camera = SimKinect(self._twin, noise=self.camera_noise, distortion=self.camera_noise, seed=self.seed + self._episode)
         self._t0 = self._twin.time_s
         self._rest_xy = self._moved_column_bottom()
@@ -163,14 +166,17 @@ class TaskEnv(dm_env.Environment):
     def _close_sim(self) -> None:
         if self._camera is not None:
             self._camera.close()
+        if self._arm is not None:  # the hw backend's bus thread stops with it
+            self._arm.close()
         self._camera = self._arm = self._twin = None
 
 
-def make_env(task_path: str | Path, seed: int = 0, *, time_limit_s: float | None = None, camera_noise: bool = True) -> TaskEnv:
+def make_env(task_path: str | Path, seed: int = 0, *, time_limit_s: float | None = None, camera_noise: bool = True,
+             backend: str = "sim") -> TaskEnv:
     """The task file at ``task_path`` as a dm_env environment; ``time_limit_s`` overrides the
     file's limit (e.g. short episodes); ``camera_noise=False`` renders ideal frames (no sensor
-    noise, no lens distortion)."""
+    noise, no lens distortion); ``backend`` names the arm backend (arm.make_twin_arm)."""
     spec = load_task(task_path)
     if time_limit_s is not None:
         spec = spec.with_time_limit(time_limit_s)
-    return TaskEnv(spec, seed, camera_noise=camera_noise)
+    return TaskEnv(spec, seed, camera_noise=camera_noise, backend=backend)

@@ -2,21 +2,23 @@
 or a plug-in, the same contract) driving the arm and camera it is handed, then scoring.
 
 The controller sees only camera frames, arm feedback and the briefing (controller.TaskInfo).
-The harness watches its calls (watch.RunWatch): the camera's looks for the camera scorer, and
-from ground truth which blocks left where they stood, for the ground-truth scorer.
+The harness watches its calls (watch.RunWatch): the camera's looks, for the camera scorer.
+What the ground-truth scorer needs besides the final twin (which blocks left where they
+stood) is watched by rehearse(), with a watcher it hands to run_episode.
 """
 
 from __future__ import annotations
 
 import time
 import traceback
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..arm import make_arm
+from ..arm import make_twin_arm
 from ..camera.sim import SimKinect
 from ..control.state_machine import Outcome, State, Transition
-from ..errors import BackendError, ControllerError, TimeUp
+from ..errors import ControllerError, TimeUp
 from ..perception import BlockDetector, load_calibration
 from ..plant import Plant
 from ..randomize import Randomization
@@ -27,13 +29,10 @@ from .fixtures import build_twin
 from .scoring import score_camera, score_ground_truth
 from .spec import TaskSpec
 from .types import Briefing, RunLog, ScoreResult, StartState
-from .watch import LIFT_M, RunWatch, WatchedArm, WatchedCamera
+from .watch import LIFT_M, LiftWatch, RunWatch, WatchedArm, WatchedCamera, Watcher
 
-__all__ = ["Episode", "RunRecord", "run_episode", "rehearse", "LIFT_M", "BACKENDS"]
+__all__ = ["Episode", "RunRecord", "run_episode", "rehearse", "LIFT_M"]
 
-#: Backends a rehearsal runs on: the twin's actuators, or the Dynamixel bridge over a virtual
-#: bus on the twin the camera renders.
-BACKENDS = ("sim", "hw")
 _PACKAGE_DIR = Path(__file__).resolve().parents[1]
 
 
@@ -49,14 +48,6 @@ class Episode:
     @property
     def success(self) -> bool:
         return self.outcome.state is State.DONE
-
-
-def _arm_for(backend: str, twin: Twin, faults: str):  # noqa: ANN202  (Arm)
-    if backend not in BACKENDS:
-        raise BackendError(f"unknown backend {backend!r} for a rehearsal (accepted: {', '.join(BACKENDS)})")
-    if backend == "hw":  # the bridge on an in-process virtual bus of this twin
-        return make_arm("hw", port="virtual", twin=twin, faults=faults)
-    return make_arm(backend, twin=twin)
 
 
 def _where(e: BaseException, home: Path | None) -> str:
@@ -108,12 +99,15 @@ def run_episode(
     plant: Plant | None = None,
     bridge_log: str | None = None,
     speed_scale: float = 1.0,
+    watchers: Sequence[Watcher] = (),
 ) -> Episode:
     """Run one event from a start state in a fresh twin; returns the outcome and the run log.
 
-    backend "sim" drives the twin's actuators directly; "hw" drives them through the Dynamixel
-    bridge and an in-process virtual bus on the same twin (``faults`` as `rexarm bus serve
-    --faults`), so the camera renders the world the bus moves. When the controller returns,
+    ``backend`` names an arm backend (arm.make_twin_arm): "sim" drives the twin's actuators
+    directly; "hw" drives them through the Dynamixel bridge and an in-process virtual bus on
+    the same twin (``faults`` as `rexarm bus serve --faults`), so the camera renders the world
+    the bus moves. ``watchers`` (watch.Watcher) see the twin once it has settled and after
+    every wait of the arm, e.g. for a scorer's ground truth. When the controller returns,
     raises or runs out of time, the harness takes a last look (``frames`` frames, the arm where
     the controller left it) and releases torque. ``plant`` sets the world's physics (default
     nominal); the controller's own models stay nominal. ``bridge_log`` (backend "hw") is a
@@ -122,10 +116,12 @@ def run_episode(
     ctrl = controller if isinstance(controller, Controller) else load_controller(controller)
     twin = build_twin(start, plant=plant)
     twin.step(int(0.3 / twin.timestep_s))  # let the blocks settle
-    inner = _arm_for(backend, twin, faults)
+    inner = make_twin_arm(backend, twin, **({"faults": faults} if faults else {}))
     cam = SimKinect(twin, seed=seed)
     cal = load_calibration(TWIN_CALIBRATION)
-    watch = RunWatch(twin, start, BlockDetector(cal), inner, recorder)
+    watch = RunWatch(twin, start, BlockDetector(cal), inner, recorder, watchers)
+    for w in watch.watchers:
+        w.started(twin, start)
     if bridge_log is not None:
         from ..sysid.log import open_bridge_log
 
@@ -214,6 +210,7 @@ def rehearse(
     draw = ""
     if randomize is not None:
         plant, draw = randomize.draw(seed, base=plant), randomize.describe(seed)
+    lifts = LiftWatch()  # ground truth for the scorer: which blocks left the board
     ep = run_episode(
         start,
         spec.event,
@@ -227,7 +224,9 @@ def rehearse(
         plant=plant,
         bridge_log=bridge_log,
         speed_scale=speed_scale,
+        watchers=(lifts,),
     )
+    ep.log.picked = list(lifts.picked)
     gt = score_ground_truth(spec, start, ep.twin, ep.log)
     cam = score_camera(spec, start, ep.log)
     if recorder is not None:

@@ -2,9 +2,10 @@
 over, wrapped, and one observer that turns their calls into the run log.
 
 The observer is the referee: the camera's looks (the frames a controller grabbed between two
-motion commands) are detected here, with the run's own detector, for the camera scorer; a
-block that rose off where it stood is noted from ground truth, for the ground-truth scorer.
-The controller sees none of it.
+motion commands) are detected here, with the run's own detector, for the camera scorer.
+Watchers the caller adds see the simulator after every wait: LiftWatch notes, from ground
+truth, each block that rose off where it stood, for the ground-truth scorer. The controller
+sees none of it.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from ..perception.detect import BlockDetector, Detection
 from ..twin import Twin
 from .types import BlockPose, Observation, RunLog, StartState
 
-__all__ = ["RunWatch", "WatchedArm", "WatchedCamera", "LIFT_M", "TRACK_M"]
+__all__ = ["RunWatch", "Watcher", "LiftWatch", "WatchedArm", "WatchedCamera", "LIFT_M", "TRACK_M"]
 
 #: Scoring only: a block whose centre rises this far above where it stood at the start counts
 #: as lifted (ground truth; a tipped cube's centre rises ~1.5 mm per 5 deg) [m].
@@ -35,18 +36,48 @@ def _poses(dets: list[Detection]) -> tuple[BlockPose, ...]:
     return tuple(BlockPose(d.colour, d.xyz_m.copy(), d.yaw_rad, d.level) for d in dets)
 
 
+class Watcher:
+    """Something the harness runs beside a controller, with the simulator in view (ground truth
+    for a scorer, say); every method a no-op here."""
+
+    def started(self, twin: Twin, start: StartState) -> None:
+        """The run's twin is built and its blocks have settled; the controller starts next."""
+
+    def waited(self) -> None:
+        """Simulated time passed: the controller's arm waited."""
+
+
+class LiftWatch(Watcher):
+    """Ground truth for the scorer: the colours of the blocks whose centre rose LIFT_M above
+    where it stood when the controller started, in the order they first did."""
+
+    def __init__(self) -> None:
+        self.picked: list[str] = []
+
+    def started(self, twin: Twin, start: StartState) -> None:
+        self.twin, self._colours = twin, [b.colour for b in start.layout.blocks]
+        self._names = list(twin.block_names)
+        self._seat_z = [float(twin.body_pose(n)[2, 3]) for n in self._names]
+
+    def waited(self) -> None:
+        for i, n in enumerate(self._names):
+            colour = self._colours[i]
+            if colour not in self.picked and self.twin.body_pose(n)[2, 3] - self._seat_z[i] > LIFT_M:
+                self.picked.append(colour)
+
+
 class RunWatch:
-    """The run log of one run, kept from the calls of the arm and camera handed over."""
+    """The run log of one run, kept from the calls of the arm and camera handed over; each of
+    ``watchers`` is told of every wait."""
 
     def __init__(
-        self, twin: Twin, start: StartState, detector: BlockDetector, arm: Arm, recorder=None
+        self, twin: Twin, start: StartState, detector: BlockDetector, arm: Arm, recorder=None, watchers=()
     ) -> None:
         self.twin, self.start, self.detector, self.arm, self.recorder = twin, start, detector, arm, recorder
+        self.watchers: tuple[Watcher, ...] = tuple(watchers)
         self.log = RunLog()
         self.bridge_log = None  # a BridgeLog (rexarm_sim.sysid.log) that also gets every frame, or None
         self._look: list[Frame] = []
-        self._names = list(twin.block_names)
-        self._seat_z = [float(twin.body_pose(n)[2, 3]) for n in self._names]
         self._last_arm_log = -1.0
         self._cam_id = twin.model.camera(RGB_CAMERA).id
         top = max(start.layout.blocks, key=lambda b: b.level) if start.path_m else None
@@ -63,7 +94,8 @@ class RunWatch:
         self.end_look()
 
     def waited(self) -> None:
-        self._watch_lifts()
+        for w in self.watchers:
+            w.waited()
         rec = self.recorder
         if rec is None:
             return
@@ -89,12 +121,6 @@ class RunWatch:
             self._record_look(t, frames[-1], seen)
 
     # --- internals ---------------------------------------------------------------------------
-    def _watch_lifts(self) -> None:
-        for i, n in enumerate(self._names):
-            colour = self.start.layout.blocks[i].colour
-            if colour not in self.log.picked and self.twin.body_pose(n)[2, 3] - self._seat_z[i] > LIFT_M:
-                self.log.picked.append(colour)
-
     def _track(self, seen: list[Detection]) -> None:
         colour, level = self._moved
         path = self.log.slid_path_m

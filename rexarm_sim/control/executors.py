@@ -1,0 +1,121 @@
+"""How the state machine carries out each kind of action: a registry, action type -> executor.
+
+An executor is called in the plan state with the action, what was seen and the last commanded
+configuration; it plans and returns an Execution, whose two phases the machine runs in the
+pick and the place states. A pick-and-place grasps, then carries and places; a slide brings
+the pusher against the block, then pushes it along the path.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..errors import PlanningError, RexarmError
+from ..perception.detect import Detection
+from ..planning.pick_place import plan_pick_place
+from ..workcell import BLOCK_SIZE_M
+from .actions import PickPlace
+from .skills import GraspMissed, go_home, retreat_up, run_waypoints, split_plan
+from .slide import Slide, Slider
+
+if TYPE_CHECKING:
+    from .state_machine import StateMachine
+
+__all__ = ["Execution", "Executor", "EXECUTORS", "ActionFailed", "Retry", "PickPlaceExecution", "SlideExecution"]
+
+
+class ActionFailed(RexarmError):
+    """The action cannot be carried out at all: the run fails with this reason."""
+
+
+class Retry(RexarmError):
+    """A phase did not work out (a missed grasp): recover and look again."""
+
+
+class Execution(ABC):
+    """One action being carried out. ``reason`` says, for the transition to the pick state,
+    what was planned."""
+
+    reason: str = ""
+
+    @abstractmethod
+    def first(self, q_cmd: np.ndarray | None) -> tuple[np.ndarray, str]:
+        """The pick state's phase; returns the last commanded configuration and the reason of
+        the transition to the place state. May raise Retry."""
+
+    @abstractmethod
+    def second(self, q_cmd: np.ndarray) -> tuple[np.ndarray, str]:
+        """The place state's phase, ending at home; returns the last commanded configuration and
+        the reason of the transition to verify. May raise Retry."""
+
+
+#: Plans an action: (machine, action, seen, last commanded configuration or None) -> Execution;
+#: raises ActionFailed when there is no plan.
+Executor = Callable[["StateMachine", object, list[Detection], "np.ndarray | None"], Execution]
+
+
+class PickPlaceExecution(Execution):
+    """Grasp (the plan up to the block in the hand), then carry and place, rise and go home."""
+
+    def __init__(self, machine: StateMachine, action: PickPlace, seen: list[Detection], q_cmd: np.ndarray | None) -> None:
+        self.machine, self.action = machine, action
+        arm, policy = machine.arm, machine.policy
+        try:
+            self.plan = plan_pick_place(
+                action.block.xyz_m - [0.0, 0.0, BLOCK_SIZE_M / 2], action.block.yaw_rad, action.place_bottom_m,
+                q_cmd if q_cmd is not None else arm.feedback().positions_rad[:6],
+                place_yaw_rad=action.place_yaw_rad, obstacles=policy.obstacles(seen, action.block),
+                regrasp_spots=policy.regrasp_spots(seen),
+            )
+        except PlanningError as e:
+            raise ActionFailed(f"{action.label}: {e}") from e
+        plan = self.plan
+        self.reason = (f"{action.label} (pick tilt {np.degrees(plan.pick.tilt_rad):.0f} deg, "
+                       f"place tilt {np.degrees(plan.place.tilt_rad):.0f} deg"
+                       + (", via a re-grasp" if plan.regrasp_at is not None else "") + ")")
+        self._first, self._rest = split_plan(plan)
+
+    def first(self, q_cmd: np.ndarray | None) -> tuple[np.ndarray, str]:
+        m = self.machine
+        try:
+            q_cmd = run_waypoints(m.arm, self._first, q_start=q_cmd, abort=m.stopping)
+        except GraspMissed as e:
+            raise Retry(str(e)) from e
+        m.observer.on_grasp(self.action)
+        return q_cmd, f"holding the {self.action.block.colour} block"
+
+    def second(self, q_cmd: np.ndarray) -> tuple[np.ndarray, str]:
+        m = self.machine
+        try:
+            q_cmd = run_waypoints(m.arm, self._rest, q_start=q_cmd, abort=m.stopping)
+        except GraspMissed as e:  # a re-grasp that found nothing
+            raise Retry(str(e)) from e
+        q_cmd = retreat_up(m.arm, q_cmd, abort=m.stopping)
+        return go_home(m.arm, q_cmd, abort=m.stopping), "placed"
+
+
+class SlideExecution(Execution):
+    """The pusher against the block (nothing gripped, nothing lifted), then the push along the
+    path with a look every step, and home."""
+
+    def __init__(self, machine: StateMachine, action: Slide, seen: list[Detection], q_cmd: np.ndarray | None) -> None:
+        self.machine, self.action = machine, action
+        self.slider = Slider(machine.arm, action, lambda: machine.perceive(at_home=False), machine.stopping,
+                             machine.observer.on_slide_sample)
+        self.reason = f"{action.label} (pushed, a look every {self.slider.step_m * 1e3:.0f} mm)"
+
+    def first(self, q_cmd: np.ndarray | None) -> tuple[np.ndarray, str]:
+        q = q_cmd if q_cmd is not None else self.machine.arm.feedback().positions_rad[:6]
+        block = self.action.block
+        return self.slider.engage(q), f"pushing the {block.colour} {'stack' if block.level else 'block'}"
+
+    def second(self, q_cmd: np.ndarray) -> tuple[np.ndarray, str]:
+        return go_home(self.machine.arm, self.slider.slide(q_cmd), abort=self.machine.stopping), "slid"
+
+
+#: The built-in executors, by action type.
+EXECUTORS: dict[type, Executor] = {PickPlace: PickPlaceExecution, Slide: SlideExecution}
