@@ -16,7 +16,8 @@ from rexarm_sim.perception.detect import Detection
 from rexarm_sim.camera.sim import SimKinect
 from rexarm_sim.perception import BlockDetector, load_calibration
 from rexarm_sim.perception.hidden import FULL_FACE_RATIO, hidden_points, uncut
-from rexarm_sim.policies.line_up import ORDER, LineEmUp, LineEmUpParams, choose_line
+from rexarm_sim.policies.line import ORDER, LineEmUpParams, choose_line
+from rexarm_sim.policies.line_up import LineEmUp
 from rexarm_sim.rehearsal.run import rehearse
 from rexarm_sim.rehearsal.spec import load_task
 from rexarm_sim.twin import Twin

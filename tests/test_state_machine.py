@@ -10,7 +10,7 @@ import numpy as np
 from rexarm_sim.arm import make_arm
 from rexarm_sim.control.executors import EXECUTORS, Execution
 from rexarm_sim.control.state_machine import Observer, Policy, State, StateMachine
-from rexarm_sim.perception import BlockDetector, load_calibration
+from rexarm_sim.perception import load_calibration
 from rexarm_sim.twin import Twin
 from rexarm_sim.workcell import TWIN_CALIBRATION
 
