@@ -74,16 +74,15 @@ def test_estop_releases_torque_and_ends_the_run(monkeypatch):
 
     class Tripwire(real):
         def __init__(self, *a, **kw):
-            hook = kw.get("step_hook")
+            super().__init__(*a, **kw)
+            inner_step = self.observer.on_step
 
-            def step():
-                if hook is not None:
-                    hook()
+            def step():  # the machine's observer, with a tripwire at every step
+                inner_step()
                 if self.arm.now() > 3.0 and self._estop_reason is None:
                     self.request_estop("test e-stop")
 
-            kw["step_hook"] = step
-            super().__init__(*a, **kw)
+            self.observer.on_step = step
             machines.append(self)
 
     monkeypatch.setattr(builtin_mod, "StateMachine", Tripwire)
@@ -101,9 +100,9 @@ def test_time_limit_ends_the_run_as_failed():
 
 
 def test_no_controller_for_an_event_is_a_clear_error(monkeypatch):
-    from rexarm_sim.rehearsal import policies
+    from rexarm_sim import policies
 
-    monkeypatch.setitem(policies.POLICIES, "fake_event", f"{policies.__package__}.no_such_module:Nothing")
+    monkeypatch.setitem(policies.POLICIES, "fake_event", f"{policies.__name__}.no_such_module:Nothing")
     spec = load_task(PICK_N_STACK)
     with pytest.raises(Exception, match=r"no controller for event 'fake_event' yet; available: block_mover, line_em_up, pick_n_stack, stack_em_high, wacky_pick_n_place$"):
         run_episode(spec.start(0), "fake_event", 10.0)

@@ -24,14 +24,9 @@ from ..planning.pick_place import HOME_Q, Waypoint
 from ..robot import ARM_JOINTS, LOWER_RAD, UPPER_RAD
 from ..workcell import BLOCK_SIZE_M
 from .skills import go_home, run_waypoints
-from .state_machine import (
-    FRAME_PERIOD_S,
-    HOME_TOL_RAD,
-    LEAN_MAX_TOP_M,
-    LEAN_SHOULDER_RAD,
-)
+from .state_machine import FRAME_PERIOD_S, HOME_TOL_RAD, LEAN_MAX_TOP_M, LEAN_SHOULDER_RAD, lean_pose
 
-__all__ = ["Look", "LookSettings", "Looker", "View", "lean_pose"]
+__all__ = ["Look", "LookSettings", "Looker", "View"]
 
 
 @dataclass(frozen=True)
@@ -47,14 +42,6 @@ class LookSettings:
     max_leans: int = 2
     #: Wait after arriving at a look pose before the frames, for the arm's sway to die down [s].
     settle_s: float = 0.5
-
-
-def lean_pose(base_rad: float) -> np.ndarray:
-    """The state machine's second-look pose: leaning LEAN_SHOULDER_RAD at the shoulder towards
-    base angle ``base_rad``, the rest straight."""
-    q = HOME_Q.copy()
-    q[0], q[1] = base_rad, LEAN_SHOULDER_RAD
-    return q
 
 
 @dataclass
