@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rexarm_sim.arm import make_arm
+from rexarm_sim.camera.base import FRAME_SHAPE, Frame
 from rexarm_sim.control.executors import EXECUTORS, Execution
 from rexarm_sim.control.state_machine import Observer, Policy, State, StateMachine
 from rexarm_sim.perception import load_calibration
@@ -51,14 +52,16 @@ class _WaveExecution(Execution):
 
 
 class _Camera:
+    """Blank frames: no board tags (the calibration's pose is kept), nothing to detect."""
+
     backend = "stub"
 
     def grab(self):
-        return None
+        return Frame(np.full((*FRAME_SHAPE, 3), 200, np.uint8), np.full(FRAME_SHAPE, 800, np.uint16), 0.0)
 
 
 class _Detector:
-    """Sees nothing (the stub camera's frames are None)."""
+    """Sees nothing."""
 
     def __init__(self) -> None:
         self.cal = load_calibration(TWIN_CALIBRATION)
@@ -99,6 +102,7 @@ def test_an_action_is_carried_out_by_the_executor_registered_for_its_type_and_th
         "verify->plan", "plan->done"]
     assert "plan->pick: wave planned" in transitions and "pick->place: arm up" in transitions
     assert log.events.count("frames 2") == 2 and log.events.count("seen 0") == 2  # the first look, the verify
+    assert "calibrate->detect: calibration" in transitions[1] and "not re-registered" in transitions[1]
 
 
 def test_an_action_with_no_executor_fails_the_run_naming_the_known_types():
