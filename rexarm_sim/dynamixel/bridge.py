@@ -74,6 +74,8 @@ class Bridge:
         self._mx = [i for i, (j, t) in enumerate(zip(self.joints, self.tables)) if t.protocol == 1.0 and t.bulk_read]
         self._p1_plain = [i for i, (j, t) in enumerate(zip(self.joints, self.tables)) if t.protocol == 1.0 and not t.bulk_read]
         self._p2 = [i for i, t in enumerate(self.tables) if t.protocol == 2.0]
+        # Where each present register sits in a block read from present_position, per servo.
+        self._fields = [_fields(t) for t in self.tables]
 
     # --- port -----------------------------------------------------------------------------
     def open(self) -> list[JointStatus]:
@@ -343,18 +345,16 @@ class Bridge:
         volt, temp = np.full(n, math.nan), np.full(n, math.nan)
         faults: dict[str, list[str]] = {}
         for i, (data, error) in raw.items():
-            j, t, u = self.joints[i], self.tables[i], self.joints[i].units
-            base = t.reg("present_position").address
-            g = lambda name: _field(data, t, base, name)  # noqa: E731
-            pos[i] = u.ticks_to_q(g("present_position"))
-            vel[i] = u.present_speed(g("present_speed"))
-            load[i] = u.present_load(g("present_load"))
+            u, f = self.joints[i].units, self._fields[i]
+            pos[i] = u.ticks_to_q(int.from_bytes(data[f["present_position"]], "little"))
+            vel[i] = u.present_speed(int.from_bytes(data[f["present_speed"]], "little"))
+            load[i] = u.present_load(int.from_bytes(data[f["present_load"]], "little"))
             if telemetry:
-                volt[i] = u.voltage_v(g("present_voltage"))
-                temp[i] = float(g("present_temperature"))
-            names = self._decode(i, error)
+                volt[i] = u.voltage_v(int.from_bytes(data[f["present_voltage"]], "little"))
+                temp[i] = float(int.from_bytes(data[f["present_temperature"]], "little"))
+            names = self._decode(i, error) if error else []  # 0: no fault in either protocol
             if names:
-                faults[j.name] = names
+                faults[self.joints[i].name] = names
         return State(pos, vel, load, volt, temp, faults)
 
     def _span(self, i: int, telemetry: bool) -> tuple[int, int]:
@@ -456,7 +456,8 @@ class Bridge:
         return "; ".join(f"{self.profile.joint(n).label()}: {', '.join(v)}" for n, v in faults.items())
 
 
-def _field(data: bytes, t: ControlTable, base: int, name: str) -> int:
-    r = t.reg(name)
-    k = r.address - base
-    return int.from_bytes(data[k : k + r.size], "little")
+def _fields(t: ControlTable) -> dict[str, slice]:
+    """Byte slices of the present registers in a block read from present_position."""
+    base = t.reg("present_position").address
+    regs = (t.reg(n) for n in ("present_position", "present_speed", "present_load", "present_voltage", "present_temperature"))
+    return {r.name: slice(r.address - base, r.address - base + r.size) for r in regs}

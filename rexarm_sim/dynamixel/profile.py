@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import tomllib
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import mujoco
@@ -47,7 +48,7 @@ class JointProfile:
     lower_rad: float
     upper_rad: float
 
-    @property
+    @cached_property
     def units(self) -> JointUnits:
         return JointUnits(self.model, self.direction, self.zero_ticks)
 

@@ -58,13 +58,25 @@ def checksum1(body: bytes | bytearray) -> int:
     return ~sum(body) & 0xFF
 
 
-def crc16(data: bytes | bytearray, crc: int = 0) -> int:
-    """CRC-16/0x8005, init 0, MSB first, no reflection, no final xor (Protocol 2.0)."""
+def _crc16_bitwise(data: bytes | bytearray, crc: int = 0) -> int:
+    """CRC-16/0x8005 bit by bit (the definition; builds the table below)."""
     for byte in data:
         crc ^= byte << 8
         for _ in range(8):
             crc = ((crc << 1) ^ 0x8005) if crc & 0x8000 else (crc << 1)
             crc &= 0xFFFF
+    return crc
+
+
+#: CRC of each leading byte value: one lookup per byte instead of eight shifts.
+_CRC_TABLE = tuple(_crc16_bitwise(bytes([b])) for b in range(256))
+
+
+def crc16(data: bytes | bytearray, crc: int = 0) -> int:
+    """CRC-16/0x8005, init 0, MSB first, no reflection, no final xor (Protocol 2.0)."""
+    table = _CRC_TABLE
+    for byte in data:
+        crc = ((crc << 8) & 0xFF00) ^ table[(crc >> 8) ^ byte]
     return crc
 
 

@@ -44,11 +44,12 @@ class VirtualServo:
         self.latched: set[str] = set()  # fault names currently latched (overload, overheating, ...)
         self.temperature_c = AMBIENT_C
         self.registered: tuple[int, bytes] | None = None
+        self._id_adr = self.table.reg("id").address  # one byte: the bus looks ids up per packet
         self._power_on()
 
     @property
     def id(self) -> int:
-        return self.get("id")
+        return self.mem[self._id_adr]
 
     # --- memory -------------------------------------------------------------------------
     def get(self, name: str) -> int:
@@ -92,18 +93,28 @@ class VirtualServo:
     def return_delay_s(self) -> float:
         return 2e-6 * self.get("return_delay_time")
 
-    def refresh(self) -> None:
-        """Copy the simulated state into the present-value registers."""
+    def refresh(self, address: int = 0, end: int | None = None) -> None:
+        """Copy the simulated state into the present-value registers that share a byte with
+        [address, end) (all of them by default): a read refreshes what it returns."""
+        names = {r.name for r in self.table.overlapping(address, self.table.size if end is None else end)}
         i, u, m = self.index, self.units, self.motors
-        self._set("present_position", u.q_to_ticks(m.present()[i]))
-        self._set("present_speed", u.present_speed_raw(m.velocities()[i]))
-        self._set("present_load", u.present_load_raw(m.loads()[i]))
-        self._set("present_voltage", u.voltage_raw(_SUPPLY_V[self.joint.model]))
-        self._set("present_temperature", u.temperature_raw(self.temperature_c))
-        self._set("registered", 1 if self.registered else 0)
-        self._set("moving", int(bool(m.moving()[i])))
-        self._set("torque_enable", int(bool(m.enabled[i])))
-        if self.table.has("hardware_error_status"):
+        if "present_position" in names:
+            self._set("present_position", u.q_to_ticks(m.present_at(i)))
+        if "present_speed" in names:
+            self._set("present_speed", u.present_speed_raw(m.velocity_at(i)))
+        if "present_load" in names:
+            self._set("present_load", u.present_load_raw(m.load_at(i)))
+        if "present_voltage" in names:
+            self._set("present_voltage", u.voltage_raw(_SUPPLY_V[self.joint.model]))
+        if "present_temperature" in names:
+            self._set("present_temperature", u.temperature_raw(self.temperature_c))
+        if "registered" in names:
+            self._set("registered", 1 if self.registered else 0)
+        if "moving" in names:
+            self._set("moving", int(bool(m.moving()[i])))
+        if "torque_enable" in names:
+            self._set("torque_enable", int(bool(m.enabled[i])))
+        if "hardware_error_status" in names:
             self._set("hardware_error_status", sum(XL_BIT_OF[f] for f in self.latched))
 
     # --- error byte ---------------------------------------------------------------------
@@ -117,7 +128,7 @@ class VirtualServo:
     def read(self, address: int, length: int) -> tuple[bytes, int]:
         if length < 1 or address + length > self.table.size:
             return b"", ServoError.LENGTH
-        self.refresh()
+        self.refresh(address, address + length)
         return bytes(self.mem[address : address + length]), ServoError.NONE
 
     def check_write(self, address: int, data: bytes) -> int:
@@ -127,9 +138,7 @@ class VirtualServo:
             return ServoError.LENGTH
         scratch = bytearray(self.mem)
         scratch[address:end] = data
-        for r in self.table.registers:
-            if r.address + r.size <= address or r.address >= end:
-                continue
+        for r in self.table.overlapping(address, end):
             if not r.writable:
                 return ServoError.ACCESS
             if r.eeprom and self.protocol == 2 and self.motors.enabled[self.index]:
@@ -146,7 +155,7 @@ class VirtualServo:
         end = address + len(data)
         self.mem[address:end] = data
         result = ServoError.NONE
-        touched = {r.name for r in self.table.registers if r.address < end and r.address + r.size > address}
+        touched = {r.name for r in self.table.overlapping(address, end)}
         i, u, m = self.index, self.units, self.motors
         if "torque_limit" in touched or "max_torque" in touched:
             m.set_limit(i, min(self.get("torque_limit"), self.get("max_torque")) / 1023.0)

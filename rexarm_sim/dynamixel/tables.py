@@ -10,7 +10,7 @@ same tables to serve reads and writes, so the two sides cannot disagree about an
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 __all__ = ["Register", "ControlTable", "TABLES", "table_for", "MODEL_NUMBERS"]
 
@@ -45,20 +45,34 @@ class ControlTable:
     bulk_read: bool  # answers BULK_READ (MX on 1.0; every 2.0 servo)
     sync_read: bool  # answers SYNC_READ (2.0 only)
 
+    # Lookups by name and by byte span (built once: the bus looks registers up per packet).
+    _by_name: dict[str, Register] = field(init=False, repr=False, compare=False)
+    _spans: dict[tuple[int, int], tuple[Register, ...]] = field(init=False, repr=False, compare=False)
+    size: int = field(init=False, repr=False, compare=False)  # bytes of the table (last register's end)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_by_name", {r.name: r for r in self.registers})
+        object.__setattr__(self, "_spans", {})
+        object.__setattr__(self, "size", max(r.address + r.size for r in self.registers))
+
     def reg(self, name: str) -> Register:
-        for r in self.registers:
-            if r.name == name:
-                return r
-        names = ", ".join(r.name for r in self.registers)
-        raise KeyError(f"{self.model} has no register {name!r}; registers: {names}")
+        try:
+            return self._by_name[name]
+        except KeyError:
+            names = ", ".join(r.name for r in self.registers)
+            raise KeyError(f"{self.model} has no register {name!r}; registers: {names}") from None
 
     def has(self, name: str) -> bool:
-        return any(r.name == name for r in self.registers)
+        return name in self._by_name
 
-    @property
-    def size(self) -> int:
-        """Bytes of the table (last register's end)."""
-        return max(r.address + r.size for r in self.registers)
+    def overlapping(self, address: int, end: int) -> tuple[Register, ...]:
+        """The registers that share a byte with [address, end), in table order."""
+        key = (address, end)
+        regs = self._spans.get(key)
+        if regs is None:
+            regs = tuple(r for r in self.registers if r.address < end and r.address + r.size > address)
+            self._spans[key] = regs
+        return regs
 
     def at(self, address: int) -> Register | None:
         """The register that covers byte `address`, if any."""

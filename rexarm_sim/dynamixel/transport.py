@@ -6,6 +6,8 @@ the twin's time, waiting steps the twin; see virtual_bus.py).
 
 from __future__ import annotations
 
+import errno
+import os
 import select
 import termios
 import threading
@@ -68,12 +70,49 @@ class Port(PortHandler):
         self.tx_time_per_byte = (1000.0 / self.baudrate) * 10.0
         return True
 
+    # Reads and writes go to the file descriptor directly: the syscalls and errors of pyserial's
+    # read() / write(), without its per-call select() and timeout bookkeeping, which the SDK's
+    # receive loop would pay several times per status packet.
     def readPort(self, length: int) -> bytes:  # noqa: N802
-        data = self.ser.read(length)
-        if not data:
-            select.select([self.ser.fileno()], [], [], 0.0005)
-            data = self.ser.read(length)
+        """Up to `length` bytes that have arrived; if none, wait up to 0.5 ms for some."""
+        fd = self._fd()
+        data = _read(fd, length)
+        if not data and select.select([fd], [], [], 0.0005)[0]:
+            data = _read(fd, length)
+            if not data:  # readable but empty: what a vanished device looks like (pyserial's test)
+                raise serial.SerialException("device reports readiness to read but returned no data "
+                                             "(device disconnected or multiple access on port?)")
         return data
+
+    def writePort(self, packet) -> int:  # noqa: N802
+        data = bytes(packet)
+        fd, n = self._fd(), 0
+        while n < len(data):
+            try:
+                n += os.write(fd, data[n:])
+            except OSError as e:
+                if e.errno not in _RETRY_ERRNOS:
+                    raise serial.SerialException(f"write failed: {e}") from e
+                select.select([], [fd], [], None)  # the driver's buffer is full: wait for room
+        return n
+
+    def _fd(self) -> int:
+        if self.ser is None or not self.ser.is_open:
+            raise serial.PortNotOpenError()
+        return self.ser.fd
+
+
+#: errnos that mean "not now" on a non-blocking tty (pyserial ignores the same ones).
+_RETRY_ERRNOS = (errno.EAGAIN, errno.EALREADY, errno.EWOULDBLOCK, errno.EINPROGRESS, errno.EINTR)
+
+
+def _read(fd: int, length: int) -> bytes:
+    try:
+        return os.read(fd, length)
+    except OSError as e:
+        if e.errno in _RETRY_ERRNOS:
+            return b""
+        raise serial.SerialException(f"read failed: {e}") from e
 
 
 def open_port(name: str, baud: int, latency_timer_ms: float) -> Port:

@@ -31,6 +31,10 @@ class TwinServos:
         m = twin.model
         self._act = twin.actuator_ids
         self._act_adr = m.actuator_actadr[self._act]
+        # Plain-int addresses for one servo's reads (numpy fancy indexing costs more per value).
+        self._qadr = [int(a) for a in twin.qpos_adr]
+        self._vadr = [int(a) for a in twin.dof_adr]
+        self._acti = [int(a) for a in self._act]
         self._lo = m.jnt_range[twin.joint_ids, 0].copy()
         self._hi = m.jnt_range[twin.joint_ids, 1].copy()
         n = len(JOINTS)
@@ -43,7 +47,7 @@ class TwinServos:
 
     # --- register effects --------------------------------------------------------------
     def set_goal(self, i: int, q_rad: float) -> None:
-        goal = float(np.clip(q_rad, self._lo[i], self._hi[i]))
+        goal = float(min(max(q_rad, self._lo[i]), self._hi[i]))
 
         def write() -> None:
             self.goal[i] = goal
@@ -82,6 +86,18 @@ class TwinServos:
 
     def present(self) -> np.ndarray:
         return self.twin.joint_positions()
+
+    def present_at(self, i: int) -> float:
+        """present()[i], for one servo."""
+        return float(self.twin.data.qpos[self._qadr[i]])
+
+    def velocity_at(self, i: int) -> float:
+        """velocities()[i], for one servo."""
+        return float(self.twin.data.qvel[self._vadr[i]])
+
+    def load_at(self, i: int) -> float:
+        """loads()[i], for one servo."""
+        return float(self.twin.data.actuator_force[self._acti[i]] / self.twin.stall_torque_nm[i])
 
     def velocities(self) -> np.ndarray:
         return self.twin.data.qvel[self.twin.dof_adr].copy()

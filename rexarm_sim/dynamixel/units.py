@@ -8,12 +8,16 @@ Conventions (ROBOTIS e-manual, MX-28 / AX-12A / XL-320 control tables):
 - present speed and load (read): 11 bits, bits 0..9 magnitude, bit 10 set = CW.
 - load and torque limit: fraction of the maximum torque in 1/1023 steps.
 - voltage in 0.1 V, temperature in whole degrees Celsius.
+
+Inputs are made Python floats before rounding: rounding a numpy scalar costs several times more,
+and the bus converts every register of every packet.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 from ..robot import SERVO_MODELS, ServoModel
 
@@ -42,22 +46,23 @@ class JointUnits:
     direction: int  # +1 or -1
     zero_ticks: int
 
-    @property
+    # Cached: the bus converts every register of every packet through these.
+    @cached_property
     def servo(self) -> ServoModel:
         return SERVO_MODELS[self.model]
 
-    @property
+    @cached_property
     def rad_per_tick(self) -> float:
         return self.servo.range_rad / self.servo.ticks
 
-    @property
+    @cached_property
     def max_ticks(self) -> int:
         return self.servo.ticks - 1
 
     # --- position ---------------------------------------------------------------------
     def q_to_ticks(self, q_rad: float) -> int:
         """Joint angle [rad] -> goal position ticks, clipped to the encoder range."""
-        t = self.zero_ticks + self.direction * round(q_rad / self.rad_per_tick)
+        t = self.zero_ticks + self.direction * round(float(q_rad) / self.rad_per_tick)
         return int(min(max(t, 0), self.max_ticks))
 
     def ticks_to_q(self, ticks: int) -> float:
@@ -66,13 +71,13 @@ class JointUnits:
 
     def q_fits(self, q_rad: float) -> bool:
         """Whether q maps inside the encoder range (before clipping)."""
-        t = self.zero_ticks + self.direction * round(q_rad / self.rad_per_tick)
+        t = self.zero_ticks + self.direction * round(float(q_rad) / self.rad_per_tick)
         return 0 <= t <= self.max_ticks
 
     # --- speed ------------------------------------------------------------------------
     def speed_to_units(self, speed_rad_s: float) -> int:
         """Moving-speed magnitude [rad/s] -> register units in 1..1023 (0 would mean "no limit")."""
-        return int(min(max(round(abs(speed_rad_s) / self.servo.speed_unit_rad_s), 1), 1023))
+        return int(min(max(round(abs(float(speed_rad_s)) / self.servo.speed_unit_rad_s), 1), 1023))
 
     def units_to_speed(self, units: int) -> float:
         """Moving-speed register -> magnitude [rad/s]; 0 ("no speed control") -> the register max."""
@@ -85,13 +90,13 @@ class JointUnits:
 
     def present_speed_raw(self, speed_rad_s: float) -> int:
         """Joint speed [rad/s] -> present-speed register (virtual bus side)."""
-        return unsigned11(round(self.direction * speed_rad_s / self.servo.speed_unit_rad_s))
+        return unsigned11(round(self.direction * float(speed_rad_s) / self.servo.speed_unit_rad_s))
 
     # --- torque and load --------------------------------------------------------------
     @staticmethod
     def fraction_to_units(fraction: float) -> int:
         """Torque limit as a fraction of max torque -> register 0..1023."""
-        return int(min(max(round(fraction * 1023.0), 0), 1023))
+        return int(min(max(round(float(fraction) * 1023.0), 0), 1023))
 
     @staticmethod
     def units_to_fraction(units: int) -> float:
@@ -102,7 +107,7 @@ class JointUnits:
         return self.direction * signed11(raw) / 1023.0
 
     def present_load_raw(self, fraction: float) -> int:
-        return unsigned11(round(self.direction * fraction * 1023.0))
+        return unsigned11(round(self.direction * float(fraction) * 1023.0))
 
     # --- telemetry --------------------------------------------------------------------
     @staticmethod
@@ -111,7 +116,7 @@ class JointUnits:
 
     @staticmethod
     def voltage_raw(volts: float) -> int:
-        return int(min(max(round(volts * 10.0), 0), 255))
+        return int(min(max(round(float(volts) * 10.0), 0), 255))
 
     @staticmethod
     def temperature_raw(celsius: float) -> int:
