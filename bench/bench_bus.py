@@ -9,17 +9,20 @@
 3. E-stop: time from the request to torque off on every servo, in control cycles.
 4. `execute` tracking of the course waypoints through the bridge vs the sim backend.
 
-    .venv/bin/python bench/bench_bus.py [--cycles 2000] [--seeds 10] [--only cycle,faults,estop,tracking]
+    .venv/bin/python bench/bench_bus.py [--cycles 2000] [--seeds 10] [--only cycle,faults,estop,tracking] [--breakdown]
 """
 
 from __future__ import annotations
 
 import argparse
+import cProfile
 import os
+import pstats
 import subprocess
 import sys
 import threading
 import time
+import tty
 from pathlib import Path
 
 import numpy as np
@@ -29,6 +32,8 @@ from rexarm_sim.arm.sim import SimArm
 from rexarm_sim.control import execute_waypoints
 from rexarm_sim.dynamixel.bridge import Bridge
 from rexarm_sim.dynamixel.checks import PLACE_XY_M, fast_profile, pick_and_carry, virtual_arm, wire_bytes
+from rexarm_sim.dynamixel.connect import connect
+from rexarm_sim.dynamixel.transport import Port
 from rexarm_sim.dynamixel.virtual_bus import VirtualBus
 from rexarm_sim.errors import HardwareError
 from rexarm_sim.robot import ARM_JOINTS
@@ -38,38 +43,55 @@ from rexarm_sim.waypoints import load_waypoints
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def cycle_rate(cycles: int, wire_timing: bool) -> float:
-    """Full bridge cycles per second against a stand-alone bus process."""
+def _cycles(bridge: Bridge, n: int, k0: int = 0) -> float:
+    """n full cycles (goals + speeds of every servo written, their state read); seconds each."""
+    idx = list(range(len(bridge.joints)))
+    q, v = np.zeros(len(idx)), np.full(len(idx), 1.0)
+    t0 = time.perf_counter()
+    for k in range(k0, k0 + n):
+        bridge.write_goals(idx, q + 0.001 * (k % 2), v)
+        bridge.read_state()
+    return (time.perf_counter() - t0) / n
+
+
+def pty_cycle(cycles: int, wire_timing: bool, per_transaction: bool = False) -> tuple[float, list[float]]:
+    """Seconds per full bridge cycle against a stand-alone bus process, and (per_transaction)
+    the mean seconds of each transaction of a cycle, in cycle order."""
     cmd = [sys.executable, "-m", "rexarm_sim", "bus", "serve", "--lockstep"] + (["--wire-timing"] if wire_timing else [])
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     try:
         path = proc.stdout.readline().strip()
-        prof = fast_profile()
-        bridge = Bridge(prof, path)
+        bridge = Bridge(fast_profile(), path)
         bridge.open()
-        idx = list(range(len(prof.joints)))
-        q = np.zeros(len(idx))
-        v = np.full(len(idx), 1.0)
-        for _ in range(50):  # warm up
-            bridge.write_goals(idx, q, v)
-            bridge.read_state()
-        t0 = time.perf_counter()
-        for k in range(cycles):
-            bridge.write_goals(idx, q + 0.001 * (k % 2), v)
-            bridge.read_state()
-        dt = time.perf_counter() - t0
+        _cycles(bridge, 50)  # warm up
+        times: list[float] = []
+        if per_transaction:  # time each of the bridge's transactions (this instance only)
+            inner = bridge._transact
+
+            def timed(*a, **kw):
+                t0 = time.perf_counter()
+                try:
+                    return inner(*a, **kw)
+                finally:
+                    times.append(time.perf_counter() - t0)
+
+            bridge._transact = timed  # type: ignore[method-assign]
+        dt = _cycles(bridge, cycles)
+        if per_transaction:
+            del bridge._transact  # the class's own again
         retries = bridge.stats["retries"]
         bridge.release_torque()
         bridge.close()
         if retries:
             print(f"    ({retries} retries during the run)")
-        return cycles / dt
+        per = len(times) // cycles if times else 0
+        return dt, [float(np.mean(times[k::per])) for k in range(per)] if per else []
     finally:
         proc.terminate()
         proc.wait(10)
 
 
-def bench_cycle(cycles: int) -> None:
+def bench_cycle(cycles: int, breakdown: bool) -> None:
     prof = fast_profile()
     parts = wire_bytes(prof)
     total = sum(parts.values())
@@ -77,10 +99,153 @@ def bench_cycle(cycles: int) -> None:
     print("1. full bridge cycle: 7 goals + speeds written, 7 positions + speeds + loads read")
     print("   bytes per cycle: " + ", ".join(f"{k} {v}" for k, v in parts.items()) + f"; total {total}")
     print(f"   1 Mbps lower bound: {bound_s * 1e3:.3f} ms per cycle = {1 / bound_s:.0f} Hz")
+    measured = {}
     for wt in (True, False):
-        rate = cycle_rate(cycles, wt)
+        measured[wt], per_tx = pty_cycle(cycles, wt, per_transaction=breakdown and wt)
         label = "with wire timing" if wt else "no wire timing (pty speed)"
-        print(f"   measured {label}: {rate:.0f} Hz ({1e3 / rate:.3f} ms), {1 / bound_s / rate:.2f}x the lower bound's period")
+        rate = 1 / measured[wt]
+        print(f"   measured {label}: {rate:.0f} Hz ({1e3 / rate:.3f} ms), {measured[wt] / bound_s:.2f}x the lower bound's period")
+        if per_tx:
+            transactions = per_tx
+    if breakdown:
+        print_breakdown(cycles, bound_s, measured[True], measured[False], transactions, parts)
+
+
+# --- where the time of a cycle goes -----------------------------------------------------------
+class _MemorySerial:
+    """A serial line whose far end is a VirtualBus in this process: no pty, no syscalls. With
+    `canned`, each distinct instruction is answered by the bus once and replayed after that (the
+    bus does not step in these cycles, so the replies are the same), leaving the bus model out."""
+
+    def __init__(self, bus: VirtualBus, canned: bool) -> None:
+        self.bus, self.rx, self.canned = bus, bytearray(), {} if canned else None
+        self.log: list[bytes] | None = None  # when a list: every instruction written
+
+    def write(self, data) -> int:
+        data = bytes(data)
+        if self.log is not None:
+            self.log.append(data)
+        reply = self.canned.get(data) if self.canned is not None else None
+        if reply is None:
+            reply = b"".join(r for p in self.bus._parser.feed(data) for _, r, _ in self.bus.handle(p))
+            if self.canned is not None:
+                self.canned[data] = reply
+        self.rx += reply
+        return len(data)
+
+    def read(self, n: int) -> bytes:
+        out = bytes(self.rx[:n])
+        del self.rx[:n]
+        return out
+
+
+class _MemoryPort(Port):
+    """The bridge's Port on a _MemorySerial: the SDK's calls, none of the syscalls."""
+
+    def readPort(self, length: int) -> bytes:
+        return self.ser.read(length)
+
+    def writePort(self, packet) -> int:
+        return self.ser.write(packet)
+
+    def clearPort(self) -> None:
+        pass
+
+
+def memory_bridge(canned: bool) -> tuple[Bridge, VirtualBus]:
+    """A connected bridge whose port is an in-process VirtualBus (see _MemorySerial)."""
+    prof = fast_profile()
+    bus = VirtualBus(profile=prof, clock_mode="lockstep")
+    port = _MemoryPort("memory")
+    port.ser, port.is_open, port.baudrate = _MemorySerial(bus, canned), True, prof.baud
+    port.latency_timer_ms, port.tx_time_per_byte = prof.latency_timer_ms, 10_000.0 / prof.baud
+    bridge = Bridge(prof, "memory")
+    bridge.port = port
+    connect(bridge)
+    _cycles(bridge, 20)  # warm up (and fill the canned replies)
+    return bridge, bus
+
+
+#: cProfile's file groups for the client side of the cycle.
+_GROUPS = (("dynamixel-sdk: packets built, checksum / CRC, status parsed", "dynamixel_sdk"),
+           ("the bridge: transactions, retries, units, faults", "rexarm_sim"))
+
+
+def _client_shares(bridge: Bridge, cycles: int) -> dict[str, float]:
+    """Share of the client's CPU per group of files (cProfile own time; the in-memory port excluded)."""
+    pr = cProfile.Profile()
+    pr.enable()
+    _cycles(bridge, cycles)
+    pr.disable()
+    own: dict[str, float] = {name: 0.0 for name, _ in _GROUPS}
+    for (path, _, func), (_, _, tottime, _, _) in pstats.Stats(pr).stats.items():  # type: ignore[attr-defined]
+        for name, key in _GROUPS:
+            if key in path:
+                own[name] += tottime
+                break
+    total = sum(own.values())
+    return {k: v / total for k, v in own.items()}
+
+
+def pty_hop_s(n: int = 2000) -> float:
+    """Median seconds from a write on a pty's slave to its bytes read on the master (raw mode)."""
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    times = []
+    try:
+        for _ in range(n):
+            t0 = time.perf_counter()
+            os.write(slave, b"\xff" * 12)
+            os.read(master, 64)
+            times.append(time.perf_counter() - t0)
+    finally:
+        os.close(master)
+        os.close(slave)
+    return float(np.median(times))
+
+
+#: Pty hops a cycle waits for: the first sync write reaching the bus, then each of the four
+#: reads' instruction to the bus and last status back.
+_HOPS_PER_CYCLE = 9
+
+
+def print_breakdown(cycles: int, bound_s: float, wire_s: float, pty_s: float, per_tx: list[float], parts: dict[str, int]) -> None:
+    n = max(200, cycles // 2)
+    client, _ = memory_bridge(canned=True)
+    client_s = min(_cycles(client, n) for _ in range(3))
+    shares = _client_shares(client, n)
+    full, bus = memory_bridge(canned=False)
+    full.port.ser.log = []
+    _cycles(full, 1)
+    packets = full.port.ser.log
+    t0 = time.perf_counter()
+    for _ in range(n):
+        for pkt in packets:
+            for p in bus._parser.feed(pkt):
+                bus.handle(p)
+    model_s = (time.perf_counter() - t0) / n
+    rest_s = pty_s - client_s - model_s
+    us = lambda x: f"{x * 1e6:7.0f} us"
+    print("1b. where the time of a cycle goes (client and bus model timed in this process, no pty)")
+    for name, share in shares.items():
+        print(f"   {name:<62} {us(client_s * share)}")
+    print(f"   {'virtual bus servo model: parse, execute, status packets':<62} {us(model_s)}   ({len(packets)} packets)")
+    hop_s = pty_hop_s()
+    print(f"   {'pty and the two processes: syscalls, wake-ups (the rest)':<62} {us(rest_s)}"
+          f"   (one pty hop {hop_s * 1e6:.0f} us x {_HOPS_PER_CYCLE} hops a cycle waits for = {hop_s * _HOPS_PER_CYCLE * 1e6:.0f} us)")
+    print(f"   {'= cycle without wire timing':<62} {us(pty_s)}")
+    print(f"   {'1 Mbps wire time of the cycle (the lower bound)':<62} {us(bound_s)}")
+    print(f"   {'cycle with wire timing':<62} {us(wire_s)} = wire + {(wire_s - bound_s) * 1e6:.0f} us not hidden under it")
+    names = ["sync write 1.0 (no status)", "sync write 2.0 (no status)", "bulk read MX-28 x3 (*)", "read AX-12A id 4",
+             "read AX-12A id 5", "sync read XL-320 x2"]
+    wire = [parts["sync write 1.0"], parts["sync write 2.0"], parts["bulk read MX"] + parts["sync write 1.0"] + parts["sync write 2.0"],
+            parts["reads AX"] / 2, parts["reads AX"] / 2, parts["sync read XL"]]
+    if len(per_tx) == len(names):
+        print("   per transaction with wire timing: time in the bridge's call / the packets' own wire time")
+        for name, t, b in zip(names, per_tx, wire):
+            print(f"      {name:<28} {us(t)} / {b * 10:4.0f} us")
+        print(f"      {'between transactions':<28} {us(wire_s - sum(per_tx))}   (values to bytes, state decoded)")
+        print("      (*) its wire time includes the two sync writes', which the bus sends first")
 
 
 def bench_faults(seeds: int) -> None:
@@ -204,13 +369,14 @@ def main() -> None:
     ap.add_argument("--cycles", type=int, default=2000)
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--only", default="cycle,faults,estop,tracking")
+    ap.add_argument("--breakdown", action="store_true", help="with cycle: where the time of a cycle goes (1b)")
     ap.add_argument("--presses", type=int, default=20, help="E-stop presses on the wall clock (3b)")
     ap.add_argument("--load", type=int, default=2, help="busy processes beside the E-stop presses (3b)")
     args = ap.parse_args()
     only = set(args.only.split(","))
     os.environ.setdefault("MUJOCO_GL", "egl")
     if "cycle" in only:
-        bench_cycle(args.cycles)
+        bench_cycle(args.cycles, args.breakdown)
     if "faults" in only:
         bench_faults(args.seeds)
     if "estop" in only:

@@ -220,3 +220,28 @@ def test_wrong_baud_gets_no_answer(bus, port):
     assert bus.stats["wrong_baud"] > n
     assert port.setBaudRate(1000000)
     assert P1.ping(port, 1)[1] == COMM_SUCCESS
+
+
+def test_a_read_returns_the_same_bytes_as_a_refresh_of_every_register():
+    """A read refreshes only the registers it returns; those must match a full refresh."""
+    import numpy as np
+
+    b = VirtualBus()
+    for s in b.servos.values():
+        s.write(s.table.reg("torque_enable").address, b"\x01")
+        s.write(s.table.reg("goal_position").address, (s.get("cw_angle_limit") + 200).to_bytes(2, "little"))
+    b.motors.step(40)  # moving: present position, speed, load and moving all non-trivial
+    assert np.abs(b.motors.velocities()).max() > 0.1
+    refreshed = ("present_position", "present_speed", "present_load", "present_voltage", "present_temperature",
+                 "registered", "moving", "torque_enable", "hardware_error_status")
+    for s in b.servos.values():
+        s.refresh()
+        want = bytes(s.mem)
+        for r in s.table.registers:
+            for name in refreshed:  # stale bytes where a refresh writes: the read must replace its own
+                if s.table.has(name):
+                    q = s.table.reg(name)
+                    s.mem[q.address : q.address + q.size] = b"\x5a" * q.size
+            data, err = s.read(r.address, r.size)
+            assert err == 0 and data == want[r.address : r.address + r.size], (s.joint.name, r.name)
+            s.mem[:] = want

@@ -4,8 +4,10 @@ torque off wherever something still listens."""
 
 import dataclasses
 import math
+import os
 import threading
 import time
+import tty
 
 import numpy as np
 import pytest
@@ -13,7 +15,7 @@ import pytest
 from rexarm_sim.arm import make_arm
 from rexarm_sim.control.follow import follow
 from rexarm_sim.dynamixel.checks import fast_profile
-from rexarm_sim.dynamixel.transport import PortLost
+from rexarm_sim.dynamixel.transport import PORT_ERRORS, PortLost, open_port
 from rexarm_sim.dynamixel.virtual_bus import VirtualBus
 from rexarm_sim.errors import HardwareError
 from rexarm_sim.trajectory import plan_segment
@@ -75,3 +77,29 @@ def test_a_servo_that_goes_silent_mid_move_is_named_and_the_others_lose_torque()
     finally:
         arm.close()
         bus.stop()
+
+
+def test_the_port_reads_what_has_arrived_and_fails_with_a_port_error_once_the_pty_is_gone():
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    port = open_port(os.ttyname(slave), 1_000_000, 1.0)
+    try:
+        assert port.readPort(6) == b""  # nothing has arrived
+        status = bytes.fromhex("FFFF010200FC")
+        os.write(master, status)
+        got = b""
+        for _ in range(1000):  # the pty delivers when the kernel gets to it
+            got += port.readPort(6 - len(got))
+            if len(got) == 6:
+                break
+        assert got == status
+        assert port.writePort([0xFF, 0xFF, 1]) == 3 and os.read(master, 3) == b"\xff\xff\x01"
+        os.close(master)
+        with pytest.raises(PORT_ERRORS):
+            port.readPort(6)
+        with pytest.raises(PORT_ERRORS):
+            port.writePort([1])
+    finally:
+        port.closePort()
+    with pytest.raises(PORT_ERRORS):  # closed: pyserial's "port not open"
+        port.readPort(6)
