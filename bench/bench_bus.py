@@ -31,7 +31,13 @@ from rexarm_sim.arm.dynamixel import DynamixelArm
 from rexarm_sim.arm.sim import SimArm
 from rexarm_sim.control import execute_waypoints
 from rexarm_sim.dynamixel.bridge import Bridge
-from rexarm_sim.dynamixel.checks import PLACE_XY_M, fast_profile, pick_and_carry, virtual_arm, wire_bytes
+from rexarm_sim.dynamixel.checks import (
+    PLACE_XY_M,
+    fast_profile,
+    pick_and_carry,
+    virtual_arm,
+    wire_bytes,
+)
 from rexarm_sim.dynamixel.connect import connect
 from rexarm_sim.dynamixel.transport import Port
 from rexarm_sim.dynamixel.virtual_bus import VirtualBus
