@@ -2,8 +2,8 @@
 
 Reads and writes work on raw bytes of the model's control table (tables.py); the registers the
 motor acts on (goal, moving speed, torque limit, torque enable) are handed to TwinServos in SI
-units through the joint's JointUnits, and the present registers are refreshed from the twin
-before every read.
+units through the joint's JointUnits, and the present registers a read returns are refreshed
+from the twin just before it.
 """
 
 from __future__ import annotations
