@@ -210,9 +210,10 @@ def pty_hop_s(n: int = 2000) -> float:
     return float(np.median(times))
 
 
-#: Pty hops a cycle waits for: the first sync write reaching the bus, then each of the four
-#: reads' instruction to the bus and last status back.
-_HOPS_PER_CYCLE = 9
+#: Pty hops a cycle waits for: the first sync write reaching the bus, the bulk read's last
+#: status back (its instruction goes while the sync writes are on the wire), then the three
+#: other reads' instruction there and status back.
+_HOPS_PER_CYCLE = 8
 
 
 def print_breakdown(cycles: int, bound_s: float, wire_s: float, pty_s: float, per_tx: list[float], parts: dict[str, int]) -> None:
