@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import cProfile
+import dataclasses
 import os
 import pstats
 import subprocess
@@ -49,12 +50,12 @@ from rexarm_sim.waypoints import load_waypoints
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _cycles(bridge: Bridge, n: int, k0: int = 0) -> float:
+def _cycles(bridge: Bridge, n: int) -> float:
     """n full cycles (goals + speeds of every servo written, their state read); seconds each."""
     idx = list(range(len(bridge.joints)))
     q, v = np.zeros(len(idx)), np.full(len(idx), 1.0)
     t0 = time.perf_counter()
-    for k in range(k0, k0 + n):
+    for k in range(n):
         bridge.write_goals(idx, q + 0.001 * (k % 2), v)
         bridge.read_state()
     return (time.perf_counter() - t0) / n
@@ -67,7 +68,9 @@ def pty_cycle(cycles: int, wire_timing: bool, per_transaction: bool = False) -> 
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     try:
         path = proc.stdout.readline().strip()
-        bridge = Bridge(fast_profile(), path)
+        # More tries than fast_profile's 10: on a loaded machine the bus process can stall for
+        # longer than ten status timeouts; the retries are counted and printed.
+        bridge = Bridge(dataclasses.replace(fast_profile(), retries=40), path)
         bridge.open()
         _cycles(bridge, 50)  # warm up
         times: list[float] = []
@@ -107,14 +110,13 @@ def bench_cycle(cycles: int, breakdown: bool) -> None:
     print(f"   1 Mbps lower bound: {bound_s * 1e3:.3f} ms per cycle = {1 / bound_s:.0f} Hz")
     measured = {}
     for wt in (True, False):
-        measured[wt], per_tx = pty_cycle(cycles, wt, per_transaction=breakdown and wt)
+        measured[wt], _ = pty_cycle(cycles, wt)
         label = "with wire timing" if wt else "no wire timing (pty speed)"
-        rate = 1 / measured[wt]
-        print(f"   measured {label}: {rate:.0f} Hz ({1e3 / rate:.3f} ms), {measured[wt] / bound_s:.2f}x the lower bound's period")
-        if per_tx:
-            transactions = per_tx
+        print(f"   measured {label}: {1 / measured[wt]:.0f} Hz ({measured[wt] * 1e3:.3f} ms), "
+              f"{measured[wt] / bound_s:.2f}x the lower bound's period")
     if breakdown:
-        print_breakdown(cycles, bound_s, measured[True], measured[False], transactions, parts)
+        _, per_tx = pty_cycle(cycles, True, per_transaction=True)
+        print_breakdown(cycles, bound_s, measured[True], measured[False], per_tx, parts)
 
 
 # --- where the time of a cycle goes -----------------------------------------------------------
