@@ -115,8 +115,8 @@ def bench_cycle(cycles: int, breakdown: bool) -> None:
         print(f"   measured {label}: {1 / measured[wt]:.0f} Hz ({measured[wt] * 1e3:.3f} ms), "
               f"{measured[wt] / bound_s:.2f}x the lower bound's period")
     if breakdown:
-        _, per_tx = pty_cycle(cycles, True, per_transaction=True)
-        print_breakdown(cycles, bound_s, measured[True], measured[False], per_tx, parts)
+        tx_cycle_s, per_tx = pty_cycle(cycles, True, per_transaction=True)
+        print_breakdown(cycles, bound_s, measured[True], measured[False], tx_cycle_s, per_tx, parts)
 
 
 # --- where the time of a cycle goes -----------------------------------------------------------
@@ -218,7 +218,8 @@ def pty_hop_s(n: int = 2000) -> float:
 _HOPS_PER_CYCLE = 8
 
 
-def print_breakdown(cycles: int, bound_s: float, wire_s: float, pty_s: float, per_tx: list[float], parts: dict[str, int]) -> None:
+def print_breakdown(cycles: int, bound_s: float, wire_s: float, pty_s: float, tx_cycle_s: float, per_tx: list[float],
+                    parts: dict[str, int]) -> None:
     n = max(200, cycles // 2)
     client, _ = memory_bridge(canned=True)
     client_s = min(_cycles(client, n) for _ in range(3))
@@ -250,10 +251,11 @@ def print_breakdown(cycles: int, bound_s: float, wire_s: float, pty_s: float, pe
     wire = [parts["sync write 1.0"], parts["sync write 2.0"], parts["bulk read MX"] + parts["sync write 1.0"] + parts["sync write 2.0"],
             parts["reads AX"] / 2, parts["reads AX"] / 2, parts["sync read XL"]]
     if len(per_tx) == len(names):
-        print("   per transaction with wire timing: time in the bridge's call / the packets' own wire time")
+        print(f"   per transaction with wire timing (a run of its own: {tx_cycle_s * 1e3:.3f} ms a cycle): "
+              "time in the bridge's call / the packets' own wire time")
         for name, t, b in zip(names, per_tx, wire):
             print(f"      {name:<28} {us(t)} / {b * 10:4.0f} us")
-        print(f"      {'between transactions':<28} {us(wire_s - sum(per_tx))}   (values to bytes, state decoded)")
+        print(f"      {'between transactions':<28} {us(tx_cycle_s - sum(per_tx))}   (values to bytes, state decoded)")
         print("      (*) its wire time includes the two sync writes', which the bus sends first")
 
 
