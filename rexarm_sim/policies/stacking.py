@@ -78,12 +78,12 @@ def _at(d: Detection, xy: np.ndarray, near_m: float) -> bool:
     return float(np.hypot(*(d.xyz_m[:2] - xy[:2]))) < near_m
 
 
-def _plans_direct(d: Detection, bottom: np.ndarray, yaw: float | None, obstacles: list) -> bool:
+def _plans_direct(d: Detection, bottom: np.ndarray, yaw: float | None, obstacles: list, direct: bool = True) -> bool:
     """Does moving d to stand on bottom (at yaw, or any) plan from home without a re-grasp,
-    with full approaches at both ends?"""
+    with full approaches at both ends (``direct``; else: does it plan at all)?"""
     try:
         plan_pick_place(d.xyz_m - [0.0, 0.0, BLOCK_SIZE_M / 2], d.yaw_rad, bottom, HOME_Q, place_yaw_rad=yaw,
-                        obstacles=obstacles, full_only=True)
+                        obstacles=obstacles, full_only=direct)
     except PlanningError:
         return False
     return True
@@ -272,8 +272,12 @@ class StackEmHigh(_StackBuilder):
         if not spots:
             raise PlanningError(f"no free spot to put the {top.colour} block aside")
         spots.sort(key=lambda s: float(np.hypot(*(s[:2] - top.xyz_m[:2]))))
-        spot = next((s for s in spots[:p.aside_tries] if _plans_direct(top, s, None, self.obstacles(seen, top))),
-                    spots[0])
+        obstacles = self.obstacles(seen, top)
+        spot = next((s for s in spots[:p.aside_tries] if _plans_direct(top, s, None, obstacles)), None)
+        if spot is None:  # no direct move near: the nearest spot with any plan (a re-grasp, a partial approach)
+            spot = next((s for s in spots if _plans_direct(top, s, None, obstacles, direct=False)), None)
+        if spot is None:
+            raise PlanningError(f"no free spot to put the {top.colour} block aside has a plan")
         self._moving_aside = PickPlace(top, spot, None, f"{top.colour} off a stack, aside to "
                                        f"({spot[0] * 1e3:.0f}, {spot[1] * 1e3:.0f}) mm")
         return self._moving_aside
