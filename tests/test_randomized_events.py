@@ -1,6 +1,6 @@
 """Every event rehearsed on randomised plants (the default randomisation, seeds drawn in a
-row, not picked): the built-in controller's success rate over them, and the camera scorer's
-agreement with ground truth. The 20-seed figures are bench work (`rexarm regress
+row, not picked): the built-in controller's success rate over them, and on every run that
+succeeds the camera scorer agrees with ground truth. The 20-seed figures are bench work (`rexarm regress
 suites/randomized.toml`); this is the regression guard, run in two worker processes."""
 
 from pathlib import Path
