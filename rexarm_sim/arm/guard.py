@@ -17,7 +17,7 @@ import numpy as np
 from ..kinematics import fk
 from ..workcell import ROBOT_XML, SCENE_XML
 
-__all__ = ["BOARD_MARGIN_M", "board_top_z_m", "tool_corners_tcp_m", "tool_lowest_z_m"]
+__all__ = ["BOARD_MARGIN_M", "board_top_z_m", "tool_corners_tcp_m", "tool_lowest_z_m", "offset_within_guard"]
 
 #: How far below the board top the tool's lowest point may be commanded [m] (estimated).
 #: Holding a block at its centre puts the finger tips 1 mm below its bottom face, so placing
@@ -62,3 +62,24 @@ def tool_lowest_z_m(q_rad: np.ndarray) -> float:
     """World z of the tool's lowest corner for six arm joint angles [rad]."""
     T = fk(q_rad)
     return float(np.min(tool_corners_tcp_m() @ T[2, :3]) + T[2, 3])
+
+
+def offset_within_guard(q_rad: np.ndarray, offset_rad: np.ndarray, slack_m: float = 0.001) -> np.ndarray:
+    """``offset_rad`` (a correction added to commanded joints, e.g. a sag compensation) scaled
+    down just enough that every configuration of q_rad (one, or (N, 6) samples) plus it keeps
+    the tool ``slack_m`` above the guard's floor, so that the guard never refuses the command;
+    the offset as it is when it already does."""
+    q = np.atleast_2d(np.asarray(q_rad, float))[:, :6]
+    off = np.asarray(offset_rad, float)[:6]
+    floor = board_top_z_m() - BOARD_MARGIN_M + slack_m
+
+    def ok(scale: float) -> bool:
+        return all(tool_lowest_z_m(row + scale * off) >= floor for row in q)
+
+    if not off.any() or ok(1.0):
+        return off
+    lo, hi = 0.0, 1.0
+    for _ in range(12):  # bisection to 1/4096 of the offset
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+    return lo * off

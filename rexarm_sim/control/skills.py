@@ -15,6 +15,7 @@ from collections.abc import Callable
 import numpy as np
 
 from ..arm.base import Arm
+from ..arm.guard import offset_within_guard
 from ..errors import RexarmError, UnreachableError
 from ..kinematics import fk, ik
 from ..planning.pick_place import HOME_Q, PickPlacePlan, Waypoint, raised
@@ -125,7 +126,8 @@ def hold_at(arm: Arm, q_rad: np.ndarray) -> np.ndarray:
         err = q_rad - arm.feedback().positions_rad[: len(ARM_JOINTS)]
         if np.max(np.abs(err)) < HOLD_TOL_RAD:
             break
-        goal = np.asarray(q_rad) + np.clip(goal - q_rad + err, -HOLD_MAX_CORRECTION_RAD, HOLD_MAX_CORRECTION_RAD)
+        correction = np.clip(goal - q_rad + err, -HOLD_MAX_CORRECTION_RAD, HOLD_MAX_CORRECTION_RAD)
+        goal = np.asarray(q_rad) + offset_within_guard(q_rad, correction)  # never a goal the guard refuses
         arm.set_positions(goal)
     return goal
 
