@@ -11,6 +11,8 @@ sit closest to their nearest references, held near 1 by a prior when few tops ar
 
 from __future__ import annotations
 
+import functools
+
 import cv2
 import numpy as np
 
@@ -68,6 +70,15 @@ class ColourClassifier:
         return self.names[order[0]], d1, (d2 - d1) / (d2 + d1 + 1e-9)
 
 
+@functools.lru_cache(maxsize=8)
+def _reference_grid(references: tuple[tuple[int, int, int], ...]) -> tuple[np.ndarray, np.ndarray]:
+    """The exposures searched and the references' Lab under each, (K,) and (K, R, 3)."""
+    k = np.arange(EXPOSURE_RANGE[0], EXPOSURE_RANGE[1] + 1e-9, _EXPOSURE_STEP)
+    refs = np.array(references, float)
+    lab = _lab(np.clip(refs[None, :, :] * k[:, None, None], 0.0, 255.0)).reshape(len(k), len(refs), 3)
+    return k, lab.astype(float)
+
+
 def estimate_exposure(references: dict[str, tuple[int, int, int]], samples: np.ndarray) -> float:
     """The light of a look relative to the calibration's, from the mean RGB of its blocks' top
     faces (N, 3): the scale of the references that minimises the tops' squared Lab distances
@@ -76,11 +87,11 @@ def estimate_exposure(references: dict[str, tuple[int, int, int]], samples: np.n
     samples = np.asarray(samples, float).reshape(-1, 3)
     if len(samples) == 0:
         return 1.0
-    k = np.arange(EXPOSURE_RANGE[0], EXPOSURE_RANGE[1] + 1e-9, _EXPOSURE_STEP)
-    refs = np.array(list(references.values()), float)
-    ref_lab = _lab(np.clip(refs[None, :, :] * k[:, None, None], 0.0, 255.0)).reshape(len(k), len(refs), 3)
-    seen = _lab(samples)
-    d2 = np.sum((ref_lab[:, None, :, :] - seen[None, :, None, :]) ** 2, axis=-1).min(axis=-1)
+    k, ref_lab = _reference_grid(tuple(tuple(int(c) for c in v) for v in references.values()))
+    seen = _lab(samples).astype(float)
+    flat = ref_lab.reshape(-1, 3)  # |r - s|^2 = |r|^2 + |s|^2 - 2 r.s, as one matrix product
+    d2 = (np.sum(flat**2, axis=1)[:, None] + np.sum(seen**2, axis=1)[None, :] - 2.0 * flat @ seen.T)
+    d2 = d2.reshape(len(k), -1, len(seen)).min(axis=1)
     cost = np.minimum(d2, MAX_DISTANCE_LAB**2).sum(axis=1) / (2.0 * _TOP_SIGMA_LAB**2)
     cost += (np.log(k) / _EXPOSURE_PRIOR_SIGMA) ** 2 / 2.0
     return float(k[int(np.argmin(cost))])
