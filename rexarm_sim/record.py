@@ -2,7 +2,8 @@
 simulated-time timeline.
 
 ``Recorder(path)`` writes an .rrd (atomically: into a temporary file next to it, renamed on a
-clean ``close()``; a failed run leaves no half-written recording); ``spawn=True`` streams to a
+clean ``close()``; a failed run leaves no half-written recording; footerless, so a long run's
+recording is not held in memory); ``spawn=True`` streams to a
 rerun viewer (``ViewerUnavailable`` first when no viewer can start: no display, no ``rerun``
 executable); with neither it is a no-op, so callers never test for it. Timeline ``sim_time``
 [s] (``set_time``; the backend clock). Entities::
@@ -37,8 +38,13 @@ from typing import Any
 
 import mujoco
 import numpy as np
-import rerun as rr
-import rerun.blueprint as rrb
+
+# The file sink writes no footer (see Recorder); rerun warns about that on every recording, naming
+# the temporary file. The warning is silenced here, before rerun starts its logger, unless the
+# user sets RUST_LOG.
+os.environ.setdefault("RUST_LOG", "warn,re_log_encoding::rrd::file_sink=error")  # warn: rerun's own default
+import rerun as rr  # noqa: E402
+import rerun.blueprint as rrb  # noqa: E402
 
 from .camera.base import DEPTH_INVALID, Frame
 from .camera.kinect import raw_to_m
@@ -165,7 +171,10 @@ class Recorder:
         if self.path is not None:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
-            sinks.append(rr.FileSink(str(self._tmp)))
+            # No footer: rerun builds its manifest (a row per chunk, a column per component) in
+            # memory until close, so a long recording would grow without bound. The file is a
+            # footerless .rrd (as rerun wrote before footers), which viewer and CLI read whole.
+            sinks.append(rr.FileSink(str(self._tmp), write_footer=False))
         if viewer is not None:
             rr.spawn(connect=False, executable_path=viewer, default_blueprint=bp, recording=rec)
             sinks.append(rr.GrpcSink())

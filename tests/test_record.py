@@ -59,8 +59,10 @@ def test_recording_opens_with_rerun_and_holds_every_entity(tmp_path, scene):
     _record(path, *scene)
     assert path.is_file() and path.stat().st_size > 0
     assert [p.name for p in path.parent.iterdir()] == ["run.rrd"], "no temporary file left behind"
-    v = _rerun("rrd", "verify", str(path))
+    v = _rerun("rrd", "verify", "--check-footers=false", str(path))
     assert v.returncode == 0, v.stderr
+    # Footerless: rerun keeps a footer's manifest in memory until close, growing with the run.
+    assert "Missing RRD footer" in _rerun("rrd", "verify", str(path)).stderr
     stats = _rerun("rrd", "stats", str(path))
     assert stats.returncode == 0, stats.stderr
     entities = {line.split(":")[0].strip() for line in stats.stdout.splitlines() if line.startswith("/")}
@@ -158,7 +160,7 @@ TEXT = {"/state": "TextLog", "/faults": "TextLog"}
 
 
 def _check(path: Path, expected: dict[str, str]) -> dict[str, tuple[set[str], set[str]]]:
-    assert _rerun("rrd", "verify", str(path)).returncode == 0
+    assert _rerun("rrd", "verify", "--check-footers=false", str(path)).returncode == 0
     got = _contents(path)
     missing = sorted(set(expected) - set(got))
     assert not missing, missing
