@@ -6,8 +6,10 @@ No task runs 30 simulated minutes (pick n' stack ends in ~25 s), so the bench re
 seed after seed into one recording, each run's timeline after the one before, until the
 simulated time reaches --minutes: what `rehearse --record` writes for a run that long. Resident
 memory is sampled after every run. Printed: runs, simulated time, the .rrd's size, and RSS at
-the start (after the first run: the libraries and the render context are loaded by then), in
-the middle and at the end, with the growth from the first to the last.
+the start (after the first run: the libraries and the render context are loaded by then), at a
+tenth of the simulated time (warmed up: caches and allocator pools filled, as soak.py's cycle
+100 of 1000), in the middle and at the end, with the growth to the end from the first and from
+the tenth; and RSS once the recording is closed (what the open recording itself held).
 """
 
 from __future__ import annotations
@@ -69,12 +71,16 @@ def main() -> int:
             print(f"  run {seed}: {rec.offset_s / 60:6.2f} sim min, RSS {samples[-1][1]:.1f} MB", flush=True)
     finally:
         rec.close()
+    gc.collect()
+    closed = rss_mb()
     wall = time.perf_counter() - t0
     (t_a, a), (t_m, m), (t_b, b) = samples[0], samples[len(samples) // 2], samples[-1]
+    t_w, w = next(s for s in samples if s[0] >= t_b / 10)
     size = "no recording" if args.no_record else f"{path.stat().st_size / 1e6:.0f} MB of .rrd"
     print(f"{spec.name}: {len(samples)} runs, {t_b / 60:.1f} simulated min in {wall / 60:.1f} min wall; {size}")
-    print(f"RSS: start {a:.1f} MB (after run 1, {t_a / 60:.1f} min), middle {m:.1f} MB ({t_m / 60:.1f} min), "
-          f"end {b:.1f} MB ({t_b / 60:.1f} min); growth {100 * (b - a) / a:+.1f} %")
+    print(f"RSS: start {a:.1f} MB (after run 1, {t_a / 60:.1f} min), tenth {w:.1f} MB ({t_w / 60:.1f} min), "
+          f"middle {m:.1f} MB ({t_m / 60:.1f} min), end {b:.1f} MB ({t_b / 60:.1f} min); growth {100 * (b - a) / a:+.1f} % "
+          f"from the start, {100 * (b - w) / w:+.1f} % from the tenth; {closed:.1f} MB once closed")
     if not args.out:
         path.unlink(missing_ok=True)
         out.rmdir()
