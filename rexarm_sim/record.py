@@ -2,10 +2,11 @@
 simulated-time timeline.
 
 ``Recorder(path)`` writes an .rrd (atomically: into a temporary file next to it, renamed on a
-clean ``close()``; a failed run leaves no half-written recording; footerless, so a long run's
-recording is not held in memory); ``spawn=True`` streams to a
-rerun viewer (``ViewerUnavailable`` first when no viewer can start: no display, no ``rerun``
-executable); with neither it is a no-op, so callers never test for it. Timeline ``sim_time``
+clean ``close()``; a failed run leaves no half-written recording; no rerun footer, so a long
+run is not held in memory: check one with ``rerun rrd verify --check-footers=false``, add the
+footer with ``rerun rrd optimize``); ``spawn=True`` streams to a rerun viewer
+(``ViewerUnavailable`` first when no viewer can start: no display, no ``rerun`` executable);
+with neither it is a no-op, so callers never test for it. Timeline ``sim_time``
 [s] (``set_time``; the backend clock). Entities::
 
     world/kinect              Transform3D: T_world_rgbcam, MuJoCo camera axes (rehearse: the twin's
