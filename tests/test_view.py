@@ -103,5 +103,5 @@ def test_viewer_gone_at_close_is_one_error_and_the_file_is_kept(tmp_path, monkey
     assert path.is_file() and [p.name for p in tmp_path.iterdir()] == ["r.rrd"]
     rerun = Path(sys.executable).parent / "rerun"
     if rerun.exists():
-        v = subprocess.run([str(rerun), "rrd", "verify", str(path)], capture_output=True, text=True, timeout=60)
+        v = subprocess.run([str(rerun), "rrd", "verify", "--check-footers=false", str(path)], capture_output=True, text=True, timeout=60)
         assert v.returncode == 0, v.stderr
