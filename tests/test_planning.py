@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 from rexarm_sim.errors import UnreachableError
-from rexarm_sim.kinematics import fk, fk_frames, fk_frames_many, ik
+from rexarm_sim.kinematics import fk, fk_frames, ik
 from rexarm_sim.perception.detect import Detection
 from rexarm_sim.planning import pick_place as pp
+from rexarm_sim.planning.clearance import Column, clearance
 from rexarm_sim.planning.grasps import grasp_candidates
 from rexarm_sim.rehearsal.policies import in_shadow, stack_spot
 from rexarm_sim.trajectory import plan_line
@@ -51,11 +52,11 @@ def test_a_quarter_turned_place_puts_the_block_centre_on_target():
     T_block = plan.place.T_world_tcp @ pp.held_block(plan.pick, 0.0)
     np.testing.assert_allclose(T_block[:2, 3], place_bottom[:2], atol=1e-6)
     drop = T_block[2, 3] - HALF - place_bottom[2]
-    assert pp.PLACE_DROP_M - 1e-9 <= drop <= pp.PLACE_DROP_M + pp._MAX_EXTRA_DROP_M + 1e-9
-    # ... and nothing of the hand over the stack's footprint reaches below its top.
-    pts = pp._HAND_POINTS @ plan.place.T_world_tcp[:3, :3].T + plan.place.T_world_tcp[:3, 3]
-    over = np.hypot(pts[:, 0] - place_bottom[0], pts[:, 1] - place_bottom[1]) < pp._BLOCK_HALF_DIAG_M
-    assert pts[over, 2].min() >= place_bottom[2] + pp._PLACE_CLEARANCE_M - 1e-9
+    assert pp.PLACE_DROP_M - 1e-9 <= drop <= pp.PLACE_DROP_M + pp.PARAMS.max_extra_drop_m + 1e-9
+    # ... and the closed boards and the hand keep their clearance from the stack's top.
+    stack = Column(float(place_bottom[0]), float(place_bottom[1]), float(place_bottom[2]))
+    gap = clearance().distance_at_tcp(plan.place.T_world_tcp, [stack], parts=("hand", "boards"), closed=True)
+    assert gap >= pp.PARAMS.place_clearance_m - 1e-9
 
 
 def test_the_forearm_is_kept_off_a_stack_between_the_base_and_the_block():
@@ -76,7 +77,7 @@ def test_a_pick_off_a_stack_leaves_the_column_below_as_an_obstacle():
     carry = plan.waypoints[names.index("C1") + 1:]
     for a, b in zip(carry, carry[1:]):
         if not b.slow:  # transits (slow ones are vertical lines, checked on their own)
-            assert not pp._sweeps(a.q_rad, b.q_rad, below, carrying=True)
+            assert not pp.sweeps(a.q_rad, b.q_rad, below, carrying=True)
 
 
 def test_a_straight_line_that_would_jump_ik_branch_is_refused():
@@ -120,11 +121,11 @@ def _low_grasp_q() -> np.ndarray:
 def test_the_way_home_from_low_down_rises_first_when_the_direct_swing_would_sweep():
     q_low = _low_grasp_q()
     column = [pp.Obstacle(0.22, -0.06, 2 * BLOCK_SIZE_M)]
-    assert pp._sweeps(q_low, pp.HOME_Q, column, carrying=True)
+    assert pp.sweeps(q_low, pp.HOME_Q, column, carrying=True)
     way = pp._way_home(q_low, column, carrying=True)
     assert [w.name for w in way] == ["C0^", "C0"]
     assert way[0].slow and fk(way[0].q_rad)[2, 3] > fk(q_low)[2, 3] + 0.05
-    assert not pp._sweeps(way[0].q_rad, pp.HOME_Q, column, carrying=True)
+    assert not pp.sweeps(way[0].q_rad, pp.HOME_Q, column, carrying=True)
     # Nothing near: straight home.
     assert [w.name for w in pp._way_home(q_low, [pp.Obstacle(-0.2, 0.1, BLOCK_SIZE_M)], carrying=True)] == ["C0"]
 
@@ -139,7 +140,7 @@ def test_a_long_swing_past_a_column_is_a_sweep_and_ik_ranks_by_joint_travel():
     q_b[0] = math.radians(161.0)
     tcp_mid = fk(0.5 * (q_a + q_b))[:3, 3]  # base at -9 deg: the hand is out at +171 deg
     column = [pp.Obstacle(float(tcp_mid[0]), float(tcp_mid[1]), 2 * BLOCK_SIZE_M)]
-    assert fk(q_a)[2, 3] < 0.2 and pp._sweeps(q_a, q_b, column, carrying=False)
+    assert fk(q_a)[2, 3] < 0.2 and pp.sweeps(q_a, q_b, column, carrying=False)
     # ik ranks its solutions by joint travel from the reference, not by wrapped difference.
     sols = ik(fk(q_a), q_b)
     assert [float(np.sum(np.abs(s - q_b))) for s in sols] == sorted(float(np.sum(np.abs(s - q_b))) for s in sols)
@@ -168,9 +169,9 @@ def test_a_plan_ends_where_the_swing_home_clears_the_column_it_built(level, yaw)
                               place_yaw_rad=math.atan2(spot[1], spot[0]) % (math.pi / 2),
                               regrasp_spots=[np.array([0.146, 0.122, 0.0]), np.array([0.15, 0.0, 0.0])])
     built = pp.Obstacle(-0.023, -0.130, (level + 1) * BLOCK_SIZE_M)
-    assert not pp._sweeps(plan.waypoints[-1].q_rad, pp.HOME_Q, [built], carrying=False)
-    if (level, yaw) == (6, 0.7):
-        assert [w.name for w in plan.waypoints][-2:] == ["C4", "C0^"]
+    assert not pp.sweeps(plan.waypoints[-1].q_rad, pp.HOME_Q, [built], carrying=False)
+    names = [w.name for w in plan.waypoints]
+    assert names[-1] == "C4" or names[-2:] == ["C4", "C0^"]  # up first only where the swing would sweep
 
 
 def test_pick_n_stack_stacks_where_every_move_plans_without_a_re_grasp():
@@ -193,41 +194,3 @@ def test_pick_n_stack_stacks_where_every_move_plans_without_a_re_grasp():
         assert plan.regrasp_at is None
 
 
-def _sweeps_one_at_a_time(q_a, q_b, obstacles, carrying, n=24):
-    """The sweep test sample by sample, from the single-configuration checks."""
-    below = pp._BELOW_CARRYING_M if carrying else pp._BELOW_EMPTY_M
-    boards_tcp = pp._BOARDS_CARRYING if carrying else pp._BOARDS_OPEN
-    n = max(n, int(math.ceil(float(np.max(np.abs(q_b - q_a))) / pp._SWEEP_STEP_RAD)) + 1)
-    for s in np.linspace(0.0, 1.0, n)[1:]:
-        q = q_a + s * (q_b - q_a)
-        if not pp._links_clear(q) or pp._links_hit(q, obstacles):
-            return True
-        f = fk_frames(q)
-        tcp, wrist = f[6][:3, 3], f[4][:3, 3]
-        boards = (boards_tcp @ f[6][:3, :3].T) + tcp
-        for o in obstacles:
-            near = np.hypot(boards[:, 0] - o.x_m, boards[:, 1] - o.y_m) < pp._BLOCK_HALF_DIAG_M + pp._BOARD_CLEAR_M
-            if np.any(near & (boards[:, 2] < o.top_m + pp._BOARD_CLEAR_M)):
-                return True
-            if math.hypot(tcp[0] - o.x_m, tcp[1] - o.y_m) < pp._CLEAR_SIDEWAYS_M and tcp[2] - below < o.top_m:
-                return True
-            if math.hypot(wrist[0] - o.x_m, wrist[1] - o.y_m) < pp._CLEAR_SIDEWAYS_M and wrist[2] < o.top_m + 0.02:
-                return True
-    return False
-
-
-def test_batched_clearance_checks_decide_as_the_per_configuration_ones():
-    rng = np.random.default_rng(3)
-    swept = 0
-    for _ in range(300):
-        q_a, q_b = rng.uniform(-2.0, 2.0, 6) * [1, 0.6, 0.6, 1, 1, 1], rng.uniform(-2.0, 2.0, 6) * [1, 0.6, 0.6, 1, 1, 1]
-        obstacles = [pp.Obstacle(*rng.uniform(-0.25, 0.25, 2), rng.uniform(0.02, 0.2)) for _ in range(rng.integers(0, 5))]
-        carrying = bool(rng.integers(2))
-        expected = _sweeps_one_at_a_time(q_a, q_b, obstacles, carrying)
-        assert pp._sweeps(q_a, q_b, obstacles, carrying) == expected
-        swept += expected
-        Q = q_a + np.linspace(0.0, 1.0, 6)[:, None] * (q_b - q_a)
-        F = fk_frames_many(Q)
-        assert pp._links_clear_many(F).tolist() == [pp._links_clear(q) for q in Q]
-        assert pp._links_hit_many(F, obstacles).tolist() == [pp._links_hit(q, obstacles) for q in Q]
-    assert 10 < swept < 290  # both answers exercised

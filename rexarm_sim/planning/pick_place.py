@@ -4,7 +4,7 @@ Waypoints (seed VI-B): pre-pick C2, pick C1, C2, [home C0 only when the direct t
 sweep through a stack], pre-place C4, place C3, C4, [straight up, C0^, where the swing home
 from C4 would sweep the column just built]. Approach and retreat are vertical (C2 and C4 are
 straight above C1 and C3). Every transit and the way home are checked along their joint
-travel against the columns seen (the forearm, the hand and its box, the boards). Grasps are
+travel against the columns seen (the arm's collision geoms, planning/clearance.py). Grasps are
 searched straight-down first, then tilted (grasps.py); a pick/place pair is kept when the
 carried cube lands face down. When no pair exists, the block is put down at an intermediate
 spot and grasped again (the seed's second proposal).
@@ -19,15 +19,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import PlanningError, UnreachableError
-from ..kinematics import fk_frames, fk_frames_many, ik
+from ..kinematics import fk_frames, ik
 from ..robot import L0_M, L1_M, L2_M, L3_M
 from ..workcell import BLOCK_SIZE_M
-from .grasps import (
-    BOARD_HALF_M, CLAMP_CENTRE_X_M, HAND_BEHIND_TCP_M, HAND_BOX_HALF_X_M, HAND_HALF_M, Grasp, block_rotation,
-    grasp_candidates, grasp_lift_m, landing_yaw, solve,
-)
+from .clearance import Column, clearance
+from .grasps import CLAMP_CENTRE_X_M, Grasp, block_rotation, grasp_candidates, grasp_lift_m, landing_yaw, solve
 
-__all__ = ["Waypoint", "PickPlacePlan", "Obstacle", "plan_pick_place", "plan_place", "held_block", "APPROACH_M", "HOME_Q"]
+__all__ = [
+    "Waypoint", "PickPlacePlan", "Obstacle", "PlanParams", "PARAMS", "plan_pick_place", "plan_place", "held_block",
+    "links_clear", "near_full_stretch", "sweeps", "APPROACH_M", "HOME_Q",
+]
 
 #: Heights of the pre-grasp / pre-place poses above the grasp, tried in order [m]: high on a
 #: tall stack the arm cannot rise the full 60 mm.
@@ -41,12 +42,46 @@ PLACE_DROP_M = 0.003
 
 
 @dataclass(frozen=True)
+class PlanParams:
+    """The planner's clearances, kept by the arm's collision geoms (planning/clearance.py)."""
+
+    #: Links (the servos and brackets of the upper arm and forearm) above the board [m]: the
+    #: arm sags up to ~5 mm at full reach, and a servo on the board stalls the arm.
+    link_board_margin_m: float = 0.015
+    #: The links and the hand at a grasp or pre-pose, from a column beside it [m]: the arm sags
+    #: a few mm at reach (bench/table2_ik.py).
+    rest_margin_m: float = 0.004
+    #: Everything of the arm (and a carried block) in a transit, from every column [m]: at
+    #: transit speed the arm lags its joint-space line by several mm.
+    transit_margin_m: float = 0.008
+    #: A transit is checked at least every this much of its largest joint change [rad] (the
+    #: hand then moves under ~15 mm between samples at full reach), and at least this often.
+    sweep_step_rad: float = math.radians(3.0)
+    sweep_min_samples: int = 24
+    #: The boards and the hand stay this far from what a block is set down on [m] ...
+    place_clearance_m: float = 0.002
+    #: ... by releasing the block up to this much higher than PLACE_DROP_M [m].
+    max_extra_drop_m: float = 0.005
+
+
+PARAMS = PlanParams()
+
+
+@dataclass(frozen=True)
 class Obstacle:
-    """A block or stack to keep clear of: (x, y) of its centre [m] and the height of its top."""
+    """A block or stack to keep clear of: (x, y) of its centre [m] and the height of its top
+    (its yaw unknown: kept clear of as the cylinder round its footprint)."""
 
     x_m: float
     y_m: float
     top_m: float
+
+    def column(self) -> Column:
+        return Column(self.x_m, self.y_m, self.top_m)
+
+
+def _columns(obstacles: list[Obstacle]) -> list[Column]:
+    return [o.column() for o in obstacles]
 
 
 @dataclass(frozen=True)
@@ -77,86 +112,19 @@ def _above(T: np.ndarray, dz: float) -> np.ndarray:
 REACH_MARGIN_M = 0.006
 
 
-#: The elbow and the wrist must stay this high above the board (their servos are ~40 mm wide).
-LINK_CLEARANCE_M = 0.04
-
-
-def _links_clear(q: np.ndarray) -> bool:
-    """Elbow, wrist centre and the middle of both arm links above the board."""
-    f = fk_frames(q, last=4)
-    pts = (f[2][:3, 3], f[4][:3, 3], 0.5 * (f[1][:3, 3] + f[2][:3, 3]), 0.5 * (f[2][:3, 3] + f[4][:3, 3]))
-    return all(p[2] > LINK_CLEARANCE_M for p in pts)
-
-
-#: The servos and brackets along the forearm and the hand, as a radius around their axis [m].
-_LINK_RADIUS_M = 0.025
-#: Hand points checked, as distances behind the tcp [m]: the hand box's centre (24-44 mm,
-#: rexarm.xml) and the wrist servos above it (the boards are the grasp checks' business).
-_HAND_POINTS_M = (0.034, 0.065, 0.095)
-#: The hand's collision box (rexarm.xml: 84 mm along the closing axis, 44 mm across, 24-44 mm
-#: behind the tcp), its corners and edge middles in the tcp frame, and the clearance they keep
-#: from a column [m]: its ends reach 42 mm sideways, past the axis points' 25 mm.
-_HAND_BOX_TCP = np.array([[x, y, -z] for x in (-HAND_BOX_HALF_X_M, 0.0, HAND_BOX_HALF_X_M)
-                          for y in (-HAND_HALF_M, 0.0, HAND_HALF_M) for z in (HAND_BEHIND_TCP_M, HAND_BEHIND_TCP_M + 0.02)])
-_HAND_BOX_CLEAR_M = 0.003
-#: Half the diagonal of a block's footprint [m].
-_BLOCK_HALF_DIAG_M = BLOCK_SIZE_M / math.sqrt(2)
+def links_clear(q: np.ndarray) -> bool:
+    """Are the upper arm and the forearm at q PARAMS.link_board_margin_m above the board?"""
+    return clearance().clear(q, (), PARAMS.link_board_margin_m, parts=("links",), board=True)
 
 
 def _links_hit(q: np.ndarray, obstacles: list[Obstacle]) -> bool:
-    """Would the forearm (elbow to wrist) or the hand (wrist to tcp) at q rest on or in an
-    obstacle? (Points along both, each a sphere of _LINK_RADIUS_M, against the obstacle's
-    column of blocks.)"""
-    if not obstacles:
-        return False
-    f = fk_frames(q)
-    elbow, wrist, tcp = f[2][:3, 3], f[4][:3, 3], f[6][:3, 3]
-    axis = (wrist - tcp) / np.linalg.norm(wrist - tcp)
-    pts = [elbow + s * (wrist - elbow) for s in np.linspace(0.0, 1.0, 6)] + [tcp + d * axis for d in _HAND_POINTS_M]
-    reach = _LINK_RADIUS_M + _BLOCK_HALF_DIAG_M
-    if any(math.hypot(p[0] - o.x_m, p[1] - o.y_m) < reach and p[2] - _LINK_RADIUS_M < o.top_m
-           for p in pts for o in obstacles):
-        return True
-    box = _HAND_BOX_TCP @ f[6][:3, :3].T + tcp
-    return any(
-        bool(np.any((np.hypot(box[:, 0] - o.x_m, box[:, 1] - o.y_m) < _BLOCK_HALF_DIAG_M + _HAND_BOX_CLEAR_M)
-                    & (box[:, 2] < o.top_m + _HAND_BOX_CLEAR_M)))
-        for o in obstacles
-    )
+    """Would the links or the hand at q rest on or in an obstacle (within PARAMS.rest_margin_m)?"""
+    return bool(obstacles) and not clearance().clear(q, _columns(obstacles), PARAMS.rest_margin_m,
+                                                     parts=("links", "hand"))
 
 
-def _links_clear_many(F: np.ndarray) -> np.ndarray:
-    """_links_clear for stacks of DH frames (N, 5 or more, 4, 4): one bool per row."""
-    p1, p2, p4 = F[:, 1, :3, 3], F[:, 2, :3, 3], F[:, 4, :3, 3]
-    z = (p2[:, 2], p4[:, 2], (0.5 * (p1 + p2))[:, 2], (0.5 * (p2 + p4))[:, 2])
-    return ((z[0] > LINK_CLEARANCE_M) & (z[1] > LINK_CLEARANCE_M)
-            & (z[2] > LINK_CLEARANCE_M) & (z[3] > LINK_CLEARANCE_M))
-
-
-_LINK_STEPS = np.linspace(0.0, 1.0, 6)[None, :, None]
-_HAND_STEPS = np.array(_HAND_POINTS_M)[None, :, None]
-
-
-def _links_hit_many(F: np.ndarray, obstacles: list[Obstacle]) -> np.ndarray:
-    """_links_hit for stacks of DH frames (N, 7, 4, 4): one bool per row."""
-    hit = np.zeros(len(F), bool)
-    if not obstacles:
-        return hit
-    elbow, wrist, tcp = F[:, 2, :3, 3], F[:, 4, :3, 3], F[:, 6, :3, 3]
-    axis = (wrist - tcp) / np.linalg.norm(wrist - tcp, axis=1)[:, None]
-    pts = np.concatenate([elbow[:, None] + _LINK_STEPS * (wrist - elbow)[:, None],
-                          tcp[:, None] + _HAND_STEPS * axis[:, None]], axis=1)
-    box = _HAND_BOX_TCP @ F[:, 6, :3, :3].transpose(0, 2, 1) + tcp[:, None]
-    reach = _LINK_RADIUS_M + _BLOCK_HALF_DIAG_M
-    for o in obstacles:
-        hit |= ((np.hypot(pts[..., 0] - o.x_m, pts[..., 1] - o.y_m) < reach)
-                & (pts[..., 2] - _LINK_RADIUS_M < o.top_m)).any(axis=1)
-        hit |= ((np.hypot(box[..., 0] - o.x_m, box[..., 1] - o.y_m) < _BLOCK_HALF_DIAG_M + _HAND_BOX_CLEAR_M)
-                & (box[..., 2] < o.top_m + _HAND_BOX_CLEAR_M)).any(axis=1)
-    return hit
-
-
-def _near_full_stretch(T: np.ndarray) -> bool:
+def near_full_stretch(T: np.ndarray) -> bool:
+    """Is the wrist centre of tcp pose T within REACH_MARGIN_M of the arm's full stretch?"""
     wrist = T[:3, 3] - L3_M * T[:3, 2]
     return float(np.linalg.norm(wrist - [0.0, 0.0, L0_M])) > L1_M + L2_M - REACH_MARGIN_M
 
@@ -182,7 +150,7 @@ def _solve_pair(g: Grasp, q_ref: np.ndarray) -> tuple[Grasp, np.ndarray] | None:
 
 
 def _solve_pair_uncached(g: Grasp, q_ref: np.ndarray) -> tuple[Grasp, np.ndarray] | None:
-    if _near_full_stretch(g.T_world_tcp):
+    if near_full_stretch(g.T_world_tcp):
         return None
     for up in APPROACH_M:
         try:
@@ -190,7 +158,7 @@ def _solve_pair_uncached(g: Grasp, q_ref: np.ndarray) -> tuple[Grasp, np.ndarray
             at = solve(g, pre)
         except UnreachableError:
             continue
-        if np.max(np.abs(at.q_rad - pre)) < math.radians(60) and _links_clear(at.q_rad) and _links_clear(pre):
+        if np.max(np.abs(at.q_rad - pre)) < math.radians(60) and links_clear(at.q_rad) and links_clear(pre):
             return at, pre
     return None
 
@@ -198,7 +166,7 @@ def _solve_pair_uncached(g: Grasp, q_ref: np.ndarray) -> tuple[Grasp, np.ndarray
 def _full_approach(g: Grasp, pre: np.ndarray) -> bool:
     """Is the pre-pose the full approach height above the grasp, off full stretch?"""
     T_pre = fk_frames(pre)[6]
-    return bool(T_pre[2, 3] - g.T_world_tcp[2, 3] >= FULL_APPROACH_M - 1e-6 and not _near_full_stretch(T_pre))
+    return bool(T_pre[2, 3] - g.T_world_tcp[2, 3] >= FULL_APPROACH_M - 1e-6 and not near_full_stretch(T_pre))
 
 
 def _solved_sorted(grasps: list[Grasp], q_ref: np.ndarray) -> list[tuple[Grasp, np.ndarray]]:
@@ -214,53 +182,24 @@ def _solved_sorted(grasps: list[Grasp], q_ref: np.ndarray) -> list[tuple[Grasp, 
     return sorted((s for s in (_solve_pair(g, q_ref) for g in grasps) if s is not None), key=rank)
 
 
-#: Sweep test: how far below the tcp the hand reaches, with a carried block and without (the
-#: boards' lower edge), and how far sideways it must stay from an obstacle's centre [m].
-_BELOW_CARRYING_M = BLOCK_SIZE_M + 0.008
-_BELOW_EMPTY_M = 0.022
-_CLEAR_SIDEWAYS_M = BLOCK_SIZE_M * math.sqrt(2)
 #: When a transit would sweep, it ends this high above its goal first (tried in order) [m].
 _HIGH_APPROACH_M = (0.12, 0.09, 0.06, 0.03)
+#: A carried block, as the sweep test models it when the grasp is not given: centred on the
+#: clamp, as a straight-down grasp holds it.
+_HELD_NOMINAL = np.eye(4)
+_HELD_NOMINAL[0, 3] = CLAMP_CENTRE_X_M
 
 
-#: The boards' corners and edge middles in the tcp frame, open (outer faces 34 mm either side)
-#: and closed on a block (23 mm), 40 x 40 mm centred on the tcp in its y-z plane [m]; in a
-#: transit they keep this clear of an obstacle's column (its footprint's circumcircle) [m].
-_BOARDS_OPEN, _BOARDS_CARRYING = (
-    np.array([[sx * x, BOARD_HALF_M * u, BOARD_HALF_M * v]
-              for sx in (-1.0, 1.0) for u in (-1.0, 0.0, 1.0) for v in (-1.0, 0.0, 1.0)])
-    for x in (0.034, 0.023)
-)
-_BOARD_CLEAR_M = 0.005
-#: A transit is checked at least every this much of its largest joint change [rad] (a sample
-#: per 3 deg keeps the hand's sample spacing under ~15 mm at full reach).
-_SWEEP_STEP_RAD = math.radians(3.0)
-
-
-def _sweeps(q_a: np.ndarray, q_b: np.ndarray, obstacles: list[Obstacle], carrying: bool, n: int = 24) -> bool:
-    """Would a joint-space move from q_a to q_b bring the hand, or a block it carries, down
-    onto an obstacle? (Sampled tcp and wrist positions, at least n and one per
-    _SWEEP_STEP_RAD; the wrist only needs to clear the top.)"""
-    below = _BELOW_CARRYING_M if carrying else _BELOW_EMPTY_M
-    boards_tcp = _BOARDS_CARRYING if carrying else _BOARDS_OPEN
-    n = max(n, int(math.ceil(float(np.max(np.abs(q_b - q_a))) / _SWEEP_STEP_RAD)) + 1)
-    # every sample at once: the move sweeps when any sample fails any test
-    F = fk_frames_many(q_a + np.linspace(0.0, 1.0, n)[1:, None] * (q_b - q_a))
-    if not _links_clear_many(F).all() or _links_hit_many(F, obstacles).any():
-        return True
-    tcp, wrist = F[:, 6, :3, 3], F[:, 4, :3, 3]
-    boards = boards_tcp @ F[:, 6, :3, :3].transpose(0, 2, 1) + tcp[:, None]
-    for o in obstacles:
-        near = np.hypot(boards[..., 0] - o.x_m, boards[..., 1] - o.y_m) < _BLOCK_HALF_DIAG_M + _BOARD_CLEAR_M
-        if bool(np.any(near & (boards[..., 2] < o.top_m + _BOARD_CLEAR_M))):
-            return True
-        if bool(np.any((np.hypot(tcp[:, 0] - o.x_m, tcp[:, 1] - o.y_m) < _CLEAR_SIDEWAYS_M)
-                       & (tcp[:, 2] - below < o.top_m))):
-            return True
-        if bool(np.any((np.hypot(wrist[:, 0] - o.x_m, wrist[:, 1] - o.y_m) < _CLEAR_SIDEWAYS_M)
-                       & (wrist[:, 2] < o.top_m + 0.02))):
-            return True
-    return False
+def sweeps(q_a: np.ndarray, q_b: np.ndarray, obstacles: list[Obstacle], carrying: bool,
+           held: np.ndarray | None = None) -> bool:
+    """Would a joint-space move from q_a to q_b bring the arm (its links, hand and boards, and
+    the block it carries, at T_tcp_block ``held``) within PARAMS.transit_margin_m of an
+    obstacle, or its links within PARAMS.link_board_margin_m of the board?"""
+    ok, _ = clearance().swept(
+        q_a, q_b, _columns(obstacles), PARAMS.transit_margin_m, step_rad=PARAMS.sweep_step_rad,
+        min_samples=PARAMS.sweep_min_samples, board_margin_m=PARAMS.link_board_margin_m,
+        held=(_HELD_NOMINAL if held is None else held) if carrying else None)
+    return not ok
 
 
 def raised(q_ref: np.ndarray, T: np.ndarray, heights: tuple[float, ...]):
@@ -274,17 +213,18 @@ def raised(q_ref: np.ndarray, T: np.ndarray, heights: tuple[float, ...]):
             continue
 
 
-def _transit(q_from: np.ndarray, q_to: np.ndarray, obstacles: list[Obstacle], carrying: bool, name: str) -> list[Waypoint]:
+def _transit(q_from: np.ndarray, q_to: np.ndarray, obstacles: list[Obstacle], carrying: bool, name: str,
+             held: np.ndarray | None = None) -> list[Waypoint]:
     """Waypoints of a transit ending at q_to: direct when it sweeps nothing, else via a point
     straight above q_to's tcp (then a vertical line down), from home if need be. Raises
     PlanningError when every one of those sweeps."""
-    if not _sweeps(q_from, q_to, obstacles, carrying):
+    if not sweeps(q_from, q_to, obstacles, carrying, held):
         return [Waypoint(name, q_to)]
     T = fk_frames(q_to)[6]
-    home = _way_home(q_from, obstacles, carrying)
+    home = _way_home(q_from, obstacles, carrying, held)
     for start in (q_from, HOME_Q) if home is not None else (q_from,):
         for _, q_high in raised(q_to, T, _HIGH_APPROACH_M):
-            if not _sweeps(start, q_high, obstacles, carrying):
+            if not sweeps(start, q_high, obstacles, carrying, held):
                 via = home if start is HOME_Q else []
                 return via + [Waypoint(name + "+", q_high), Waypoint(name, q_to, slow=True)]
     raise PlanningError("every way into the pose sweeps through a block or stack")
@@ -294,13 +234,14 @@ def _transit(q_from: np.ndarray, q_to: np.ndarray, obstacles: list[Obstacle], ca
 _RISE_HOME_M = (0.10, 0.07, 0.045)
 
 
-def _way_home(q_from: np.ndarray, obstacles: list[Obstacle], carrying: bool) -> list[Waypoint] | None:
+def _way_home(q_from: np.ndarray, obstacles: list[Obstacle], carrying: bool,
+              held: np.ndarray | None = None) -> list[Waypoint] | None:
     """Waypoints from q_from to home (C0) that sweep nothing: straight there, or up first and
     then there; None when neither is clear."""
-    if not _sweeps(q_from, HOME_Q, obstacles, carrying):
+    if not sweeps(q_from, HOME_Q, obstacles, carrying, held):
         return [Waypoint("C0", HOME_Q.copy())]
     for _, q_up in raised(q_from, fk_frames(q_from)[6], _RISE_HOME_M):
-        if not _sweeps(q_up, HOME_Q, obstacles, carrying):
+        if not sweeps(q_up, HOME_Q, obstacles, carrying, held):
             return [Waypoint("C0^", q_up, slow=True), Waypoint("C0", HOME_Q.copy())]
     return None
 
@@ -314,41 +255,45 @@ def _candidates(centre: tuple[float, float, float], yaw: float) -> tuple[Grasp, 
 def _place_options(centre: np.ndarray, pick: Grasp, yaw_goal: float | None, held: np.ndarray) -> list[Grasp]:
     """Place grasps to try (when the yaw is free, the pick's closing directions first), each
     moved so that the block, held as it was picked (``held`` = T_tcp_block), lands centred on
-    ``centre``. Where the boards or the hand would come within _PLACE_CLEARANCE_M of what the
-    block is set down on, the block is let go higher, by up to _MAX_EXTRA_DROP_M; options that
-    need more are dropped."""
+    ``centre``, and let go higher where the boards or the hand would come too near what it is
+    set down on (_extra_drop); options that need too much are dropped."""
     yaw = yaw_goal if yaw_goal is not None else pick.closing_rad
     opts = list(_candidates(tuple(centre), yaw))
     if yaw_goal is None:  # any landing yaw will do: also try the radially aligned ones
         opts += [g for g in _candidates(tuple(centre), math.atan2(centre[1], centre[0])) if g.tilt_rad > 0]
     out = []
     surface = centre[2] - BLOCK_SIZE_M / 2 - PLACE_DROP_M  # what the block is set down on
+    # on a stack, the block below (its yaw unknown); else the board
+    below = [Column(float(centre[0]), float(centre[1]), float(surface))] if surface > 1e-3 else []
     for g in opts:
         T = g.T_world_tcp.copy()
         T[:3, 3] = centre - T[:3, :3] @ held[:3, 3]
-        pts = _HAND_POINTS @ T[:3, :3].T + T[:3, 3]
-        if surface > 1e-3:  # on a stack: only what hangs over the block below can hit it
-            pts = pts[np.hypot(pts[:, 0] - centre[0], pts[:, 1] - centre[1]) < _BLOCK_HALF_DIAG_M + 0.003]
-        # Too low: let go of it higher up, within reason (a quarter-turned block sits level
-        # with the tcp, beside it, and the boards reach ~2 mm below it).
-        extra = max(0.0, surface + _PLACE_CLEARANCE_M - pts[:, 2].min()) if len(pts) else 0.0
-        if extra <= _MAX_EXTRA_DROP_M:
+        extra = _extra_drop(T, below)
+        if extra is not None:
             T[2, 3] += extra
             out.append(Grasp(T, g.tilt_rad, g.closing_rad))
     return out
 
 
-#: The boards and the hand stay this far above what a block is set down on [m].
-_PLACE_CLEARANCE_M = 0.002
-#: ... by releasing the block up to this much higher than PLACE_DROP_M [m].
-_MAX_EXTRA_DROP_M = 0.005
-_GRID = np.linspace(-1.0, 1.0, 5)
-#: Points on the boards (40 x 40 mm in the tcp's y-z plane) and on the hand box's front face
-#: (84 x 44 mm, HAND_BEHIND_TCP_M behind the tcp), in the tcp frame [m].
-_HAND_POINTS = np.array(
-    [[0.0, BOARD_HALF_M * u, BOARD_HALF_M * v] for u in _GRID for v in _GRID]
-    + [[HAND_BOX_HALF_X_M * u, HAND_HALF_M * v, -HAND_BEHIND_TCP_M] for u in _GRID for v in _GRID]
-)
+def _extra_drop(T: np.ndarray, below: list[Column]) -> float | None:
+    """How much higher than T the block must be let go for the closed boards and the hand to
+    keep PARAMS.place_clearance_m from what it is set down on (``below``, else the board);
+    None when that is more than PARAMS.max_extra_drop_m."""
+    c = PARAMS.place_clearance_m
+
+    def gap(extra: float) -> float:
+        T_up = T.copy()
+        T_up[2, 3] += extra
+        return float(clearance().distance_at_tcp(T_up, below, parts=("hand", "boards"), board=not below,
+                                                 closed=True, distmax=c))
+
+    short = c - gap(0.0)
+    if short <= 0.0:
+        return 0.0
+    for extra in np.arange(short, PARAMS.max_extra_drop_m + 1e-9, 0.0005):  # straight up first: exact
+        if gap(float(extra)) >= c - 1e-9:
+            return float(extra)
+    return None
 
 
 def plan_pick_place(
@@ -405,7 +350,7 @@ def plan_pick_place(
         pick, pre_pick, place, pre_place, yaw = pair
         try:
             into_pick = _transit(q_now, pre_pick, obstacles + [target], False, "C2")
-            carry = _transit(pre_pick, pre_place, obstacles, True, "C4")
+            carry = _transit(pre_pick, pre_place, obstacles, True, "C4", held_block(pick, pick_yaw_rad))
         except PlanningError:
             return None
         home = _way_home(pre_place, beside + [placed], carrying=False)
@@ -511,7 +456,7 @@ def plan_place(
         home = _way_home(pre_place, beside + [placed], carrying=False)
         if home is None:
             continue
-        return [*_transit(q_now, pre_place, obstacles, True, "C4"),
+        return [*_transit(q_now, pre_place, obstacles, True, "C4", held_block(pick, pick_yaw_rad)),
                 Waypoint("C3", place.q_rad, slow=True, gripper="open"), Waypoint("C4", pre_place, slow=True), *home[:-1]]
     raise PlanningError(
         f"no place grasp reaches ({place_bottom_m[0] * 1e3:.0f}, {place_bottom_m[1] * 1e3:.0f}, {place_bottom_m[2] * 1e3:.0f}) mm "
