@@ -51,9 +51,10 @@ class PlanParams:
     #: The links and the hand at a grasp or pre-pose, from a column beside it [m]: the arm sags
     #: a few mm at reach (bench/table2_ik.py).
     rest_margin_m: float = 0.004
-    #: Everything of the arm (and a carried block) in a transit, from every column [m]: at
-    #: transit speed the arm lags its joint-space line by several mm.
-    transit_margin_m: float = 0.008
+    #: Everything of the arm (and a carried block) in a transit, from every column [m]: the
+    #: servos track a transit's joint-space line within a few mm at the hand; more margin
+    #: turns direct transits onto high stacks into re-grasps.
+    transit_margin_m: float = 0.005
     #: A transit is checked at least every this much of its largest joint change [rad] (the
     #: hand then moves under ~15 mm between samples at full reach), and at least this often.
     sweep_step_rad: float = math.radians(3.0)
