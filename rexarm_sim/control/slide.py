@@ -331,7 +331,7 @@ def _solve_cached(T_b: bytes, q_ref_b: bytes, same_branch: bool, margin: bool) -
         return None
     if same_branch and np.max(np.abs(wrap_angle(q - q_ref))) > _BRANCH_JUMP_RAD:
         return None
-    if not links_clear(q):
+    if not links_clear(q, LINK_BOARD_CLEAR_M):
         return None
     q.flags.writeable = False
     return q
@@ -378,6 +378,9 @@ class Stroke:
 #: The hand keeps this clear of the column's sides and top, and the hand and the boards in a
 #: transit [m].
 HAND_CLEAR_M = 0.005
+#: The links keep this above the board in a push [m]: twice the arm's sag at full reach
+#: (~5 mm); the pushing board itself runs 2 mm over the board, the wrist servos just above it.
+LINK_BOARD_CLEAR_M = 0.010
 TRANSIT_CLEAR_M = 0.012
 
 
@@ -486,7 +489,7 @@ def _could_push(st: Stroke, start_xy: np.ndarray, next_xy: np.ndarray, top_m: fl
         if not hand_clear(T, xy, top_m) or near_full_stretch(T):
             return False
         try:
-            if not any(links_clear(q) for q in ik(T)):
+            if not any(links_clear(q, LINK_BOARD_CLEAR_M) for q in ik(T)):
                 return False
         except UnreachableError:
             return False

@@ -19,6 +19,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from ..errors import ModelError
+from ..kinematics import fk_frames, fk_frames_many
 from ..robot import ARM_JOINTS
 from ..workcell import BLOCK_SIZE_M, SCENE_XML
 
@@ -29,6 +31,8 @@ PARTS = ("links", "hand", "boards")
 #: Distances at or beyond this are reported as this [m]: nothing on the board is further.
 FAR_M = 1.0
 _COLLISION_GROUP, _VISUAL_GROUP = 3, 2
+_N_FRAMES = len(ARM_JOINTS) + 1  # DH frames: the base's and one per joint, the last the tcp's
+_ANSWERS = 1 << 16  # distance answers remembered
 _POOL = 16  # obstacle bodies in the private model: more columns than any event has
 
 
@@ -74,6 +78,25 @@ def _arm_geoms(m: mujoco.MjModel) -> dict[str, list[int]]:
     return parts
 
 
+def _shapes(m: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each geom as a box's half-sizes (G, 3), swept by a sphere's radius (G,) and by a radius
+    in its local x-y plane (G,): a box, capsule or cylinder exactly, anything else its
+    bounding sphere."""
+    lin, rnd, disk = np.zeros((m.ngeom, 3)), np.zeros(m.ngeom), np.zeros(m.ngeom)
+    T = mujoco.mjtGeom
+    for g in range(m.ngeom):
+        t, s = m.geom_type[g], m.geom_size[g]
+        if t == T.mjGEOM_BOX:
+            lin[g] = s
+        elif t == T.mjGEOM_CAPSULE:
+            lin[g, 2], rnd[g] = s[1], s[0]
+        elif t == T.mjGEOM_CYLINDER:
+            lin[g, 2], disk[g] = s[1], s[0]
+        else:
+            rnd[g] = m.geom_rbound[g]
+    return lin, rnd, disk
+
+
 def _yaw_quat(yaw: float) -> np.ndarray:
     return np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
 
@@ -97,19 +120,62 @@ class Clearance:
         self._board_travel_m = float(m.jnt_range[m.jnt_qposadr.tolist().index(self._board_qadr[0])][1]) \
             if self._board_qadr else 0.0
         self.parts = _arm_geoms(m)
-        self._base_geoms = {g for g in self.parts["links"] if int(m.geom_bodyid[g]) == int(m.body("turntable").id)}
+        self._base_geoms = np.array([g for g in self.parts["links"] if int(m.geom_bodyid[g]) == int(m.body("turntable").id)])
         self.board_geom = int(m.geom("work_board").id)
         self._board_top_m = float(m.geom_pos[self.board_geom][2] + m.geom_size[self.board_geom][2])
+        self._board_half_xy = m.geom_size[self.board_geom][:2].copy()  # the board is a box square to the world's axes
+        self._lin, self._round, self._disk = _shapes(m)
+        # world-axis half-extents of the geoms an arm geom is measured to: the board's, and each
+        # column's as it is placed
+        self._other_ext = np.zeros((m.ngeom, 3))
+        self._placed: tuple[tuple[Column, ...], list[int]] = ((), [])
+        self._other_ext[self.board_geom] = m.geom_size[self.board_geom]
         self._mocap = [int(m.body_mocapid[m.body(f"clearance_column{i}").id]) for i in range(pool)]
         self._column_geoms = [(int(m.body_geomadr[m.body(f"clearance_column{i}").id]),
                                int(m.body_geomadr[m.body(f"clearance_column{i}").id]) + 1) for i in range(pool)]
         self._held_geom = int(m.body_geomadr[m.body("clearance_held").id])
-        self._held_mocap = int(m.body_mocapid[m.body("clearance_held").id])
         self._tcp_site = int(m.site("tcp").id)
-        self._tcp_geoms_cache: dict[bool, tuple[list[int], np.ndarray]] = {}
-        self._rbound = m.geom_rbound.tolist()
+        self._tcp_geoms_cache: dict[tuple[bool, tuple[str, ...]], tuple[np.ndarray, np.ndarray]] = {}
         self._grip_travel_m = 0.0
         self._grip_travel_m = self._grip_travel()
+        self._frame, self._rel = self._frames()
+        self._answers: dict[tuple, float] = {}  # distance's, by query: a plan asks again for the same
+
+    def _frames(self) -> tuple[np.ndarray, dict[bool, np.ndarray]]:
+        """Which DH frame (kinematics.fk_frames) each arm geom is fixed in, and its pose in that
+        frame (G, 4, 4), boards open and closed; found by posing the model at a few
+        configurations. The planner's configurations are then posed by fk_frames_many, all
+        samples of a motion at once. (The held block's geom: the tcp frame.)"""
+        m, d = self.model, self.data
+        geoms = [g for p in PARTS for g in self.parts[p]]
+        frame, rel = np.full(m.ngeom, _N_FRAMES - 1), {c: np.repeat(np.eye(4)[None], m.ngeom, axis=0) for c in (False, True)}
+        qs = np.random.default_rng(0).uniform(-1.5, 1.5, (3, len(self._qadr)))
+        for closed in (False, True):
+            seen = []
+            for q in qs:
+                self._pose(q, self._closed_m(closed))
+                T = np.repeat(np.eye(4)[None], len(geoms), axis=0)
+                T[:, :3, :3], T[:, :3, 3] = d.geom_xmat[geoms].reshape(-1, 3, 3), d.geom_xpos[geoms]
+                seen.append(np.linalg.inv(np.array(fk_frames(q)))[None] @ T[:, None])  # (G, frames, 4, 4)
+            spread = np.max(np.abs(np.array(seen) - seen[0][None]), axis=(0, 3, 4))  # (G, frames)
+            for i, g in enumerate(geoms):
+                f = int(np.argmin(spread[i]))
+                if spread[i, f] > 1e-9:
+                    raise ModelError(f"the arm's geom {m.geom(g).name or g} moves with no DH frame of kinematics.py")
+                frame[g], rel[closed][g] = f, seen[0][i, f]
+        return frame, rel
+
+    def _poses(self, Q: np.ndarray, geoms: np.ndarray, closed: bool, held: np.ndarray | None
+               ) -> tuple[np.ndarray, np.ndarray]:
+        """World poses of the arm geoms at each configuration (N, 6): positions (N, G, 3) and
+        rotations (N, G, 9), the held block's geom at the tcp times ``held``."""
+        rel = self._rel[closed or held is not None][geoms]
+        if held is not None:
+            rel = rel.copy()
+            rel[geoms == self._held_geom] = held
+        F = np.array(fk_frames(Q[0]))[None] if len(Q) == 1 else fk_frames_many(Q)
+        T = F[:, self._frame[geoms]] @ rel
+        return T[..., :3, 3], T[..., :3, :3].reshape(len(Q), len(geoms), 9)
 
     # --- the model's state -----------------------------------------------------------------------
     def _pose(self, q: np.ndarray, closed_m: float) -> None:
@@ -135,54 +201,100 @@ class Clearance:
         return float(np.clip((plus - minus - BLOCK_SIZE_M) / 2, 0.0, self._board_travel_m))
 
     def _place(self, columns: Sequence[Column]) -> list[int]:
-        """Size and pose the pool's geoms as these columns; their geom ids."""
+        """Size and pose the pool's geoms as these columns (their world poses written directly,
+        so no kinematics is needed); their geom ids."""
+        columns = tuple(columns)
+        if columns == self._placed[0]:  # as the last query left them (kinematics keeps the mocap poses)
+            return self._placed[1]
         if len(columns) > len(self._mocap):
             raise ValueError(f"at most {len(self._mocap)} columns per clearance query, got {len(columns)}")
         m, d = self.model, self.data
         ids = []
         for c, mocap, (box, cyl) in zip(columns, self._mocap, self._column_geoms):
             half_h = max(0.5 * (c.top_m - c.bottom_m), 1e-4)
-            d.mocap_pos[mocap] = (c.x_m, c.y_m, c.bottom_m + half_h)
-            d.mocap_quat[mocap] = _yaw_quat(c.yaw_rad or 0.0)
+            pos = (c.x_m, c.y_m, c.bottom_m + half_h)
+            quat = _yaw_quat(c.yaw_rad or 0.0)
+            d.mocap_pos[mocap], d.mocap_quat[mocap] = pos, quat
             g = box if c.yaw_rad is not None else cyl
-            m.geom_size[g] = (c.half_m, c.half_m, half_h) if g == box else (c.half_m * math.sqrt(2), half_h, 0.0)
-            m.geom_rbound[g] = float(np.linalg.norm([c.half_m * math.sqrt(2), half_h]))
+            if g == box:
+                m.geom_size[g] = (c.half_m, c.half_m, half_h)
+                w = c.half_m * (abs(math.cos(c.yaw_rad)) + abs(math.sin(c.yaw_rad)))
+                self._other_ext[g] = (w, w, half_h)
+            else:
+                m.geom_size[g] = (c.half_m * math.sqrt(2), half_h, 0.0)
+                self._other_ext[g] = (c.half_m * math.sqrt(2), c.half_m * math.sqrt(2), half_h)
+            m.geom_rbound[g] = math.hypot(c.half_m * math.sqrt(2), half_h)
+            d.geom_xpos[g] = pos
+            mujoco.mju_quat2Mat(d.geom_xmat[g], quat)
             ids.append(g)
+        self._placed = (columns, ids)
         return ids
 
     def _arm(self, parts: Iterable[str], held: bool) -> list[int]:
         geoms = [g for p in parts for g in self.parts[p]]
         return geoms + [self._held_geom] if held else geoms
 
-    def _set_held(self, T_tcp_block: np.ndarray) -> None:
-        """Put the held block's geom at the tcp's pose times T_tcp_block (after kinematics)."""
-        d = self.data
-        T = np.eye(4)
-        T[:3, :3] = d.site_xmat[self._tcp_site].reshape(3, 3)
-        T[:3, 3] = d.site_xpos[self._tcp_site]
-        T = T @ T_tcp_block
-        d.geom_xpos[self._held_geom] = T[:3, 3]
-        d.geom_xmat[self._held_geom] = T[:3, :3].ravel()
+    # --- distances ---------------------------------------------------------------------------------
+    @functools.lru_cache(maxsize=64)
+    def _shape_of(self, geoms: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray]:
+        """These arm geoms' _shapes rows (the disk radii None when there are none), and which
+        of them stand off the turntable."""
+        a = np.array(geoms, int)
+        disk = self._disk[a]
+        return self._lin[a], self._round[a][:, None], disk[:, None] if disk.any() else None, ~np.isin(a, self._base_geoms)
 
-    def _min_distance(self, arm: list[int], others: list[int], distmax: float) -> float:
-        """Least distance between any arm geom and any other geom, up to distmax [m] (pairs whose
-        bounding spheres are that far apart are not asked)."""
-        if not arm or not others:
-            return distmax
+    def _extents(self, geoms: np.ndarray, xmat: np.ndarray) -> np.ndarray:
+        """Half-extents of the arm geoms' world-axis bounding boxes, (..., G, 3) for rotations
+        (..., G, 9): each geom is a box (_lin) swept by a sphere (_round) and by a disk in its
+        local x-y plane (_disk), so boxes, capsules and cylinders are bounded exactly."""
+        lin, rnd, disk, _ = self._shape_of(tuple(geoms.tolist()))
+        R = np.abs(xmat.reshape(*xmat.shape[:-1], 3, 3))
+        ext = (R @ lin[:, :, None])[..., 0] + rnd
+        if disk is not None:
+            ext += disk * np.sqrt(np.clip(1.0 - R[..., 2] ** 2, 0.0, 1.0))
+        return ext
+
+    def _nearest(self, arm: np.ndarray, xpos: np.ndarray, xmat: np.ndarray, ext: np.ndarray,
+                 others: np.ndarray, distmax: float, stop_below: float | None = None) -> np.ndarray:
+        """Least distance, per sample, between the arm geoms at the sample's poses (N, A, 3),
+        (N, A, 9) with bounding boxes ext (N, A, 3) and other geoms (posed in data), up to
+        distmax [m]. Only pairs whose bounding boxes come nearer than the sample's best so far
+        are asked of mj_geomDistance, nearest first; with stop_below, nothing more is asked
+        once a sample is nearer than that."""
+        out = np.full(len(xpos), float(distmax))
+        if not len(arm) or not len(others):
+            return out
         m, d = self.model, self.data
-        xpos, rbound = d.geom_xpos.tolist(), self._rbound
-        for g in others:
-            rbound[g] = float(m.geom_rbound[g])  # columns are resized per query
-        best = distmax
-        for a in arm:
-            for b in others:
-                if b == self.board_geom:
-                    if a in self._base_geoms or xpos[a][2] - rbound[a] - self._board_top_m >= best:
-                        continue  # the turntable stands on the board; a geom high above it is clear
-                elif math.dist(xpos[a], xpos[b]) - rbound[a] - rbound[b] >= best:
-                    continue
-                best = min(best, mujoco.mj_geomDistance(m, d, a, b, best, None))
-        return float(best)
+        xo, eo = d.geom_xpos[others], self._other_ext[others]
+        gap = np.maximum(np.abs(xpos[:, :, None] - xo) - ext[:, :, None] - eo, 0.0)  # (N, A, B, 3)
+        lb = np.sqrt(np.einsum("...k,...k->...", gap, gap))
+        ks, ia, ib = np.nonzero(lb < distmax)
+        for t in np.lexsort((lb[ks, ia, ib], ks)):
+            k, i, j = ks[t], ia[t], ib[t]
+            if lb[k, i, j] >= out[k]:
+                continue
+            g = int(arm[i])
+            d.geom_xpos[g], d.geom_xmat[g] = xpos[k, i], xmat[k, i]
+            out[k] = min(out[k], mujoco.mj_geomDistance(m, d, g, int(others[j]), out[k], None))
+            if stop_below is not None and out[k] < stop_below:
+                break
+        return out
+
+    def _to_board(self, arm: np.ndarray, xpos: np.ndarray, xmat: np.ndarray, ext: np.ndarray,
+                  distmax: float) -> np.ndarray:
+        """Least distance per sample (see _nearest) from the arm geoms to the board, up to distmax
+        [m]: the height of their lowest points over its top, mj_geomDistance for a geom reaching
+        past its edge; the turntable, standing on it, left out."""
+        keep = self._shape_of(tuple(arm.tolist()))[3]
+        if not keep.all():
+            arm, xpos, xmat, ext = arm[keep], xpos[:, keep], xmat[:, keep], ext[:, keep]
+        over = np.all(np.abs(xpos[..., :2]) + ext[..., :2] <= self._board_half_xy, axis=-1)
+        low = np.where(over, xpos[..., 2] - ext[..., 2] - self._board_top_m, distmax)
+        out = np.minimum(low.min(axis=1, initial=distmax), distmax)
+        for i in np.flatnonzero(~over.all(axis=0)):
+            out = np.minimum(out, self._nearest(arm[i:i + 1], xpos[:, i:i + 1], xmat[:, i:i + 1], ext[:, i:i + 1],
+                                                np.array([self.board_geom]), distmax))
+        return out
 
     # --- queries by configuration ---------------------------------------------------------------
     def distance(self, q_rad: np.ndarray, columns: Sequence[Column] = (), *, parts: Sequence[str] = PARTS,
@@ -190,11 +302,18 @@ class Clearance:
                  distmax: float = FAR_M) -> float:
         """Signed least distance [m] from these parts of the arm at q (and the block held at
         T_tcp_block ``held``) to the columns (and the board); distmax when nothing is nearer."""
-        others = self._place(columns) + ([self.board_geom] if board else [])
-        self._pose(np.asarray(q_rad, float), self._closed_m(closed or held is not None))
-        if held is not None:
-            self._set_held(held)
-        return self._min_distance(self._arm(parts, held is not None), others, distmax)
+        q = np.asarray(q_rad, float)
+        key = (q.tobytes(), tuple(columns), tuple(parts), board, None if held is None else held.tobytes(), closed, distmax)
+        if key not in self._answers:
+            if len(self._answers) >= _ANSWERS:
+                self._answers.clear()
+            arm = np.asarray(self._arm(parts, held is not None), int)
+            xpos, xmat = self._poses(q[None], arm, closed, held)
+            ext = self._extents(arm, xmat)
+            ids = self._place(columns)
+            best = float(self._to_board(arm, xpos, xmat, ext, distmax)[0]) if board else distmax
+            self._answers[key] = float(self._nearest(arm, xpos, xmat, ext, np.asarray(ids, int), best)[0])
+        return self._answers[key]
 
     def clear(self, q_rad: np.ndarray, columns: Sequence[Column], margin_m: float, **kw) -> bool:
         """Is the arm at q at least margin_m from every column (see distance for the options)?"""
@@ -210,37 +329,37 @@ class Clearance:
         columns [m], up to margin_m: it stops at the first sample that fails)."""
         q0, q1 = np.asarray(q0, float), np.asarray(q1, float)
         n = max(min_samples, int(math.ceil(float(np.max(np.abs(q1 - q0))) / step_rad)) + 1)
+        arm = np.asarray(self._arm(parts, held is not None))
+        on_board = np.asarray(self._arm(board_parts, False)) if board_margin_m is not None else arm[:0]
+        every = np.unique(np.concatenate([arm, on_board])).astype(int)
+        xpos, xmat = self._poses(q0 + np.linspace(0.0, 1.0, n)[1:, None] * (q1 - q0), every, closed, held)
         ids = self._place(columns)
-        arm = self._arm(parts, held is not None)
-        closed_m = self._closed_m(closed or held is not None)
-        least = margin_m
-        for s in np.linspace(0.0, 1.0, n)[1:]:
-            self._pose(q0 + s * (q1 - q0), closed_m)
-            if board_margin_m is not None and \
-                    self._min_distance(self._arm(board_parts, False), [self.board_geom], board_margin_m) < board_margin_m:
-                return False, least
-            if held is not None:
-                self._set_held(held)
-            least = min(least, self._min_distance(arm, ids, margin_m))
-            if least < margin_m:
-                return False, least
-        return True, least
+        ext = self._extents(every, xmat)
+        col = np.searchsorted(every, arm)
+        brd = np.searchsorted(every, on_board)
+        low = np.flatnonzero(self._to_board(on_board, xpos[:, brd], xmat[:, brd], ext[:, brd], board_margin_m)
+                             < board_margin_m) if brd.size else []
+        upto = int(low[0]) if len(low) else n - 1  # the samples before the first one on the board
+        near = self._nearest(arm, xpos[:upto, col], xmat[:upto, col], ext[:upto, col], np.asarray(ids, int),
+                             margin_m, stop_below=margin_m)
+        least = float(near.min(initial=margin_m))
+        return bool(upto == n - 1 and least >= margin_m), least
 
     # --- queries by tcp pose (the hand and the boards only) ---------------------------------------
-    def _tcp_geoms(self, closed: bool) -> tuple[list[int], np.ndarray]:
-        """The hand's and the boards' geoms and their poses in the tcp frame, (G, 4, 4)."""
-        if closed not in self._tcp_geoms_cache:
+    def _tcp_geoms(self, closed: bool, parts: tuple[str, ...] = ("hand", "boards")) -> tuple[np.ndarray, np.ndarray]:
+        """These parts' geoms (of the hand and the boards) and their poses in the tcp frame, (G, 4, 4)."""
+        if (closed, parts) not in self._tcp_geoms_cache:
             self._pose(np.zeros(len(self._qadr)), self._closed_m(closed))
             d = self.data
             T_w_tcp = np.eye(4)
             T_w_tcp[:3, :3] = d.site_xmat[self._tcp_site].reshape(3, 3)
             T_w_tcp[:3, 3] = d.site_xpos[self._tcp_site]
-            geoms = self.parts["hand"] + self.parts["boards"]
+            geoms = np.array([g for p in parts if p in ("hand", "boards") for g in self.parts[p]], int)
             T = np.repeat(np.eye(4)[None], len(geoms), axis=0)
             T[:, :3, :3] = d.geom_xmat[geoms].reshape(-1, 3, 3)
             T[:, :3, 3] = d.geom_xpos[geoms]
-            self._tcp_geoms_cache[closed] = (geoms, np.linalg.inv(T_w_tcp) @ T)
-        return self._tcp_geoms_cache[closed]
+            self._tcp_geoms_cache[closed, parts] = (geoms, np.linalg.inv(T_w_tcp) @ T)
+        return self._tcp_geoms_cache[closed, parts]
 
     def distance_at_tcp(self, T_world_tcp: np.ndarray, columns: Sequence[Column] = (), *,
                         parts: Sequence[str] = ("hand",), board: bool = False, closed: bool = False,
@@ -249,22 +368,13 @@ class Clearance:
         the columns (and the board), up to distmax; one per pose for a stack of poses (N, 4, 4)."""
         T_in = np.asarray(T_world_tcp, float)
         Ts = T_in.reshape(-1, 4, 4)
-        geoms, T_tcp_g = self._tcp_geoms(closed)
-        keep = [i for i, g in enumerate(geoms) if any(g in self.parts[p] for p in parts)]
-        geoms, T_tcp_g = [geoms[i] for i in keep], T_tcp_g[keep]
-        others = self._place(columns) + ([self.board_geom] if board else [])
-        mujoco.mj_kinematics(self.model, self.data)  # the columns' poses
-        m, d = self.model, self.data
+        geoms, T_tcp_g = self._tcp_geoms(closed, tuple(parts))
+        ids = np.asarray(self._place(columns), int)
         T_g = Ts[:, None] @ T_tcp_g[None]  # (N, G, 4, 4)
-        xb, rb = d.geom_xpos[others], m.geom_rbound[others]
-        ra = m.geom_rbound[geoms]
-        bound = np.linalg.norm(T_g[:, :, None, :3, 3] - xb[None, None], axis=3) - ra[None, :, None] - rb[None, None]
-        out = np.full(len(Ts), float(distmax))
-        for k, i, j in zip(*np.nonzero(bound < distmax)):
-            g = geoms[i]
-            d.geom_xpos[g] = T_g[k, i, :3, 3]
-            d.geom_xmat[g] = T_g[k, i, :3, :3].ravel()
-            out[k] = min(out[k], mujoco.mj_geomDistance(m, d, g, others[j], out[k], None))
+        xpos, xmat = T_g[..., :3, 3], T_g[..., :3, :3].reshape(len(Ts), len(geoms), 9)
+        ext = self._extents(geoms, xmat)
+        best = self._to_board(geoms, xpos, xmat, ext, distmax) if board else np.full(len(Ts), float(distmax))
+        out = np.minimum(best, self._nearest(geoms, xpos, xmat, ext, ids, distmax)) if len(ids) else best
         return out if T_in.ndim == 3 else float(out[0])
 
     def clear_at_tcp(self, T_world_tcp: np.ndarray, columns: Sequence[Column], margin_m: float, **kw) -> bool:

@@ -113,9 +113,9 @@ def _above(T: np.ndarray, dz: float) -> np.ndarray:
 REACH_MARGIN_M = 0.006
 
 
-def links_clear(q: np.ndarray) -> bool:
-    """Are the upper arm and the forearm at q PARAMS.link_board_margin_m above the board?"""
-    return clearance().clear(q, (), PARAMS.link_board_margin_m, parts=("links",), board=True)
+def links_clear(q: np.ndarray, margin_m: float = PARAMS.link_board_margin_m) -> bool:
+    """Are the upper arm and the forearm at q margin_m above the board?"""
+    return clearance().clear(q, (), margin_m, parts=("links",), board=True)
 
 
 def _links_hit(q: np.ndarray, obstacles: list[Obstacle]) -> bool:
@@ -257,44 +257,49 @@ def _place_options(centre: np.ndarray, pick: Grasp, yaw_goal: float | None, held
     """Place grasps to try (when the yaw is free, the pick's closing directions first), each
     moved so that the block, held as it was picked (``held`` = T_tcp_block), lands centred on
     ``centre``, and let go higher where the boards or the hand would come too near what it is
-    set down on (_extra_drop); options that need too much are dropped."""
+    set down on (_extra_drops); options that need too much are dropped."""
     yaw = yaw_goal if yaw_goal is not None else pick.closing_rad
     opts = list(_candidates(tuple(centre), yaw))
     if yaw_goal is None:  # any landing yaw will do: also try the radially aligned ones
         opts += [g for g in _candidates(tuple(centre), math.atan2(centre[1], centre[0])) if g.tilt_rad > 0]
-    out = []
     surface = centre[2] - BLOCK_SIZE_M / 2 - PLACE_DROP_M  # what the block is set down on
     # on a stack, the block below (its yaw unknown); else the board
     below = [Column(float(centre[0]), float(centre[1]), float(surface))] if surface > 1e-3 else []
-    for g in opts:
-        T = g.T_world_tcp.copy()
-        T[:3, 3] = centre - T[:3, :3] @ held[:3, 3]
-        extra = _extra_drop(T, below)
-        if extra is not None:
-            T[2, 3] += extra
-            out.append(Grasp(T, g.tilt_rad, g.closing_rad))
-    return out
+    if not opts:
+        return []
+    Ts = np.array([g.T_world_tcp for g in opts])
+    Ts[:, :3, 3] = centre - Ts[:, :3, :3] @ held[:3, 3]
+    Ts[:, 2, 3] += _extra_drops(Ts, below)
+    return [Grasp(T, g.tilt_rad, g.closing_rad) for g, T in zip(opts, Ts) if np.isfinite(T[2, 3])]
 
 
-def _extra_drop(T: np.ndarray, below: list[Column]) -> float | None:
-    """How much higher than T the block must be let go for the closed boards and the hand to
-    keep PARAMS.place_clearance_m from what it is set down on (``below``, else the board);
-    None when that is more than PARAMS.max_extra_drop_m."""
+def _extra_drops(Ts: np.ndarray, below: list[Column]) -> np.ndarray:
+    """How much higher than each tcp pose (N, 4, 4) the block must be let go for the closed
+    boards and the hand to keep PARAMS.place_clearance_m from what it is set down on
+    (``below``, else the board) [m]; nan where that is more than PARAMS.max_extra_drop_m.
+    Lifts are tried from the least that could do in steps of 0.5 mm: straight up, the
+    clearance grows by at most the lift."""
     c = PARAMS.place_clearance_m
 
-    def gap(extra: float) -> float:
-        T_up = T.copy()
-        T_up[2, 3] += extra
-        return float(clearance().distance_at_tcp(T_up, below, parts=("hand", "boards"), board=not below,
-                                                 closed=True, distmax=c))
+    def gaps(T: np.ndarray) -> np.ndarray:
+        return np.asarray(clearance().distance_at_tcp(T, below, parts=("hand", "boards"), board=not below,
+                                                      closed=True, distmax=c))
 
-    short = c - gap(0.0)
-    if short <= 0.0:
-        return 0.0
-    for extra in np.arange(short, PARAMS.max_extra_drop_m + 1e-9, 0.0005):  # straight up first: exact
-        if gap(float(extra)) >= c - 1e-9:
-            return float(extra)
-    return None
+    short = c - gaps(Ts)
+    extra = np.where(short <= 0.0, 0.0, np.nan)
+    rows, lifts = [], []
+    for i in np.flatnonzero(short > 0.0):
+        tries = np.arange(short[i], PARAMS.max_extra_drop_m + 1e-9, 0.0005)
+        rows += [i] * len(tries)
+        lifts += tries.tolist()
+    if rows:
+        T_up = Ts[rows].copy()
+        T_up[:, 2, 3] += lifts
+        ok = gaps(T_up) >= c - 1e-9
+        for i, lift, good in zip(rows[::-1], lifts[::-1], ok[::-1]):  # the least lift that does, per pose
+            if good:
+                extra[i] = lift
+    return extra
 
 
 def plan_pick_place(
