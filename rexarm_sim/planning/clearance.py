@@ -32,7 +32,7 @@ PARTS = ("links", "hand", "boards")
 FAR_M = 1.0
 _COLLISION_GROUP, _VISUAL_GROUP = 3, 2
 _N_FRAMES = len(ARM_JOINTS) + 1  # DH frames: the base's and one per joint, the last the tcp's
-_ANSWERS = 1 << 16  # distance answers remembered
+_ANSWERS = 1 << 16  # distance answers (and configurations' frames) remembered
 _POOL = 16  # obstacle bodies in the private model: more columns than any event has
 
 
@@ -140,6 +140,7 @@ class Clearance:
         self._grip_travel_m = self._grip_travel()
         self._frame, self._rel = self._frames()
         self._answers: dict[tuple, float] = {}  # distance's, by query: a plan asks again for the same
+        self._frames_at: dict[bytes, np.ndarray] = {}  # DH frames by configuration
 
     def _frames(self) -> tuple[np.ndarray, dict[bool, np.ndarray]]:
         """Which DH frame (kinematics.fk_frames) each arm geom is fixed in, and its pose in that
@@ -173,7 +174,15 @@ class Clearance:
         if held is not None:
             rel = rel.copy()
             rel[geoms == self._held_geom] = held
-        F = np.array(fk_frames(Q[0]))[None] if len(Q) == 1 else fk_frames_many(Q)
+        if len(Q) == 1:  # one configuration, often asked about again (by another part or column)
+            key = Q.tobytes()
+            if key not in self._frames_at:
+                if len(self._frames_at) >= _ANSWERS:
+                    self._frames_at.clear()
+                self._frames_at[key] = np.array(fk_frames(Q[0]))[None]
+            F = self._frames_at[key]
+        else:
+            F = fk_frames_many(Q)
         T = F[:, self._frame[geoms]] @ rel
         return T[..., :3, 3], T[..., :3, :3].reshape(len(Q), len(geoms), 9)
 
