@@ -166,6 +166,16 @@ class Clearance:
                 frame[g], rel[closed][g] = f, seen[0][i, f]
         return frame, rel
 
+    def _frames_of(self, q: np.ndarray) -> np.ndarray:
+        """The DH frames at one configuration (7, 4, 4), remembered: it is often asked about
+        again, by another part or for other columns."""
+        key = q.tobytes()
+        if key not in self._frames_at:
+            if len(self._frames_at) >= _ANSWERS:
+                self._frames_at.clear()
+            self._frames_at[key] = np.array(fk_frames(q))
+        return self._frames_at[key]
+
     def _poses(self, Q: np.ndarray, geoms: np.ndarray, closed: bool, held: np.ndarray | None
                ) -> tuple[np.ndarray, np.ndarray]:
         """World poses of the arm geoms at each configuration (N, 6): positions (N, G, 3) and
@@ -174,15 +184,7 @@ class Clearance:
         if held is not None:
             rel = rel.copy()
             rel[geoms == self._held_geom] = held
-        if len(Q) == 1:  # one configuration, often asked about again (by another part or column)
-            key = Q.tobytes()
-            if key not in self._frames_at:
-                if len(self._frames_at) >= _ANSWERS:
-                    self._frames_at.clear()
-                self._frames_at[key] = np.array(fk_frames(Q[0]))[None]
-            F = self._frames_at[key]
-        else:
-            F = fk_frames_many(Q)
+        F = self._frames_of(Q[0])[None] if len(Q) == 1 else fk_frames_many(Q)
         T = F[:, self._frame[geoms]] @ rel
         return T[..., :3, 3], T[..., :3, :3].reshape(len(Q), len(geoms), 9)
 
@@ -305,6 +307,31 @@ class Clearance:
                                                 np.array([self.board_geom]), distmax))
         return out
 
+    @functools.lru_cache(maxsize=16)
+    def _board_set(self, parts: tuple[str, ...], closed: bool):
+        """These parts' geoms off the turntable, with their frames, poses in them and shapes."""
+        a = np.array([g for g in self._arm(parts, False) if g not in self._base_geoms], int)
+        disk = self._disk[a] if self._disk[a].any() else None
+        return a, self._frame[a], self._rel[closed][a], self._lin[a][:, :, None], self._round[a], disk
+
+    def _board_gap(self, q: np.ndarray, parts: tuple[str, ...], closed: bool, distmax: float) -> float:
+        """distance to the board alone, at one configuration: the lowest point of the parts'
+        geoms over the board's top (what _to_board does, in fewer steps: the planner and the
+        pusher ask it for every IK solution)."""
+        a, frame, rel, lin, rnd, disk = self._board_set(parts, closed)
+        if not len(a):
+            return distmax
+        M = self._frames_of(q)[frame] @ rel
+        R = np.abs(M[:, :3, :3])
+        ext = (R @ lin)[:, :, 0]
+        ext += rnd[:, None]
+        if disk is not None:
+            ext += disk[:, None] * np.sqrt(np.clip(1.0 - R[:, :, 2] ** 2, 0.0, 1.0))
+        if np.all(np.abs(M[:, :2, 3]) + ext[:, :2] <= self._board_half_xy):
+            return min(distmax, float(np.min(M[:, 2, 3] - ext[:, 2])) - self._board_top_m)
+        xpos, xmat = M[None, :, :3, 3], M[None, :, :3, :3].reshape(1, len(a), 9)
+        return float(self._to_board(a, xpos, xmat, ext[None], distmax)[0])
+
     # --- queries by configuration ---------------------------------------------------------------
     def distance(self, q_rad: np.ndarray, columns: Sequence[Column] = (), *, parts: Sequence[str] = PARTS,
                  board: bool = False, held: np.ndarray | None = None, closed: bool = False,
@@ -316,6 +343,9 @@ class Clearance:
         if key not in self._answers:
             if len(self._answers) >= _ANSWERS:
                 self._answers.clear()
+            if board and not columns and held is None:
+                self._answers[key] = self._board_gap(q, tuple(parts), closed, distmax)
+                return self._answers[key]
             arm = np.asarray(self._arm(parts, held is not None), int)
             xpos, xmat = self._poses(q[None], arm, closed, held)
             ext = self._extents(arm, xmat)
