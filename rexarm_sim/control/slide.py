@@ -379,10 +379,10 @@ class Stroke:
 #: transit, measured to their geoms' faces [m] (the boards' outer faces, 2 mm outside the
 #: mid-planes a transit kept 12 mm clear before).
 HAND_CLEAR_M = 0.005
+TRANSIT_CLEAR_M = 0.010
 #: The links keep this above the board in a push [m]: twice the arm's sag at full reach
 #: (~5 mm); the pushing board itself runs 2 mm over the board, the wrist servos just above it.
 LINK_BOARD_CLEAR_M = 0.010
-TRANSIT_CLEAR_M = 0.010
 
 
 def hand_clear(T: np.ndarray, column_xy: np.ndarray, top_m: float, clear_m: float = HAND_CLEAR_M) -> bool:
