@@ -80,3 +80,28 @@ def test_the_board_is_below_the_links_of_an_upright_arm():
     assert c.distance(np.zeros(6), board=True, parts=("links",)) > 0.05
     folded = np.radians([0.0, 100.0, 90.0, 0.0, 0.0, 0.0])  # the forearm down into the board
     assert c.distance(folded, board=True, parts=("links",)) < 0.0
+
+
+def test_the_arm_posed_by_its_dh_frames_and_bounded_by_boxes_agrees_with_mujoco():
+    """The geoms' poses from kinematics.py's frames are MuJoCo's own, the board's distance
+    taken as their lowest points is mj_geomDistance's, and a clear answer survives the
+    bounding-box filter (every pair asked directly)."""
+    c = clearance()
+    m = c.model
+    d = mujoco.MjData(m)
+    rng = np.random.default_rng(3)
+    stack = Column(0.15, 0.05, 0.12)
+    for q in rng.uniform(-1.2, 1.2, (5, 6)) * np.array([2.5, 1.0, 1.0, 2.5, 1.0, 2.5]):
+        d.qpos[:] = 0.0
+        d.qpos[:6] = q
+        mujoco.mj_kinematics(m, d)
+        arm = np.array([g for p in PARTS for g in c.parts[p]])
+        xpos, xmat = c._poses(q[None], arm, False, None)
+        assert np.allclose(xpos[0], d.geom_xpos[arm], atol=1e-9) and np.allclose(xmat[0], d.geom_xmat[arm], atol=1e-9)
+        lifted = [g for g in c.parts["links"] if g not in c._base_geoms]
+        direct = min(mujoco.mj_geomDistance(m, d, int(g), c.board_geom, 1.0, None) for g in lifted)
+        assert c.distance(q, board=True, parts=("links",)) == pytest.approx(min(direct, 1.0), abs=1e-6)
+        (column,) = c._place([stack])
+        c.data.geom_xpos[arm], c.data.geom_xmat[arm] = d.geom_xpos[arm], d.geom_xmat[arm]
+        direct = min(mujoco.mj_geomDistance(m, c.data, int(g), column, 1.0, None) for g in arm)
+        assert c.distance(q, [stack]) == pytest.approx(min(direct, 1.0), abs=1e-6)
