@@ -65,7 +65,7 @@ import numpy as np
 
 from ..arm.base import Arm
 from ..errors import PlanningError, UnreachableError
-from ..kinematics import fk, fk_many, ik, wrap_angle
+from ..kinematics import fk, ik, wrap_angle
 from ..perception.detect import Detection
 from ..planning.clearance import Column, clearance
 from ..planning.grasps import BOARD_CLEARANCE_M, BOARD_HALF_M

@@ -141,6 +141,7 @@ class Clearance:
         self._frame, self._rel = self._frames()
         self._answers: dict[tuple, float] = {}  # distance's, by query: a plan asks again for the same
         self._frames_at: dict[bytes, np.ndarray] = {}  # DH frames by configuration
+        self._groups: dict[tuple, tuple] = {}  # _shape_of's and _board_set's
 
     def _frames(self) -> tuple[np.ndarray, dict[bool, np.ndarray]]:
         """Which DH frame (kinematics.fk_frames) each arm geom is fixed in, and its pose in that
@@ -246,13 +247,15 @@ class Clearance:
         return geoms + [self._held_geom] if held else geoms
 
     # --- distances ---------------------------------------------------------------------------------
-    @functools.lru_cache(maxsize=64)
     def _shape_of(self, geoms: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray]:
         """These arm geoms' _shapes rows (the disk radii None when there are none), and which
-        of them stand off the turntable."""
-        a = np.array(geoms, int)
-        disk = self._disk[a]
-        return self._lin[a], self._round[a][:, None], disk[:, None] if disk.any() else None, ~np.isin(a, self._base_geoms)
+        of them stand off the turntable (remembered: a handful of groups are asked about)."""
+        if geoms not in self._groups:
+            a = np.array(geoms, int)
+            disk = self._disk[a]
+            self._groups[geoms] = (self._lin[a], self._round[a][:, None], disk[:, None] if disk.any() else None,
+                                   ~np.isin(a, self._base_geoms))
+        return self._groups[geoms]
 
     def _extents(self, geoms: np.ndarray, xmat: np.ndarray) -> np.ndarray:
         """Half-extents of the arm geoms' world-axis bounding boxes, (..., G, 3) for rotations
@@ -307,12 +310,14 @@ class Clearance:
                                                 np.array([self.board_geom]), distmax))
         return out
 
-    @functools.lru_cache(maxsize=16)
-    def _board_set(self, parts: tuple[str, ...], closed: bool):
+    def _board_set(self, parts: tuple[str, ...], closed: bool) -> tuple:
         """These parts' geoms off the turntable, with their frames, poses in them and shapes."""
-        a = np.array([g for g in self._arm(parts, False) if g not in self._base_geoms], int)
-        disk = self._disk[a] if self._disk[a].any() else None
-        return a, self._frame[a], self._rel[closed][a], self._lin[a][:, :, None], self._round[a], disk
+        if (parts, closed) not in self._groups:
+            a = np.array([g for g in self._arm(parts, False) if g not in self._base_geoms], int)
+            disk = self._disk[a] if self._disk[a].any() else None
+            self._groups[parts, closed] = (a, self._frame[a], self._rel[closed][a], self._lin[a][:, :, None],
+                                           self._round[a], disk)
+        return self._groups[parts, closed]
 
     def _board_gap(self, q: np.ndarray, parts: tuple[str, ...], closed: bool, distmax: float) -> float:
         """distance to the board alone, at one configuration: the lowest point of the parts'
