@@ -65,11 +65,11 @@ import numpy as np
 
 from ..arm.base import Arm
 from ..errors import PlanningError, UnreachableError
-from ..kinematics import fk, ik, wrap_angle
+from ..kinematics import fk, fk_frames, ik, wrap_angle
 from ..perception.detect import Detection
 from ..planning.clearance import Column, clearance
 from ..planning.grasps import BOARD_CLEARANCE_M, BOARD_HALF_M
-from ..planning.pick_place import HOME_Q, links_clear, near_full_stretch
+from ..planning.pick_place import HOME_Q, near_full_stretch
 from ..trajectory import Trajectory, plan_line, plan_segment
 from ..workcell import BLOCK_SIZE_M
 from .follow import follow
@@ -331,7 +331,7 @@ def _solve_cached(T_b: bytes, q_ref_b: bytes, same_branch: bool, margin: bool) -
         return None
     if same_branch and np.max(np.abs(wrap_angle(q - q_ref))) > _BRANCH_JUMP_RAD:
         return None
-    if not links_clear(q, LINK_BOARD_CLEAR_M):
+    if not links_high(q):
         return None
     q.flags.writeable = False
     return q
@@ -380,9 +380,19 @@ class Stroke:
 #: mid-planes a transit kept 12 mm clear before).
 HAND_CLEAR_M = 0.005
 TRANSIT_CLEAR_M = 0.010
-#: The links keep this above the board in a push [m]: twice the arm's sag at full reach
-#: (~5 mm); the pushing board itself runs 2 mm over the board, the wrist servos just above it.
-LINK_BOARD_CLEAR_M = 0.010
+#: In a push the elbow, the wrist centre and the middle of both arm links stay this high
+#: above the board [m] (their servos are ~40 mm wide). The slide keeps this rule of points
+#: rather than the planner's clearance of the links' geoms (planning/clearance.py): its
+#: strokes were found under it; the geoms' clearance lets other pushes through, one of
+#: which toppled a 3-stack.
+LINK_CLEARANCE_M = 0.04
+
+
+def links_high(q: np.ndarray) -> bool:
+    """Are the elbow, the wrist centre and the middle of both links at q LINK_CLEARANCE_M above the board?"""
+    f = fk_frames(q, last=4)
+    pts = (f[2][:3, 3], f[4][:3, 3], 0.5 * (f[1][:3, 3] + f[2][:3, 3]), 0.5 * (f[2][:3, 3] + f[4][:3, 3]))
+    return all(p[2] > LINK_CLEARANCE_M for p in pts)
 
 
 def hand_clear(T: np.ndarray, column_xy: np.ndarray, top_m: float, clear_m: float = HAND_CLEAR_M) -> bool:
@@ -490,7 +500,7 @@ def _could_push(st: Stroke, start_xy: np.ndarray, next_xy: np.ndarray, top_m: fl
         if not hand_clear(T, xy, top_m) or near_full_stretch(T):
             return False
         try:
-            if not any(links_clear(q, LINK_BOARD_CLEAR_M) for q in ik(T)):
+            if not any(links_high(q) for q in ik(T)):
                 return False
         except UnreachableError:
             return False
