@@ -4,9 +4,13 @@ One private copy of the scene (models/rexarm/scene.xml: the arm and the board) i
 process, with a pool of obstacle bodies whose size and pose are set per query. The arm is its
 collision geoms (group 3, the ones the twin's contacts use), in three parts: ``links`` (the
 turntable, upper arm and forearm, with their visual servo and bracket boxes too: the forearm's
-capsule stops short of the wrist servos), ``hand`` (the hand's box) and ``boards`` (the
-gripper boards).
-Distances come from ``mujoco.mj_geomDistance``: signed, negative when geoms overlap.
+capsule stops short of the wrist servos, and none of the boxes lies inside a capsule), ``hand``
+(the hand's box) and ``boards`` (the gripper boards).
+Each arm geom is fixed in one DH frame of kinematics.py (found from the model at start-up), so
+a motion's samples are posed all at once by fk_frames_many. Distances come from
+``mujoco.mj_geomDistance`` (signed, negative when geoms overlap), asked only of pairs whose
+world bounding boxes come nearer than the answer so far; the board's is the height of the
+geoms' lowest points over its top.
 """
 
 from __future__ import annotations
