@@ -15,6 +15,7 @@ import numpy as np
 
 from rexarm_sim.errors import PlanningError
 from rexarm_sim.planning import pick_place as pp
+from rexarm_sim.planning.clearance import clearance
 
 #: (label, pick centre [mm], block yaw [deg], place bottom [mm], place yaw [deg])
 CASES = (
@@ -28,11 +29,13 @@ SPOTS = [np.array([0.16 * math.cos(a), 0.16 * math.sin(a), 0.0]) for a in np.rad
 
 def main() -> None:
     repeats = int(sys.argv[1]) if len(sys.argv) > 1 else 3
+    clearance()  # its model compiled before the clock starts
     for label, c, yaw, place, place_yaw in CASES:
         times, outcome = [], ""
         for _ in range(repeats):
             pp._SOLVED.clear()  # each repeat from a cold cache, as a new move would be
             pp._candidates.cache_clear()
+            clearance().forget()
             t0 = time.perf_counter()
             try:
                 plan = pp.plan_pick_place(np.array(c) / 1e3, math.radians(yaw), np.array(place) / 1e3, np.zeros(6),

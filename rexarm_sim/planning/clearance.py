@@ -147,6 +147,11 @@ class Clearance:
         self._frames_at: dict[bytes, np.ndarray] = {}  # DH frames by configuration
         self._groups: dict[tuple, tuple] = {}  # _shape_of's and _board_set's
 
+    def forget(self) -> None:
+        """Drop the remembered answers and frames (for timing a cold start)."""
+        self._answers.clear()
+        self._frames_at.clear()
+
     def _frames(self) -> tuple[np.ndarray, dict[bool, np.ndarray]]:
         """Which DH frame (kinematics.fk_frames) each arm geom is fixed in, and its pose in that
         frame (G, 4, 4), boards open and closed; found by posing the model at a few
