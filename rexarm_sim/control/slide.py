@@ -65,10 +65,9 @@ import numpy as np
 
 from ..arm.base import Arm
 from ..errors import PlanningError, UnreachableError
-from ..kinematics import fk, fk_frames, ik, wrap_angle
+from ..kinematics import fk, fk_frames, fk_many, ik, wrap_angle
 from ..perception.detect import Detection
-from ..planning.clearance import Column, clearance
-from ..planning.grasps import BOARD_CLEARANCE_M, BOARD_HALF_M
+from ..planning.grasps import BOARD_CLEARANCE_M, BOARD_HALF_M, HAND_BEHIND_TCP_M, HAND_BOX_HALF_X_M, HAND_HALF_M
 from ..planning.pick_place import HOME_Q, near_full_stretch
 from ..trajectory import Trajectory, plan_line, plan_segment
 from ..workcell import BLOCK_SIZE_M
@@ -375,17 +374,22 @@ class Stroke:
         return T
 
 
-#: The hand keeps this clear of the column's sides and top, and the hand and the boards in a
-#: transit, measured to their geoms' faces [m] (the boards' outer faces, 2 mm outside the
-#: mid-planes a transit kept 12 mm clear before).
+#: The hand's collision box in the tcp frame (rexarm.xml): 84 x 44 mm across the boards'
+#: plane, 24-44 mm behind the tcp; a grid of its points [m].
+_HAND_PTS = np.array([[x, y, -z, 1.0] for x in (-HAND_BOX_HALF_X_M, 0.0, HAND_BOX_HALF_X_M) for y in (-HAND_HALF_M, 0.0, HAND_HALF_M)
+                      for z in (HAND_BEHIND_TCP_M + 0.02, HAND_BEHIND_TCP_M + 0.01, HAND_BEHIND_TCP_M)])
+#: ... and the open boards' (40 x 40 mm, centre planes 32 mm either side of the tcp).
+_TOOL_PTS = np.vstack([_HAND_PTS, [[x, y, z, 1.0] for x in (-0.032, 0.032) for y in (-0.02, 0.0, 0.02) for z in (-0.02, 0.0, 0.02)]])
+#: The hand keeps this clear of the column's sides and top, and the whole tool in a transit [m].
 HAND_CLEAR_M = 0.005
-TRANSIT_CLEAR_M = 0.010
+TRANSIT_CLEAR_M = 0.012
 #: In a push the elbow, the wrist centre and the middle of both arm links stay this high
-#: above the board [m] (their servos are ~40 mm wide). The slide keeps this rule of points
-#: rather than the planner's clearance of the links' geoms (planning/clearance.py): its
-#: strokes were found under it; the geoms' clearance lets other pushes through, one of
-#: which toppled a 3-stack.
+#: above the board [m] (their servos are ~40 mm wide).
 LINK_CLEARANCE_M = 0.04
+# The slide keeps these point models of the tool and the links, not the planner's clearance of
+# the arm's geoms (planning/clearance.py): its strokes were found under them, and the geoms'
+# exact clearance changes which strokes it picks (some then fail on a 3-stack); moving it onto
+# the geoms belongs with choosing its strokes anew.
 
 
 def links_high(q: np.ndarray) -> bool:
@@ -395,19 +399,22 @@ def links_high(q: np.ndarray) -> bool:
     return all(p[2] > LINK_CLEARANCE_M for p in pts)
 
 
-def hand_clear(T: np.ndarray, column_xy: np.ndarray, top_m: float, clear_m: float = HAND_CLEAR_M) -> bool:
-    """Is the hand (its collision box; the boards come down beside the block's faces by
-    design) with the tcp at pose T (or at each of a stack of poses, (N, 4, 4)) clear_m clear
-    of a column square to the board axes at column_xy, top_m high?"""
-    column = Column(float(column_xy[0]), float(column_xy[1]), float(top_m), yaw_rad=0.0)
-    return clearance().clear_at_tcp(T, [column], clear_m, parts=("hand",))
+def hand_clear(T: np.ndarray, column_xy: np.ndarray, top_m: float, pts: np.ndarray = _HAND_PTS,
+               clear_m: float = HAND_CLEAR_M) -> bool:
+    """Are these tool points (default: the hand; the boards come down beside the block's
+    faces by design) at tcp pose T (or at each of a stack of poses, (N, 4, 4)) clear of a
+    column square to the board axes at column_xy, top_m high?"""
+    p = T @ pts.T  # (..., 4, points)
+    reach = _H + clear_m
+    inside = ((np.abs(p[..., 0, :] - column_xy[0]) < reach) & (np.abs(p[..., 1, :] - column_xy[1]) < reach)
+              & (p[..., 2, :] < top_m + clear_m))
+    return not bool(inside.any())
 
 
 def transit_clear(q_a: np.ndarray, q_b: np.ndarray, column_xy: np.ndarray, top_m: float, n: int = 24) -> bool:
-    """Does the joint-space move q_a -> q_b keep the hand and the boards TRANSIT_CLEAR_M off the column?"""
-    column = Column(float(column_xy[0]), float(column_xy[1]), float(top_m), yaw_rad=0.0)
-    return clearance().swept(q_a, q_b, [column], TRANSIT_CLEAR_M, min_samples=n - 1, step_rad=math.pi,
-                             parts=("hand", "boards"))[0]
+    """Does the joint-space move q_a -> q_b keep the hand and the boards off the column?"""
+    s = np.linspace(0.0, 1.0, n)
+    return hand_clear(fk_many(q_a + s[:, None] * (q_b - q_a)), column_xy, top_m, _TOOL_PTS, TRANSIT_CLEAR_M)
 
 
 def _upright(q: np.ndarray) -> np.ndarray:
