@@ -65,10 +65,10 @@ import numpy as np
 
 from ..arm.base import Arm
 from ..errors import PlanningError, UnreachableError
-from ..kinematics import fk, fk_many, ik, wrap_angle
+from ..kinematics import fk, fk_frames, fk_many, ik, wrap_angle
 from ..perception.detect import Detection
 from ..planning.grasps import BOARD_CLEARANCE_M, BOARD_HALF_M, HAND_BEHIND_TCP_M, HAND_BOX_HALF_X_M, HAND_HALF_M
-from ..planning.pick_place import HOME_Q, _links_clear, _near_full_stretch
+from ..planning.pick_place import HOME_Q, near_full_stretch
 from ..trajectory import Trajectory, plan_line, plan_segment
 from ..workcell import BLOCK_SIZE_M
 from .follow import follow
@@ -322,7 +322,7 @@ def _solve(T: np.ndarray, q_ref: np.ndarray, same_branch: bool = True, margin: b
 @lru_cache(maxsize=65536)
 def _solve_cached(T_b: bytes, q_ref_b: bytes, same_branch: bool, margin: bool) -> np.ndarray | None:
     T, q_ref = np.frombuffer(T_b).reshape(4, 4), np.frombuffer(q_ref_b)
-    if margin and _near_full_stretch(T):
+    if margin and near_full_stretch(T):
         return None
     try:
         q = ik(T, q_ref)[0]
@@ -330,7 +330,7 @@ def _solve_cached(T_b: bytes, q_ref_b: bytes, same_branch: bool, margin: bool) -
         return None
     if same_branch and np.max(np.abs(wrap_angle(q - q_ref))) > _BRANCH_JUMP_RAD:
         return None
-    if not _links_clear(q):
+    if not links_high(q):
         return None
     q.flags.writeable = False
     return q
@@ -383,6 +383,20 @@ _TOOL_PTS = np.vstack([_HAND_PTS, [[x, y, z, 1.0] for x in (-0.032, 0.032) for y
 #: The hand keeps this clear of the column's sides and top, and the whole tool in a transit [m].
 HAND_CLEAR_M = 0.005
 TRANSIT_CLEAR_M = 0.012
+#: In a push the elbow, the wrist centre and the middle of both arm links stay this high
+#: above the board [m] (their servos are ~40 mm wide).
+LINK_CLEARANCE_M = 0.04
+# The slide keeps these point models of the tool and the links, not the planner's clearance of
+# the arm's geoms (planning/clearance.py): its strokes were found under them, and the geoms'
+# exact clearance changes which strokes it picks (some then fail on a 3-stack); moving it onto
+# the geoms belongs with choosing its strokes anew.
+
+
+def links_high(q: np.ndarray) -> bool:
+    """Are the elbow, the wrist centre and the middle of both links at q LINK_CLEARANCE_M above the board?"""
+    f = fk_frames(q, last=4)
+    pts = (f[2][:3, 3], f[4][:3, 3], 0.5 * (f[1][:3, 3] + f[2][:3, 3]), 0.5 * (f[2][:3, 3] + f[4][:3, 3]))
+    return all(p[2] > LINK_CLEARANCE_M for p in pts)
 
 
 def hand_clear(T: np.ndarray, column_xy: np.ndarray, top_m: float, pts: np.ndarray = _HAND_PTS,
@@ -490,10 +504,10 @@ def _could_push(st: Stroke, start_xy: np.ndarray, next_xy: np.ndarray, top_m: fl
     before the costly entries.)"""
     for xy in (start_xy, next_xy):
         T = st.pose(xy)
-        if not hand_clear(T, xy, top_m) or _near_full_stretch(T):
+        if not hand_clear(T, xy, top_m) or near_full_stretch(T):
             return False
         try:
-            if not any(_links_clear(q) for q in ik(T)):
+            if not any(links_high(q) for q in ik(T)):
                 return False
         except UnreachableError:
             return False
