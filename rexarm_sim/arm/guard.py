@@ -14,7 +14,7 @@ import functools
 import mujoco
 import numpy as np
 
-from ..kinematics import fk
+from ..kinematics import fk, fk_many
 from ..workcell import ROBOT_XML, SCENE_XML
 
 __all__ = ["BOARD_MARGIN_M", "board_top_z_m", "tool_corners_tcp_m", "tool_lowest_z_m", "offset_within_guard"]
@@ -73,8 +73,11 @@ def offset_within_guard(q_rad: np.ndarray, offset_rad: np.ndarray, slack_m: floa
     off = np.asarray(offset_rad, float)[:6]
     floor = board_top_z_m() - BOARD_MARGIN_M + slack_m
 
+    corners = tool_corners_tcp_m()
+
     def ok(scale: float) -> bool:
-        return all(tool_lowest_z_m(row + scale * off) >= floor for row in q)
+        T = fk_many(q + scale * off)  # (N, 4, 4)
+        return bool(np.all(np.min(T[:, 2, :3] @ corners.T, axis=1) + T[:, 2, 3] >= floor))
 
     if not off.any() or ok(1.0):
         return off

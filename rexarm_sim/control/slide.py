@@ -63,6 +63,7 @@ from itertools import product
 
 import numpy as np
 
+from ..arm.guard import offset_within_guard
 from ..arm.base import Arm
 from ..errors import PlanningError, UnreachableError
 from ..kinematics import fk, fk_frames, fk_many, ik, wrap_angle
@@ -848,7 +849,8 @@ class Slider:
             err = q - self.arm.feedback().positions_rad[:6]
             if np.max(np.abs(err)) < HOLD_TOL_RAD:
                 break
-            self._bias = np.clip(self._bias + err, -HOLD_MAX_CORRECTION_RAD, HOLD_MAX_CORRECTION_RAD)
+            bias = np.clip(self._bias + err, -HOLD_MAX_CORRECTION_RAD, HOLD_MAX_CORRECTION_RAD)
+            self._bias = offset_within_guard(q, bias)  # never a goal the board guard refuses
             self.arm.set_positions(q + self._bias)
 
     @staticmethod
@@ -875,7 +877,8 @@ class Slider:
             if strict:
                 raise PlanningError(why)
             return q
-        follow(self.arm, Trajectory(traj.t_s, traj.q_rad + self._bias, traj.qd_rad_s), abort=self.abort)
+        bias = offset_within_guard(traj.q_rad, self._bias)
+        follow(self.arm, Trajectory(traj.t_s, traj.q_rad + bias, traj.qd_rad_s), abort=self.abort)
         return traj.q_rad[-1]
 
     def _sample(self, expect: np.ndarray | None = None) -> bool:
