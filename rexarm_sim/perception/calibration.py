@@ -192,6 +192,9 @@ def solve_extrinsics(tags: dict[int, np.ndarray], K: np.ndarray, dist: np.ndarra
 #: A re-registration is kept only at most this reprojection error [px]: a tag misread (a block
 #: or the arm over part of it) shows as several pixels; a clean fit is well under one.
 REGISTER_MAX_RMS_PX = 1.5
+#: ... and only when it moves the tags' corners in the image by more than this [px] (about
+#: 1.7 mm on the board): a still camera's fit differs from the file's by noise alone.
+REGISTER_MIN_SHIFT_PX = 1.0
 
 
 def register_to_board(cal: Calibration, frames: list) -> tuple[Calibration, str]:
@@ -217,6 +220,10 @@ def register_to_board(cal: Calibration, frames: list) -> tuple[Calibration, str]
     rms = float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - img) ** 2, axis=1))))
     if rms > REGISTER_MAX_RMS_PX:
         return cal, f"calibration {cal.source} (board tags fit to {rms:.1f} px: not re-registered)"
+    file_px, _ = cv2.projectPoints(obj, cv2.Rodrigues(cal.R_cam_world)[0], cal.t_cam_world, cal.K, cal.dist)
+    shift = float(np.max(np.linalg.norm(file_px.reshape(-1, 2) - proj.reshape(-1, 2), axis=1)))
+    if shift <= REGISTER_MIN_SHIFT_PX:
+        return cal, f"calibration {cal.source} (the board tags agree with it within {shift:.2f} px)"
     R, t = cv2.Rodrigues(rvec)[0], tvec.ravel()
     moved_mm = float(np.linalg.norm(R.T @ t - cal.R_cam_world.T @ cal.t_cam_world)) * 1e3
     return replace(cal, R_cam_world=R, t_cam_world=t), (f"calibration {cal.source}, extrinsics from {len(ids)} board tags "

@@ -31,6 +31,9 @@ _EXPOSURE_STEP = 0.01
 #: reference at the right exposure (camera noise, paint batches): one clear top moves it.
 _EXPOSURE_PRIOR_SIGMA = 0.25
 _TOP_SIGMA_LAB = 6.0
+#: The calibration's exposure is kept unless another explains the tops better by this much
+#: (a log-likelihood ratio): noise alone moves the best grid point by a percent or two.
+_EXPOSURE_EVIDENCE = 2.0
 
 
 def _lab(rgb: np.ndarray) -> np.ndarray:
@@ -83,7 +86,8 @@ def estimate_exposure(references: dict[str, tuple[int, int, int]], samples: np.n
     """The light of a look relative to the calibration's, from the mean RGB of its blocks' top
     faces (N, 3): the scale of the references that minimises the tops' squared Lab distances
     to their nearest references (each capped at MAX_DISTANCE_LAB: a face that matches nothing
-    does not pull), plus a log-normal prior centred on 1."""
+    does not pull), plus a log-normal prior centred on 1; exactly 1 unless the best explains
+    them clearly better."""
     samples = np.asarray(samples, float).reshape(-1, 3)
     if len(samples) == 0:
         return 1.0
@@ -94,4 +98,5 @@ def estimate_exposure(references: dict[str, tuple[int, int, int]], samples: np.n
     d2 = d2.reshape(len(k), -1, len(seen)).min(axis=1)
     cost = np.minimum(d2, MAX_DISTANCE_LAB**2).sum(axis=1) / (2.0 * _TOP_SIGMA_LAB**2)
     cost += (np.log(k) / _EXPOSURE_PRIOR_SIGMA) ** 2 / 2.0
-    return float(k[int(np.argmin(cost))])
+    best, one = int(np.argmin(cost)), int(np.argmin(np.abs(k - 1.0)))
+    return float(k[best]) if cost[one] - cost[best] > _EXPOSURE_EVIDENCE else 1.0
