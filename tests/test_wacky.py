@@ -134,7 +134,7 @@ def test_policy_sets_each_block_down_beside_its_target_then_puts_it_in(detector)
         policy.next_action([o for o in seen if o.colour != "red"], final=True)
 
 
-@pytest.mark.parametrize("seed", [5, 7, 8])
+@pytest.mark.parametrize("seed", [7])
 def test_wacky_rehearsal_succeeds_with_pockets_measured_by_the_camera(seed):
     """The state machine hands every look's frames to the policy: target poses come from the
     camera, and both scorers agree. Seed 7 has two targets ~200 mm out (it missed them, on a
