@@ -12,17 +12,17 @@ The pockets' 10 mm walls leave 2 mm around the cube, so a plain pick and place d
   about the closing axis from the pick (a tilted pick, a near-horizontal place) turns it
   sideways, and the cube, held above its centre in a horizontal hand, swings about the
   closing axis. Near the edge of reach the planner offers such a place exactly where the
-  level one runs out; aiming against it flipped the plan back, and seeds 7 and 9 put cubes
-  ~11 mm off, on the walls. Where the first release height has no level plan, a lower one
-  is tried (the wrist is then nearer the shoulder).
+  level one runs out; aiming against it flipped the plan back and put cubes on the walls.
+  Where the first release height has no level plan, a lower one is tried (the wrist is then
+  nearer the shoulder).
 * The arm's own errors (sag under load, mostly) are a few mm where the pocket allows 2: a
   cube carried from afar landed on a wall about half the time. So each block is first set
   down beside its target, at the target's yaw (a verified move of its own), and goes into the
   pocket from there: pick and place then share nearly one arm pose and its errors cancel.
   After a miss the block goes out beside the pocket and in again, aimed against the miss.
-  (Measured on seed 9: on the way down into a pocket the servos lag their goals by 3-4 mm
-  sideways, so the cube comes down on a wall's edge; skills.hold_at takes the lag out at
-  the bottom, before the boards open, and the cube mostly slides in.)
+  On the way down into a pocket the servos lag their goals sideways, so the cube would come
+  down on a wall's edge; skills.hold_at takes the lag out at the bottom, before the boards
+  open.
   A block that keeps missing waits for the others, and is given up after params.max_misses tries.
 * A pocket's pose comes from the camera when frames are given to ``observe`` (see
   perception/pockets.py); until then, from the briefing (where staff were told to put it).
