@@ -25,17 +25,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from rexarm_sim.record import Recorder  # noqa: E402
 from rexarm_sim.rehearsal.run import rehearse  # noqa: E402
+from soak import rss_mb  # noqa: E402  (bench/ is the script's own folder on sys.path)
 from rexarm_sim.rehearsal.spec import load_task  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def rss_mb() -> float:
-    with open("/proc/self/status") as f:
-        for line in f:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024
-    return float("nan")
 
 
 class Appending(Recorder):
