@@ -24,7 +24,7 @@ from ..planning.pick_place import HOME_Q, Waypoint
 from ..robot import ARM_JOINTS, LOWER_RAD, UPPER_RAD
 from ..workcell import BLOCK_SIZE_M
 from .skills import go_home, run_waypoints
-from .state_machine import FRAME_PERIOD_S, HOME_TOL_RAD, LEAN_MAX_TOP_M, LEAN_SHOULDER_RAD, lean_pose
+from .state_machine import HOME_TOL_RAD, LEAN_MAX_TOP_M, LEAN_SHOULDER_RAD, grab_look, lean_pose
 
 __all__ = ["Look", "LookSettings", "Looker", "View"]
 
@@ -117,12 +117,7 @@ class Looker:
         arm.wait(self.settings.settle_s)
 
     def _frames(self, arm: Arm | None) -> list[Frame]:
-        out = []
-        for _ in range(self.frames):  # the Kinect delivers 30 frames per second
-            if arm is not None:
-                arm.wait(FRAME_PERIOD_S)
-            out.append(self.camera.grab())
-        return out
+        return grab_look(self.camera, self.frames, arm)
 
     def _look(self, arm: Arm) -> Look:
         frames = self._frames(arm)

@@ -35,7 +35,7 @@ from .skills import go_home, resync, retreat_up, run_waypoints
 from .slide import Slide
 
 __all__ = ["State", "Transition", "PickPlace", "Slide", "Policy", "StateMachine", "Outcome", "NeedAnotherLook",
-           "Observer", "FRAME_PERIOD_S", "lean_pose"]
+           "Observer", "FRAME_PERIOD_S", "lean_pose", "grab_look"]
 
 #: Kinect v1 frame period [s] (30 Hz).
 FRAME_PERIOD_S = 1.0 / 30.0
@@ -114,6 +114,17 @@ class Outcome:
     transitions: list[Transition] = field(default_factory=list)
     moves: int = 0
     observations: list[tuple[float, list[Detection]]] = field(default_factory=list)
+
+
+def grab_look(camera: Camera, n: int, arm: Arm | None = None) -> list:
+    """n frames of one look, a Kinect frame period apart on the arm's clock (back to back
+    without an arm)."""
+    frames = []
+    for _ in range(n):  # the Kinect delivers 30 frames per second
+        if arm is not None:
+            arm.wait(FRAME_PERIOD_S)
+        frames.append(camera.grab())
+    return frames
 
 
 def lean_pose(base_rad: float) -> np.ndarray:
@@ -284,11 +295,7 @@ class StateMachine:
         return what
 
     def _grab(self) -> list:
-        frames = []
-        for _ in range(self.frames):  # the Kinect delivers 30 frames per second
-            self.arm.wait(FRAME_PERIOD_S)
-            frames.append(self.camera.grab())
-        return frames
+        return grab_look(self.camera, self.frames, self.arm)
 
     def _second_look(self, seen: list[Detection]) -> list[Detection]:
         """Look with the arm leaning over the blocks already seen; merge with the view from home."""
