@@ -17,6 +17,7 @@ from rexarm_sim.rehearsal.scoring import (
     score_ground_truth,
     time_bonus_points,
 )
+from rexarm_sim.rehearsal.rules import COLUMN_RADIUS_M, SceneBlock, columns
 from rexarm_sim.rehearsal.spec import load_task
 from rexarm_sim.rehearsal.types import BlockPose, Observation, RunLog
 from rexarm_sim.twin import Block, Twin
@@ -143,6 +144,20 @@ def test_stack_em_high_perfect_and_wrong_order():
     gt, cam = _run(spec, start, _stack_moves(swapped, 0.0, -0.15), 45.0)
     assert gt.breakdown == {"order": 130.0, "time_bonus": 0.0} and not gt.success
     _agree(gt, cam)
+
+
+def test_columns_follow_a_leaning_stack_level_by_level():
+    """A stack leaning 3 mm per level stands as one column though its top is 21 mm (over half a
+    side) from its bottom; a block beside a level, or one with nothing under it, is not in it."""
+    lean = [SceneBlock(c, np.array([0.1 + 0.003 * i, -0.1]), 0.0, i, True) for i, c in enumerate(COLOUR_NAMES)]
+    beside = SceneBlock("beside", np.array([0.1, -0.1 + 0.025]), 0.0, 1, True)  # level 1, 25 mm off level 0
+    floating = SceneBlock("floating", np.array([0.2, 0.1]), 0.0, 2, True)
+    cols = columns(lean + [beside, floating])
+    by_len = sorted(cols, key=len, reverse=True)
+    assert [b.colour for b in by_len[0]] == list(COLOUR_NAMES)
+    assert sorted(len(c) for c in cols) == [1, 1, len(COLOUR_NAMES)]
+    # the lowest block's reach alone would have cut the stack at the level 19 mm out
+    assert np.hypot(*(lean[-1].xy_m - lean[0].xy_m)) > COLUMN_RADIUS_M
 
 
 def test_stack_em_high_unseen_level_counts_out_of_place():

@@ -70,13 +70,16 @@ def _yaw_diff(a: float, b: float) -> float:
 
 
 def columns(scene: list[SceneBlock]) -> list[list[SceneBlock]]:
-    """Blocks grouped by place (within half a side of a column's lowest block), bottom to top."""
+    """Blocks grouped into columns, bottom to top: a block continues the column whose top is
+    one level below it and within half a side of it (the nearest, if two are), so a stack
+    that leans a little per level is still one column, as it stands on the board (and as the
+    camera scorer follows it, top after top); else it starts a column of its own."""
     cols: list[list[SceneBlock]] = []
     for b in sorted(scene, key=lambda b: b.level):
-        for col in cols:
-            if np.hypot(*(col[0].xy_m - b.xy_m)) < COLUMN_RADIUS_M:
-                col.append(b)
-                break
+        under = [(float(np.hypot(*(c[-1].xy_m - b.xy_m))), i) for i, c in enumerate(cols) if c[-1].level == b.level - 1]
+        under = [u for u in under if u[0] < COLUMN_RADIUS_M]
+        if under:
+            cols[min(under)[1]].append(b)
         else:
             cols.append([b])
     return cols
