@@ -107,10 +107,12 @@ def depth_to_raw(z_m: np.ndarray, invalid: np.ndarray | None = None) -> np.ndarr
     return raw
 
 
-def sigma_z_m(z_m: np.ndarray | float) -> np.ndarray | float:
+def sigma_z_m(z_m: np.ndarray | float, out: np.ndarray | None = None) -> np.ndarray | float:
     """Axial depth noise [m]: 1.425e-3 * Z^2 (Khoshelham & Elberink 2012, Sensors 12(2):1437),
-    1.2 mm at the board's 0.93 m, half a raw step there."""
-    return 1.425e-3 * np.square(z_m)
+    1.2 mm at the board's 0.93 m, half a raw step there. ``out``: an array to write it in."""
+    if out is None:
+        return 1.425e-3 * np.square(z_m)
+    return np.multiply(np.square(z_m, out=out), 1.425e-3, out=out)
 
 
 def projector_shadow(z_m: np.ndarray, fx_px: float, projector_x_m: float = PROJECTOR_X_FROM_IR_M) -> np.ndarray:

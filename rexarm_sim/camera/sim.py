@@ -18,6 +18,7 @@ import numpy as np
 from ..twin import Twin
 from .base import FRAME_SHAPE, Camera, Frame, register_camera
 from .kinect import RGB_DISTORTION, camera_matrix, depth_to_raw, distortion_maps, projector_shadow, sigma_z_m
+from .render import OffscreenRenderer
 
 __all__ = ["SimKinect", "RGB_CAMERA", "IR_CAMERA", "RGB_NOISE_SIGMA"]
 
@@ -76,8 +77,9 @@ class SimKinect(Camera):
         #: The plant's depth noise relative to the sensor model's sigma_z_m.
         self.depth_noise_scale = self.twin.plant.camera.depth_noise_scale
         h, w = FRAME_SHAPE
-        self._renderer = mujoco.Renderer(m, h, w)  # one GL context for both cameras
-        self._opt = _render_option()
+        self._renderer = OffscreenRenderer(m, h, w, _render_option())  # one GL context for both cameras
+        self._flipped = np.empty((h, w, 3), np.uint8)  # the remap's source, top row first
+        self._dz = np.empty((h, w), np.float32)  # the depth noise, then the noisy depth
         self._rng = np.random.default_rng(seed)
         self._maps = None
         if distortion:
@@ -95,23 +97,24 @@ class SimKinect(Camera):
 
     def render_rgb(self) -> np.ndarray:
         """The RGB image as the sensor delivers it (distorted, noisy when enabled)."""
-        self._renderer.disable_depth_rendering()
-        self._renderer.update_scene(self.twin.data, camera=RGB_CAMERA, scene_option=self._opt)
-        rgb = self._renderer.render()
+        gl = self._renderer.rgb_gl(self.twin.data, RGB_CAMERA)
+        rgb = np.empty(gl.shape, np.uint8)
         if self._maps is not None:
-            rgb = cv2.remap(rgb, self._maps[0], self._maps[1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+            cv2.flip(gl, 0, dst=self._flipped)
+            cv2.remap(self._flipped, self._maps[0], self._maps[1], cv2.INTER_LINEAR, dst=rgb,
+                      borderMode=cv2.BORDER_REPLICATE)
+        else:
+            cv2.flip(gl, 0, dst=rgb)
         if self.noise:
             start = int(self._rng.integers(self._noise_pos.size - rgb.size + 1))
             window = slice(start, start + rgb.size)
-            up, down = self._noise_pos[window].reshape(rgb.shape), self._noise_neg[window].reshape(rgb.shape)
-            rgb = cv2.subtract(cv2.add(rgb, up), down)
+            cv2.add(rgb, self._noise_pos[window].reshape(rgb.shape), dst=rgb)
+            cv2.subtract(rgb, self._noise_neg[window].reshape(rgb.shape), dst=rgb)
         return rgb
 
     def render_depth_m(self) -> np.ndarray:
         """Ideal metric z-depth [m] of the IR camera (before the sensor model)."""
-        self._renderer.enable_depth_rendering()
-        self._renderer.update_scene(self.twin.data, camera=IR_CAMERA, scene_option=self._opt)
-        return self._renderer.render()
+        return self._renderer.depth_m(self.twin.data, IR_CAMERA)
 
     def grab(self) -> Frame:
         rgb = self.render_rgb()
@@ -119,11 +122,11 @@ class SimKinect(Camera):
         invalid = projector_shadow(z, self.K_ir[0, 0]) if self.shadows else None
         if self.noise:
             start = int(self._rng.integers(self._depth_noise.size - z.size + 1))
-            dz = sigma_z_m(z)
+            dz = sigma_z_m(z, out=self._dz)
             if self.depth_noise_scale != 1.0:
                 dz *= np.float32(self.depth_noise_scale)
             dz *= self._depth_noise[start : start + z.size].reshape(z.shape)
-            z = dz + z
+            z = np.add(dz, z, out=dz)
         return Frame(rgb, depth_to_raw(z, invalid), self.twin.time_s)
 
     def close(self) -> None:

@@ -1,0 +1,87 @@
+"""One offscreen MuJoCo renderer for the two Kinect cameras, reading into reused buffers.
+
+It renders what mujoco.Renderer renders, value for value (same framebuffer, flags and depth
+linearisation), without its per-frame temporaries: the vertical flip, the float64 copy of
+the depth buffer and the fresh arrays come once per frame each instead of three or four times.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from ..errors import ModelError
+
+__all__ = ["OffscreenRenderer"]
+
+
+class OffscreenRenderer:
+    """Renders RGB or metric z-depth from a named camera of one model into (h, w) buffers."""
+
+    def __init__(self, model: mujoco.MjModel, height: int, width: int, option: mujoco.MjvOption) -> None:
+        self._model, self._option = model, option
+        self._gl = mujoco.GLContext(width, height)
+        self._gl.make_current()
+        self._ctx = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150.value)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._ctx)
+        self._ctx.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR
+        self._rect = mujoco.MjrRect(0, 0, width, height)
+        self._scene = mujoco.MjvScene(model=model, maxgeom=10000)
+        # colour: the scene's default flags; depth: segmentation colours, as mujoco.Renderer
+        # does (no lighting, shadows or reflections to draw, the same depth buffer)
+        self._rgb_flags = self._scene.flags.copy()
+        self._depth_flags = self._rgb_flags.copy()
+        self._depth_flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = True
+        self._depth_flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = True
+        self._cameras: dict[str, mujoco.MjvCamera] = {}
+        self._rgb_gl = np.empty((height, width, 3), np.uint8)  # bottom row first, as GL reads
+        self._depth_gl = np.empty((height, width), np.float32)
+        self._depth_64 = np.empty((height, width), np.float64)
+        # OpenGL's perspective coefficients in float32, as glFrustum computes them, turned for
+        # MuJoCo's reversed z (mujoco.Renderer's linearisation)
+        extent = model.stat.extent
+        znear, zfar = np.float32(model.vis.map.znear * extent), np.float32(model.vis.map.zfar * extent)
+        c = -(zfar + znear) / (zfar - znear)
+        d = -(np.float32(2) * zfar * znear) / (zfar - znear)
+        self._c64 = np.float64(np.float32(-0.5) * c - np.float32(0.5))
+        self._d64 = np.float64(np.float32(-0.5) * d)
+
+    def _camera(self, name: str) -> mujoco.MjvCamera:
+        cam = self._cameras.get(name)
+        if cam is None:
+            cam = mujoco.MjvCamera()
+            cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
+            cam.fixedcamid = self._model.camera(name).id
+            if self._model.cam_projection[cam.fixedcamid] != mujoco.mjtProjection.mjPROJ_PERSPECTIVE:
+                raise ModelError(f"camera {name!r} is not a perspective camera: the Kinect model needs one")
+            self._cameras[name] = cam
+        return cam
+
+    def _render(self, data: mujoco.MjData, camera: str, flags: np.ndarray) -> None:
+        mujoco.mjv_updateScene(self._model, data, self._option, None, self._camera(camera),
+                               mujoco.mjtCatBit.mjCAT_ALL.value, self._scene)
+        np.copyto(self._scene.flags, flags)
+        self._gl.make_current()
+        mujoco.mjr_render(self._rect, self._scene, self._ctx)
+
+    def rgb_gl(self, data: mujoco.MjData, camera: str) -> np.ndarray:
+        """The colour image bottom row first (OpenGL's order), in a buffer the next call reuses."""
+        self._render(data, camera, self._rgb_flags)
+        mujoco.mjr_readPixels(self._rgb_gl, None, self._rect, self._ctx)
+        return self._rgb_gl
+
+    def depth_m(self, data: mujoco.MjData, camera: str, out: np.ndarray | None = None) -> np.ndarray:
+        """Metric z-depth [m], top row first: mujoco.Renderer's float64 linearisation, once."""
+        self._render(data, camera, self._depth_flags)
+        mujoco.mjr_readPixels(None, self._depth_gl, self._rect, self._ctx)
+        z64 = self._depth_64
+        np.add(self._depth_gl, self._c64, out=z64)
+        out = np.empty(self._depth_gl.shape, np.float32) if out is None else out
+        return np.divide(self._d64, z64[::-1], out=out, casting="same_kind")
+
+    def close(self) -> None:
+        if self._ctx is not None:
+            with self._gl.as_current():
+                self._ctx.free()
+            self._gl.free()
+            self._ctx = None
