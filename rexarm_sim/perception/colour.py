@@ -36,6 +36,10 @@ _TOP_SIGMA_LAB = 6.0
 _EXPOSURE_EVIDENCE = 2.0
 
 
+#: uint8 -> float32 / 255, the value float32 division gives (mask()'s input to cvtColor).
+_UNIT_RGB = np.arange(256, dtype=np.float32) / np.float32(255.0)
+
+
 def _lab(rgb: np.ndarray) -> np.ndarray:
     rgb = np.asarray(rgb, np.float32).reshape(-1, 1, 3) / 255.0
     return cv2.cvtColor(rgb, cv2.COLOR_RGB2Lab).reshape(-1, 3)
@@ -55,22 +59,29 @@ class ColourClassifier:
         return self if exposure == self.exposure else ColourClassifier(self.references, exposure)
 
     def mask(self, rgb_image: np.ndarray, colour: str) -> np.ndarray:
-        """Pixels of an RGB image (H, W, 3) that show ``colour``."""
-        lab = cv2.cvtColor(rgb_image.astype(np.float32) / 255.0, cv2.COLOR_RGB2Lab)
-        ref = self._lab[self.names.index(colour)]
-        d = [np.square(lab[..., k] - ref[k]) for k in range(3)]  # summed in channel order, as np.sum
-        return (d[0] + d[1]) + d[2] < PIXEL_DISTANCE_LAB**2
+        """Pixels of an RGB image (H, W, 3) uint8 that show ``colour``."""
+        lab = cv2.cvtColor(cv2.LUT(rgb_image, _UNIT_RGB), cv2.COLOR_RGB2Lab)
+        d = np.subtract(lab, self._lab[self.names.index(colour)], out=lab)
+        np.square(d, out=d)
+        total = d[..., 0] + d[..., 1]  # summed in channel order, as np.sum
+        total += d[..., 2]
+        return total < PIXEL_DISTANCE_LAB**2
 
     def classify(self, rgb: np.ndarray) -> tuple[str | None, float, float]:
         """(colour or None, Lab distance to it, confidence in [0, 1]) for one RGB value.
 
         Confidence is the margin to the runner-up: (d2 - d1) / (d2 + d1)."""
-        d = np.linalg.norm(self._lab - _lab(rgb)[0], axis=1)
-        order = np.argsort(d)
-        d1, d2 = float(d[order[0]]), float(d[order[1]])
-        if d1 > MAX_DISTANCE_LAB:
-            return None, d1, 0.0
-        return self.names[order[0]], d1, (d2 - d1) / (d2 + d1 + 1e-9)
+        return self.classify_all(np.reshape(rgb, (1, 3)))[0]
+
+    def classify_all(self, rgb: np.ndarray) -> list[tuple[str | None, float, float]]:
+        """classify() of each row of an (N, 3) array of RGB values."""
+        d = np.linalg.norm(self._lab[None, :, :] - _lab(rgb)[:, None, :], axis=2)
+        order = np.argsort(d, axis=1)
+        out: list[tuple[str | None, float, float]] = []
+        for dk, ok in zip(d.tolist(), order[:, :2].tolist()):
+            d1, d2 = dk[ok[0]], dk[ok[1]]
+            out.append((None, d1, 0.0) if d1 > MAX_DISTANCE_LAB else (self.names[ok[0]], d1, (d2 - d1) / (d2 + d1 + 1e-9)))
+        return out
 
 
 @functools.lru_cache(maxsize=8)

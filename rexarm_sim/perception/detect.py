@@ -31,6 +31,7 @@ _MIN_HEIGHT_M = 0.5 * BLOCK_SIZE_M
 _ERODE_KERNEL = np.ones((5, 5), np.uint8)  # colour samples keep 2 px off the face's edges
 _NEAR_KERNEL = np.ones((7, 7), np.uint8)  # the RGB outline may reach 3 px past the depth face
 _OPEN_KERNEL = np.ones((3, 3), np.uint8)
+_CROSS_KERNEL = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
 #: A face the arm cuts is still reported (as occluded) down to this fraction of a whole one.
 _MIN_OCCLUDED_AREA = 0.08
 #: The RGB outline keeps only pixels at least this bright (max channel) relative to the top
@@ -138,20 +139,19 @@ class BlockDetector:
         if len(frames) == 1:  # warp the raw values, convert only the board's window
             if frames[0].depth_raw.min() == DEPTH_INVALID:
                 raise PerceptionError("the depth frame is invalid everywhere (2047): is the sensor covered?")
-            raw = self.mapper.registered_raw(frames[0].depth_raw)
-            z_rgb = np.full(raw.shape, np.nan, np.float32)
-            z_rgb[self.rows, self.cols] = self.cal.raw_to_m(raw[self.rows, self.cols])
-            return self._detect(frames[0].rgb, z_rgb, hidden)
+            z_window = self.cal.raw_to_m(self.mapper.registered_raw_window(frames[0].depth_raw, self.rows, self.cols))
+            return self._detect(frames[0].rgb, z_window, hidden)
         rgb, z_ir = fuse_frames(frames, self.cal)
         return self.detect_fused(rgb, z_ir, hidden)
 
     def detect_fused(self, rgb: np.ndarray, z_ir_m: np.ndarray, hidden: Hidden | None = None) -> list[Detection]:
         """Blocks in an RGB image and a depth image [m] of the IR grid (e.g. fused frames)."""
-        return self._detect(rgb, self.mapper.registered_depth_m(z_ir_m), hidden)
+        return self._detect(rgb, self.mapper.registered_depth_m(z_ir_m)[self.rows, self.cols], hidden)
 
-    def _detect(self, rgb: np.ndarray, z_rgb_m: np.ndarray, hidden: Hidden | None = None) -> list[Detection]:
+    def _detect(self, rgb: np.ndarray, z_window_m: np.ndarray, hidden: Hidden | None = None) -> list[Detection]:
+        """Blocks in an RGB image and the registered depth [m] of the board's window."""
         rows, cols = self.rows, self.cols
-        h = self.mapper.height_map(z_rgb_m, rows, cols)
+        h = self.mapper.height_map_window(z_window_m, rows, cols)
         usable = self._static_ok & (h < (MAX_LEVELS + 0.5) * BLOCK_SIZE_M)  # NaN compares False
         hid_rgb = hid_depth_only = None
         if hidden is not None:
@@ -191,12 +191,14 @@ class BlockDetector:
             face = self._face(hw, h_top, pv, pu)
             if face is None:
                 continue
-            if face.sum() > 1.3 * expected_area:  # touching a neighbour of the same height
+            face_u8 = face.view(np.uint8)  # the same pixels, as OpenCV's 0/1 mask
+            n_face = cv2.countNonZero(face_u8)
+            if n_face > 1.3 * expected_area:  # touching a neighbour of the same height
                 yy, xx = np.ogrid[: hw.shape[0], : hw.shape[1]]
                 face &= (yy - pv) ** 2 + (xx - pu) ** 2 <= (0.72 * side_px) ** 2
-            face_u8 = face.astype(np.uint8)
+                n_face = cv2.countNonZero(face_u8)
             h_top = cv2.mean(hw, face_u8)[0]
-            area_ratio = float(face.sum()) / expected_area
+            area_ratio = n_face / expected_area
             # Hidden pixels are out of `height`, so a face the arm cuts ends next to them.
             cut = hid_depth_only is not None and bool(
                 (cv2.dilate(face_u8, _OPEN_KERNEL) & (hid_depth_only[va:vb, ua:ub] | hid_rgb[va:vb, ua:ub])).any())
@@ -206,13 +208,15 @@ class BlockDetector:
             core = cv2.erode(face_u8, _ERODE_KERNEL)
             win_rgb = rgb_roi[va:vb, ua:ub]
             sample = cv2.mean(win_rgb, core if cv2.countNonZero(core) >= 9 else face_u8)[:3]
-            faces.append((va, vb, ua, ub, face, face_u8, h_top, area_ratio, cut, win_rgb, sample))
+            faces.append((va, vb, ua, ub, face, face_u8, n_face, h_top, area_ratio, cut, win_rgb, sample))
 
-        exposure = estimate_exposure(self.classifier.references, np.array([f[-1] for f in faces])) if faces else 1.0
+        samples = np.array([f[-1] for f in faces])
+        exposure = estimate_exposure(self.classifier.references, samples) if faces else 1.0
         classifier = self.classifier.at_exposure(exposure)
+        classes = classifier.classify_all(samples) if faces else []
         out: list[Detection] = []
-        for va, vb, ua, ub, face, face_u8, h_top, area_ratio, cut, win_rgb, sample in faces:
-            colour, _, margin = classifier.classify(np.array(sample))
+        for (va, vb, ua, ub, face, face_u8, n_face, h_top, area_ratio, cut, win_rgb, sample), (colour, _, margin) in zip(
+                faces, classes):
             if colour is None:
                 continue
             # The face's outline from RGB (sharp, no registration offset): pixels of this colour
@@ -231,12 +235,11 @@ class BlockDetector:
             rgb_face = near_face[box].astype(bool) & lit & classifier.mask(box_rgb, colour)
             rgb_face = rgb_face.astype(np.uint8)
             rgb_face = cv2.morphologyEx(rgb_face, cv2.MORPH_OPEN, _OPEN_KERNEL)  # stray pixels
-            outlined = cv2.countNonZero(rgb_face) > 0.5 * face.sum()
-            if outlined:
-                fv, fu = np.nonzero(rgb_face)
-                fv, fu = fv + ya, fu + xa
-            else:
-                fv, fu = np.nonzero(face)
+            outlined = cv2.countNonZero(rgb_face) > 0.5 * n_face
+            pts, dv, du = (rgb_face, ya, xa) if outlined else (face_u8, 0, 0)
+            fv, fu = np.nonzero(pts)
+            fv += dv
+            fu += du
             occluded = False
             if cut:
                 # Occluded: the outline comes within 3 px of the arm's RGB silhouette (the arm's
@@ -244,7 +247,10 @@ class BlockDetector:
                 use = np.zeros(face.shape, np.uint8)
                 use[fv, fu] = 1
                 occluded = not outlined or bool((cv2.dilate(use, _NEAR_KERNEL).astype(bool) & hid_core[va:vb, ua:ub]).any())
-            xy = self.mapper.xy_on_plane(fv + va + rows.start, fu + ua + cols.start, h_top)
+            # the outline's rectangle from its edge pixels: the inner ones lie inside their hull
+            ev, eu = np.nonzero(cv2.subtract(pts, cv2.erode(pts, _CROSS_KERNEL, borderType=cv2.BORDER_CONSTANT,
+                                                            borderValue=0)))
+            xy = self.mapper.xy_on_plane(ev + (dv + va + rows.start), eu + (du + ua + cols.start), h_top)
             (cx, cy), _, angle = cv2.minAreaRect((xy * 1e3).astype(np.float32))
             conf = margin * min(1.0, area_ratio / 0.8) * min(1.0, 1.6 / max(area_ratio, 1e-9))
             out.append(
@@ -253,8 +259,8 @@ class BlockDetector:
                     xyz_m=np.array([cx / 1e3, cy / 1e3, h_top]),
                     yaw_rad=math.radians(angle) % (math.pi / 2),
                     level=max(0, int(round(h_top / BLOCK_SIZE_M)) - 1),
-                    confidence=float(np.clip(conf, 0.0, 1.0)),
-                    pixel=(float(fu.mean() + ua + cols.start), float(fv.mean() + va + rows.start)),
+                    confidence=min(max(float(conf), 0.0), 1.0),
+                    pixel=(float(fu.sum() / fu.size + ua + cols.start), float(fv.sum() / fv.size + va + rows.start)),
                     area_ratio=area_ratio,
                     occluded=occluded,
                 )
@@ -264,10 +270,11 @@ class BlockDetector:
     @staticmethod
     def _face(hw: np.ndarray, h_top: float, pv: int, pu: int) -> np.ndarray | None:
         """The top face: pixels connected to the peak and within tolerance of its height."""
-        near = (np.abs(hw - h_top) < _TOP_TOL_M).astype(np.uint8)
-        _, labels = cv2.connectedComponents(near, connectivity=4)
-        lab = labels[pv, pu]
-        return None if lab == 0 else labels == lab
+        near = (np.abs(hw - h_top) < _TOP_TOL_M).view(np.uint8)
+        if not near[pv, pu]:
+            return None
+        cv2.floodFill(near, None, (pu, pv), 2, flags=4)  # the peak's 4-connected component -> 2
+        return near == 2
 
 
 def _merge_duplicates(dets: list[Detection]) -> list[Detection]:

@@ -104,6 +104,25 @@ class WorldMapper:
             borderMode=cv2.BORDER_CONSTANT, borderValue=DEPTH_INVALID,
         )
 
+    def registered_raw_window(self, raw: np.ndarray, rows: slice, cols: slice) -> np.ndarray:
+        """registered_raw(raw)[rows, cols] as one gather: the nearest IR pixel of each RGB pixel
+        is found once per window, by warping the IR pixels' indices the same way."""
+        key = (rows.start, rows.stop, cols.start, cols.stop)
+        gather = self.__dict__.setdefault("_gathers", {}).get(key)
+        if gather is None:
+            h, w = FRAME_SHAPE
+            index = np.arange(h * w, dtype=np.float32).reshape(h, w)  # exact in float32 (< 2**24)
+            warped = cv2.warpAffine(index, self.cal.depth_to_rgb.astype(np.float64), (w, h), flags=cv2.INTER_NEAREST,
+                                    borderMode=cv2.BORDER_CONSTANT, borderValue=-1.0)[rows, cols]
+            outside = warped < 0
+            gather = (np.where(outside, 0, warped).astype(np.intp), outside if outside.any() else None)
+            self._gathers[key] = gather
+        flat, outside = gather
+        out = raw.ravel().take(flat)
+        if outside is not None:
+            out[outside] = DEPTH_INVALID
+        return out
+
     def registered_depth_m(self, z_ir_m: np.ndarray) -> np.ndarray:
         """Depth [m] of the IR grid warped onto the RGB grid (nearest, NaN = no data)."""
         h, w = FRAME_SHAPE
@@ -124,6 +143,10 @@ class WorldMapper:
     def height_map(self, z_rgb_m: np.ndarray, rows: slice = slice(None), cols: slice = slice(None)) -> np.ndarray:
         """World z [m] of the RGB pixels (the one map detection needs for every pixel)."""
         return self._gain[2, rows, cols] * z_rgb_m[rows, cols] + self._offset[2]
+
+    def height_map_window(self, z_window_m: np.ndarray, rows: slice, cols: slice) -> np.ndarray:
+        """height_map of a window's depth (z_window_m holds only the pixels [rows, cols])."""
+        return self._gain[2, rows, cols] * z_window_m + self._offset[2]
 
     def xy_on_plane(self, vs: np.ndarray, us: np.ndarray, z_world_m: float) -> np.ndarray:
         """(N, 2) world x, y [m] where the rays of RGB pixels (vs, us) meet the plane z = z_world_m."""
