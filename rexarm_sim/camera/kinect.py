@@ -149,14 +149,27 @@ def projector_shadow(z_m: np.ndarray, fx_px: float, projector_x_m: float = PROJE
         else:
             shadow[:, :-1] = u_p[:, :-1] >= np.minimum.accumulate(u_p[:, ::-1], axis=1)[:, ::-1][:, 1:]
         return shadow
-    kernel = np.ones((1, width), np.uint8)
     if projector_x_m < 0:  # projector on the -u side: compare with the max of the columns before
-        seen = cv2.dilate(u_p, kernel, anchor=(width - 1, 0), borderType=cv2.BORDER_REPLICATE)
-        shadow[:, 1:] = u_p[:, 1:] <= seen[:, :-1]
+        seen = _running_extreme(u_p, width, cv2.max)
+        np.less_equal(u_p[:, 1:], seen[:, :-1], out=shadow[:, 1:])
     else:  # projector on the +u side: the min of the columns after
-        seen = cv2.erode(u_p, kernel, anchor=(0, 0), borderType=cv2.BORDER_REPLICATE)
-        shadow[:, :-1] = u_p[:, :-1] >= seen[:, 1:]
+        seen = _running_extreme(u_p[:, ::-1], width, cv2.min)[:, ::-1]
+        np.greater_equal(u_p[:, :-1], seen[:, 1:], out=shadow[:, :-1])
     return shadow
+
+
+def _running_extreme(a: np.ndarray, width: int, op) -> np.ndarray:
+    """op (cv2.max or cv2.min) of each row's ``width`` or more columns up to and including each
+    column (fewer at the row's start): windows doubled log2(width) times."""
+    a = np.ascontiguousarray(a)
+    bufs = (np.empty_like(a), np.empty_like(a))
+    s = 1
+    while s < width:
+        b = bufs[s.bit_length() % 2]
+        b[:, :s] = a[:, :s]
+        op(a[:, s:], a[:, :-s], dst=b[:, s:])
+        a, s = b, 2 * s
+    return a
 
 
 def camera_matrix(model: mujoco.MjModel, camera: str) -> np.ndarray:

@@ -9,6 +9,7 @@ registering it to RGB is calibration's job, as on the real device.
 
 from __future__ import annotations
 
+import concurrent.futures
 import functools
 
 import cv2
@@ -32,6 +33,12 @@ RGB_NOISE_SIGMA = 2.0
 #: one-in-a-million offset repeat, of the other frames'.
 _RGB_NOISE_FRAMES = 2
 _DEPTH_NOISE_FRAMES = 4
+
+
+@functools.lru_cache(maxsize=1)
+def _worker() -> concurrent.futures.ThreadPoolExecutor:
+    """One thread for the RGB half of the sensor model (OpenCV releases the GIL)."""
+    return concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="sim-kinect")
 
 
 @functools.lru_cache(maxsize=4)
@@ -84,6 +91,7 @@ class SimKinect(Camera):
         self._maps = None
         if distortion:
             self._maps = _fixed_point_maps(tuple(self.K_rgb.ravel()), RGB_DISTORTION, FRAME_SHAPE)
+        self._noise_pos = self._noise_neg = self._depth_noise = None
         if noise:
             draws = self._rng.standard_normal(_RGB_NOISE_FRAMES * h * w * 3, dtype=np.float32)
             n = np.rint(draws * RGB_NOISE_SIGMA)
@@ -98,6 +106,35 @@ class SimKinect(Camera):
     def render_rgb(self) -> np.ndarray:
         """The RGB image as the sensor delivers it (distorted, noisy when enabled)."""
         gl = self._renderer.rgb_gl(self.twin.data, RGB_CAMERA)
+        return self._sensor_rgb(gl, self._noise_start(self._noise_pos, gl.size))
+
+    def render_depth_m(self) -> np.ndarray:
+        """Ideal metric z-depth [m] of the IR camera (before the sensor model)."""
+        return self._renderer.depth_m(self.twin.data, IR_CAMERA)
+
+    def grab(self) -> Frame:
+        gl = self._renderer.rgb_gl(self.twin.data, RGB_CAMERA)
+        rgb_start = self._noise_start(self._noise_pos, gl.size)  # the draws in render_rgb's order
+        z = self.render_depth_m()
+        depth_start = self._noise_start(self._depth_noise, z.size)
+        # the RGB sensor model on the second core while this one does the depth's
+        rgb = _worker().submit(self._sensor_rgb, gl, rgb_start)
+        invalid = projector_shadow(z, self.K_ir[0, 0]) if self.shadows else None
+        if depth_start is not None:
+            dz = sigma_z_m(z, out=self._dz)
+            if self.depth_noise_scale != 1.0:
+                dz *= np.float32(self.depth_noise_scale)
+            dz *= self._depth_noise[depth_start : depth_start + z.size].reshape(z.shape)
+            z = np.add(dz, z, out=dz)
+        raw = depth_to_raw(z, invalid)
+        return Frame(rgb.result(), raw, self.twin.time_s)
+
+    def _noise_start(self, bank: np.ndarray | None, size: int) -> int | None:
+        """A frame's random offset into a noise bank for ``size`` values (None: noise off)."""
+        return None if bank is None else int(self._rng.integers(bank.size - size + 1))
+
+    def _sensor_rgb(self, gl: np.ndarray, noise_start: int | None) -> np.ndarray:
+        """The RGB sensor model on an image read bottom row first: flip, distortion, noise."""
         rgb = np.empty(gl.shape, np.uint8)
         if self._maps is not None:
             cv2.flip(gl, 0, dst=self._flipped)
@@ -105,29 +142,11 @@ class SimKinect(Camera):
                       borderMode=cv2.BORDER_REPLICATE)
         else:
             cv2.flip(gl, 0, dst=rgb)
-        if self.noise:
-            start = int(self._rng.integers(self._noise_pos.size - rgb.size + 1))
-            window = slice(start, start + rgb.size)
+        if noise_start is not None:
+            window = slice(noise_start, noise_start + rgb.size)
             cv2.add(rgb, self._noise_pos[window].reshape(rgb.shape), dst=rgb)
             cv2.subtract(rgb, self._noise_neg[window].reshape(rgb.shape), dst=rgb)
         return rgb
-
-    def render_depth_m(self) -> np.ndarray:
-        """Ideal metric z-depth [m] of the IR camera (before the sensor model)."""
-        return self._renderer.depth_m(self.twin.data, IR_CAMERA)
-
-    def grab(self) -> Frame:
-        rgb = self.render_rgb()
-        z = self.render_depth_m()
-        invalid = projector_shadow(z, self.K_ir[0, 0]) if self.shadows else None
-        if self.noise:
-            start = int(self._rng.integers(self._depth_noise.size - z.size + 1))
-            dz = sigma_z_m(z, out=self._dz)
-            if self.depth_noise_scale != 1.0:
-                dz *= np.float32(self.depth_noise_scale)
-            dz *= self._depth_noise[start : start + z.size].reshape(z.shape)
-            z = np.add(dz, z, out=dz)
-        return Frame(rgb, depth_to_raw(z, invalid), self.twin.time_s)
 
     def close(self) -> None:
         self._renderer.close()
