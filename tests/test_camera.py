@@ -269,3 +269,25 @@ def test_rgb_noise_has_its_sigma_and_frames_are_independent(scene):
     assert np.sqrt(1 / 12 + RGB_NOISE_SIGMA**2) == pytest.approx(per_frame.std(), rel=0.03)  # rounded N(0, sigma)
     assert abs(np.corrcoef(per_frame[0], per_frame[1])[0, 1]) < 0.01
     assert abs(np.corrcoef(per_frame[0][:-1], per_frame[0][1:])[0, 1]) < 0.01  # neighbours
+
+
+def test_offscreen_renderer_gives_mujoco_renderers_images(scene):
+    """SimKinect's renderer reads what mujoco.Renderer reads: the same RGB and the same metric
+    depth, value for value (the sensor model's input is unchanged)."""
+    import mujoco
+
+    twin, _ = scene
+    from rexarm_sim.camera.sim import _render_option
+
+    cam = SimKinect(twin, noise=False, distortion=False)
+    ref = mujoco.Renderer(twin.model, 480, 640)
+    opt = _render_option()
+    ref.update_scene(twin.data, camera="kinect_rgb", scene_option=opt)
+    rgb = ref.render()
+    ref.enable_depth_rendering()
+    ref.update_scene(twin.data, camera="kinect_ir", scene_option=opt)
+    depth = ref.render()
+    ref.close()
+    assert np.array_equal(cam.render_rgb(), rgb)
+    assert np.array_equal(cam.render_depth_m(), depth)
+    cam.close()

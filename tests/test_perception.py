@@ -149,3 +149,17 @@ def test_a_black_blocks_dark_sides_do_not_pull_its_centre_towards_the_camera(cal
         radial[b.colour].append(float((d.xyz_m[:2] - p[:2]) @ p[:2]) / float(np.hypot(*p[:2])))
     for colour, errs in radial.items():
         assert abs(np.mean(errs)) < 0.001 and max(map(abs, errs)) < 0.0015, (colour, np.round(np.array(errs) * 1e3, 2))
+
+
+def test_window_gather_and_batch_colours_equal_their_plain_forms(cal):
+    """The detector's fast paths: the board window's registered depth gathered through the
+    cached index map equals the full nearest warp's window, and colours classified in one batch
+    equal one at a time."""
+    det = BlockDetector(cal)
+    raw = np.random.default_rng(0).integers(400, 2048, (480, 640)).astype(np.uint16)
+    full = det.mapper.registered_raw(raw)
+    assert np.array_equal(det.mapper.registered_raw_window(raw, det.rows, det.cols), full[det.rows, det.cols])
+    wide = (slice(0, 480), slice(0, 640))  # a window reaching past the IR image: 2047 there
+    assert np.array_equal(det.mapper.registered_raw_window(raw, *wide), full)
+    samples = np.random.default_rng(1).uniform(0, 255, (40, 3))
+    assert det.classifier.classify_all(samples) == [det.classifier.classify(s) for s in samples]

@@ -19,6 +19,7 @@ class OffscreenRenderer:
     """Renders RGB or metric z-depth from a named camera of one model into (h, w) buffers."""
 
     def __init__(self, model: mujoco.MjModel, height: int, width: int, option: mujoco.MjvOption) -> None:
+        self._ctx = None  # close() is safe whatever __init__ reached
         self._model, self._option = model, option
         self._gl = mujoco.GLContext(width, height)
         self._gl.make_current()
@@ -80,8 +81,12 @@ class OffscreenRenderer:
         return np.divide(self._d64, z64[::-1], out=out, casting="same_kind")
 
     def close(self) -> None:
+        """Free the GL resources (with the context current, as MuJoCo needs). Safe twice."""
         if self._ctx is not None:
             with self._gl.as_current():
                 self._ctx.free()
             self._gl.free()
             self._ctx = None
+
+    def __del__(self) -> None:  # cameras left open (tests, one-off renders) still free their context
+        self.close()
