@@ -9,6 +9,7 @@ registering it to RGB is calibration's job, as on the real device.
 
 from __future__ import annotations
 
+import concurrent.futures
 import functools
 
 import cv2
@@ -18,6 +19,7 @@ import numpy as np
 from ..twin import Twin
 from .base import FRAME_SHAPE, Camera, Frame, register_camera
 from .kinect import RGB_DISTORTION, camera_matrix, depth_to_raw, distortion_maps, projector_shadow, sigma_z_m
+from .render import OffscreenRenderer
 
 __all__ = ["SimKinect", "RGB_CAMERA", "IR_CAMERA", "RGB_NOISE_SIGMA"]
 
@@ -31,6 +33,12 @@ RGB_NOISE_SIGMA = 2.0
 #: one-in-a-million offset repeat, of the other frames'.
 _RGB_NOISE_FRAMES = 2
 _DEPTH_NOISE_FRAMES = 4
+
+
+@functools.lru_cache(maxsize=1)
+def _worker() -> concurrent.futures.ThreadPoolExecutor:
+    """One thread for the RGB half of the sensor model (OpenCV releases the GIL)."""
+    return concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="sim-kinect")
 
 
 @functools.lru_cache(maxsize=4)
@@ -76,12 +84,14 @@ class SimKinect(Camera):
         #: The plant's depth noise relative to the sensor model's sigma_z_m.
         self.depth_noise_scale = self.twin.plant.camera.depth_noise_scale
         h, w = FRAME_SHAPE
-        self._renderer = mujoco.Renderer(m, h, w)  # one GL context for both cameras
-        self._opt = _render_option()
+        self._renderer = OffscreenRenderer(m, h, w, _render_option())  # one GL context for both cameras
+        self._flipped = np.empty((h, w, 3), np.uint8)  # the remap's source, top row first
+        self._dz = np.empty((h, w), np.float32)  # the depth noise, then the noisy depth
         self._rng = np.random.default_rng(seed)
         self._maps = None
         if distortion:
             self._maps = _fixed_point_maps(tuple(self.K_rgb.ravel()), RGB_DISTORTION, FRAME_SHAPE)
+        self._noise_pos = self._noise_neg = self._depth_noise = None
         if noise:
             draws = self._rng.standard_normal(_RGB_NOISE_FRAMES * h * w * 3, dtype=np.float32)
             n = np.rint(draws * RGB_NOISE_SIGMA)
@@ -95,36 +105,48 @@ class SimKinect(Camera):
 
     def render_rgb(self) -> np.ndarray:
         """The RGB image as the sensor delivers it (distorted, noisy when enabled)."""
-        self._renderer.disable_depth_rendering()
-        self._renderer.update_scene(self.twin.data, camera=RGB_CAMERA, scene_option=self._opt)
-        rgb = self._renderer.render()
-        if self._maps is not None:
-            rgb = cv2.remap(rgb, self._maps[0], self._maps[1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        if self.noise:
-            start = int(self._rng.integers(self._noise_pos.size - rgb.size + 1))
-            window = slice(start, start + rgb.size)
-            up, down = self._noise_pos[window].reshape(rgb.shape), self._noise_neg[window].reshape(rgb.shape)
-            rgb = cv2.subtract(cv2.add(rgb, up), down)
-        return rgb
+        gl = self._renderer.rgb_gl(self.twin.data, RGB_CAMERA)
+        return self._sensor_rgb(gl, self._noise_start(self._noise_pos, gl.size))
 
     def render_depth_m(self) -> np.ndarray:
         """Ideal metric z-depth [m] of the IR camera (before the sensor model)."""
-        self._renderer.enable_depth_rendering()
-        self._renderer.update_scene(self.twin.data, camera=IR_CAMERA, scene_option=self._opt)
-        return self._renderer.render()
+        return self._renderer.depth_m(self.twin.data, IR_CAMERA)
 
     def grab(self) -> Frame:
-        rgb = self.render_rgb()
+        gl = self._renderer.rgb_gl(self.twin.data, RGB_CAMERA)
+        rgb_start = self._noise_start(self._noise_pos, gl.size)  # the draws in render_rgb's order
         z = self.render_depth_m()
+        depth_start = self._noise_start(self._depth_noise, z.size)
+        # the RGB sensor model on the second core while this one does the depth's
+        rgb = _worker().submit(self._sensor_rgb, gl, rgb_start)
         invalid = projector_shadow(z, self.K_ir[0, 0]) if self.shadows else None
-        if self.noise:
-            start = int(self._rng.integers(self._depth_noise.size - z.size + 1))
-            dz = sigma_z_m(z)
+        if depth_start is not None:
+            dz = sigma_z_m(z, out=self._dz)
             if self.depth_noise_scale != 1.0:
                 dz *= np.float32(self.depth_noise_scale)
-            dz *= self._depth_noise[start : start + z.size].reshape(z.shape)
-            z = dz + z
-        return Frame(rgb, depth_to_raw(z, invalid), self.twin.time_s)
+            dz *= self._depth_noise[depth_start : depth_start + z.size].reshape(z.shape)
+            z = np.add(dz, z, out=dz)
+        raw = depth_to_raw(z, invalid)
+        return Frame(rgb.result(), raw, self.twin.time_s)
+
+    def _noise_start(self, bank: np.ndarray | None, size: int) -> int | None:
+        """A frame's random offset into a noise bank for ``size`` values (None: noise off)."""
+        return None if bank is None else int(self._rng.integers(bank.size - size + 1))
+
+    def _sensor_rgb(self, gl: np.ndarray, noise_start: int | None) -> np.ndarray:
+        """The RGB sensor model on an image read bottom row first: flip, distortion, noise."""
+        rgb = np.empty(gl.shape, np.uint8)
+        if self._maps is not None:
+            cv2.flip(gl, 0, dst=self._flipped)
+            cv2.remap(self._flipped, self._maps[0], self._maps[1], cv2.INTER_LINEAR, dst=rgb,
+                      borderMode=cv2.BORDER_REPLICATE)
+        else:
+            cv2.flip(gl, 0, dst=rgb)
+        if noise_start is not None:
+            window = slice(noise_start, noise_start + rgb.size)
+            cv2.add(rgb, self._noise_pos[window].reshape(rgb.shape), dst=rgb)
+            cv2.subtract(rgb, self._noise_neg[window].reshape(rgb.shape), dst=rgb)
+        return rgb
 
     def close(self) -> None:
         self._renderer.close()
