@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import concurrent.futures
 import functools
+import os
 
 import cv2
 import mujoco
@@ -39,6 +40,10 @@ _DEPTH_NOISE_FRAMES = 4
 def _worker() -> concurrent.futures.ThreadPoolExecutor:
     """One thread for the RGB half of the sensor model (OpenCV releases the GIL)."""
     return concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="sim-kinect")
+
+
+# A forked child has the pool but not its thread: it makes its own (work sent to the copy would wait forever).
+os.register_at_fork(after_in_child=_worker.cache_clear)
 
 
 @functools.lru_cache(maxsize=4)
