@@ -32,6 +32,7 @@ import mujoco
 from rexarm_sim import kinematics, trajectory
 from rexarm_sim.camera.sim import SimKinect
 from rexarm_sim.control import slide
+from rexarm_sim.control.slide import geometry as slide_geometry, strokes as slide_strokes
 from rexarm_sim.control.state_machine import StateMachine
 from rexarm_sim.perception import detect, registration
 from rexarm_sim.planning import grasps, pick_place
@@ -113,9 +114,9 @@ def instrument(clock: LayerClock) -> None:
     _patch_function(clock, "detect", registration, "fuse_frames")
     for module in (kinematics, trajectory, grasps, pick_place):
         _patch_module(clock, "plan", module)
-    for name in ("plan_stroke", "transit", "transit_clear", "hand_clear", "_walk", "_entries", "_could_push",
-                 "_solve"):
-        _patch_function(clock, "plan", slide, name)
+    for name in ("plan_stroke", "transit", "transit_clear", "walk", "_entries", "_could_push", "_reach", "solve"):
+        _patch_function(clock, "plan", slide_strokes, name)
+    _patch_function(clock, "plan", slide_geometry, "hand_clear")
     _patch_method(clock, "plan", slide.Slider, "_plan_line")
     for module in (stacking, wacky, line_up):
         for name in ("free_spots", "_plans_direct"):

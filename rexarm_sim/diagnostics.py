@@ -191,7 +191,7 @@ def stack_creep(levels: int = 8, settle_s: float = 60.0, seed: int = 0) -> dict:
 
 def push_shear(levels: int = 3, steps: int = 8, step_m: float = 0.025, step_s: float = 0.6) -> dict:
     """Push a column of cubes along x with a rigid board (a mocap box, 40 mm square like a
-    gripper board, its lower edge 2 mm over the board) the way control/slide.py does: a smooth
+    gripper board, its lower edge 2 mm over the board) the way control/slide does: a smooth
     step_m stroke in step_s, back off 4 mm, a 0.3 s look, back on; repeat. How far each upper
     cube ends from the bottom one (x, y) [mm], and how far the bottom one went [mm]. The
     contact model alone, without the arm's servos in the loop."""

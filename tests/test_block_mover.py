@@ -1,4 +1,4 @@
-"""Event 5, block mover: the slide rehearsed end to end, and the pieces of control/slide.py
+"""Event 5, block mover: the slide rehearsed end to end, and the pieces of control/slide
 and policies/block_mover.py that decide where to push and what the camera path holds."""
 
 import math
@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from rexarm_sim.control.slide import (
-    ARRIVE_M, CAGE_LEAD_CLEAR_M, CORNER_CUT_M, CORNER_ENTRY_GAPS_M, CORNER_INSET_M, PUSHERS, TALL_CONTACT_BELOW_M,
-    Slide, Slider, Stroke, contact_low_m, hand_clear, max_gap_m, plan_stroke, push_pose, spans_face, track,
+    PUSHERS, Slide, SlideParams, Slider, Stroke, contact_low_m, hand_clear, max_gap_m, plan_stroke, push_pose,
+    spans_face, track,
 )
 from rexarm_sim.control.state_machine import State
 from rexarm_sim.errors import PlanningError
@@ -27,6 +27,7 @@ from rexarm_sim.workcell import BLOCK_SIZE_M
 
 ROOT = Path(__file__).resolve().parents[1]
 SQUARE = np.array([[-0.2, 0.2], [0.2, 0.2], [0.2, -0.2], [-0.2, -0.2]])
+P = SlideParams()
 
 
 def _det(colour, x, y, level=0):
@@ -147,7 +148,7 @@ def test_a_stack_is_pushed_on_past_the_middle_of_the_side():
         start = np.array([x, 0.224])
         st = plan_stroke(start, np.array([0.192, 0.224]), top, np.zeros(6))
         assert st is not None and st.end_xy[0] - x >= 0.01, x
-        assert contact_low_m(st, start) <= TALL_CONTACT_BELOW_M
+        assert contact_low_m(st, start) <= P.column_contact_below_m
         assert hand_clear(st.pose(st.end_xy), st.end_xy, top)
 
 
@@ -169,14 +170,14 @@ def test_a_slide_needs_a_path():
 
 
 def test_the_next_side_starts_wherever_the_first_sides_push_leaves_the_block():
-    """The first side's push ends between ARRIVE_M short of its end and ~2.5 mm past it, the
+    """The first side's push ends between arrive_m short of its end and ~2.5 mm past it, the
     block up to 3.5 mm outwards of the side: from every such spot, and 1 mm further out, the
     cage still reaches the second side's first push (with the corner cut 8 mm instead of 12, a
     run that ended 5.5 mm short of the corner, 3.4 mm out, had none; nor has a block 4.5 mm out there)."""
-    end_x = SQUARE[1][0] - CORNER_CUT_M
-    for x in (end_x - ARRIVE_M, end_x, end_x + 0.0025):
+    end_x = SQUARE[1][0] - P.corner_cut_m
+    for x in (end_x - P.arrive_m, end_x, end_x + 0.0025):
         for y in (0.197, 0.2005, 0.2035, 0.2045):
-            st = plan_stroke(np.array([x, y]), np.array([x, SQUARE[2][1] + CORNER_CUT_M]), BLOCK_SIZE_M, np.zeros(6))
+            st = plan_stroke(np.array([x, y]), np.array([x, SQUARE[2][1] + P.corner_cut_m]), BLOCK_SIZE_M, np.zeros(6))
             assert st is not None and st.pusher.name == "cage", (x, y)
             assert y - st.end_xy[1] > 0.05, (x, y)  # it gets well down the side
 
@@ -184,11 +185,12 @@ def test_the_next_side_starts_wherever_the_first_sides_push_leaves_the_block():
 def test_past_the_last_corner_a_wide_entry_gap_is_reached_only_from_inside_it():
     """The last side's first stroke, the stack at the third corner (pushed -x): from where the
     side before used to end (204 mm out) no entry clears its lower blocks' drift (~9 mm towards
-    the pusher) by 12 mm or more; 8 mm inside the corner (CORNER_INSET_M) one does, and the
+    the pusher) by 12 mm or more; 8 mm inside the corner (column_corner_inset_m) one does, and the
     cage comes down with its leading board clear of the block's leading face."""
     top, end = 3 * BLOCK_SIZE_M, np.array([-0.2, -0.187])
-    assert plan_stroke(np.array([0.204, -0.187]), end, top, HOME_Q, gaps=CORNER_ENTRY_GAPS_M) is None
-    st = plan_stroke(np.array([0.204 - CORNER_INSET_M, -0.187]), end, top, HOME_Q, gaps=CORNER_ENTRY_GAPS_M)
+    gaps = P.column_corner_entry_gaps_m
+    assert plan_stroke(np.array([0.204, -0.187]), end, top, HOME_Q, gaps=gaps) is None
+    st = plan_stroke(np.array([0.204 - P.column_corner_inset_m, -0.187]), end, top, HOME_Q, gaps=gaps)
     assert st is not None and st.gap_m >= 0.012 and st.end_xy[0] < 0.15
     lead_clear_m = 0.030 + 0.026 - BLOCK_SIZE_M - st.gap_m  # the open cage's inner faces, rexarm.xml
-    assert st.pusher.name != "cage" or lead_clear_m >= CAGE_LEAD_CLEAR_M - 1e-9
+    assert st.pusher.name != "cage" or lead_clear_m >= P.cage_lead_clear_m - 1e-9

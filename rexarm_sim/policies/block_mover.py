@@ -1,5 +1,5 @@
 """Event 5, block mover (REFERENCE.md 6.5): slide the block, or the stack, standing on the
-path's first corner through the others, without lifting or turning it (control/slide.py says
+path's first corner through the others, without lifting or turning it (control/slide says
 how). The camera tells where the column is; the Briefing gives only the path.
 """
 
@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..control.slide import Slide
+from ..control.slide import DEFAULT_PARAMS, Slide, SlideParams
 from ..control.state_machine import NeedAnotherLook, Policy
 from ..errors import FileFormatError, PlanningError
 from ..perception.detect import Detection
@@ -28,9 +28,11 @@ class BlockMoverParams:
     #: The last corner counts as reached when the column's centre is seen this close to it [m]
     #: (the task files allow 20 mm; the slide aims at that corner itself) ...
     reached_m: float = 0.010
-    #: ... and one on the way, this close [m]: a side's push stops up to CORNER_CUT_M +
-    #: ARRIVE_M short of its end corner (control/slide.py), and the next side goes on from there.
+    #: ... and one on the way, this close [m]: a side's push stops up to the slide's
+    #: corner_cut_m + arrive_m short of its end corner, and the next side goes on from there.
     passed_m: float = 0.018
+    #: How the column is slid (control/slide/params.py).
+    slide: SlideParams = DEFAULT_PARAMS
 
 
 def remaining_path(path_m: np.ndarray, xy: np.ndarray,
@@ -81,7 +83,8 @@ class BlockMover(Policy):
         if not ahead:
             return None
         return Slide(top, ((float(xy[0]), float(xy[1])),) + ahead,
-                     f"slide the {top.colour} {'stack' if top.level else 'block'} through {len(ahead)} corner(s)")
+                     f"slide the {top.colour} {'stack' if top.level else 'block'} through {len(ahead)} corner(s)",
+                     self.params.slide)
 
     def verify(self, action: Slide, seen: list[Detection]) -> bool:
         top = self._column_top(seen)

@@ -1,0 +1,330 @@
+"""Running a slide: strokes along the path's sides, each entered, pushed in steps with a look
+after each, and left; the block's camera position is the path sample and where the next step
+starts from.
+
+The hand stays beside the block, so the camera sees its top: the slide goes in steps of at
+most params.step_m with a look after each (for a single block with the tool moved aside: the
+hand's plate would merge with the block's top in the depth image). A step whose line, or the
+way back onto the block or out from it, would leave the IK branch where the camera sees the
+block ends the stroke; the next one goes on from there.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...arm.base import Arm
+from ...arm.guard import offset_within_guard
+from ...errors import PlanningError, UnreachableError
+from ...kinematics import fk, ik
+from ...perception.detect import Detection
+from ...trajectory import Trajectory, plan_line, plan_segment
+from ..follow import follow
+from ..pace import scaled
+from ..skills import (
+    HOLD_ITERATIONS,
+    HOLD_MAX_CORRECTION_RAD,
+    HOLD_SPEED_RAD_S,
+    HOLD_TOL_RAD,
+    HOLD_WAIT_S,
+)
+from .geometry import lean_away
+from .params import DEFAULT_PARAMS, SlideParams
+from .strategies import strategy_for
+from .strokes import plan_stroke, raised, solve, transit, walk
+
+__all__ = ["Slide", "Slider", "track", "max_gap_m"]
+
+
+@dataclass(frozen=True)
+class Slide:
+    """Slide the column whose top is ``block`` through ``path_m`` ((x, y) of its centre [m],
+    the first point where it stands now) without lifting or turning it, with these tunables."""
+
+    block: Detection
+    path_m: tuple[tuple[float, float], ...]
+    label: str = ""
+    params: SlideParams = DEFAULT_PARAMS
+
+
+def track(seen: Sequence[Detection], colour: str, level: int, expect_xy: np.ndarray,
+          radius_m: float = DEFAULT_PARAMS.track_radius_m) -> Detection | None:
+    """The moved column's top among detections: its colour and level, nearest to where it is
+    expected and within radius_m of it; None when the camera does not see it there."""
+    same = [d for d in seen if d.colour == colour and d.level == level]
+    if not same:
+        return None
+    best = min(same, key=lambda d: float(np.hypot(*(d.xyz_m[:2] - expect_xy))))
+    return best if float(np.hypot(*(best.xyz_m[:2] - expect_xy))) <= radius_m else None
+
+
+def max_gap_m(samples: Sequence[np.ndarray]) -> float:
+    """Largest distance between consecutive (x, y) samples [m] (0 for fewer than two)."""
+    xy = np.asarray(samples, dtype=float).reshape(-1, 2)
+    return float(np.max(np.hypot(*np.diff(xy, axis=0).T))) if len(xy) > 1 else 0.0
+
+
+def _ik_near(T: np.ndarray, q_ref: np.ndarray) -> np.ndarray:
+    return ik(T, q_ref)[0]
+
+
+class Slider:
+    """Runs one Slide: strokes along the path's sides (a cage stroke to each side's point
+    nearest the base, then a heel stroke to its end), each entered sideways, pushed in steps
+    with a look after each, and left sideways. ``look`` returns the camera's detections with
+    the arm where it is; ``on_sample(t, xy)`` receives each camera position of the block."""
+
+    def __init__(self, arm: Arm, action: Slide, look: Callable[[], list[Detection]],
+                 abort: Callable[[], bool] | None = None,
+                 on_sample: Callable[[float, np.ndarray], None] | None = None) -> None:
+        if len(action.path_m) < 2:
+            raise PlanningError(f"{action.label or 'slide'}: a path needs at least two points, got {len(action.path_m)}")
+        self.arm, self.action, self.look, self.abort, self.on_sample = arm, action, look, abort, on_sample
+        self.params = p = action.params
+        self.xy = np.asarray(action.block.xyz_m[:2], dtype=float).copy()
+        self.top_m = float(action.block.xyz_m[2])
+        self.strategy = strategy_for(self.top_m, p)
+        #: A line at one of these speeds that would turn a joint too far between two samples
+        #: goes at the slower one instead [m/s].
+        self._slower_m_s = {p.rise_m_s: p.enter_m_s, p.down_m_s: p.down_slow_m_s}
+        self.samples: list[np.ndarray] = []
+        self._entered = -1  # the side of the last stroke entered
+        self._stuck = False  # the last stroke moved the block no further, on a corner on the way
+
+    @property
+    def step_m(self) -> float:
+        """Longest push between two looks [m]."""
+        return self.params.step_m
+
+    def engage(self, q_cmd: np.ndarray) -> np.ndarray:
+        """Bring the first stroke's pusher against the block (no grip, nothing lifted); returns
+        the last commanded configuration."""
+        self._sample()
+        self._side = 0
+        return self._enter(q_cmd)
+
+    def slide(self, q_cmd: np.ndarray) -> np.ndarray:
+        """Push along every side (the first stroke entered by engage()), a new stroke where the
+        last one's reach ends, leaving the last one sideways; returns the last commanded
+        configuration (the tool beside the block, clear of it, above the board)."""
+        q = q_cmd
+        while True:
+            q = self._push(q)
+            if self._side_done():
+                self._side += 1
+            if self._side == len(self.action.path_m) - 1:
+                return q
+            q = self._enter(q)
+
+    def _last_side(self, k: int) -> bool:
+        return k + 2 >= len(self.action.path_m)
+
+    def _side_end(self, k: int) -> np.ndarray:
+        """Where side k's push ends: its end corner, short by the strategy's corner cut unless it is the last."""
+        a, b = (np.asarray(p, dtype=float) for p in self.action.path_m[k : k + 2])
+        cut = self.strategy.corner_cut_m if not self._last_side(k) else 0.0
+        return b - cut * (b - a) / np.linalg.norm(b - a)
+
+    def _side_done(self) -> bool:
+        if self._stuck:
+            self._stuck = False
+            return True
+        arrive = self.strategy.side_arrive_m(self._last_side(self._side))
+        return float((self._side_end(self._side) - self.xy) @ self._stroke.d) <= arrive
+
+    # --- one stroke ---------------------------------------------------------------------------
+    def _enter(self, q: np.ndarray) -> np.ndarray:
+        """Plan the next stroke from where the block is, transit to above its sideways entry,
+        come down, then move in until the pusher's face is gap_m off the block's trailing face."""
+        p, strategy = self.params, self.strategy
+        a = np.asarray(self.action.path_m[self._side], dtype=float)
+        b = self._side_end(self._side)
+        d = (b - a) / np.linalg.norm(b - a)
+        top = self.top_m
+        n = np.array([-d[1], d[0]])
+        s0, o0 = float((self.xy - a) @ d), float((self.xy - a) @ n)
+        sign = float(np.sign(lean_away(self.xy, d)[:2] @ n))  # plan_stroke's outwards is away from the base
+
+        def outwards(u: float) -> float:  # where _push steers the block, at most steer per step
+            return -sign * float(np.clip(self._off_way_m(s0 + u, o0), -p.steer * u, p.steer * u))
+
+        plans = strategy.entry_plans(self._side, new_side=self._entered != self._side)
+        self._entered = self._side
+        st, rise = None, None
+        for lift in (0.0,) + p.rises_m:  # from where the last stroke left the tool, else from above it
+            q_from = q if not lift else walk(q, raised(fk(q), lift), p)
+            for gaps, sweep in plans:
+                if q_from is not None and st is None:
+                    st = plan_stroke(self.xy, self.xy + float((b - self.xy) @ d) * d, top, q_from,
+                                     outwards=strategy.planned_outwards(outwards), gaps=gaps, sweep_gap_m=sweep,
+                                     params=p)
+                    rise = lift
+            if st is not None:
+                break
+        if st is None:
+            tilts = [math.degrees(t) for t in strategy.tilts_rad]
+            raise PlanningError(
+                f"no push reaches the block at ({self.xy[0] * 1e3:.0f}, {self.xy[1] * 1e3:.0f}) mm "
+                f"towards ({b[0] * 1e3:.0f}, {b[1] * 1e3:.0f}) mm (tried the cage and the heel, "
+                f"tilts {min(tilts):.0f}-{max(tilts):.0f} deg)")
+        self._stroke = st
+        if rise:
+            q = self._line(q, raised(fk(q), rise), p.rise_m_s)
+        foot = self.xy - st.gap_m * d
+        for q_next in transit(q, st.q_entry, self.xy, top, p):  # plan_stroke checked it exists
+            follow(self.arm, plan_segment(q, q_next, scaled(p.transit_rad_s)), abort=self.abort)
+            q = q_next
+        self._bias = np.zeros(6)
+        self._hold(q)  # settle, and measure the sag, before coming down beside the block
+        if strategy.descends_fast and st.up_m > p.above_m:  # down to above_m over the column's foot
+            q = self._line(q, st.approach(foot, p.above_m), p.rise_m_s)
+        if st.off_m != (0.0, 0.0):
+            q = self._line(q, st.approach(foot, 0.0), p.down_m_s)
+            self._hold(q)
+        q = self._line(q, st.pose(foot), p.down_m_s)
+        self._hold(q)
+        return q
+
+    def _push(self, q: np.ndarray) -> np.ndarray:
+        """Push in steps, looking after each, until the block is at the stroke's end or the
+        stroke's tool pose reaches no further where the camera sees the block (a step, the
+        move back onto it, or the way out from there would leave the IK branch: the next stroke
+        goes on); then leave sideways and rise."""
+        p, strategy, st = self.params, self.strategy, self._stroke
+        a = np.asarray(self.action.path_m[self._side], dtype=float)
+        n = np.array([-st.d[1], st.d[0]])
+        misses = stalls = 0
+        start = self.xy.copy()
+        at = self.xy - st.gap_m * st.d  # where the tool is: on the block centred here
+        peek = strategy.peek_m
+        short_of_side_m = float((self._side_end(self._side) - st.end_xy) @ st.d)
+        steps = 0
+        while (togo := float((st.end_xy - self.xy) @ st.d)) > strategy.stroke_arrive_m(short_of_side_m, steps) \
+                and stalls < p.max_stalls:
+            steps += 1
+            step = min(p.step_m, max(togo, p.min_step_m)) + stalls * p.stall_step_m
+            was = self.xy.copy()
+            off = self._off_way_m(float((self.xy - a) @ st.d), float((self.xy - a) @ n))
+            if off * float(n @ st.lean[:2]) > 0.0 and not strategy.steers_in(st, self.xy):
+                off = 0.0  # not in, by a board that may not drag it in (plan_stroke)
+            to = self.xy + step * st.d - float(np.clip(off, -p.steer * step, p.steer * step)) * n
+            if any(solve(T, q, p) is None for T in (st.pose(to), st.pose(to - p.gap_m * st.d, 0.0, peek))):
+                to = self.xy + step * st.d  # no room to steer here
+            back = to - p.gap_m * st.d
+            if not self._lines_ok(q, [(st.pose(to), p.push_m_s), (st.pose(back), p.enter_m_s)] + self._way_out(back)):
+                break
+            q = self._line(q, st.pose(to), p.push_m_s)
+            self.arm.wait(p.push_settle_s)  # the tool lags its line: let it finish the push
+            q = self._line(q, st.pose(back), p.enter_m_s)
+            at = back
+            if peek:  # aside to look, unless that line would leave the IK branch here
+                q = self._line(q, st.pose(back, 0.0, peek), p.enter_m_s, strict=False)
+            self._hold(q)
+            seen = self._sample(expect=to)
+            onto = self.xy - p.gap_m * st.d
+            if not self._lines_ok(q, [(st.pose(onto), p.enter_m_s)] + self._way_out(onto)):
+                break
+            q = self._line(q, st.pose(onto), p.enter_m_s)
+            at = onto
+            if seen:
+                misses = 0
+                stalls = stalls + 1 if float((self.xy - was) @ st.d) < p.min_progress_m else 0
+            else:
+                misses += 1
+                if misses > p.max_misses:
+                    raise PlanningError(f"lost sight of the {self.action.block.colour} block while sliding it "
+                                        f"(last seen at ({self.xy[0] * 1e3:.0f}, {self.xy[1] * 1e3:.0f}) mm)")
+        if float((self.xy - start) @ st.d) < p.min_progress_m:
+            corner = np.asarray(self.action.path_m[self._side + 1], dtype=float)
+            if not self._last_side(self._side) and float(np.hypot(*(self.xy - corner))) <= p.corner_near_m:
+                self._stuck = True  # it stands on the corner already: the next side goes on from here
+            else:
+                raise PlanningError(f"the {self.action.block.colour} block does not move when pushed at "
+                                    f"({self.xy[0] * 1e3:.0f}, {self.xy[1] * 1e3:.0f}) mm")
+        q = self._line(q, st.pose(at), p.enter_m_s)  # back from a look aside
+        for T, v in self._way_out(at):
+            q = self._line(q, T, v)
+        return q
+
+    def _way_out(self, at: np.ndarray) -> list[tuple[np.ndarray, float]]:
+        """The lines out of the stroke from the tool on the block centred at ``at`` (the entry's
+        way, reversed), as (pose, speed)."""
+        st, p = self._stroke, self.params
+        side = [(st.approach(at, 0.0), p.enter_m_s)] if st.off_m != (0.0, 0.0) else []
+        return side + [(st.approach(at, st.up_m), p.rise_m_s)]
+
+    def _lines_ok(self, q: np.ndarray, lines: list[tuple[np.ndarray, float]]) -> bool:
+        """Could straight lines from q's pose through these (pose, speed) each keep to one IK branch?"""
+        for T, v in lines:
+            traj = self._plan_line(q, T, v)[0]
+            if traj is None:
+                return False
+            q = traj.q_rad[-1]
+        return True
+
+    def _bow_m(self, s: float) -> float:
+        """How far outwards of the side's line the block is steered s along the side [m] (the strategy's bow)."""
+        a, b = (np.asarray(p, dtype=float) for p in self.action.path_m[self._side : self._side + 2])
+        return self.strategy.bow_m(s, float(np.linalg.norm(b - a)), self._last_side(self._side))
+
+    def _off_way_m(self, s: float, o: float) -> float:
+        """How far outwards of where it is steered (its way) a block o off its side's line, s
+        along it, is [m], as the strategy steers it."""
+        return self.strategy.steer_error_m(o - self._bow_m(s))
+
+    def _hold(self, q: np.ndarray) -> None:
+        """Settle on q as skills.hold_at does, keeping the correction: the servos' sag there
+        biases every sample of the next lines (it changes little over a stroke)."""
+        self.arm.set_speeds(np.full(6, HOLD_SPEED_RAD_S))
+        for _ in range(HOLD_ITERATIONS):
+            self.arm.wait(HOLD_WAIT_S)
+            err = q - self.arm.feedback().positions_rad[:6]
+            if np.max(np.abs(err)) < HOLD_TOL_RAD:
+                break
+            bias = np.clip(self._bias + err, -HOLD_MAX_CORRECTION_RAD, HOLD_MAX_CORRECTION_RAD)
+            self._bias = offset_within_guard(q, bias)  # never a goal the board guard refuses
+            self.arm.set_positions(q + self._bias)
+
+    def _plan_line(self, q: np.ndarray, T_to: np.ndarray, v_m_s: float) -> tuple[Trajectory | None, str]:
+        """The straight tcp line from q's pose to T_to on q's IK branch, or None and why not
+        (it leaves the workspace or the branch)."""
+        try:
+            traj = plan_line(fk(q), T_to, q, scaled(v_m_s), _ik_near)
+        except UnreachableError as e:
+            if v_m_s in self._slower_m_s:  # fewer samples than a joint can turn between: slower
+                return self._plan_line(q, T_to, self._slower_m_s[v_m_s])
+            return None, f"a slide line leaves the workspace: {e}"
+        if len(traj) > 1 and np.max(np.abs(np.diff(traj.q_rad, axis=0))) > self.params.branch_jump_rad:
+            return None, (f"a slide line to ({T_to[0, 3] * 1e3:.0f}, {T_to[1, 3] * 1e3:.0f}) mm would flip the "
+                          "arm to another IK branch next to the block")
+        return traj, ""
+
+    def _line(self, q: np.ndarray, T_to: np.ndarray, v_m_s: float, strict: bool = True) -> np.ndarray:
+        """A straight tcp line from q's pose (the sag last measured added to every sample);
+        returns the nominal configuration reached. A line that leaves the workspace or q's IK
+        branch is not started: PlanningError, or (not strict) the arm stays at q."""
+        traj, why = self._plan_line(q, T_to, v_m_s)
+        if traj is None:
+            if strict:
+                raise PlanningError(why)
+            return q
+        bias = offset_within_guard(traj.q_rad, self._bias)
+        follow(self.arm, Trajectory(traj.t_s, traj.q_rad + bias, traj.qd_rad_s), abort=self.abort)
+        return traj.q_rad[-1]
+
+    def _sample(self, expect: np.ndarray | None = None) -> bool:
+        """Look; when the block is seen near where it should be, record it and move on from it."""
+        top = self.action.block
+        seen = track(self.look(), top.colour, top.level, self.xy if expect is None else expect,
+                     self.params.track_radius_m)
+        if seen is None:
+            return False
+        self.xy = np.asarray(seen.xyz_m[:2], dtype=float).copy()
+        self.samples.append(self.xy.copy())
+        if self.on_sample is not None:
+            self.on_sample(self.arm.now(), self.xy.copy())
+        return True

@@ -1,0 +1,234 @@
+"""The slide's tunables, in one frozen dataclass (the geometry of the tool is geometry.py's)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+__all__ = ["SlideParams", "DEFAULT_PARAMS"]
+
+
+def _rad(*deg: float) -> tuple[float, ...]:
+    return tuple(math.radians(a) for a in deg)
+
+
+@dataclass(frozen=True)
+class SlideParams:
+    """Tunables of the slide. Fields named ``column_*`` apply to a tall column only (the
+    strategies.Column), ``block_*`` to a single block only (strategies.SingleBlock)."""
+
+    # --- pushing ------------------------------------------------------------------------------
+    #: Longest push between two looks [m]: the scorer reads samples more than 40 mm apart as a
+    #: lift, so a step plus the camera's error must stay well under that.
+    step_m: float = 0.025
+    #: Peak tcp speed of a push step [m/s]: well below the acceleration that the blocks'
+    #: friction holds a stack against.
+    push_m_s: float = 0.06
+    #: A push pushes at least this far [m]: less is lost in the tool's lag.
+    min_step_m: float = 0.008
+    #: A step that moved the block less than this along the push made no progress [m] ...
+    min_progress_m: float = 0.0015
+    #: ... and after this many such steps in a row the stroke ends.
+    max_stalls: int = 2
+    #: After a step without progress the next one goes this much further [m]: where a tall
+    #: column's top lags its lower blocks (the board pushes them), a step that ends the board
+    #: where the top should be moves the top no further.
+    stall_step_m: float = 0.005
+    #: Wait after each push line, the tool finishing its last mm [s].
+    push_settle_s: float = 0.15
+    #: Sideways correction per step, as a fraction of the step: the board's friction carries
+    #: the block with it, which brings a block drifting off the side's line back.
+    steer: float = 0.4
+
+    # --- where a side and a stroke end ------------------------------------------------------
+    #: A side's push (all but the last side's) stops this short of its end corner [m]: the
+    #: corner counts within 20 mm, and from there the next side's first push (the cage at the
+    #: far corner, the block beyond the corner's 283 mm) is within reach for a block the few mm
+    #: outwards of the side that a push leaves it.
+    corner_cut_m: float = 0.012
+    #: ... a tall column's, this short [m]: nearer the base, the next side's first entry can
+    #: come down further off the face (a lower block may stand a few mm behind the top).
+    column_corner_cut_m: float = 0.010
+    #: A stroke ends when the block is this close to its end along the push [m].
+    arrive_m: float = 0.004
+    #: ... a tall column's side (not the last) counts as done this close to its end [m]: the
+    #: heel's last steps at the corner move it little.
+    column_arrive_m: float = 0.006
+    #: ... and a tall column's stroke that ends short of its side's end, this close [m]: there
+    #: the tool reaches no further and its last small steps (lagging the line) move it little.
+    column_short_arrive_m: float = 0.007
+    #: A stroke that does not move the block fails the slide unless the block already stands
+    #: this close to a corner on the way [m] (the corner counts within 20 mm): the next side
+    #: goes on from there.
+    corner_near_m: float = 0.017
+
+    # --- coming down to a stroke ------------------------------------------------------------
+    #: The pusher backs off this far from the block's face before each look [m].
+    gap_m: float = 0.004
+    #: It comes down this far off the face, the first that is reachable (then closes the gap
+    #: in the first step) [m]: coming down, the tool lags its line by a few mm.
+    entry_gaps_m: tuple[float, ...] = (0.012, 0.008, 0.004)
+    #: ... and off a tall column's, whose lower blocks may stand a few mm off its top's line
+    #: (the camera sees only the top) [m].
+    column_entry_gaps_m: tuple[float, ...] = (0.016, 0.012, 0.010, 0.008, 0.004)
+    #: ... and, where the first stroke of a side can, off a tall column that has just turned a
+    #: corner [m]: its lower blocks drift outwards of its top over a side (the bow), and
+    #: outwards of the side before is towards the next side's pusher.
+    column_corner_entry_gaps_m: tuple[float, ...] = (0.016, 0.012)
+    #: ... and, from the second corner on, where a stroke can, a tall column's entry that moves
+    #: in sideways comes down at least this far off the face [m]: its board sweeps along the
+    #: face's plane and would sweep the lower blocks, dragged outwards over the side before,
+    #: sideways off the column.
+    column_sweep_gap_m: float = 0.008
+    #: ... and every stroke of a tall column's side from the second corner on tries these
+    #: first, straight down included [m]: the lower blocks still stand a few mm behind the top
+    #: after the first stroke, where a board coming down close to the top's face lands on the
+    #: bottom block's edge.
+    column_swept_side_gaps_m: tuple[float, ...] = (0.016, 0.012, 0.010)
+    #: The cage's leading board comes down at least this far ahead of the block's leading
+    #: face [m]: a stack's upper blocks may stand a few mm ahead of its bottom one.
+    cage_lead_clear_m: float = 0.006
+    #: The tool comes down to a stroke, and rises after it, from at least this high above its
+    #: push height [m] ...
+    above_m: float = 0.04
+    #: ... and from high enough that the tcp is this far above the column's top [m] (the tilted
+    #: boards reach 28 mm below the tcp): the transit between strokes then passes over it.
+    top_clear_m: float = 0.045
+    #: Lower entry tops tried after that one, highest first (each only below it) [m], then
+    #: above_m.
+    entry_ups_m: tuple[float, ...] = (0.10, 0.08, 0.06)
+    #: Where straight down from over the column is out of reach, the tool comes down this much
+    #: further towards the base, beside the column, and moves in sideways [m].
+    entry_sides_m: tuple[float, ...] = (0.0, 0.03, 0.045, 0.06)
+    #: Near the base, where rising or moving towards it folds the elbow past its limit, the
+    #: heel comes down this far behind the block (its hand then clears the column) and moves
+    #: in [m].
+    heel_backs_m: tuple[float, ...] = (0.04,)
+    #: Where no stroke's transit starts clear of the column from where the last one left the
+    #: tool (its exit, beside the column), the tool first rises by the first of these that has
+    #: one [m].
+    rises_m: tuple[float, ...] = (0.04, 0.07)
+
+    # --- which tool poses a stroke may use --------------------------------------------------
+    #: Tool tilts from straight down either pusher may use [rad], in order of preference: steep
+    #: tilts keep the hand low beside the block rather than over it.
+    tilts_rad: tuple[float, ...] = _rad(75, 70, 65, 60, 55, 50, 45, 40, 35, 30)
+    #: Beside a single block the cage stays at least this steep [rad]: lower, its hand comes
+    #: over the block's top and hides it from the camera, and the off-centre board turns it.
+    block_cage_min_tilt_rad: float = math.radians(50)
+    #: A tall column is also pushed from these steeper tilts, up to a level approach (the hand
+    #: beside the block's foot) [rad] ...
+    column_tilts_rad: tuple[float, ...] = _rad(80, 85, 90)
+    #: ... and with the boards raised by these [m]: mid-side, 200 mm from the base, a raised
+    #: tool's wrist is further from the shoulder and the elbow stays inside its limit (as long
+    #: as the board still reaches column_contact_below_m).
+    column_raises_m: tuple[float, ...] = (0.0, 0.01, 0.02)
+    #: Lateral offsets of the tcp towards the base from the block's centre line [m], in order
+    #: of preference.
+    laterals_m: tuple[float, ...] = (0.008, 0.014, 0.0)
+    #: A tall column also gets these wider ones (near the base its hand must stay clear of the
+    #: column) [m] ...
+    column_wide_laterals_m: tuple[float, ...] = (0.026,)
+    #: ... used only where no narrower one pushes it this far [m]: such a board covers only the
+    #: base side of the face, which turns the column when it is steered.
+    column_narrow_first_m: float = 0.04
+    #: For a tall column a stroke's planning tries up to this many entries of a tool pose that
+    #: gets nowhere (a wide gap's may be on a bad branch); a single block's, only the best.
+    column_entries_per_pose: int = 3
+    #: The board on a tall column's trailing face must reach this low on it [m]: the stack tips
+    #: forward when it is pushed only higher (the blocks' friction times that height over the
+    #: block's half width), and a push mostly on the middle block shears it off the bottom one.
+    column_contact_below_m: float = 0.020
+    #: A board dragging a tall column sideways towards the base reaches this close to both
+    #: side edges of its face [m] (geometry.spans_face).
+    span_tol_m: float = 0.004
+
+    # --- steering a tall column -------------------------------------------------------------
+    #: A tall column is steered up to this far outwards of a side's line [m] (the scorer allows
+    #: 30 mm): mid-side it keeps the folded arm's elbow off its limit ...
+    column_bow_m: float = 0.024
+    #: ... ramping up over this [m] ...
+    column_bow_ramp_m: float = 0.12
+    #: ... from this far off each corner [m]: at the corners (283 mm out) the arm reaches only a
+    #: column a few mm further out than the corner, and the column lags the steering.
+    column_bow_end_m: float = 0.06
+    #: A column up to this much further out than its bow is left there [m]: steered in, it
+    #: turns.
+    column_bow_slack_m: float = 0.003
+    #: Every side but the last is steered this far inwards of its end corner [m] (the corner
+    #: counts within 20 mm): the next side's first stroke, the cage at the far corner, then
+    #: reaches a wide entry gap.
+    column_corner_inset_m: float = 0.008
+    #: A board on the base side of a tall column's face does not steer it in (it would turn
+    #: it); a stroke with one ends where the column would be this much further out than its
+    #: way [m].
+    column_lag_m: float = 0.008
+
+    # --- looking -------------------------------------------------------------------------------
+    #: Before each look the tool backs off gap_m and moves this much further towards the base
+    #: [m]: next to the block, the hand's plate (taller than a block) merges with its top in the
+    #: depth image and the detector misses it.
+    peek_m: float = 0.016
+    #: A column whose top is at least this high is a tall column [m]: its top stands clear
+    #: above the hand (no need to look aside), and it is slid as strategies.Column.
+    column_top_m: float = 0.08
+    #: A block seen further than this from where a step should have left it is not the one
+    #: moved [m].
+    track_radius_m: float = 0.030
+    #: How many looks in a row may miss the block before the slide gives up.
+    max_misses: int = 2
+
+    # --- moving between and out of strokes --------------------------------------------------
+    #: Peak joint speed of the transits between strokes [rad/s]: half the pick-and-place one,
+    #: so the arm tracks the path checked clear of the column.
+    transit_rad_s: float = 2.5
+    #: Speed of the moves into and out of a stroke [m/s] ...
+    enter_m_s: float = 0.10
+    #: ... and down to it [m/s] ...
+    down_m_s: float = 0.08
+    #: ... and of the rises and descents well above the board [m/s]. A rise that would turn a
+    #: joint too far between two samples goes at enter_m_s instead.
+    rise_m_s: float = 0.20
+    #: A descent at down_m_s that would turn a joint too far between two samples goes at this
+    #: speed instead [m/s].
+    down_slow_m_s: float = 0.05
+
+    # --- clearances and checks -------------------------------------------------------------
+    #: The hand keeps this clear of the column's sides and top [m] ...
+    hand_clear_m: float = 0.005
+    #: ... and the whole tool in a transit between strokes [m].
+    transit_clear_m: float = 0.012
+    #: Points checked along a transit's joint-space move.
+    transit_samples: int = 24
+    #: In a push the elbow, the wrist centre and the middle of both arm links stay this high
+    #: above the board [m]: their servos are ~40 mm wide.
+    link_clearance_m: float = 0.04
+    #: Largest joint change between neighbouring poses of one stroke [rad]: more is another IK
+    #: branch, which the arm would swing to through the block.
+    branch_jump_rad: float = math.radians(25.0)
+    #: A stroke is planned from samples of the block's way this far apart [m] ...
+    stroke_sample_m: float = 0.01
+    #: ... and a straight tcp line checked on one IK branch every this far [m].
+    walk_step_m: float = 0.01
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            values = v if isinstance(v, tuple) else (v,)
+            if isinstance(v, tuple) and not v:
+                raise ValueError(f"SlideParams.{f.name} must not be empty")
+            if not all(isinstance(x, (int, float)) and math.isfinite(x) and x >= 0 for x in values):
+                raise ValueError(f"SlideParams.{f.name} must be finite and >= 0, got {v!r}")
+        for name in ("step_m", "push_m_s", "min_step_m", "gap_m", "transit_rad_s", "enter_m_s", "down_m_s",
+                     "rise_m_s", "down_slow_m_s", "stroke_sample_m", "walk_step_m", "column_bow_ramp_m"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"SlideParams.{name} must be > 0, got {getattr(self, name)!r}")
+        for name in ("transit_samples", "column_entries_per_pose"):
+            if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
+                raise ValueError(f"SlideParams.{name} must be an integer >= 1, got {getattr(self, name)!r}")
+        if not 0 < self.steer <= 1:
+            raise ValueError(f"SlideParams.steer must be in (0, 1], got {self.steer!r}")
+
+
+#: The built-in tunables.
+DEFAULT_PARAMS = SlideParams()

@@ -1,0 +1,302 @@
+"""The two kinds of column a slide pushes, as strategies: a single block, and a tall column
+(a stack). Each answers the questions where their slides differ; the planning (strokes.py)
+and the running (execute.py) of a stroke ask them and are otherwise the same.
+
+A tall column needs more than a single block. Mid-side, 200 mm from the base, the arm facing
+the block runs into its elbow limit (107 deg) before its hand is clear of the column, so a
+tall column's strokes may also reach over the arm's back (elbow limit -116 deg), lean up to a
+level approach, or raise the board as long as it still touches the face low enough (pushed
+only higher, the stack tips or its upper blocks slide off the bottom one); and the column is
+steered outwards mid-side (its bow), each stroke planned along that steering. Dragged in
+towards the base by a board that covers only the base side of its face, the column turns (the
+off-centre push turns it the same way): only a board that spans the face steers it in; the
+others leave it where it drifts. Its lower blocks (the ones pushed) creep ahead of its top on
+each push (the column tips forward a little and the top slips back on the middle block) and
+are dragged outwards by the bow, which is towards the next side's pusher. So every side but
+the last ends a little inside its corner, from where the next side's first stroke (the cage at
+the far corner) reaches a wide entry gap, clear of the lower blocks, where a narrow one would
+sweep them off the column as it moves in sideways.
+
+Known limit: the drift itself is not removed, only allowed for. Pushed by a rigid board the
+same way the column keeps together (diagnostics.push_shear), so it comes from the
+servo-driven board: the boards' friction dragging the face, the column's tipping and
+stick-slip on each push. The margin against the lower blocks is a few mm, and the drift grows
+as the blocks' friction falls.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from itertools import product
+
+import numpy as np
+
+from .geometry import Pusher, Stroke, contact_low_m, spans_face
+from .params import DEFAULT_PARAMS, SlideParams
+
+__all__ = ["Strategy", "SingleBlock", "Column", "strategy_for", "peek_m"]
+
+#: An entry plan: the gaps off the face to try (None: the strategy's entry_gaps_m) and the
+#: least gap of an entry that moves in sideways [m].
+EntryPlan = tuple[tuple[float, ...] | None, float]
+
+
+class Strategy(ABC):
+    """The questions a slide asks of the kind of column it pushes."""
+
+    def __init__(self, params: SlideParams = DEFAULT_PARAMS) -> None:
+        self.params = params
+
+    @property
+    @abstractmethod
+    def corner_cut_m(self) -> float:
+        """How far short of its end corner a side (not the last) ends [m]."""
+
+    @abstractmethod
+    def side_arrive_m(self, last_side: bool) -> float:
+        """A side is done when the block is this close to its end along the push [m]."""
+
+    @abstractmethod
+    def stroke_arrive_m(self, short_of_side_m: float, steps: int) -> float:
+        """A stroke that ends short_of_side_m before its side's end is done, after ``steps``
+        steps, when the block is this close to its end along the push [m]."""
+
+    @property
+    @abstractmethod
+    def entry_gaps_m(self) -> tuple[float, ...]:
+        """The gaps off the face a stroke's entry comes down at, widest first [m]."""
+
+    @abstractmethod
+    def entry_plans(self, side: int, new_side: bool) -> list[EntryPlan]:
+        """The entry plans a stroke on side ``side`` (the first of it when new_side) tries, in order."""
+
+    @abstractmethod
+    def elbow_bases(self, facing_rad: float) -> tuple[float, ...]:
+        """Base angles of the IK seeds a stroke's entry is solved from [rad]."""
+
+    @property
+    @abstractmethod
+    def tilts_rad(self) -> tuple[float, ...]:
+        """Every tool tilt a stroke may use [rad]."""
+
+    @abstractmethod
+    def pusher_tilts_rad(self, pusher: Pusher) -> tuple[float, ...]:
+        """The tilts tried with this pusher, in order [rad]."""
+
+    @property
+    @abstractmethod
+    def lateral_groups(self) -> list[list[tuple[float, float]]]:
+        """(lateral offset [m], raise of the board [m]) tool poses, in groups tried in order."""
+
+    @property
+    @abstractmethod
+    def narrow_first_m(self) -> float:
+        """A stroke of an earlier lateral group that pushes this far is kept [m]."""
+
+    @property
+    @abstractmethod
+    def entries_per_pose(self) -> int:
+        """How many entries of a tool pose that gets nowhere a stroke's planning tries."""
+
+    @abstractmethod
+    def contact_ok(self, st: Stroke, xy: np.ndarray) -> bool:
+        """Does the stroke's board touch the face of the block at xy where it may push it?"""
+
+    @abstractmethod
+    def steers_in(self, st: Stroke, xy: np.ndarray) -> bool:
+        """May the stroke's board drag the block at xy in towards the base?"""
+
+    @abstractmethod
+    def planned_outwards(self, outwards: Callable[[float], float]) -> Callable[[float], float] | None:
+        """The steering a stroke is planned along, given the push's (None: straight along the side)."""
+
+    @abstractmethod
+    def bow_m(self, s: float, length_m: float, last_side: bool) -> float:
+        """How far outwards of a side's line (length_m long) the block is steered s along it [m]."""
+
+    @abstractmethod
+    def steer_error_m(self, e: float) -> float:
+        """How far to steer a block that stands e outwards of where it is steered [m]."""
+
+    @property
+    @abstractmethod
+    def descends_fast(self) -> bool:
+        """Does an entry starting above above_m come down to it fast first (at rise_m_s)?"""
+
+    @property
+    @abstractmethod
+    def peek_m(self) -> float:
+        """How far the tool moves aside for a look [m]."""
+
+
+class SingleBlock(Strategy):
+    """One block: pushed from the pushers' own tilts and lateral offsets, straight along the
+    side, looked at from aside after each step (the hand's plate next to it would merge with
+    its top in the depth image)."""
+
+    @property
+    def corner_cut_m(self) -> float:
+        return self.params.corner_cut_m
+
+    def side_arrive_m(self, last_side: bool) -> float:
+        return self.params.arrive_m
+
+    def stroke_arrive_m(self, short_of_side_m: float, steps: int) -> float:
+        return self.params.arrive_m
+
+    @property
+    def entry_gaps_m(self) -> tuple[float, ...]:
+        return self.params.entry_gaps_m
+
+    def entry_plans(self, side: int, new_side: bool) -> list[EntryPlan]:
+        return [(None, 0.0)]
+
+    def elbow_bases(self, facing_rad: float) -> tuple[float, ...]:
+        """The arm facing the block (reaching over its back the wrist servos sag several degrees)."""
+        return (facing_rad,)
+
+    @property
+    def tilts_rad(self) -> tuple[float, ...]:
+        return self.params.tilts_rad
+
+    def pusher_tilts_rad(self, pusher: Pusher) -> tuple[float, ...]:
+        """The cage stays at least block_cage_min_tilt_rad steep."""
+        low = self.params.block_cage_min_tilt_rad - 1e-9
+        return tuple(t for t in self.params.tilts_rad if pusher.name != "cage" or not t < low)
+
+    @property
+    def lateral_groups(self) -> list[list[tuple[float, float]]]:
+        return [list(product(self.params.laterals_m, (0.0,)))]
+
+    @property
+    def narrow_first_m(self) -> float:
+        return 0.0  # one group: nothing to prefer
+
+    @property
+    def entries_per_pose(self) -> int:
+        return 1
+
+    def contact_ok(self, st: Stroke, xy: np.ndarray) -> bool:
+        return True
+
+    def steers_in(self, st: Stroke, xy: np.ndarray) -> bool:
+        return True
+
+    def planned_outwards(self, outwards: Callable[[float], float]) -> Callable[[float], float] | None:
+        """Straight along the side: its small corrections are left to the push."""
+        return None
+
+    def bow_m(self, s: float, length_m: float, last_side: bool) -> float:
+        return 0.0
+
+    def steer_error_m(self, e: float) -> float:
+        return e
+
+    @property
+    def descends_fast(self) -> bool:
+        return False
+
+    @property
+    def peek_m(self) -> float:
+        return self.params.peek_m
+
+
+class Column(Strategy):
+    """A tall column (a stack): pushed low on its face, from more tool poses, steered along a
+    bow and into its corners, with wider entries where its lower blocks may have drifted; its
+    top stands clear above the hand, so no look aside."""
+
+    @property
+    def corner_cut_m(self) -> float:
+        return self.params.column_corner_cut_m
+
+    def side_arrive_m(self, last_side: bool) -> float:
+        return self.params.arrive_m if last_side else self.params.column_arrive_m
+
+    def stroke_arrive_m(self, short_of_side_m: float, steps: int) -> float:
+        p = self.params
+        return p.column_short_arrive_m if short_of_side_m > p.arrive_m and steps else p.arrive_m
+
+    @property
+    def entry_gaps_m(self) -> tuple[float, ...]:
+        return self.params.column_entry_gaps_m
+
+    def entry_plans(self, side: int, new_side: bool) -> list[EntryPlan]:
+        """A wide gap past a corner; from the second corner on wide gaps first, and sideways
+        entries at least column_sweep_gap_m off the face, if any; then any entry."""
+        p = self.params
+        return (([(p.column_corner_entry_gaps_m, 0.0)] if new_side else [])
+                + ([(p.column_swept_side_gaps_m, p.column_sweep_gap_m), (None, p.column_sweep_gap_m)]
+                   if side >= 2 else [])
+                + [(None, 0.0)])
+
+    def elbow_bases(self, facing_rad: float) -> tuple[float, ...]:
+        """Also reaching over the arm's back (elbow limit -116 deg, not 107 deg): mid-side,
+        where the folded arm facing the block runs into its elbow limit."""
+        return (facing_rad, facing_rad + math.pi)
+
+    @property
+    def tilts_rad(self) -> tuple[float, ...]:
+        return self.params.tilts_rad + self.params.column_tilts_rad
+
+    def pusher_tilts_rad(self, pusher: Pusher) -> tuple[float, ...]:
+        return self.tilts_rad
+
+    @property
+    def lateral_groups(self) -> list[list[tuple[float, float]]]:
+        """The boards raised too; the widest lateral offsets (a board on the base side of the
+        face, which turns the column when steered) only where no other gets it narrow_first_m along."""
+        p = self.params
+        return [list(product(p.laterals_m, p.column_raises_m)), list(product(p.column_wide_laterals_m, p.column_raises_m))]
+
+    @property
+    def narrow_first_m(self) -> float:
+        return self.params.column_narrow_first_m
+
+    @property
+    def entries_per_pose(self) -> int:
+        return self.params.column_entries_per_pose
+
+    def contact_ok(self, st: Stroke, xy: np.ndarray) -> bool:
+        """Low enough on its face not to tip it or shear its upper blocks off."""
+        return contact_low_m(st, xy) <= self.params.column_contact_below_m
+
+    def steers_in(self, st: Stroke, xy: np.ndarray) -> bool:
+        """Only a board that spans its face (dragged in by one on its base side, it turns)."""
+        return spans_face(st, xy, tol_m=self.params.span_tol_m)
+
+    def planned_outwards(self, outwards: Callable[[float], float]) -> Callable[[float], float] | None:
+        return outwards
+
+    def bow_m(self, s: float, length_m: float, last_side: bool) -> float:
+        """Up to column_bow_m outwards mid-side, where the arm cannot push it beside its hand,
+        and (a side but the last) column_corner_inset_m inwards near its end corner."""
+        p = self.params
+        ramp = float(np.clip((min(s, length_m - s) - p.column_bow_end_m) / p.column_bow_ramp_m, 0.0, 1.0))
+        inset = p.column_corner_inset_m if not last_side and s > length_m / 2 else 0.0
+        return p.column_bow_m * ramp - inset * (1.0 - ramp)
+
+    def steer_error_m(self, e: float) -> float:
+        """Up to column_bow_slack_m further out than its bow is left there (steered in, it turns)."""
+        return 0.0 if 0.0 < e <= self.params.column_bow_slack_m else e
+
+    @property
+    def descends_fast(self) -> bool:
+        """Its entries start high over it (top_clear_m above its top)."""
+        return True
+
+    @property
+    def peek_m(self) -> float:
+        return 0.0
+
+
+def strategy_for(top_m: float, params: SlideParams = DEFAULT_PARAMS) -> Strategy:
+    """The strategy for a column whose top is top_m high: a Column from params.column_top_m up."""
+    return Column(params) if top_m >= params.column_top_m else SingleBlock(params)
+
+
+def peek_m(top_m: float, params: SlideParams = DEFAULT_PARAMS) -> float:
+    """How far the tool moves aside for a look at a column top_m high [m]."""
+    return strategy_for(top_m, params).peek_m

@@ -1,0 +1,251 @@
+"""Stroke planning: which pusher, tool tilt, lateral offset and entry push the block furthest
+along its side on one IK branch, and the transits between strokes clear of the column.
+
+A stroke goes as far as one tool pose reaches; the next is planned from where the camera sees
+the block. The tool comes down over or beside the column, the hand always clear of it
+(straight down is free: the boards come down beside the block's faces across the push and the
+hand beside the block towards the base, never over it), and the transits between strokes are
+checked clear of it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import replace
+from functools import lru_cache, partial
+
+import numpy as np
+
+from ...errors import UnreachableError
+from ...kinematics import fk, fk_many, ik, wrap_angle
+from ...planning.pick_place import HOME_Q, near_full_stretch
+from .geometry import (
+    PUSHERS,
+    TOOL_PTS,
+    Stroke,
+    cage_max_gap_m,
+    hand_clear,
+    lean_away,
+    links_high,
+    push_height_m,
+)
+from .params import DEFAULT_PARAMS, SlideParams
+from .strategies import Strategy, strategy_for
+
+__all__ = ["plan_stroke", "transit", "transit_clear", "solve", "walk", "raised"]
+
+
+def solve(T: np.ndarray, q_ref: np.ndarray, params: SlideParams = DEFAULT_PARAMS, same_branch: bool = True,
+          margin: bool = True) -> np.ndarray | None:
+    """IK nearest q_ref (on its branch, when same_branch), reachable (with the planner's margin
+    for sag, when margin: a pose held still, its sag measured, needs none), links clear. (Read
+    only: a stroke's planning asks for the same poses again in each pass over its entries.)"""
+    T, q_ref = np.asarray(T, dtype=float), np.asarray(q_ref, dtype=float)
+    return _solve_cached(T.tobytes(), q_ref.tobytes(), same_branch, margin, params.branch_jump_rad,
+                         params.link_clearance_m)
+
+
+@lru_cache(maxsize=65536)
+def _solve_cached(T_b: bytes, q_ref_b: bytes, same_branch: bool, margin: bool, jump_rad: float,
+                  link_clearance_m: float) -> np.ndarray | None:
+    T, q_ref = np.frombuffer(T_b).reshape(4, 4), np.frombuffer(q_ref_b)
+    if margin and near_full_stretch(T):
+        return None
+    try:
+        q = ik(T, q_ref)[0]
+    except UnreachableError:
+        return None
+    if same_branch and np.max(np.abs(wrap_angle(q - q_ref))) > jump_rad:
+        return None
+    if not links_high(q, link_clearance_m):
+        return None
+    q.flags.writeable = False
+    return q
+
+
+def transit_clear(q_a: np.ndarray, q_b: np.ndarray, column_xy: np.ndarray, top_m: float,
+                  clear_m: float = DEFAULT_PARAMS.transit_clear_m, n: int = DEFAULT_PARAMS.transit_samples) -> bool:
+    """Does the joint-space move q_a -> q_b (n samples) keep the hand and the boards clear_m off the column?"""
+    s = np.linspace(0.0, 1.0, n)
+    return hand_clear(fk_many(q_a + s[:, None] * (q_b - q_a)), column_xy, top_m, TOOL_PTS, clear_m)
+
+
+def _upright(q: np.ndarray) -> np.ndarray:
+    """q with the shoulder and elbow straight up (base and wrist as they are)."""
+    return np.array([q[0], 0.0, 0.0, q[3], q[4], q[5]])
+
+
+@lru_cache(maxsize=8192)
+def _leg_clear(q_a: bytes, q_b: bytes, column_xy: bytes, top_m: float, clear_m: float, n: int) -> bool:
+    """transit_clear on arrays passed as bytes: planning a stroke checks the same legs out of
+    one configuration (to home, up out of it) for every entry it tries."""
+    return transit_clear(np.frombuffer(q_a), np.frombuffer(q_b), np.frombuffer(column_xy), top_m, clear_m, n)
+
+
+def transit(q_a: np.ndarray, q_b: np.ndarray, column_xy: np.ndarray, top_m: float,
+            params: SlideParams = DEFAULT_PARAMS) -> list[np.ndarray] | None:
+    """Configurations of a transit clear of the column: direct, else via home, else up out of
+    q_a (shoulder and elbow straight), home, and down into q_b the same way; None if none."""
+    col, clear_m, n = np.asarray(column_xy, dtype=float).tobytes(), params.transit_clear_m, params.transit_samples
+    for via in ([], [HOME_Q.copy()], [_upright(q_a), HOME_Q.copy(), _upright(q_b)]):
+        way = [np.asarray(q, dtype=float) for q in [q_a] + via + [q_b]]
+        if all(_leg_clear(u.tobytes(), v.tobytes(), col, float(top_m), clear_m, n) for u, v in zip(way, way[1:])):
+            return way[1:]
+    return None
+
+
+def raised(T: np.ndarray, up_m: float) -> np.ndarray:
+    """Pose T moved up_m straight up."""
+    T = T.copy()
+    T[2, 3] += up_m
+    return T
+
+
+def walk(q: np.ndarray, T_to: np.ndarray, params: SlideParams = DEFAULT_PARAMS,
+         margin: bool = True) -> np.ndarray | None:
+    """The configuration at T_to reached from q along a straight tcp line (same orientation)
+    on one IK branch, checked every params.walk_step_m; None when some point of it is not."""
+    T = fk(q)
+    p0, p1 = T[:3, 3], T_to[:3, 3]
+    n = max(1, int(math.ceil(float(np.linalg.norm(p1 - p0)) / params.walk_step_m)))
+    for k in range(1, n + 1):
+        T_k = T_to.copy()
+        T_k[:3, 3] = p0 + (k / n) * (p1 - p0)
+        q = solve(T_k, q, params, margin=margin or k < n)
+        if q is None:
+            return None
+    return q
+
+
+def _entries(st: Stroke, start_xy: np.ndarray, top_m: float, q_from: np.ndarray, strategy: Strategy,
+             gaps: Sequence[float] | None = None, sweep_gap_m: float = 0.0):
+    """(offset, up, gap, q at the top of the entry, q at its foot) of each way the tool can come
+    down to push the block at start_xy, best first: from the transit's end (up over the push
+    height, side further towards the base; highest first, straight down before sideways, a
+    transit from q_from clear of the column) straight down, then in sideways, the hand clear
+    of the column all the way; the foot gap off the face, the widest reachable first."""
+    p = strategy.params
+    clear_up = max(p.above_m, top_m + p.top_clear_m - push_height_m(st.tilt_rad) - st.high_m)
+    facing = math.atan2(start_xy[1], start_xy[0])
+    q_refs = [np.array([b, 0.0, 0.0, 0.0, 0.0, 0.0]) for b in strategy.elbow_bases(facing)]
+    ups = [clear_up] + [u for u in (*p.entry_ups_m, p.above_m) if u < clear_up]
+    offs = [(side, 0.0) for side in p.entry_sides_m] + (
+        [(0.0, b) for b in p.heel_backs_m] if st.pusher.name == "heel" else [])
+    cage_max_gap = cage_max_gap_m(p)
+    for up in ups:
+        for off in offs:
+            entered = replace(st, off_m=off)
+            for gap in gaps or strategy.entry_gaps_m:
+                if st.pusher.name == "cage" and gap > cage_max_gap + 1e-9:
+                    continue  # its leading board would come down on the block's leading edge
+                if off[0] > 0.0 and gap < sweep_gap_m - 1e-9:
+                    continue
+                foot = start_xy - gap * st.d
+                if not hand_clear(entered.approaches(foot, np.linspace(0.0, up, 5)), start_xy, top_m,
+                                  clear_m=p.hand_clear_m):
+                    continue
+                for q_ref in q_refs:
+                    q_top = solve(entered.approach(foot, up), q_ref, p, same_branch=False)
+                    if q_top is None or transit(q_from, q_top, start_xy, top_m, p) is None:
+                        continue
+                    q_low = q_top if off == (0.0, 0.0) else walk(q_top, entered.approach(foot, 0.0), p)
+                    q_foot = None if q_low is None else walk(q_low, st.pose(foot), p, margin=False)
+                    if q_foot is not None:
+                        yield off, up, gap, q_top, q_foot
+                        break
+
+
+def _could_push(st: Stroke, start_xy: np.ndarray, next_xy: np.ndarray, top_m: float, params: SlideParams) -> bool:
+    """Are the stroke's first two poses each reachable on some IK branch with the links clear,
+    the hand clear of the column? (What plan_stroke needs of any stroke it keeps, checked
+    before the costly entries.)"""
+    for xy in (start_xy, next_xy):
+        T = st.pose(xy)
+        if not hand_clear(T, xy, top_m, clear_m=params.hand_clear_m) or near_full_stretch(T):
+            return False
+        try:
+            if not any(links_high(q, params.link_clearance_m) for q in ik(T)):
+                return False
+        except UnreachableError:
+            return False
+    return True
+
+
+def plan_stroke(start_xy: np.ndarray, end_xy: np.ndarray, top_m: float, q_from: np.ndarray,
+                sample_m: float | None = None, outwards: Callable[[float], float] | None = None,
+                gaps: Sequence[float] | None = None, sweep_gap_m: float = 0.0,
+                params: SlideParams = DEFAULT_PARAMS) -> Stroke | None:
+    """The stroke that pushes the block from start_xy furthest towards end_xy on one IK branch,
+    over both pushers and every tilt and lateral offset the column's strategy allows: the
+    entry (_entries), each sample of the stroke, the exit from it (the entry's way, reversed)
+    and the look aside reachable with the links clear of the board, the hand clear of the
+    column. None when none moves it at all. top_m: the column's height (its strategy:
+    strategies.strategy_for); q_from: where the transit to the stroke starts; sample_m: the
+    stroke's samples apart (default params.stroke_sample_m) [m]; outwards(s): how far the block
+    is steered off the line from start_xy to end_xy, away from the base, when it is s along it
+    [m] (default: not at all; the push stays along it); gaps: the entry gaps off the face to
+    try (default: the strategy's); sweep_gap_m: the least gap of an entry that moves in sideways."""
+    p = params
+    strategy = strategy_for(top_m, p)
+    span = float(np.linalg.norm(end_xy - start_xy))
+    d = (end_xy - start_xy) / span
+    lean = lean_away((start_xy + end_xy) / 2, d)
+    n = max(1, int(math.ceil(span / (p.stroke_sample_m if sample_m is None else sample_m))))
+
+    steered = np.array([0.0 if outwards is None else outwards(min(1.0, k / n) * span) for k in range(n + 1)])
+    # A board that may not steer the block in (strategy.steers_in) does not (execute.Slider), and
+    # such a stroke ends where that leaves it column_lag_m out of its way.
+    kept = steered[0] + np.r_[0.0, np.cumsum(np.maximum(np.diff(steered), 0.0))]
+    too_far = np.flatnonzero(kept - steered > p.column_lag_m)
+    kept_last = min(n, int(too_far[0]) - 1) if too_far.size else n
+
+    def along(k: int, out: np.ndarray) -> np.ndarray:  # the block's centre k samples into the stroke
+        return start_xy + min(1.0, k / n) * (end_xy - start_xy) + out[k] * lean[:2]
+
+    peek = strategy.peek_m
+    best: Stroke | None = None
+    for group in strategy.lateral_groups:
+        for pusher in PUSHERS.values():
+            for tilt in strategy.pusher_tilts_rad(pusher):
+                for lat, high in group:
+                    st = Stroke(pusher, tilt, lat, d, lean, end_xy, np.zeros(6), high_m=high)
+                    out, last = (steered, n) if strategy.steers_in(st, start_xy) else (kept, kept_last)
+                    if last < 1 or not strategy.contact_ok(st, start_xy) or not _could_push(
+                            st, start_xy, along(1, out), top_m, p):
+                        continue
+                    entries = _entries(st, start_xy, top_m, q_from, strategy, gaps, sweep_gap_m)
+                    for tries, (off, up, gap, q_top, q) in enumerate(entries, 1):
+                        k = _reach(st, replace(st, off_m=off), q, up, peek, top_m, last, partial(along, out=out), p)
+                        if k >= 1 and (best is None or k / n > float((best.end_xy - start_xy) @ d) / span + 1e-9):
+                            best = Stroke(pusher, tilt, lat, d, lean, along(k, out), q_top, gap, up, off, high)
+                        if best is not None and k == n:
+                            return best
+                        if k >= 1 or tries == strategy.entries_per_pose:
+                            break  # the next entries of a tool pose only while it gets nowhere (a wide
+                            # gap's may be on a bad branch), as many as the strategy allows
+        if best is not None and float((best.end_xy - start_xy) @ d) >= strategy.narrow_first_m:
+            return best
+    return best
+
+
+def _reach(st: Stroke, entered: Stroke, q: np.ndarray | None, up: float, peek: float, top_m: float, last: int,
+           along: Callable[[int], np.ndarray], params: SlideParams) -> int:
+    """How many samples (at most last) the stroke pushes the block from its entry's foot q on
+    one IK branch, each with the hand clear of the column, the way out (the entry ``entered``
+    reversed, from up over it) and the look aside (peek [m]) reachable; -1 when none."""
+    k = -1
+    while q is not None and k < last:
+        at = along(k + 1)
+        T_at = st.pose(at)
+        q_next = solve(T_at, q, params) if hand_clear(T_at, at, top_m, clear_m=params.hand_clear_m) else None
+        back = at - params.gap_m * st.d
+        if q_next is not None:
+            q_out = walk(q_next, entered.approach(back, 0.0), params) if entered.off_m != (0.0, 0.0) else q_next
+            if (q_out is None or walk(q_out, entered.approach(back, up), params) is None  # the way out
+                    or (peek and walk(q_next, st.pose(back, 0.0, peek), params) is None)):
+                q_next = None
+        if q_next is not None:
+            k += 1
+        q = q_next
+    return k
