@@ -82,7 +82,8 @@ class Slider:
                  abort: Callable[[], bool] | None = None,
                  on_sample: Callable[[float, np.ndarray], None] | None = None) -> None:
         if len(action.path_m) < 2:
-            raise PlanningError(f"{action.label or 'slide'}: a path needs at least two points, got {len(action.path_m)}")
+            raise PlanningError(f"{action.label or 'slide'}: a path needs at least two points, "
+                                f"got {len(action.path_m)}")
         self.arm, self.action, self.look, self.abort, self.on_sample = arm, action, look, abort, on_sample
         self.params = p = action.params
         self.xy = np.asarray(action.block.xyz_m[:2], dtype=float).copy()
@@ -215,7 +216,8 @@ class Slider:
             if any(solve(T, q, p) is None for T in (st.pose(to), st.pose(to - p.gap_m * st.d, 0.0, peek))):
                 to = self.xy + step * st.d  # no room to steer here
             back = to - p.gap_m * st.d
-            if not self._lines_ok(q, [(st.pose(to), p.push_m_s), (st.pose(back), p.enter_m_s)] + self._way_out(back)):
+            lines = [(st.pose(to), p.push_m_s), (st.pose(back), p.enter_m_s)] + self._way_out(back)
+            if not self._lines_ok(q, lines):
                 break
             q = self._line(q, st.pose(to), p.push_m_s)
             self.arm.wait(p.push_settle_s)  # the tool lags its line: let it finish the push

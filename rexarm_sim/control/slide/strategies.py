@@ -249,7 +249,8 @@ class Column(Strategy):
         """The boards raised too; the widest lateral offsets (a board on the base side of the
         face, which turns the column when steered) only where no other gets it narrow_first_m along."""
         p = self.params
-        return [list(product(p.laterals_m, p.column_raises_m)), list(product(p.column_wide_laterals_m, p.column_raises_m))]
+        return [list(product(p.laterals_m, p.column_raises_m)),
+                list(product(p.column_wide_laterals_m, p.column_raises_m))]
 
     @property
     def narrow_first_m(self) -> float:

@@ -1,0 +1,76 @@
+"""control/slide's tunables and its two strategies: a single block and a tall column answer
+the questions where their slides differ, from one SlideParams."""
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from rexarm_sim.control.slide import PUSHERS, Column, SingleBlock, Slide, SlideParams, Slider, peek_m, strategy_for
+from rexarm_sim.perception.detect import Detection
+from rexarm_sim.policies.block_mover import BlockMover, BlockMoverParams
+from rexarm_sim.rehearsal.types import Briefing
+from rexarm_sim.workcell import BLOCK_SIZE_M
+
+SQUARE = ((-0.2, 0.2), (0.2, 0.2), (0.2, -0.2), (-0.2, -0.2))
+
+
+def _det(level):
+    return Detection("blue", np.array([-0.2, 0.2, (level + 1) * BLOCK_SIZE_M]), 0.0, level, 0.9, (0.0, 0.0), 1.0)
+
+
+@pytest.mark.parametrize("change", [{"step_m": -0.01}, {"step_m": 0.0}, {"entry_gaps_m": ()}, {"steer": 1.5},
+                                    {"laterals_m": (0.008, -0.01)}, {"transit_samples": 0}, {"arrive_m": math.nan}])
+def test_slide_params_refuse_values_that_mean_nothing(change):
+    with pytest.raises(ValueError, match="SlideParams"):
+        SlideParams(**change)
+
+
+def test_a_stack_is_slid_as_a_column_and_one_block_as_a_single_block():
+    p = SlideParams()
+    assert isinstance(strategy_for(BLOCK_SIZE_M, p), SingleBlock)
+    assert isinstance(strategy_for(3 * BLOCK_SIZE_M, p), Column)
+    assert isinstance(strategy_for(BLOCK_SIZE_M, replace(p, column_top_m=0.03)), Column)  # the threshold is a field
+    assert peek_m(BLOCK_SIZE_M) == p.peek_m and peek_m(3 * BLOCK_SIZE_M) == 0.0  # a column's top is seen over the hand
+
+
+def test_only_a_column_widens_its_entries_past_a_corner_and_from_the_second_corner_on():
+    p = SlideParams()
+    single, column = SingleBlock(p), Column(p)
+    assert single.entry_plans(2, new_side=True) == [(None, 0.0)]
+    assert column.entry_plans(0, new_side=False) == [(None, 0.0)]
+    assert column.entry_plans(1, new_side=True) == [(p.column_corner_entry_gaps_m, 0.0), (None, 0.0)]
+    swept = column.entry_plans(2, new_side=False)
+    assert swept[0] == (p.column_swept_side_gaps_m, p.column_sweep_gap_m) and swept[-1] == (None, 0.0)
+    assert min(column.entry_gaps_m) == min(single.entry_gaps_m) == p.gap_m
+
+
+def test_a_column_gets_more_tool_poses_and_a_single_blocks_cage_stays_steep():
+    p = SlideParams()
+    single, column = SingleBlock(p), Column(p)
+    assert min(single.pusher_tilts_rad(PUSHERS["cage"])) >= p.block_cage_min_tilt_rad - 1e-9
+    assert single.pusher_tilts_rad(PUSHERS["heel"]) == p.tilts_rad
+    assert column.pusher_tilts_rad(PUSHERS["cage"]) == p.tilts_rad + p.column_tilts_rad
+    assert len(column.elbow_bases(0.3)) == 2 and single.elbow_bases(0.3) == (0.3,)
+    assert [lat for lat, _ in column.lateral_groups[1]] == [p.column_wide_laterals_m[0]] * len(p.column_raises_m)
+    assert {high for _, high in single.lateral_groups[0]} == {0.0}
+
+
+def test_a_column_bows_out_mid_side_and_in_before_a_corner_but_the_last():
+    p, length = SlideParams(), 0.4
+    column = Column(p)
+    assert column.bow_m(0.0, length, last_side=False) == 0.0
+    assert column.bow_m(length / 2, length, last_side=False) == pytest.approx(p.column_bow_m)
+    assert column.bow_m(length, length, last_side=False) == pytest.approx(-p.column_corner_inset_m)
+    assert column.bow_m(length, length, last_side=True) == 0.0
+    assert SingleBlock(p).bow_m(length / 2, length, last_side=False) == 0.0
+    assert column.steer_error_m(p.column_bow_slack_m / 2) == 0.0 and column.steer_error_m(-0.001) == -0.001
+
+
+def test_the_block_movers_slide_params_reach_the_slider():
+    params = BlockMoverParams(slide=SlideParams(step_m=0.02))
+    action = BlockMover(Briefing("block_mover", path_m=SQUARE), params).next_action([_det(2)])
+    assert isinstance(action, Slide) and action.params is params.slide
+    slider = Slider(None, action, lambda: [])
+    assert slider.step_m == 0.02 and isinstance(slider.strategy, Column)
