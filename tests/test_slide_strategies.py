@@ -7,7 +7,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from rexarm_sim.control.slide import PUSHERS, Column, SingleBlock, Slide, SlideParams, Slider, peek_m, strategy_for
+from rexarm_sim.control.slide import (PUSHERS, Column, SingleBlock, Slide, SlideParams, Slider, peek_m, plan_stroke,
+                                      strategy_for)
 from rexarm_sim.perception.detect import Detection
 from rexarm_sim.policies.block_mover import BlockMover, BlockMoverParams
 from rexarm_sim.rehearsal.types import Briefing
@@ -74,3 +75,16 @@ def test_the_block_movers_slide_params_reach_the_slider():
     assert isinstance(action, Slide) and action.params is params.slide
     slider = Slider(None, action, lambda: [])
     assert slider.step_m == 0.02 and isinstance(slider.strategy, Column)
+
+
+def test_a_block_where_no_stroke_has_the_full_look_aside_is_pushed_with_the_shorter_one():
+    """Mid-side past the base, left there by a stroke whose next look aside would leave the IK
+    branch: no stroke has the full look aside, one with the shorter look reaches the side's end."""
+    xy, end, top = np.array([0.042611, 0.201043]), np.array([0.188, 0.20111]), 0.03733
+    q_from = np.array([1.671, 0.321, 1.468, -0.067, 0.833, -1.439])  # where that stroke left the tool
+    p = SlideParams()
+    assert SingleBlock(p).short_peek_m == p.block_short_peek_m < p.peek_m and Column(p).short_peek_m is None
+    assert plan_stroke(xy, end, top, q_from) is None
+    st = plan_stroke(xy, end, top, q_from, peek_m=p.block_short_peek_m)
+    assert st is not None and st.peek_m == p.block_short_peek_m
+    assert np.hypot(*(st.end_xy - end)) < 1e-6  # the whole way

@@ -166,6 +166,9 @@ class Slider:
                     rise = lift
             if st is not None:
                 break
+        if st is None and strategy.short_peek_m:  # none with the full look aside: a shorter one
+            st, rise = plan_stroke(self.xy, self.xy + float((b - self.xy) @ d) * d, top, q, params=p,
+                                   peek_m=strategy.short_peek_m), 0.0
         if st is None:
             tilts = [math.degrees(t) for t in strategy.tilts_rad]
             raise PlanningError(
@@ -201,7 +204,7 @@ class Slider:
         misses = stalls = 0
         start = self.xy.copy()
         at = self.xy - st.gap_m * st.d  # where the tool is: on the block centred here
-        peek = strategy.peek_m
+        peek = strategy.peek_m if st.peek_m is None else st.peek_m
         short_of_side_m = float((self._side_end(self._side) - st.end_xy) @ st.d)
         steps = 0
         while (togo := float((st.end_xy - self.xy) @ st.d)) > strategy.stroke_arrive_m(short_of_side_m, steps) \

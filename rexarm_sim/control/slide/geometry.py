@@ -135,6 +135,7 @@ class Stroke:
     up_m: float = DEFAULT_PARAMS.above_m  # entry and exit: this high above the push height,
     off_m: tuple[float, float] = (0.0, 0.0)  # ... moved this far (towards the base, back along d)
     high_m: float = 0.0  # the push itself this high above push_height_m (a tall column only)
+    peek_m: float | None = None  # its looks aside [m] (None: its strategy's)
 
     def approach(self, xy: np.ndarray, up_m: float) -> np.ndarray:
         """The entry's (and exit's) pose for the block at xy: up_m up and moved by off_m."""

@@ -169,6 +169,10 @@ class SlideParams:
     #: [m]: next to the block, the hand's plate (taller than a block) merges with its top in the
     #: depth image and the detector misses it.
     peek_m: float = 0.016
+    #: Where no stroke of a single block has that look aside (its line would leave the IK
+    #: branch there), it is planned with this shorter one [m]: half the way still shows the
+    #: camera part of the top past the plate; with none, the slide would stop there.
+    block_short_peek_m: float = 0.008
     #: A column whose top is at least this high is a tall column [m]: its top stands clear
     #: above the hand (no need to look aside), and it is slid as strategies.Column.
     column_top_m: float = 0.08

@@ -130,6 +130,11 @@ class Strategy(ABC):
     def peek_m(self) -> float:
         """How far the tool moves aside for a look [m]."""
 
+    @property
+    def short_peek_m(self) -> float | None:
+        """The shorter look aside tried where no stroke has peek_m's [m]; None: no other."""
+        return None
+
 
 class SingleBlock(Strategy):
     """One block: pushed from the pushers' own tilts and lateral offsets, straight along the
@@ -201,6 +206,10 @@ class SingleBlock(Strategy):
     @property
     def peek_m(self) -> float:
         return self.params.peek_m
+
+    @property
+    def short_peek_m(self) -> float | None:
+        return self.params.block_short_peek_m
 
 
 class Column(Strategy):

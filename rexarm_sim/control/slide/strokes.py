@@ -175,7 +175,7 @@ def _could_push(st: Stroke, start_xy: np.ndarray, next_xy: np.ndarray, top_m: fl
 def plan_stroke(start_xy: np.ndarray, end_xy: np.ndarray, top_m: float, q_from: np.ndarray,
                 sample_m: float | None = None, outwards: Callable[[float], float] | None = None,
                 gaps: Sequence[float] | None = None, sweep_gap_m: float = 0.0,
-                params: SlideParams = DEFAULT_PARAMS) -> Stroke | None:
+                params: SlideParams = DEFAULT_PARAMS, peek_m: float | None = None) -> Stroke | None:
     """The stroke that pushes the block from start_xy furthest towards end_xy on one IK branch,
     over both pushers and every tilt and lateral offset the column's strategy allows: the
     entry (_entries), each sample of the stroke, the exit from it (the entry's way, reversed)
@@ -185,7 +185,8 @@ def plan_stroke(start_xy: np.ndarray, end_xy: np.ndarray, top_m: float, q_from: 
     stroke's samples apart (default params.stroke_sample_m) [m]; outwards(s): how far the block
     is steered off the line from start_xy to end_xy, away from the base, when it is s along it
     [m] (default: not at all; the push stays along it); gaps: the entry gaps off the face to
-    try (default: the strategy's); sweep_gap_m: the least gap of an entry that moves in sideways."""
+    try (default: the strategy's); sweep_gap_m: the least gap of an entry that moves in sideways;
+    peek_m: the look aside after each step (default: the strategy's) [m]."""
     p = params
     strategy = strategy_for(top_m, p)
     span = float(np.linalg.norm(end_xy - start_xy))
@@ -203,7 +204,7 @@ def plan_stroke(start_xy: np.ndarray, end_xy: np.ndarray, top_m: float, q_from: 
     def along(k: int, out: np.ndarray) -> np.ndarray:  # the block's centre k samples into the stroke
         return start_xy + min(1.0, k / n) * (end_xy - start_xy) + out[k] * lean[:2]
 
-    peek = strategy.peek_m
+    peek = strategy.peek_m if peek_m is None else peek_m
     best: Stroke | None = None
     for group in strategy.lateral_groups:
         for pusher in PUSHERS.values():
@@ -218,7 +219,7 @@ def plan_stroke(start_xy: np.ndarray, end_xy: np.ndarray, top_m: float, q_from: 
                     for tries, (off, up, gap, q_top, q) in enumerate(entries, 1):
                         k = _reach(st, replace(st, off_m=off), q, up, peek, top_m, last, partial(along, out=out), p)
                         if k >= 1 and (best is None or k / n > float((best.end_xy - start_xy) @ d) / span + 1e-9):
-                            best = Stroke(pusher, tilt, lat, d, lean, along(k, out), q_top, gap, up, off, high)
+                            best = Stroke(pusher, tilt, lat, d, lean, along(k, out), q_top, gap, up, off, high, peek_m)
                         if best is not None and k == n:
                             return best
                         if k >= 1 or tries == strategy.entries_per_pose:
