@@ -59,13 +59,26 @@ class ColourClassifier:
         return self if exposure == self.exposure else ColourClassifier(self.references, exposure)
 
     def mask(self, rgb_image: np.ndarray, colour: str) -> np.ndarray:
-        """Pixels of an RGB image (H, W, 3) uint8 that show ``colour``."""
+        """Pixels of an RGB image (H, W, 3) uint8 that show ``colour``: within PIXEL_DISTANCE_LAB
+        of its reference and nearer it than any other. Blue and violet (red and pink) are nearer
+        each other than twice that distance: without the second test a block's outline takes in
+        the face of such a neighbour next to it and its centre is pulled towards it."""
         lab = cv2.cvtColor(cv2.LUT(rgb_image, _UNIT_RGB), cv2.COLOR_RGB2Lab)
-        d = np.subtract(lab, self._lab[self.names.index(colour)], out=lab)
-        np.square(d, out=d)
-        total = d[..., 0] + d[..., 1]  # summed in channel order, as np.sum
+        k = self.names.index(colour)
+        own = self._dist2(lab, self._lab[k])
+        out = own < PIXEL_DISTANCE_LAB**2
+        for j, ref in enumerate(self._lab):
+            if j != k and float(np.linalg.norm(ref - self._lab[k])) < 2 * PIXEL_DISTANCE_LAB:
+                out &= own <= self._dist2(lab, ref)  # only references this near can claim a pixel within reach
+        return out
+
+    @staticmethod
+    def _dist2(lab: np.ndarray, ref: np.ndarray) -> np.ndarray:
+        """Squared Lab distance of every pixel to ref, summed in channel order as np.sum does."""
+        d = np.square(lab - ref)
+        total = d[..., 0] + d[..., 1]
         total += d[..., 2]
-        return total < PIXEL_DISTANCE_LAB**2
+        return total
 
     def classify(self, rgb: np.ndarray) -> tuple[str | None, float, float]:
         """(colour or None, Lab distance to it, confidence in [0, 1]) for one RGB value.
