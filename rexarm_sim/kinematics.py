@@ -37,14 +37,14 @@ def dh_matrix(theta: float, d: float, a: float, alpha: float) -> np.ndarray:
 
 def _dh(ct: float, st: float, d: float, a: float, ca: float, sa: float) -> np.ndarray:
     """dh_matrix from the cosines and sines of theta and alpha."""
-    return np.array([[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st], [0.0, sa, ca, d], [0.0, 0.0, 0.0, 1.0]])
+    return np.array([ct, -st * ca, st * sa, a * ct, st, ct * ca, -ct * sa, a * st, 0.0, sa, ca, d, 0.0, 0.0, 0.0, 1.0]).reshape(4, 4)
 
 
 def _as_q(q_rad: Sequence[float] | np.ndarray, n: int = _N) -> np.ndarray:
     q = np.asarray(q_rad, dtype=float).reshape(-1)
     if q.shape != (n,):
         raise KinematicsError(f"expected {n} joint angles ({', '.join(ARM_JOINTS[:n])}), got {q.size}")
-    if not np.isfinite(q).all():
+    if not all(map(math.isfinite, q.tolist())):  # np.isfinite's answer, without its overhead
         raise KinematicsError(f"joint angles must be finite, got {q.tolist()}")
     return q
 
@@ -55,12 +55,16 @@ _DH_TRIG = tuple((offset, d, a, math.cos(alpha), math.sin(alpha)) for offset, d,
 _DH_COLUMNS = tuple(np.array(c) for c in zip(*_DH_TRIG))
 
 
+_EYE4 = np.eye(4)
+_EYE4.setflags(write=False)
+
+
 def fk_frames(q_rad: Sequence[float] | np.ndarray, last: int = _N) -> list[np.ndarray]:
     """The DH frames T_world_i for i = 0..last (seed eq. 4; default all, the last one
     T_world_tcp). Frame i depends on the first i joint angles only."""
     # the alphas' trigonometry worked out once: stroke planning runs this ~10^5 times a slide,
     # where it cost as much as the products
-    T = np.eye(4)
+    T = _EYE4.copy()
     frames = [T]
     for qi, (offset, d, a, ca, sa) in zip(_as_q(q_rad).tolist()[:last], _DH_TRIG):
         T = T @ _dh(math.cos(qi + offset), math.sin(qi + offset), d, a, ca, sa)
@@ -124,28 +128,42 @@ def pose_error(T_a: np.ndarray, T_b: np.ndarray) -> tuple[float, float]:
 
 def _rot_z(t: float) -> np.ndarray:
     c, s = math.cos(t), math.sin(t)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    return np.array([c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0]).reshape(3, 3)  # flat: quicker to build
 
 
 def _rot_y(t: float) -> np.ndarray:
     c, s = math.cos(t), math.sin(t)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+    return np.array([c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c]).reshape(3, 3)
 
 
 def _wrist_solutions(R36: np.ndarray, q4_hint: float) -> list[tuple[float, float, float]]:
     """Both (q4, q5, q6) with Rz(q4) Ry(q5) Rz(q6) = R36 (frames 3 -> 6 of this DH table)."""
-    s5 = math.hypot(R36[0, 2], R36[1, 2])
-    q5 = math.atan2(s5, R36[2, 2])
+    (_, _, r02), (_, _, r12), (r20, r21, r22) = R36.tolist()  # floats: numpy's indexing costs more than the maths
+    s5 = math.hypot(r02, r12)
+    q5 = math.atan2(s5, r22)
     if s5 < _WRIST_SINGULAR_SIN:
-        q5 = 0.0 if R36[2, 2] > 0 else math.pi
+        q5 = 0.0 if r22 > 0 else math.pi
         # q5 = 0 or pi: only q4 +- q6 is fixed. Keep q4 at the hint, solve q6.
         q4 = q4_hint
         M = _rot_y(q5).T @ _rot_z(q4).T @ R36
         q6 = math.atan2(M[1, 0], M[0, 0])
         return [(q4, q5, q6)]
-    q4 = math.atan2(R36[1, 2], R36[0, 2])
-    q6 = math.atan2(R36[2, 1], -R36[2, 0])
+    q4 = math.atan2(r12, r02)
+    q6 = math.atan2(r21, -r20)
     return [(q4, q5, q6), (q4 + math.pi, -q5, q6 + math.pi)]
+
+
+_LOWER = LOWER_RAD[:_N]
+_UPPER = UPPER_RAD[:_N]
+#: The default limits with their tolerance, as floats (ik checks each branch in Python).
+_LOWER_TOL = (_LOWER - _LIMIT_TOL_RAD).tolist()
+_UPPER_TOL = (_UPPER + _LIMIT_TOL_RAD).tolist()
+_TWO_PI = 2 * math.pi
+
+
+def _wrap(x: float) -> float:
+    """wrap_angle of one float: the same operations, so the same bits as numpy's."""
+    return (x + math.pi) % _TWO_PI - math.pi
 
 
 def ik(
@@ -162,16 +180,30 @@ def ik(
     UnreachableError saying why when there is none: how far out of reach the wrist centre
     is, or which joint limits exclude every branch.
     """
+    # IK runs ~10^5 times a slide: the scalar work is done on Python floats (the same IEEE
+    # operations as numpy's elementwise ones, so the same bits), numpy kept for the matrix
+    # products and the sums, whose rounding order is numpy's own.
     T = np.asarray(T_world_tcp, dtype=float)
-    if T.shape != (4, 4) or not np.isfinite(T).all():
+    if T.shape != (4, 4):
         raise KinematicsError(f"T_world_tcp must be a finite 4x4 matrix, got shape {T.shape}")
-    lo = LOWER_RAD[:_N] if lower_rad is None else np.asarray(lower_rad, dtype=float)
-    hi = UPPER_RAD[:_N] if upper_rad is None else np.asarray(upper_rad, dtype=float)
+    (r00, r01, r02, px), (r10, r11, r12, py), (r20, r21, r22, pz), last_row = T.tolist()
+    if not all(map(math.isfinite, (r00, r01, r02, px, r10, r11, r12, py, r20, r21, r22, pz, *last_row))):
+        raise KinematicsError(f"T_world_tcp must be a finite 4x4 matrix, got shape {T.shape}")
+    if lower_rad is None:
+        lo, lo_tol = _LOWER, _LOWER_TOL
+    else:
+        lo = np.asarray(lower_rad, dtype=float)
+        lo_tol = np.broadcast_to(lo - _LIMIT_TOL_RAD, (_N,)).tolist()
+    if upper_rad is None:
+        hi, hi_tol = _UPPER, _UPPER_TOL
+    else:
+        hi = np.asarray(upper_rad, dtype=float)
+        hi_tol = np.broadcast_to(hi + _LIMIT_TOL_RAD, (_N,)).tolist()
     q_ref = None if q_current is None else _as_q(q_current)
 
     R = T[:3, :3]
-    p_wrist = T[:3, 3] - L3_M * R[:, 2]  # seed eq. 5
-    x, y, z = p_wrist.tolist()
+    # p_wrist = p - L3 R[:, 2] (seed eq. 5)
+    x, y, z = px - L3_M * r02, py - L3_M * r12, pz - L3_M * r22
     r = math.hypot(x, y)
     s = z - L0_M
     reach_sq = r * r + s * s
@@ -207,13 +239,23 @@ def ik(
             if abs(c3) == 1.0:
                 break  # elbow straight: both elbow branches coincide
 
-    # all branches at once (same values as one at a time): IK runs ~10^5 times a slide
-    C = wrap_angle(np.array(rows))
-    ok = ((C >= lo - _LIMIT_TOL_RAD) & (C <= hi + _LIMIT_TOL_RAD)).all(axis=1)
-    if not ok.any():
-        raise _LimitsExclude(list(C), lo, hi)
-    Q = _dedupe(np.minimum(np.maximum(C[ok], lo), hi))  # np.clip's values, without its overhead
-    if q_ref is not None:
+    # each branch wrapped and checked against the limits, a joint at a time (the first one out
+    # rules the branch out)
+    ok = []
+    pi, two_pi = math.pi, _TWO_PI
+    for row in rows:
+        c = []
+        for v, l, h in zip(row, lo_tol, hi_tol):
+            v = (v + pi) % two_pi - pi  # _wrap(v), inline
+            if not l <= v <= h:
+                break
+            c.append(v)
+        else:
+            ok.append(c)
+    if not ok:
+        raise _LimitsExclude(rows, lo, hi)
+    Q = _dedupe(np.minimum(np.maximum(np.array(ok), lo), hi))  # np.clip's values, without its overhead
+    if q_ref is not None and len(Q) > 1:
         # Joint travel, not the wrapped difference: every joint's limits lie within +-180 deg, so
         # a servo at 170 deg reaches -170 deg the long way round (340 deg), never across. (A
         # reference given unwrapped, e.g. a base direction of 315 deg, counts as -45.)
@@ -222,29 +264,38 @@ def ik(
     return list(Q)
 
 
-#: _EARLIER[i, j]: j < i (up to the 8 branches).
-_EARLIER = np.tri(8, k=-1, dtype=bool)
-
-
 def _dedupe(Q: np.ndarray) -> np.ndarray:
-    """The rows of Q (solutions, one per row) not the same as an earlier row."""
+    """The rows of Q (solutions, one per row) not the same as an earlier row (every joint
+    within 1e-9 rad, wrapped)."""
     if len(Q) < 2:
         return Q
-    d = np.abs(wrap_angle(Q[:, None, :] - Q[None, :, :])).max(axis=2)
-    dup = ((d < 1e-9) & _EARLIER[: len(Q), : len(Q)]).any(axis=1)
-    return Q[~dup] if dup.any() else Q
+    rows = Q.tolist()
+    pi, two_pi = math.pi, _TWO_PI
+    keep = []
+    for i, a in enumerate(rows):
+        for b in rows[:i]:
+            d = a[0] - b[0]
+            # every angle is within +-pi: a first joint this far apart cannot wrap to within 1e-9
+            if 1e-6 < abs(d) < two_pi - 1e-6:
+                continue
+            if all(abs((u - v + pi) % two_pi - pi) < 1e-9 for u, v in zip(a, b)):  # _wrap(u - v)
+                break
+        else:
+            keep.append(i)
+    return Q if len(keep) == len(rows) else Q[keep]
 
 
 class _LimitsExclude(UnreachableError):
     """UnreachableError for a pose whose every branch breaks a joint limit, the message worked
     out when read: grasp searches raise and catch thousands of these and read none."""
 
-    def __init__(self, candidates: list[np.ndarray], lo: np.ndarray, hi: np.ndarray) -> None:
+    def __init__(self, rows: list[tuple[float, ...]], lo: np.ndarray, hi: np.ndarray) -> None:
         super().__init__()
-        self._why = (candidates, lo, hi)
+        self._why = (rows, lo, hi)
 
     def __str__(self) -> str:
-        return _limit_report(*self._why)
+        rows, lo, hi = self._why
+        return _limit_report(list(wrap_angle(np.array(rows))), lo, hi)
 
     def __reduce__(self):  # pickles as a plain UnreachableError carrying the message
         return UnreachableError, (str(self),)

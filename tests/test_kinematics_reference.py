@@ -1,0 +1,170 @@
+"""ik, fk_frames and their helpers give bit for bit what the straightforward numpy formulation
+(kept here) gives: their fast paths must not move a last bit, which would change which grasps
+and strokes the planners choose."""
+
+import math
+
+import numpy as np
+import pytest
+
+from rexarm_sim import kinematics as K
+from rexarm_sim.errors import UnreachableError
+from rexarm_sim.robot import DH, L0_M, L1_M, L2_M, L3_M, LOWER_RAD, UPPER_RAD
+
+
+def _ref_wrap(x):
+    return (np.asarray(x) + math.pi) % (2 * math.pi) - math.pi
+
+
+def _ref_rot_z(t):
+    c, s = math.cos(t), math.sin(t)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _ref_rot_y(t):
+    c, s = math.cos(t), math.sin(t)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def _ref_wrist(R36, q4_hint):
+    s5 = math.hypot(R36[0, 2], R36[1, 2])
+    q5 = math.atan2(s5, R36[2, 2])
+    if s5 < K._WRIST_SINGULAR_SIN:
+        q5 = 0.0 if R36[2, 2] > 0 else math.pi
+        q4 = q4_hint
+        M = _ref_rot_y(q5).T @ _ref_rot_z(q4).T @ R36
+        return [(q4, q5, math.atan2(M[1, 0], M[0, 0]))]
+    q4 = math.atan2(R36[1, 2], R36[0, 2])
+    q6 = math.atan2(R36[2, 1], -R36[2, 0])
+    return [(q4, q5, q6), (q4 + math.pi, -q5, q6 + math.pi)]
+
+
+def _ref_dedupe(Q):
+    if len(Q) < 2:
+        return Q
+    d = np.abs(_ref_wrap(Q[:, None, :] - Q[None, :, :])).max(axis=2)
+    dup = ((d < 1e-9) & np.tri(8, k=-1, dtype=bool)[: len(Q), : len(Q)]).any(axis=1)
+    return Q[~dup] if dup.any() else Q
+
+
+def _ref_ik(T, q_ref=None, lo=LOWER_RAD[:6], hi=UPPER_RAD[:6]):
+    """The numpy formulation ik had before its scalar work moved to Python floats."""
+    T = np.asarray(T, dtype=float)
+    R = T[:3, :3]
+    x, y, z = (T[:3, 3] - L3_M * R[:, 2]).tolist()
+    r = math.hypot(x, y)
+    s = z - L0_M
+    c3 = (r * r + s * s - L1_M**2 - L2_M**2) / (2 * L1_M * L2_M)
+    if c3 > 1.0 + 1e-12 or c3 < -1.0 - 1e-12:
+        raise UnreachableError("out of reach")
+    c3 = min(1.0, max(-1.0, c3))
+    if abs(c3) > K._STRAIGHT_ELBOW_COS:
+        c3 = math.copysign(1.0, c3)
+    q1_front = (float(q_ref[0]) if q_ref is not None else 0.0) if r < K._SINGULAR_EPS else math.atan2(y, x)
+    q4_hint = float(q_ref[3]) if q_ref is not None else 0.0
+    rows = []
+    for q1, rho in ((q1_front, r), (q1_front + math.pi, -r)):
+        Rz = _ref_rot_z(-q1)
+        for q3 in (math.acos(c3), -math.acos(c3)):
+            q2 = math.atan2(rho, s) - math.atan2(L2_M * math.sin(q3), L1_M + L2_M * math.cos(q3))
+            R36 = _ref_rot_y(-(q2 + q3)) @ Rz @ R
+            rows += [(q1, q2, q3, *w) for w in _ref_wrist(R36, q4_hint)]
+            if abs(c3) == 1.0:
+                break
+    C = _ref_wrap(np.array(rows))
+    ok = ((C >= lo - K._LIMIT_TOL_RAD) & (C <= hi + K._LIMIT_TOL_RAD)).all(axis=1)
+    if not ok.any():
+        raise UnreachableError(K._limit_report(list(C), lo, hi))
+    Q = _ref_dedupe(np.minimum(np.maximum(C[ok], lo), hi))
+    if q_ref is not None:
+        Q = Q[np.argsort(np.abs(Q - _ref_wrap(q_ref)).sum(axis=1), kind="stable")]
+    return list(Q)
+
+
+def _ref_fk_frames(q, last=6):
+    T = np.eye(4)
+    frames = [T]
+    for qi, (offset, d, a, alpha) in zip(list(q)[:last], DH):
+        ct, st, ca, sa = math.cos(qi + offset), math.sin(qi + offset), math.cos(alpha), math.sin(alpha)
+        T = T @ np.array([[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st], [0.0, sa, ca, d],
+                          [0.0, 0.0, 0.0, 1.0]])
+        frames.append(T)
+    return frames
+
+
+def _outcome(fn, *args, **kwargs):
+    try:
+        return [q.tobytes() for q in fn(*args, **kwargs)]
+    except UnreachableError as e:
+        return str(e) if "limits" in str(e) else "out of reach"
+
+
+def _poses(rng, n):
+    """Poses the planners ask for: reachable ones from in-limit joints (some snapped onto the
+    singular and the limit values), near ones perturbed off them, random ones in a box."""
+    out = []
+    for k in range(n):
+        q = rng.uniform(LOWER_RAD[:6], UPPER_RAD[:6])
+        if k % 7 == 1:
+            q[4] = 0.0  # wrist singular
+        if k % 7 == 2:
+            q[2] = 0.0  # elbow straight
+        if k % 7 == 3:
+            j = rng.integers(6)
+            q[j] = (LOWER_RAD if rng.random() < 0.5 else UPPER_RAD)[j]  # on a limit
+        T = K.fk(q)
+        if k % 7 == 4:
+            T[:3, 3] += rng.normal(0.0, 0.01, 3)
+        if k % 7 == 5:
+            T[:3, 3] = rng.uniform([-0.45, -0.45, -0.1], [0.45, 0.45, 0.5])
+        if k % 7 == 6:
+            T[:2, 3] = 0.0  # wrist centre near the base axis
+        out.append((T, q))
+    return out
+
+
+def test_ik_is_the_numpy_formulation_bit_for_bit():
+    rng = np.random.default_rng(17)
+    for T, q in _poses(rng, 1500):
+        q_ref = q + rng.normal(0.0, 0.3, 6)
+        assert _outcome(K.ik, T) == _outcome(_ref_ik, T)
+        assert _outcome(K.ik, T, q_ref) == _outcome(_ref_ik, T, q_ref)
+
+
+def test_ik_with_wide_limits_is_the_numpy_formulation_bit_for_bit():
+    rng = np.random.default_rng(18)
+    wide = np.full(6, 10.0)
+    for T, q in _poses(rng, 300):
+        assert (_outcome(K.ik, T, q, lower_rad=-wide, upper_rad=wide)
+                == _outcome(_ref_ik, T, q, lo=-wide, hi=wide))
+
+
+def test_dedupe_is_the_numpy_formulation_bit_for_bit():
+    rng = np.random.default_rng(19)
+    for _ in range(500):
+        Q = rng.uniform(-math.pi, math.pi, (int(rng.integers(1, 9)), 6))
+        for i in range(1, len(Q)):
+            if rng.random() < 0.4:  # an earlier row again, nudged within or beyond 1e-9, maybe across +-pi
+                j = int(rng.integers(i))
+                Q[i] = Q[j] + rng.choice([0.0, 5e-10, -5e-10, 2e-9, 1e-6]) * rng.integers(0, 2, 6)
+                if rng.random() < 0.3:
+                    Q[i, 0] = math.pi if Q[i, 0] > 0 else -math.pi
+                    Q[j, 0] = -Q[i, 0] + rng.choice([0.0, 5e-10, 1e-8])
+        assert K._dedupe(Q).tobytes() == _ref_dedupe(Q).tobytes()
+
+
+def test_fk_frames_is_the_numpy_formulation_bit_for_bit():
+    rng = np.random.default_rng(20)
+    for q in rng.uniform(-4.0, 4.0, (500, 6)):
+        for last in (4, 6):
+            assert [f.tobytes() for f in K.fk_frames(q, last)] == [f.tobytes() for f in _ref_fk_frames(q, last)]
+
+
+@pytest.mark.parametrize("x", [0.0, math.pi, -math.pi, 2 * math.pi, 1e-17, -1e-17, 3 * math.pi - 1e-15, 7.5, -1e300])
+def test_scalar_wrap_is_numpy_wrap(x):
+    assert np.float64(K._wrap(x)).tobytes() == _ref_wrap(x).tobytes()
+
+
+def test_scalar_wrap_is_numpy_wrap_on_random_values():
+    x = np.random.default_rng(21).normal(0.0, 5.0, 20000)
+    assert np.array([K._wrap(v) for v in x.tolist()]).tobytes() == _ref_wrap(x).tobytes()
