@@ -35,6 +35,7 @@ def main() -> None:
         for _ in range(repeats):
             pp._SOLVED.clear()  # each repeat from a cold cache, as a new move would be
             pp._candidates.cache_clear()
+            pp._PLANS.clear()
             clearance().forget()
             t0 = time.perf_counter()
             try:

@@ -163,8 +163,11 @@ class PickNStack(_StackBuilder):
             if any(np.hypot(*(d.xyz_m[:2] - xy)) <= self.params.spot_clear_m for d in todo):
                 continue
             yaw = math.atan2(xy[1], xy[0]) % (math.pi / 2)
-            n = sum(_plans_direct(d, np.array([*xy, level * BLOCK_SIZE_M]), yaw, self.obstacles(order[level + 1:], d))
-                    for level, d in enumerate(order))
+            n = 0
+            for level, d in enumerate(order):
+                if n + len(order) - level <= best_n:
+                    break  # it cannot beat the best spot so far: the rest of its plans would change nothing
+                n += _plans_direct(d, np.array([*xy, level * BLOCK_SIZE_M]), yaw, self.obstacles(order[level + 1:], d))
             if n > best_n:
                 best, best_n = xy, n
             if n == len(order):
