@@ -12,6 +12,7 @@ table rather than copied from the seed's equations, whose sign conventions diffe
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Sequence
 
 import numpy as np
@@ -227,33 +228,18 @@ def ik(
     else:
         q1_front = math.atan2(y, x)
     q4_hint = float(q_ref[3]) if q_ref is not None else 0.0
-    rows: list[tuple[float, ...]] = []
-    for q1, rho in ((q1_front, r), (q1_front + math.pi, -r)):
-        Rz = _rot_z(-q1)
-        for q3 in (math.acos(c3), -math.acos(c3)):
-            q2 = math.atan2(rho, s) - math.atan2(L2_M * math.sin(q3), L1_M + L2_M * math.cos(q3))
-            # For this DH table R_world_3 = Rz(q1) Ry(q2 + q3), so R_3_6 = Ry(-(q2+q3)) Rz(-q1) R.
-            R36 = _rot_y(-(q2 + q3)) @ Rz @ R  # seed eq. 10
-            for q4, q5, q6 in _wrist_solutions(R36, q4_hint):
-                rows.append((q1, q2, q3, q4, q5, q6))
-            if abs(c3) == 1.0:
-                break  # elbow straight: both elbow branches coincide
+    branch = (R, q1_front, r, s, c3, q4_hint)
+    rows = _branches(*branch, lo_tol, hi_tol)
 
-    # each branch wrapped and checked against the limits, a joint at a time (the first one out
-    # rules the branch out)
-    ok = []
+    # each branch wrapped (_wrap, inline) and checked against the limits
     pi, two_pi = math.pi, _TWO_PI
+    ok = []
     for row in rows:
-        c = []
-        for v, l, h in zip(row, lo_tol, hi_tol):
-            v = (v + pi) % two_pi - pi  # _wrap(v), inline
-            if not l <= v <= h:
-                break
-            c.append(v)
-        else:
+        c = [(v + pi) % two_pi - pi for v in row]
+        if all(map(operator.le, lo_tol, c)) and all(map(operator.le, c, hi_tol)):
             ok.append(c)
     if not ok:
-        raise _LimitsExclude(rows, lo, hi)
+        raise _LimitsExclude((R.copy(), *branch[1:]), lo, hi)
     Q = _dedupe(np.minimum(np.maximum(np.array(ok), lo), hi))  # np.clip's values, without its overhead
     if q_ref is not None and len(Q) > 1:
         # Joint travel, not the wrapped difference: every joint's limits lie within +-180 deg, so
@@ -262,6 +248,33 @@ def ik(
         dist = np.abs(Q - wrap_angle(q_ref)).sum(axis=1)
         Q = Q[np.argsort(dist, kind="stable")]
     return list(Q)
+
+
+def _branches(R: np.ndarray, q1_front: float, r: float, s: float, c3: float, q4_hint: float,
+              lo_tol: list[float] | None = None, hi_tol: list[float] | None = None) -> list[tuple[float, ...]]:
+    """The IK branches (q1..q6, unwrapped) of a wrist centre r out from the base axis and s
+    above the shoulder, the elbow's cosine c3, for the tcp rotation R: two bases x two elbows
+    x two wrist flips. With limits (each with its tolerance), an arm branch whose base, shoulder
+    or elbow is out of them is left out before its wrist is solved (ik would drop its rows)."""
+    pi, two_pi = math.pi, _TWO_PI
+    rows: list[tuple[float, ...]] = []
+    for q1, rho in ((q1_front, r), (q1_front + math.pi, -r)):
+        if lo_tol is not None and not lo_tol[0] <= (q1 + pi) % two_pi - pi <= hi_tol[0]:
+            continue
+        Rz = None
+        for q3 in (math.acos(c3), -math.acos(c3)):
+            q2 = math.atan2(rho, s) - math.atan2(L2_M * math.sin(q3), L1_M + L2_M * math.cos(q3))
+            if lo_tol is None or (lo_tol[1] <= (q2 + pi) % two_pi - pi <= hi_tol[1]
+                                  and lo_tol[2] <= (q3 + pi) % two_pi - pi <= hi_tol[2]):
+                if Rz is None:
+                    Rz = _rot_z(-q1)
+                # For this DH table R_world_3 = Rz(q1) Ry(q2 + q3), so R_3_6 = Ry(-(q2+q3)) Rz(-q1) R.
+                R36 = _rot_y(-(q2 + q3)) @ Rz @ R  # seed eq. 10
+                for q4, q5, q6 in _wrist_solutions(R36, q4_hint):
+                    rows.append((q1, q2, q3, q4, q5, q6))
+            if abs(c3) == 1.0:
+                break  # elbow straight: both elbow branches coincide
+    return rows
 
 
 def _dedupe(Q: np.ndarray) -> np.ndarray:
@@ -289,13 +302,13 @@ class _LimitsExclude(UnreachableError):
     """UnreachableError for a pose whose every branch breaks a joint limit, the message worked
     out when read: grasp searches raise and catch thousands of these and read none."""
 
-    def __init__(self, rows: list[tuple[float, ...]], lo: np.ndarray, hi: np.ndarray) -> None:
+    def __init__(self, branch: tuple, lo: np.ndarray, hi: np.ndarray) -> None:
         super().__init__()
-        self._why = (rows, lo, hi)
+        self._why = (branch, lo, hi)
 
     def __str__(self) -> str:
-        rows, lo, hi = self._why
-        return _limit_report(list(wrap_angle(np.array(rows))), lo, hi)
+        branch, lo, hi = self._why
+        return _limit_report(list(wrap_angle(np.array(_branches(*branch)))), lo, hi)  # every branch, wrapped
 
     def __reduce__(self):  # pickles as a plain UnreachableError carrying the message
         return UnreachableError, (str(self),)
