@@ -130,7 +130,9 @@ def _links_hit(q: np.ndarray, obstacles: list[Obstacle]) -> bool:
 def near_full_stretch(T: np.ndarray) -> bool:
     """Is the wrist centre of tcp pose T within REACH_MARGIN_M of the arm's full stretch?"""
     wrist = T[:3, 3] - L3_M * T[:3, 2]
-    return float(np.linalg.norm(wrist - [0.0, 0.0, L0_M])) > L1_M + L2_M - REACH_MARGIN_M
+    wrist[2] -= L0_M
+    # np.linalg.norm's own sum (sqrt of the dot product), without its overhead: slides ask ~10^4 times
+    return math.sqrt(wrist.dot(wrist)) > L1_M + L2_M - REACH_MARGIN_M
 
 
 #: Approaches shorter than this leave the open boards (20 mm below the tcp) lower than the top
