@@ -12,7 +12,8 @@ Layers, each timed exclusively (a layer's time excludes the layers it calls):
 Set-up (twin compile, renderer and detector construction) is timed apart: the rehearsal's own
 speed figure (sim s / wall s) starts after it. sim/cpu divides by the process's CPU time over
 the run instead (all threads, the renderer's included): what one core would need, and less
-at the mercy of other load on the machine than wall time.
+at the mercy of other load on the machine than wall time. plan cpu s: the planning layer's own
+CPU time (its thread's), the least disturbed by other load.
 
     python bench/profile_rehearse.py [--seeds 0,1] [--only pick_n_stack,line_em_up] [--record]
 """
@@ -50,31 +51,34 @@ class LayerClock:
     def __init__(self) -> None:
         self.total = dict.fromkeys(LAYERS + ("setup",), 0.0)
         self.calls = dict.fromkeys(LAYERS + ("setup",), 0)
-        self._stack: list[list] = []  # [layer, time spent in nested layers]
+        self.cpu = dict.fromkeys(LAYERS + ("setup",), 0.0)  # the calling thread's CPU time, exclusive
+        self._stack: list[list] = []  # [layer, time spent in nested layers, CPU time in them]
 
     def wrap(self, layer: str, fn):
         @functools.wraps(fn)
         def timed(*args, **kwargs):
             if self._stack and self._stack[-1][0] == layer:  # same layer nested: no bookkeeping
                 return fn(*args, **kwargs)
-            entry = [layer, 0.0]
+            entry = [layer, 0.0, 0.0]
             self._stack.append(entry)
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.thread_time()
             try:
                 return fn(*args, **kwargs)
             finally:
-                dt = time.perf_counter() - t0
+                dt, dc = time.perf_counter() - t0, time.thread_time() - c0
                 self._stack.pop()
                 self.total[layer] += dt - entry[1]
+                self.cpu[layer] += dc - entry[2]
                 self.calls[layer] += 1
                 if self._stack:
                     self._stack[-1][1] += dt
+                    self._stack[-1][2] += dc
 
         return timed
 
     def reset(self) -> None:
         for k in self.total:
-            self.total[k], self.calls[k] = 0.0, 0
+            self.total[k], self.calls[k], self.cpu[k] = 0.0, 0, 0.0
 
 
 def _patch_function(clock: LayerClock, layer: str, module, name: str) -> None:
@@ -159,7 +163,7 @@ def main() -> None:
     cpu = [0.0]
     _cpu_clock(cpu)
     head = f"{'task':<22}{'sim/wall':>9}{'sim/cpu':>8}{'wall s':>8}{'setup s':>8}"
-    head += "".join(f"{k:>8}" for k in LAYERS)
+    head += "".join(f"{k:>8}" for k in LAYERS) + f"{'plan cpu s':>11}"
     print("wall time of each rehearsal by layer, % of the run after set-up "
           f"(seeds {','.join(map(str, seeds))}; one process, the layers timed exclusively)")
     print(head)
@@ -169,7 +173,7 @@ def main() -> None:
         spec = load_task(path)
         if spec.event not in available():
             continue
-        sim = wall = setup = 0.0
+        sim = wall = setup = plan_cpu = 0.0
         cpu[0] = 0.0
         shares = dict.fromkeys(LAYERS, 0.0)
         outcomes = []
@@ -187,6 +191,7 @@ def main() -> None:
             sim += ep.sim_time_s
             wall += ep.wall_time_s
             setup += clock.total["setup"]
+            plan_cpu += clock.cpu["plan"]
             # the layers' times inside the run (set-up and scoring fall outside ep.wall_time_s)
             inside = {k: clock.total[k] for k in LAYERS if k != "other"}
             inside["other"] = max(0.0, ep.wall_time_s - sum(inside.values()))
@@ -194,7 +199,7 @@ def main() -> None:
                 shares[k] += inside[k]
             outcomes.append(f"{seed}:{rec.score.score:g}/{ep.sim_time_s:.3f}s")
         row = f"{spec.name:<22}{sim / wall:9.1f}{sim / cpu[0]:8.1f}{wall:8.2f}{setup:8.2f}"
-        row += "".join(f"{100 * shares[k] / wall:7.0f}%" for k in LAYERS)
+        row += "".join(f"{100 * shares[k] / wall:7.0f}%" for k in LAYERS) + f"{plan_cpu:11.2f}"
         print(row + "   " + " ".join(outcomes))
 
 

@@ -341,6 +341,8 @@ def plan_pick_place(
     def pairs():
         """Per pick (in rank order), its best place that lands the block right."""
         for pick, pre_pick in picks:
+            if full_only and not _full_approach(pick, pre_pick):
+                continue  # its pair would be refused below whatever its place: not worth searching
             landing = []  # place options that land the block right (cheap), before any IK
             for opt in _place_options(place_centre, pick, place_yaw_rad, held_block(pick, pick_yaw_rad)):
                 yaw = landing_yaw(pick, R_block, opt.T_world_tcp)
