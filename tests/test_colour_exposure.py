@@ -42,3 +42,19 @@ def test_every_colour_is_named_under_a_quarter_less_or_more_light(scale):
     for b in blocks:
         d = min(dets, key=lambda d: float(np.hypot(*(d.xyz_m[:2] - b.xyz_m[:2]))))
         assert np.hypot(*(d.xyz_m[:2] - b.xyz_m[:2])) < 0.01 and d.colour == b.colour, (b.colour, d.colour)
+
+
+@pytest.mark.parametrize("pair", [("blue", "violet"), ("red", "pink")])
+def test_neighbours_of_near_colours_keep_their_own_centres_in_dim_light(pair):
+    # Blue and violet (red and pink) are nearer each other than twice a pixel's colour reach:
+    # side by side, 6 mm apart (neighbours in a line of a randomised line 'em up run), each
+    # outline must keep to its own face.
+    cal = load_calibration(TWIN_CALIBRATION)
+    spots, yaw = [(-0.0124, -0.1328), (-0.0483, -0.1516)], np.radians(27.6)
+    blocks = [Block(f"b{i}", (*xy, 0.0), yaw_rad=yaw, colour=colour) for i, (xy, colour) in enumerate(zip(spots, pair))]
+    twin = Twin(blocks=blocks, plant=Plant(lighting=LightingParams(scale=0.84)))
+    twin.step(50)
+    dets = BlockDetector(cal).detect([SimKinect(twin, seed=1).grab() for _ in range(3)])
+    for b in blocks:
+        d = next(d for d in dets if d.colour == b.colour)
+        assert np.hypot(*(d.xyz_m[:2] - b.xyz_m[:2])) < 0.002, (b.colour, d.xyz_m, b.xyz_m)

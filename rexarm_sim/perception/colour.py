@@ -55,11 +55,23 @@ class ColourClassifier:
         return self if exposure == self.exposure else ColourClassifier(self.references, exposure)
 
     def mask(self, rgb_image: np.ndarray, colour: str) -> np.ndarray:
-        """Pixels of an RGB image (H, W, 3) that show ``colour``."""
+        """Pixels of an RGB image (H, W, 3) that show ``colour``: within PIXEL_DISTANCE_LAB of its
+        reference and nearer it than any other. Blue and violet (red and pink) are nearer each
+        other than twice that distance: without the second test a block's outline takes in the
+        face of such a neighbour next to it and its centre is pulled towards it."""
         lab = cv2.cvtColor(rgb_image.astype(np.float32) / 255.0, cv2.COLOR_RGB2Lab)
-        ref = self._lab[self.names.index(colour)]
-        d = [np.square(lab[..., k] - ref[k]) for k in range(3)]  # summed in channel order, as np.sum
-        return (d[0] + d[1]) + d[2] < PIXEL_DISTANCE_LAB**2
+
+        def dist2(ref: np.ndarray) -> np.ndarray:
+            d = [np.square(lab[..., k] - ref[k]) for k in range(3)]  # summed in channel order, as np.sum
+            return (d[0] + d[1]) + d[2]
+
+        k = self.names.index(colour)
+        own = dist2(self._lab[k])
+        out = own < PIXEL_DISTANCE_LAB**2
+        for j, ref in enumerate(self._lab):
+            if j != k and float(np.linalg.norm(ref - self._lab[k])) < 2 * PIXEL_DISTANCE_LAB:
+                out &= own <= dist2(ref)  # only references this near can claim a pixel within reach
+        return out
 
     def classify(self, rgb: np.ndarray) -> tuple[str | None, float, float]:
         """(colour or None, Lab distance to it, confidence in [0, 1]) for one RGB value.
