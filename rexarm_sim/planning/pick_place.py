@@ -312,9 +312,12 @@ def plan_pick_place(
     obstacles: list[Obstacle] | None = None,
     regrasp_spots: list[np.ndarray] | None = None,
     full_only: bool = False,
+    pick_closing_rad: float | None = None,
 ) -> PickPlacePlan:
     """Plan moving the block whose centre is pick_centre_m to stand on place_bottom_m (the
     centre of its bottom face there). Raises PlanningError saying why when nothing works.
+    ``pick_closing_rad``: only picks whose closing axis lies along this direction (either
+    sense, within _CLOSING_TOL_RAD).
 
     A direct plan with a short approach at either end is used only when no re-grasp plan has
     full approaches at all four ends (``full_only``: refuse short approaches)."""
@@ -326,6 +329,7 @@ def plan_pick_place(
     picks = [
         (g, pre) for g, pre in _solved_sorted(grasp_candidates(pick_centre_m, pick_yaw_rad), q_now)
         if not (_links_hit(g.q_rad, obstacles) or _links_hit(pre, obstacles))
+        and (pick_closing_rad is None or _along(g.closing_rad, pick_closing_rad))
     ]
     if pick_centre_m[2] > BLOCK_SIZE_M:  # taken off a stack: what stays behind is an obstacle
         obstacles = obstacles + [Obstacle(target.x_m, target.y_m, float(pick_centre_m[2] - BLOCK_SIZE_M / 2))]
@@ -387,7 +391,7 @@ def plan_pick_place(
     if short and regrasp_spots:
         near = sorted(regrasp_spots, key=lambda p: math.hypot(p[0] - pick_centre_m[0], p[1] - pick_centre_m[1]))
         via = _via_regrasp(pick_centre_m, pick_yaw_rad, place_bottom_m, q_now, place_yaw_rad, obstacles,
-                           near[:_SHORT_REGRASP_SPOTS], full_only=True)
+                           near[:_SHORT_REGRASP_SPOTS], True, pick_closing_rad)
         if via is not None:
             return via
     for pair in short:
@@ -399,7 +403,8 @@ def plan_pick_place(
             f"no grasp reaches the block at ({pick_centre_m[0] * 1e3:.0f}, {pick_centre_m[1] * 1e3:.0f}, "
             f"{pick_centre_m[2] * 1e3:.0f}) mm (tried straight down and tilted up to horizontal)"
         )
-    via = _via_regrasp(pick_centre_m, pick_yaw_rad, place_bottom_m, q_now, place_yaw_rad, obstacles, regrasp_spots or [], full_only)
+    via = _via_regrasp(pick_centre_m, pick_yaw_rad, place_bottom_m, q_now, place_yaw_rad, obstacles, regrasp_spots or [], full_only,
+                       pick_closing_rad)
     if via is not None:
         return via
     raise PlanningError(
@@ -410,9 +415,19 @@ def plan_pick_place(
 
 #: When the direct plan has a short approach, this many re-grasp spots are tried first.
 _SHORT_REGRASP_SPOTS = 8
+#: A pick's closing axis is along a required direction within this (grasps close on a face
+#: normal; a block seen a few degrees off square is turned square by the closing boards) [rad].
+_CLOSING_TOL_RAD = math.radians(45.0)
 
 
-def _via_regrasp(pick_centre_m, pick_yaw_rad, place_bottom_m, q_now, place_yaw_rad, obstacles, spots, full_only):
+def _along(closing_rad: float, direction_rad: float) -> bool:
+    """Is a closing axis along a direction, in either sense?"""
+    d = (closing_rad - direction_rad + math.pi / 2) % math.pi - math.pi / 2
+    return abs(d) <= _CLOSING_TOL_RAD
+
+
+def _via_regrasp(pick_centre_m, pick_yaw_rad, place_bottom_m, q_now, place_yaw_rad, obstacles, spots, full_only,
+                 pick_closing_rad=None):
     """The seed's fix: put the block down at a spot from which both halves work; None if none."""
     for spot in spots:
         spot = np.asarray(spot, float)
@@ -420,7 +435,7 @@ def _via_regrasp(pick_centre_m, pick_yaw_rad, place_bottom_m, q_now, place_yaw_r
         for yaw_at_spot in (math.atan2(spot[1], spot[0]), None):
             try:
                 first = plan_pick_place(pick_centre_m, pick_yaw_rad, spot, q_now, place_yaw_rad=yaw_at_spot,
-                                        obstacles=obstacles, full_only=full_only)
+                                        obstacles=obstacles, full_only=full_only, pick_closing_rad=pick_closing_rad)
                 second = plan_pick_place(
                     spot + [0.0, 0.0, BLOCK_SIZE_M / 2], first.place_yaw_rad, place_bottom_m,
                     first.waypoints[-1].q_rad, place_yaw_rad=place_yaw_rad, obstacles=obstacles, full_only=full_only,

@@ -49,8 +49,19 @@ class LineEmUpParams:
     #: ... and within this of its slot along the line [m].
     along_tol_m: float = 0.006
     #: Neighbours' faces further apart than this, as the camera sees them, are not both placed:
-    #: the handout allows 10 mm, and the camera reads a block ~1 mm off [m].
+    #: the handout allows 10 mm, and the camera reads a block ~1 mm off [m] ...
     max_gap_m: float = 0.008
+    #: ... nor nearer than this: the boards are 40 mm wide, 1.2 mm past a square block's faces
+    #: on either side, and a pick of one of two touching blocks drags the other along [m].
+    min_gap_m: float = 0.0025
+    #: Placed blocks with empty slots between them leave room to fill them with every gap
+    #: this far inside min_gap_m .. max_gap_m: a block lands ~1 mm off its target [m].
+    fill_margin_m: float = 0.001
+    #: A block picked in the line with a neighbour's face nearer than this is aimed away from
+    #: it, so that the boards' overhang clears it (its landing compensated for the aim) [m] ...
+    pick_side_clear_m: float = 0.004
+    #: ... by at most this [m].
+    max_side_aim_m: float = 0.003
     #: A face cut by what the arm hides has hidden points this close to its centre as seen (less
     #: than hidden_clear_m: a block in a slot is never taken for one) [m].
     cut_face_near_m: float = 0.028

@@ -66,7 +66,7 @@ def _plan(action: PickPlace, policy: Policy, seen: list[Detection]) -> PickPlace
     return plan_pick_place(
         action.block.xyz_m - [0.0, 0.0, BLOCK_SIZE_M / 2], action.block.yaw_rad, action.place_bottom_m, HOME_Q,
         place_yaw_rad=action.place_yaw_rad, obstacles=policy.obstacles(seen, action.block),
-        regrasp_spots=policy.regrasp_spots(seen),
+        regrasp_spots=policy.regrasp_spots(seen), pick_closing_rad=action.pick_closing_rad,
     )
 
 
@@ -104,12 +104,27 @@ class LineEmUp(Policy):
                 if across < self.params.place_tol_m and off[i] < self.params.along_tol_m:
                     out[i] = d
         while True:
-            wide = [(self._gap(out[i], out[i + 1]), i) for i in range(self.line.n - 1) if i in out and i + 1 in out]
-            wide = [w for w in wide if w[0] > self.params.max_gap_m]
-            if not wide:
+            bad = self._misfits(out)
+            if not bad:
                 return out
-            i = max(wide)[1]
-            del out[i if off[i] > off[i + 1] else i + 1]
+            _, i, j = max(bad)
+            del out[i if off[i] > off[j] else j]
+
+    def _misfits(self, placed: dict[int, Detection]) -> list[tuple[float, int, int]]:
+        """(by how much, i, j) for each two placed blocks i < j with none placed between them
+        whose faces are too far apart or too near: neighbours outside min_gap_m .. max_gap_m;
+        with empty slots between them, too little or too much room to fill those with every
+        gap fill_margin_m inside that band."""
+        p, out = self.params, []
+        idx = sorted(placed)
+        for i, j in zip(idx, idx[1:]):
+            k = j - i  # gaps between them once the slots between are filled
+            room = self.line.along_across(placed[j].xyz_m)[0] - self.line.along_across(placed[i].xyz_m)[0] - k * BLOCK_SIZE_M
+            margin = 0.0 if k == 1 else p.fill_margin_m
+            lo, hi = k * (p.min_gap_m + margin), k * (p.max_gap_m - margin)
+            if room > hi or room < lo:
+                out.append((max(room - hi, lo - room), i, j))
+        return out
 
     def _slot_along(self, i: int) -> float:
         return self.line.along_across(self.line.slot(i))[0]
@@ -316,16 +331,18 @@ class LineEmUp(Policy):
         line it is none."""
         d = act.block
         in_line = self.line.in_corridor(d.xyz_m)
+        side = self._side_aim(d, seen) if in_line else 0.0
         best: tuple[tuple[bool, bool], PickPlace, PickPlacePlan] | None = None
         aims = ([(shift, 0.0) for shift in self.params.pick_shifts_m]
                 + [(0.0, dyaw) for dyaw in self.params.pick_yaw_nudges_rad])
         for shift, dyaw in aims:
             aimed = replace(act, block=replace(_nearer_base(d, shift), yaw_rad=(d.yaw_rad + dyaw) % (math.pi / 2)))
             try:
-                plan = _plan(aimed, self, seen)
+                aimed, plan = self._side_aimed(aimed, seen, side) if side else (aimed, _plan(aimed, self, seen))
             except PlanningError:
                 continue
-            crowded = not self._boards_clear(seen, d.xyz_m, d, plan.pick.closing_rad)
+            # Where the boards come down: on the block, or on the aim off its centre beside a neighbour.
+            crowded = not self._boards_clear(seen, aimed.block.xyz_m if side else d.xyz_m, d, plan.pick.closing_rad)
             if crowded and in_line:
                 continue  # the open boards would come down on a neighbour in the line
             rank = (crowded, _blind(plan))
@@ -333,9 +350,51 @@ class LineEmUp(Policy):
                 return aimed, plan
             if best is None or rank < best[0]:
                 best = (rank, aimed, plan)
+        if best is None and in_line:  # no aim tipped the planner's choice: ask for a pick across the line
+            normal = self.line.normal_xy
+            aimed = replace(act, pick_closing_rad=math.atan2(normal[1], normal[0]))
+            try:
+                plan = _plan(aimed, self, seen)
+            except PlanningError:
+                plan = None
+            if plan is not None and self._boards_clear(seen, d.xyz_m, d, plan.pick.closing_rad):
+                best = ((False, _blind(plan)), aimed, plan)
         if best is None:
             raise PlanningError(f"no plan picks the {d.colour} block")
         return best[1], best[2]
+
+    def _side_aim(self, d: Detection, seen: list[Detection]) -> float:
+        """How far along the line to aim a pick of d away from neighbours whose faces are
+        nearer than params.pick_side_clear_m (signed, along the line's direction) [m]."""
+        p, (s0, x0) = self.params, self.line.along_across(d.xyz_m)
+        aim = 0.0
+        for o in seen:
+            s, x = self.line.along_across(o.xyz_m)
+            gap = abs(s - s0) - BLOCK_SIZE_M
+            if not self._same(o, d) and abs(x - x0) < BLOCK_SIZE_M and gap < p.pick_side_clear_m:
+                aim += math.copysign(p.pick_side_clear_m - max(gap, 0.0), s0 - s)
+        return float(np.clip(aim, -p.max_side_aim_m, p.max_side_aim_m))
+
+    def _side_aimed(self, act: PickPlace, seen: list[Detection], side_m: float) -> tuple[PickPlace, PickPlacePlan]:
+        """``act`` with its pick aimed side_m along the line off the block's centre and its place
+        commanded short of the target by where that grasp lands the block; raises PlanningError
+        when no such plan (direct, the same hand turn both times) is found."""
+        v = np.r_[-side_m * self.line.dir_xy, 0.0]  # the block's centre from the aim
+
+        def landing(plan: PickPlacePlan) -> np.ndarray:
+            R = plan.place.T_world_tcp[:3, :3] @ plan.pick.T_world_tcp[:3, :3].T
+            return (R @ v)[:2]
+
+        d = act.block
+        aimed = replace(act, block=replace(d, xyz_m=d.xyz_m - v))
+        first = _plan(aimed, self, seen)
+        e = landing(first)
+        out = replace(aimed, place_bottom_m=np.r_[act.place_bottom_m[:2] - e, act.place_bottom_m[2]],
+                      landing_offset_m=(float(e[0]), float(e[1])))
+        plan = _plan(out, self, seen)
+        if plan.regrasp_at is not None or first.regrasp_at is not None or float(np.hypot(*(landing(plan) - e))) > 5e-4:
+            raise PlanningError(f"no plan picks the {d.colour} block aimed off its centre")
+        return out, plan
 
     def obstacles(self, seen: list[Detection], moving: Detection) -> list[Obstacle]:
         """Every block seen but the moving one (which may be aimed at a few mm off its detection)."""
