@@ -16,12 +16,12 @@ class PickPlace:
     """Move the detected block to stand on place_bottom_m (bottom-face centre) [m];
     ``pick_closing_rad``: the pick's closing axis must lie along this direction (either sense;
     None: any), e.g. across a row of neighbours the open boards would come down on [rad];
-    ``landing_offset_m``: where the block lands from the commanded place (x, y), for a grasp
-    aimed off the block's centre: the place is commanded that much short of the target [m]."""
+    ``grip_offset_m``: the pick aimed this far (x, y) off the block's centre, e.g. clear of a
+    neighbour it touches (the planner sets the block down as it then sits in the hand) [m]."""
 
     block: Detection
     place_bottom_m: np.ndarray
     place_yaw_rad: float | None = None
     label: str = ""
     pick_closing_rad: float | None = None
-    landing_offset_m: tuple[float, float] = (0.0, 0.0)
+    grip_offset_m: tuple[float, float] = (0.0, 0.0)

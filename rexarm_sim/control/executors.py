@@ -76,6 +76,7 @@ class PickPlaceExecution(Execution):
                 q_cmd if q_cmd is not None else arm.feedback().positions_rad[:6],
                 place_yaw_rad=action.place_yaw_rad, obstacles=policy.obstacles(seen, action.block),
                 regrasp_spots=policy.regrasp_spots(seen), pick_closing_rad=action.pick_closing_rad,
+                grip_offset_m=action.grip_offset_m,
             )
         except PlanningError as e:
             raise ActionFailed(f"{action.label}: {e}") from e
@@ -109,8 +110,7 @@ class PickPlaceExecution(Execution):
         same = [d for d in seen if d.colour == self.action.block.colour and d.level == level and not d.occluded]
         if same:
             d = min(same, key=lambda d: float(np.hypot(*(d.xyz_m[:2] - self.place_cmd[:2]))))
-            # Against where the block should have landed from that command (an off-centre grasp lands it off).
-            self.machine.correction.record(self.place_cmd[:2] + np.asarray(self.action.landing_offset_m), d.xyz_m[:2])
+            self.machine.correction.record(self.place_cmd[:2], d.xyz_m[:2])
 
 
 class SlideExecution(Execution):

@@ -313,11 +313,13 @@ def plan_pick_place(
     regrasp_spots: list[np.ndarray] | None = None,
     full_only: bool = False,
     pick_closing_rad: float | None = None,
+    grip_offset_m: tuple[float, float] = (0.0, 0.0),
 ) -> PickPlacePlan:
     """Plan moving the block whose centre is pick_centre_m to stand on place_bottom_m (the
     centre of its bottom face there). Raises PlanningError saying why when nothing works.
     ``pick_closing_rad``: only picks whose closing axis lies along this direction (either
-    sense, within _CLOSING_TOL_RAD).
+    sense, within _CLOSING_TOL_RAD). ``grip_offset_m``: the pick is aimed this far (x, y) off
+    the block's centre (clear of a neighbour), the block held and set down as it then sits.
 
     A direct plan with a short approach at either end is used only when no re-grasp plan has
     full approaches at all four ends (``full_only``: refuse short approaches)."""
@@ -325,9 +327,10 @@ def plan_pick_place(
     pick_centre_m = np.asarray(pick_centre_m, float)
     place_centre = np.asarray(place_bottom_m, float) + [0.0, 0.0, BLOCK_SIZE_M / 2 + PLACE_DROP_M]
     R_block = block_rotation(pick_yaw_rad)
+    offset = np.array([grip_offset_m[0], grip_offset_m[1], 0.0])
     target = Obstacle(float(pick_centre_m[0]), float(pick_centre_m[1]), float(pick_centre_m[2] + BLOCK_SIZE_M / 2))
     picks = [
-        (g, pre) for g, pre in _solved_sorted(grasp_candidates(pick_centre_m, pick_yaw_rad), q_now)
+        (g, pre) for g, pre in _solved_sorted(grasp_candidates(pick_centre_m + offset, pick_yaw_rad), q_now)
         if not (_links_hit(g.q_rad, obstacles) or _links_hit(pre, obstacles))
         and (pick_closing_rad is None or _along(g.closing_rad, pick_closing_rad))
     ]
@@ -341,7 +344,7 @@ def plan_pick_place(
         """Per pick (in rank order), its best place that lands the block right."""
         for pick, pre_pick in picks:
             landing = []  # place options that land the block right (cheap), before any IK
-            for opt in _place_options(place_centre, pick, place_yaw_rad, held_block(pick, pick_yaw_rad)):
+            for opt in _place_options(place_centre, pick, place_yaw_rad, held_block(pick, pick_yaw_rad, offset)):
                 yaw = landing_yaw(pick, R_block, opt.T_world_tcp)
                 if yaw is None:
                     continue
@@ -360,7 +363,7 @@ def plan_pick_place(
         pick, pre_pick, place, pre_place, yaw = pair
         try:
             into_pick = _transit(q_now, pre_pick, obstacles + [target], False, "C2")
-            carry = _transit(pre_pick, pre_place, obstacles, True, "C4", held_block(pick, pick_yaw_rad))
+            carry = _transit(pre_pick, pre_place, obstacles, True, "C4", held_block(pick, pick_yaw_rad, offset))
         except PlanningError:
             return None
         home = _way_home(pre_place, beside + [placed], carrying=False)
@@ -446,11 +449,14 @@ def _via_regrasp(pick_centre_m, pick_yaw_rad, place_bottom_m, q_now, place_yaw_r
     return None
 
 
-def held_block(pick: Grasp, pick_yaw_rad: float) -> np.ndarray:
-    """T_tcp_block of a block picked with this grasp (grasps.grasp_pose, inverted)."""
+def held_block(pick: Grasp, pick_yaw_rad: float, grip_offset_m: np.ndarray | None = None) -> np.ndarray:
+    """T_tcp_block of a block picked with this grasp (grasps.grasp_pose, inverted), the grasp
+    aimed ``grip_offset_m`` (world, [m]) off the block's centre."""
     T = np.eye(4)
     T[:3, :3] = block_rotation(pick_yaw_rad)
     T[:3, 3] = pick.T_world_tcp[:3, 3] + CLAMP_CENTRE_X_M * pick.T_world_tcp[:3, 0] - [0.0, 0.0, grasp_lift_m(pick.tilt_rad)]
+    if grip_offset_m is not None:
+        T[:3, 3] -= grip_offset_m
     return np.linalg.inv(pick.T_world_tcp) @ T
 
 

@@ -55,10 +55,10 @@ class LineEmUpParams:
     #: on either side, and a pick of one of two touching blocks drags the other along [m].
     min_gap_m: float = 0.0025
     #: Placed blocks with empty slots between them leave room to fill them with every gap
-    #: this far inside min_gap_m .. max_gap_m: a block lands ~1 mm off its target [m].
+    #: within min_gap_m .. max_gap_m and this to spare: a block lands ~1 mm off its target [m].
     fill_margin_m: float = 0.001
     #: A block picked in the line with a neighbour's face nearer than this is aimed away from
-    #: it, so that the boards' overhang clears it (its landing compensated for the aim) [m] ...
+    #: it, so that the boards' overhang clears it (the planner sets it down as it is held) [m] ...
     pick_side_clear_m: float = 0.004
     #: ... by at most this [m].
     max_side_aim_m: float = 0.003

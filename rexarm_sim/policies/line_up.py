@@ -67,6 +67,7 @@ def _plan(action: PickPlace, policy: Policy, seen: list[Detection]) -> PickPlace
         action.block.xyz_m - [0.0, 0.0, BLOCK_SIZE_M / 2], action.block.yaw_rad, action.place_bottom_m, HOME_Q,
         place_yaw_rad=action.place_yaw_rad, obstacles=policy.obstacles(seen, action.block),
         regrasp_spots=policy.regrasp_spots(seen), pick_closing_rad=action.pick_closing_rad,
+        grip_offset_m=action.grip_offset_m,
     )
 
 
@@ -114,14 +115,14 @@ class LineEmUp(Policy):
         """(by how much, i, j) for each two placed blocks i < j with none placed between them
         whose faces are too far apart or too near: neighbours outside min_gap_m .. max_gap_m;
         with empty slots between them, too little or too much room to fill those with every
-        gap fill_margin_m inside that band."""
+        gap in that band and fill_margin_m to spare."""
         p, out = self.params, []
         idx = sorted(placed)
         for i, j in zip(idx, idx[1:]):
             k = j - i  # gaps between them once the slots between are filled
             room = self.line.along_across(placed[j].xyz_m)[0] - self.line.along_across(placed[i].xyz_m)[0] - k * BLOCK_SIZE_M
-            margin = 0.0 if k == 1 else p.fill_margin_m
-            lo, hi = k * (p.min_gap_m + margin), k * (p.max_gap_m - margin)
+            margin = 0.0 if k == 1 else p.fill_margin_m  # the blocks between share the room evenly
+            lo, hi = k * p.min_gap_m + margin, k * p.max_gap_m - margin
             if room > hi or room < lo:
                 out.append((max(room - hi, lo - room), i, j))
         return out
@@ -140,15 +141,22 @@ class LineEmUp(Policy):
 
     def _target(self, i: int, placed: dict[int, Detection]) -> np.ndarray:
         """Where slot i's block goes: on the line at the slot's centre, moved along it to the
-        nearest position within params.gap_band_m of each placed neighbour's faces where one position
-        does for both, else half-way between the two."""
+        nearest position from which the nearest placed block on either side stands the slots
+        between apart with every gap within params.gap_band_m, where one position does for both,
+        else in proportion between the two."""
         lo, hi, nbs = -math.inf, math.inf, []
-        for j in (i - 1, i + 1):
-            if j in placed:
-                nbs.append(self.line.along_across(placed[j].xyz_m)[0])
-                ends = [nbs[-1] + (i - j) * (BLOCK_SIZE_M + g) for g in self.params.gap_band_m]
-                lo, hi = max(lo, min(ends)), min(hi, max(ends))
-        s = min(max(self._slot_along(i), lo), hi) if lo <= hi else sum(nbs) / 2
+        below = [j for j in placed if j < i]
+        above = [j for j in placed if j > i]
+        for j in ([max(below)] if below else []) + ([min(above)] if above else []):
+            s_j = self.line.along_across(placed[j].xyz_m)[0]
+            nbs.append((j, s_j))
+            ends = [s_j + (i - j) * (BLOCK_SIZE_M + g) for g in self.params.gap_band_m]
+            lo, hi = max(lo, min(ends)), min(hi, max(ends))
+        if lo <= hi:
+            s = min(max(self._slot_along(i), lo), hi)
+        else:  # both placed, too near or too far for the band: the room shared evenly
+            (j0, s0), (j1, s1) = nbs
+            s = s0 + (s1 - s0) * (i - j0) / (j1 - j0)
         xy = self.line.centre_m + s * self.line.dir_xy
         return np.array([xy[0], xy[1], 0.0])
 
@@ -331,18 +339,18 @@ class LineEmUp(Policy):
         line it is none."""
         d = act.block
         in_line = self.line.in_corridor(d.xyz_m)
-        side = self._side_aim(d, seen) if in_line else 0.0
+        side = self._side_aim(d, seen) * self.line.dir_xy if in_line else np.zeros(2)
         best: tuple[tuple[bool, bool], PickPlace, PickPlacePlan] | None = None
         aims = ([(shift, 0.0) for shift in self.params.pick_shifts_m]
                 + [(0.0, dyaw) for dyaw in self.params.pick_yaw_nudges_rad])
         for shift, dyaw in aims:
             aimed = replace(act, block=replace(_nearer_base(d, shift), yaw_rad=(d.yaw_rad + dyaw) % (math.pi / 2)))
             try:
-                aimed, plan = self._side_aimed(aimed, seen, side) if side else (aimed, _plan(aimed, self, seen))
+                aimed, plan = self._side_aimed(aimed, seen, side)
             except PlanningError:
                 continue
             # Where the boards come down: on the block, or on the aim off its centre beside a neighbour.
-            crowded = not self._boards_clear(seen, aimed.block.xyz_m if side else d.xyz_m, d, plan.pick.closing_rad)
+            crowded = not self._boards_clear(seen, d.xyz_m + np.r_[aimed.grip_offset_m, 0.0], d, plan.pick.closing_rad)
             if crowded and in_line:
                 continue  # the open boards would come down on a neighbour in the line
             rank = (crowded, _blind(plan))
@@ -350,15 +358,9 @@ class LineEmUp(Policy):
                 return aimed, plan
             if best is None or rank < best[0]:
                 best = (rank, aimed, plan)
-        if best is None and in_line:  # no aim tipped the planner's choice: ask for a pick across the line
-            normal = self.line.normal_xy
-            aimed = replace(act, pick_closing_rad=math.atan2(normal[1], normal[0]))
-            try:
-                plan = _plan(aimed, self, seen)
-            except PlanningError:
-                plan = None
-            if plan is not None and self._boards_clear(seen, d.xyz_m, d, plan.pick.closing_rad):
-                best = ((False, _blind(plan)), aimed, plan)
+        if best is None or best[0][0]:  # no aim tipped the planner's choice off the neighbours
+            clear = self._clear_of_neighbours(act, seen, side if in_line else None)
+            best = clear if clear is not None else best
         if best is None:
             raise PlanningError(f"no plan picks the {d.colour} block")
         return best[1], best[2]
@@ -375,25 +377,43 @@ class LineEmUp(Policy):
                 aim += math.copysign(p.pick_side_clear_m - max(gap, 0.0), s0 - s)
         return float(np.clip(aim, -p.max_side_aim_m, p.max_side_aim_m))
 
-    def _side_aimed(self, act: PickPlace, seen: list[Detection], side_m: float) -> tuple[PickPlace, PickPlacePlan]:
-        """``act`` with its pick aimed side_m along the line off the block's centre and its place
-        commanded short of the target by where that grasp lands the block; raises PlanningError
-        when no such plan (direct, the same hand turn both times) is found."""
-        v = np.r_[-side_m * self.line.dir_xy, 0.0]  # the block's centre from the aim
+    def _clear_of_neighbours(self, act: PickPlace, seen: list[Detection], side: np.ndarray | None
+                             ) -> tuple[tuple[bool, bool], PickPlace, PickPlacePlan] | None:
+        """A pick that closes across the line (``side``: aimed that far off the block's centre),
+        or off the line across the direction to the nearest neighbour, aimed away from it where
+        the boards' overhang would reach it; its boards clear of every neighbour; None if none."""
+        d, p = act.block, self.params
+        if side is not None:
+            u = self.line.dir_xy
+        else:
+            others = [o for o in seen if not self._same(o, d)]
+            if not others:
+                return None
+            o = min(others, key=lambda o: float(np.hypot(*(o.xyz_m[:2] - d.xyz_m[:2]))))
+            dist = float(np.hypot(*(o.xyz_m[:2] - d.xyz_m[:2])))
+            if dist > BLOCK_SIZE_M + p.boards_reach_m + BLOCK_SIZE_M / 2:
+                return None
+            u = (o.xyz_m[:2] - d.xyz_m[:2]) / dist
+            side = -u * float(np.clip(p.pick_side_clear_m - (dist - BLOCK_SIZE_M), 0.0, p.max_side_aim_m))
+        aimed = replace(act, pick_closing_rad=math.atan2(u[0], -u[1]))  # across u
+        try:
+            aimed, plan = self._side_aimed(aimed, seen, side)
+        except PlanningError:
+            return None
+        if not self._boards_clear(seen, d.xyz_m + np.r_[aimed.grip_offset_m, 0.0], d, plan.pick.closing_rad):
+            return None
+        return (False, _blind(plan)), aimed, plan
 
-        def landing(plan: PickPlacePlan) -> np.ndarray:
-            R = plan.place.T_world_tcp[:3, :3] @ plan.pick.T_world_tcp[:3, :3].T
-            return (R @ v)[:2]
-
-        d = act.block
-        aimed = replace(act, block=replace(d, xyz_m=d.xyz_m - v))
-        first = _plan(aimed, self, seen)
-        e = landing(first)
-        out = replace(aimed, place_bottom_m=np.r_[act.place_bottom_m[:2] - e, act.place_bottom_m[2]],
-                      landing_offset_m=(float(e[0]), float(e[1])))
+    def _side_aimed(self, act: PickPlace, seen: list[Detection], side_xy: np.ndarray) -> tuple[PickPlace, PickPlacePlan]:
+        """``act`` with its pick aimed side_xy off the block's centre (the planner sets the block
+        down as it then sits in the hand), and its plan; raises PlanningError when there is none
+        (a re-grasp would hold it elsewhere)."""
+        if not np.any(side_xy):
+            return act, _plan(act, self, seen)
+        out = replace(act, grip_offset_m=(float(side_xy[0]), float(side_xy[1])))
         plan = _plan(out, self, seen)
-        if plan.regrasp_at is not None or first.regrasp_at is not None or float(np.hypot(*(landing(plan) - e))) > 5e-4:
-            raise PlanningError(f"no plan picks the {d.colour} block aimed off its centre")
+        if plan.regrasp_at is not None:
+            raise PlanningError(f"no direct plan picks the {act.block.colour} block aimed off its centre")
         return out, plan
 
     def obstacles(self, seen: list[Detection], moving: Detection) -> list[Obstacle]:
