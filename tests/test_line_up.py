@@ -16,7 +16,7 @@ from rexarm_sim.perception.detect import Detection
 from rexarm_sim.camera.sim import SimKinect
 from rexarm_sim.perception import BlockDetector, load_calibration
 from rexarm_sim.perception.hidden import FULL_FACE_RATIO, hidden_points, uncut
-from rexarm_sim.policies.line import ORDER, LineEmUpParams, choose_line
+from rexarm_sim.policies.line import ORDER, LineEmUpParams, choose_line, side_aim
 from rexarm_sim.policies.line_up import LineEmUp
 from rexarm_sim.rehearsal.run import rehearse
 from rexarm_sim.rehearsal.spec import load_task
@@ -211,3 +211,39 @@ def test_line_em_up_rehearsal_gets_full_points(seed):
     assert r.score.score == pytest.approx(150.0)
     assert r.camera_score.score == pytest.approx(150.0)
     assert r.episode.sim_time_s < spec.time_limit_s
+
+
+def test_placed_blocks_leave_room_for_the_slots_between_and_touching_neighbours_do_not_count():
+    pol = _policy_with_line()
+    ln = pol.line
+    yaw = math.degrees(ln.yaw_rad)
+
+    def at(i, along_m=0.0):
+        return _det(ORDER[i], *(ln.slot(i)[:2] + along_m * ln.dir_xy), yaw_deg=yaw)
+
+    # Slot 1 empty between black and orange: room for it within the band, or not.
+    assert sorted(pol._placed([at(0), at(2)])) == [0, 2]
+    spare = 2 * _P.max_gap_m - _P.fill_margin_m - 2 * GAP_M  # how much wider the room may get
+    assert sorted(pol._placed([at(0, -0.4 * spare), at(2, 0.4 * spare)])) == [0, 2]
+    assert len(pol._placed([at(0, -0.6 * spare), at(2, 0.6 * spare)])) == 1
+    # Neighbours touching (a pick of one would drag the other): one goes again.
+    touching = GAP_M - _P.min_gap_m + 0.001
+    assert len(pol._placed([at(3), at(4, -touching)])) == 1
+    # The target of an end slot keeps the room to the nearest placed block fillable.
+    t = pol._target(7, {5: at(5, 0.004)})
+    room = ln.along_across(t)[0] - ln.along_across(at(5, 0.004).xyz_m)[0] - 2 * BLOCK_SIZE_M
+    assert 2 * GAP_BAND_M[0] - 1e-9 <= room <= 2 * GAP_BAND_M[1] + 1e-9
+
+
+def test_a_block_touching_a_neighbour_is_picked_aimed_away_from_it():
+    pol = _policy_with_line()
+    ln = pol.line
+    yaw = math.degrees(ln.yaw_rad)
+    yellow = _det("yellow", *ln.slot(3)[:2], yaw_deg=yaw)
+    green = _det("green", *(ln.slot(3)[:2] + BLOCK_SIZE_M * ln.dir_xy), yaw_deg=yaw)  # faces touching
+    side = side_aim(ln, green, [yellow, green])
+    assert side == pytest.approx(_P.max_side_aim_m)  # away from yellow, capped
+    act, plan = pol._planned(PickPlace(green, ln.slot(4), ln.yaw_rad, "green to slot 4"), [yellow, green])
+    aim = np.asarray(act.grip_offset_m)
+    assert float(aim @ ln.dir_xy) > 0.0
+    assert pol._boards_clear([yellow], green.xyz_m + np.r_[aim, 0.0], green, plan.pick.closing_rad)

@@ -194,3 +194,22 @@ def test_pick_n_stack_stacks_where_every_move_plans_without_a_re_grasp():
         assert plan.regrasp_at is None
 
 
+
+
+def test_a_pick_aimed_off_the_centre_grips_there_and_still_sets_the_block_down_on_target():
+    # Aimed 3 mm off a block's centre (clear of a neighbour it touches): the boards come down
+    # on the aim, and the block, held that far from the tcp, lands centred on the target.
+    pick_c = np.array([0.02, -0.15, HALF])
+    place_bottom = np.array([0.12, 0.05, 0.0])
+    offset = (0.003 * math.cos(0.4), 0.003 * math.sin(0.4))
+    plan = pp.plan_pick_place(pick_c, 0.4, place_bottom, pp.HOME_Q, place_yaw_rad=0.4, grip_offset_m=offset,
+                              pick_closing_rad=0.4 + math.pi / 2)
+    centred = pp.plan_pick_place(pick_c, 0.4, place_bottom, pp.HOME_Q, place_yaw_rad=0.4)
+    aim_shift = plan.pick.T_world_tcp[:2, 3] - centred.pick.T_world_tcp[:2, 3]
+    if abs(((plan.pick.closing_rad - centred.pick.closing_rad) + math.pi / 2) % math.pi - math.pi / 2) < 0.1:
+        np.testing.assert_allclose(aim_shift, offset, atol=1e-6)
+    T_block = plan.place.T_world_tcp @ pp.held_block(plan.pick, 0.4, np.r_[offset, 0.0])
+    np.testing.assert_allclose(T_block[:2, 3], place_bottom[:2], atol=1e-6)
+    # ... and a pick can be asked to close along a given direction (here across 0.4 rad).
+    d = (plan.pick.closing_rad - (0.4 + math.pi / 2) + math.pi / 2) % math.pi - math.pi / 2
+    assert abs(d) < math.radians(45.0)

@@ -11,7 +11,7 @@ import numpy as np
 from ..perception.detect import Detection
 from ..workcell import BLOCK_SIZE_M, COLOUR_NAMES
 
-__all__ = ["Line", "LineEmUpParams", "choose_line", "ORDER"]
+__all__ = ["Line", "LineEmUpParams", "choose_line", "misfits", "side_aim", "ORDER"]
 
 #: The handout's order along the line: black, red, orange, yellow, green, blue, violet, pink.
 ORDER = COLOUR_NAMES
@@ -169,3 +169,35 @@ def choose_line(seen: list[Detection], n: int = len(ORDER), hidden: np.ndarray |
             nrm = np.array([math.cos(th), math.sin(th)])
             lines.append(Line.of(d_m * nrm, np.array([nrm[1], -nrm[0]]), n, params))
     return min(lines, key=cost)
+
+
+def misfits(line: Line, placed: dict[int, Detection], params: LineEmUpParams = LineEmUpParams()
+            ) -> list[tuple[float, int, int]]:
+    """(by how much [m], i, j) for each two placed blocks i < j (slot -> its block) with none
+    placed between them whose faces are too far apart or too near: neighbours outside
+    min_gap_m .. max_gap_m; with empty slots between them, too little or too much room to fill
+    those with every gap in that band and fill_margin_m to spare."""
+    p, out = params, []
+    idx = sorted(placed)
+    for i, j in zip(idx, idx[1:]):
+        k = j - i  # gaps between them once the slots between are filled
+        room = line.along_across(placed[j].xyz_m)[0] - line.along_across(placed[i].xyz_m)[0] - k * BLOCK_SIZE_M
+        margin = 0.0 if k == 1 else p.fill_margin_m  # the blocks between share the room evenly
+        lo, hi = k * p.min_gap_m + margin, k * p.max_gap_m - margin
+        if room > hi or room < lo:
+            out.append((max(room - hi, lo - room), i, j))
+    return out
+
+
+def side_aim(line: Line, block: Detection, seen: list[Detection], params: LineEmUpParams = LineEmUpParams()) -> float:
+    """How far along the line to aim a pick of ``block`` away from the blocks beside it in the
+    line whose faces are nearer than params.pick_side_clear_m (signed, along the line's
+    direction; at most params.max_side_aim_m) [m]."""
+    p, (s0, x0) = params, line.along_across(block.xyz_m)
+    aim = 0.0
+    for o in seen:
+        s, x = line.along_across(o.xyz_m)
+        gap = abs(s - s0) - BLOCK_SIZE_M
+        if o is not block and abs(s - s0) > 1e-9 and abs(x - x0) < BLOCK_SIZE_M and gap < p.pick_side_clear_m:
+            aim += math.copysign(p.pick_side_clear_m - max(gap, 0.0), s0 - s)
+    return float(np.clip(aim, -p.max_side_aim_m, p.max_side_aim_m))

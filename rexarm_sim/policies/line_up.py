@@ -5,11 +5,12 @@ The line is chosen once, from the first look: a chord of the board 115-125 mm fr
 arm at home hides from the camera (measured in that look: the arm and its projector shadow, a
 strip from the base along +x in the twin), turned to where the fewest blocks stand in its way.
 Slots are a block side plus a small gap apart, each block placed square to the line at its slot,
-moved a little where a placed neighbour stands off its own, so that every gap stays in a band
-well inside the handout's 10 mm (the camera reads a block ~1 mm off; the policy moves a block
-whose face the arm half hides back towards the hidden part). After each place the gaps are
-measured again from the camera; of a pair too far apart, the block further off its slot goes
-again.
+moved a little where the nearest placed block on either side stands off its own, so that every
+gap stays in a band well inside the handout's 10 mm (the camera reads a block ~1 mm off; the
+policy moves a block whose face the arm half hides back towards the hidden part). After each
+place the gaps are measured again from the camera; of two placed blocks too far apart or too
+near (touching, or leaving too little or too much room for the empty slots between them), the
+one further off its slot goes again.
 
 Slots fill in whatever order the blocks come free: a block on top of a column goes straight to
 its slot, outer slots before their inner neighbours (a block landing far out swings towards the
@@ -17,7 +18,9 @@ base, which near the ends is towards the middle). The open gripper boards stand 
 the block's faces along the closing axis, so no grasp in the line may close along it next to a
 neighbour: a block whose place grasp would goes to a free spot first, turned so that its next
 grasp closes across the line, and a pick in the line is aimed a few degrees off the block's yaw
-to tip the planner's choice across. A block whose hand would come down steeply tilted beside a
+to tip the planner's choice across (else the planner is asked for a pick across the line), and
+aimed off its centre, away from a neighbour nearer than the boards' overhang (the planner sets it
+down as it is then held). A block whose hand would come down steeply tilted beside a
 placed neighbour is set down flat at a free spot first too. Blocks standing in the line's way
 are moved aside first; when no move is left, a loose block goes aside (a few times at most).
 The planner's choices are read from its own plan for each candidate move, made from home as
@@ -38,7 +41,7 @@ from ..perception.hidden import hidden_points, uncut
 from ..planning.pick_place import HOME_Q, Obstacle, PickPlacePlan, plan_pick_place
 from ..rehearsal.types import Briefing
 from ..workcell import BLOCK_SIZE_M
-from .line import ORDER, Line, LineEmUpParams, choose_line
+from .line import ORDER, Line, LineEmUpParams, choose_line, misfits, side_aim
 from .spots import free_spots
 
 __all__ = ["LineEmUp"]
@@ -93,9 +96,9 @@ class LineEmUp(Policy):
 
     def _placed(self, seen: list[Detection]) -> dict[int, Detection]:
         """Slots holding their block, alone on the board, within params.place_tol_m of the line and
-        params.along_tol_m of the slot's centre, and its faces at most params.max_gap_m from a placed
-        neighbour's: of a pair too far apart (the widest gap first), the block further off its
-        slot does not count; it is placed again."""
+        params.along_tol_m of the slot's centre, and fitting the placed blocks beside it (line.misfits):
+        of a pair that does not (the worst first), the block further off its slot does not count;
+        it is placed again."""
         out, off = {}, {}
         for i, colour in enumerate(self.order):
             d = self._occupant(seen, i)
@@ -105,27 +108,11 @@ class LineEmUp(Policy):
                 if across < self.params.place_tol_m and off[i] < self.params.along_tol_m:
                     out[i] = d
         while True:
-            bad = self._misfits(out)
+            bad = misfits(self.line, out, self.params)
             if not bad:
                 return out
             _, i, j = max(bad)
             del out[i if off[i] > off[j] else j]
-
-    def _misfits(self, placed: dict[int, Detection]) -> list[tuple[float, int, int]]:
-        """(by how much, i, j) for each two placed blocks i < j with none placed between them
-        whose faces are too far apart or too near: neighbours outside min_gap_m .. max_gap_m;
-        with empty slots between them, too little or too much room to fill those with every
-        gap in that band and fill_margin_m to spare."""
-        p, out = self.params, []
-        idx = sorted(placed)
-        for i, j in zip(idx, idx[1:]):
-            k = j - i  # gaps between them once the slots between are filled
-            room = self.line.along_across(placed[j].xyz_m)[0] - self.line.along_across(placed[i].xyz_m)[0] - k * BLOCK_SIZE_M
-            margin = 0.0 if k == 1 else p.fill_margin_m  # the blocks between share the room evenly
-            lo, hi = k * p.min_gap_m + margin, k * p.max_gap_m - margin
-            if room > hi or room < lo:
-                out.append((max(room - hi, lo - room), i, j))
-        return out
 
     def _slot_along(self, i: int) -> float:
         return self.line.along_across(self.line.slot(i))[0]
@@ -339,7 +326,7 @@ class LineEmUp(Policy):
         line it is none."""
         d = act.block
         in_line = self.line.in_corridor(d.xyz_m)
-        side = self._side_aim(d, seen) * self.line.dir_xy if in_line else np.zeros(2)
+        side = side_aim(self.line, d, seen, self.params) * self.line.dir_xy if in_line else np.zeros(2)
         best: tuple[tuple[bool, bool], PickPlace, PickPlacePlan] | None = None
         aims = ([(shift, 0.0) for shift in self.params.pick_shifts_m]
                 + [(0.0, dyaw) for dyaw in self.params.pick_yaw_nudges_rad])
@@ -364,18 +351,6 @@ class LineEmUp(Policy):
         if best is None:
             raise PlanningError(f"no plan picks the {d.colour} block")
         return best[1], best[2]
-
-    def _side_aim(self, d: Detection, seen: list[Detection]) -> float:
-        """How far along the line to aim a pick of d away from neighbours whose faces are
-        nearer than params.pick_side_clear_m (signed, along the line's direction) [m]."""
-        p, (s0, x0) = self.params, self.line.along_across(d.xyz_m)
-        aim = 0.0
-        for o in seen:
-            s, x = self.line.along_across(o.xyz_m)
-            gap = abs(s - s0) - BLOCK_SIZE_M
-            if not self._same(o, d) and abs(x - x0) < BLOCK_SIZE_M and gap < p.pick_side_clear_m:
-                aim += math.copysign(p.pick_side_clear_m - max(gap, 0.0), s0 - s)
-        return float(np.clip(aim, -p.max_side_aim_m, p.max_side_aim_m))
 
     def _clear_of_neighbours(self, act: PickPlace, seen: list[Detection], side: np.ndarray | None
                              ) -> tuple[tuple[bool, bool], PickPlace, PickPlacePlan] | None:
