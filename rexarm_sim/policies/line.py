@@ -5,13 +5,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from itertools import pairwise
 
 import numpy as np
 
 from ..perception.detect import Detection
 from ..workcell import BLOCK_SIZE_M, COLOUR_NAMES
 
-__all__ = ["Line", "LineEmUpParams", "choose_line", "misfits", "side_aim", "ORDER"]
+__all__ = ["ORDER", "Line", "LineEmUpParams", "choose_line", "misfits", "side_aim"]
 
 #: The handout's order along the line: black, red, orange, yellow, green, blue, violet, pink.
 ORDER = COLOUR_NAMES
@@ -179,7 +180,7 @@ def misfits(line: Line, placed: dict[int, Detection], params: LineEmUpParams = L
     those with every gap in that band and fill_margin_m to spare."""
     p, out = params, []
     idx = sorted(placed)
-    for i, j in zip(idx, idx[1:]):
+    for i, j in pairwise(idx):
         k = j - i  # gaps between them once the slots between are filled
         room = line.along_across(placed[j].xyz_m)[0] - line.along_across(placed[i].xyz_m)[0] - k * BLOCK_SIZE_M
         margin = 0.0 if k == 1 else p.fill_margin_m  # the blocks between share the room evenly
