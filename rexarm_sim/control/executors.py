@@ -75,7 +75,8 @@ class PickPlaceExecution(Execution):
                 action.block.xyz_m - [0.0, 0.0, BLOCK_SIZE_M / 2], action.block.yaw_rad, self.place_cmd,
                 q_cmd if q_cmd is not None else arm.feedback().positions_rad[:6],
                 place_yaw_rad=action.place_yaw_rad, obstacles=policy.obstacles(seen, action.block),
-                regrasp_spots=policy.regrasp_spots(seen),
+                regrasp_spots=policy.regrasp_spots(seen), pick_closing_rad=action.pick_closing_rad,
+                grip_offset_m=action.grip_offset_m,
             )
         except PlanningError as e:
             raise ActionFailed(f"{action.label}: {e}") from e

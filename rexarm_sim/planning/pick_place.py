@@ -317,9 +317,14 @@ def plan_pick_place(
     obstacles: list[Obstacle] | None = None,
     regrasp_spots: list[np.ndarray] | None = None,
     full_only: bool = False,
+    pick_closing_rad: float | None = None,
+    grip_offset_m: tuple[float, float] = (0.0, 0.0),
 ) -> PickPlacePlan:
     """Plan moving the block whose centre is pick_centre_m to stand on place_bottom_m (the
     centre of its bottom face there). Raises PlanningError saying why when nothing works.
+    ``pick_closing_rad``: only picks whose closing axis lies along this direction (either
+    sense, within _CLOSING_TOL_RAD). ``grip_offset_m``: the pick is aimed this far (x, y) off
+    the block's centre (clear of a neighbour), the block held and set down as it then sits.
 
     A direct plan with a short approach at either end is used only when no re-grasp plan has
     full approaches at all four ends (``full_only``: refuse short approaches)."""
@@ -327,10 +332,12 @@ def plan_pick_place(
     pick_centre_m = np.asarray(pick_centre_m, float)
     place_centre = np.asarray(place_bottom_m, float) + [0.0, 0.0, BLOCK_SIZE_M / 2 + PLACE_DROP_M]
     R_block = block_rotation(pick_yaw_rad)
+    offset = np.array([grip_offset_m[0], grip_offset_m[1], 0.0])
     target = Obstacle(float(pick_centre_m[0]), float(pick_centre_m[1]), float(pick_centre_m[2] + BLOCK_SIZE_M / 2))
     picks = [
-        (g, pre) for g, pre in _solved_sorted(grasp_candidates(pick_centre_m, pick_yaw_rad), q_now)
+        (g, pre) for g, pre in _solved_sorted(grasp_candidates(pick_centre_m + offset, pick_yaw_rad), q_now)
         if not (_links_hit(g.q_rad, obstacles) or _links_hit(pre, obstacles))
+        and (pick_closing_rad is None or _along(g.closing_rad, pick_closing_rad))
     ]
     if pick_centre_m[2] > BLOCK_SIZE_M:  # taken off a stack: what stays behind is an obstacle
         obstacles = obstacles + [Obstacle(target.x_m, target.y_m, float(pick_centre_m[2] - BLOCK_SIZE_M / 2))]
@@ -344,7 +351,7 @@ def plan_pick_place(
             if full_only and not _full_approach(pick, pre_pick):
                 continue  # its pair would be refused below whatever its place: not worth searching
             landing = []  # place options that land the block right (cheap), before any IK
-            for opt in _place_options(place_centre, pick, place_yaw_rad, held_block(pick, pick_yaw_rad)):
+            for opt in _place_options(place_centre, pick, place_yaw_rad, held_block(pick, pick_yaw_rad, offset)):
                 yaw = landing_yaw(pick, R_block, opt.T_world_tcp)
                 if yaw is None:
                     continue
@@ -363,7 +370,7 @@ def plan_pick_place(
         pick, pre_pick, place, pre_place, yaw = pair
         try:
             into_pick = _transit(q_now, pre_pick, obstacles + [target], False, "C2")
-            carry = _transit(pre_pick, pre_place, obstacles, True, "C4", held_block(pick, pick_yaw_rad))
+            carry = _transit(pre_pick, pre_place, obstacles, True, "C4", held_block(pick, pick_yaw_rad, offset))
         except PlanningError:
             return None
         home = _way_home(pre_place, beside + [placed], carrying=False)
@@ -394,7 +401,7 @@ def plan_pick_place(
     if short and regrasp_spots:
         near = sorted(regrasp_spots, key=lambda p: math.hypot(p[0] - pick_centre_m[0], p[1] - pick_centre_m[1]))
         via = _via_regrasp(pick_centre_m, pick_yaw_rad, place_bottom_m, q_now, place_yaw_rad, obstacles,
-                           near[:_SHORT_REGRASP_SPOTS], full_only=True)
+                           near[:_SHORT_REGRASP_SPOTS], True, pick_closing_rad)
         if via is not None:
             return via
     for pair in short:
@@ -406,7 +413,8 @@ def plan_pick_place(
             f"no grasp reaches the block at ({pick_centre_m[0] * 1e3:.0f}, {pick_centre_m[1] * 1e3:.0f}, "
             f"{pick_centre_m[2] * 1e3:.0f}) mm (tried straight down and tilted up to horizontal)"
         )
-    via = _via_regrasp(pick_centre_m, pick_yaw_rad, place_bottom_m, q_now, place_yaw_rad, obstacles, regrasp_spots or [], full_only)
+    via = _via_regrasp(pick_centre_m, pick_yaw_rad, place_bottom_m, q_now, place_yaw_rad, obstacles, regrasp_spots or [], full_only,
+                       pick_closing_rad)
     if via is not None:
         return via
     raise PlanningError(
@@ -455,9 +463,19 @@ plan_pick_place = _remembered(plan_pick_place)
 
 #: When the direct plan has a short approach, this many re-grasp spots are tried first.
 _SHORT_REGRASP_SPOTS = 8
+#: A pick's closing axis is along a required direction within this (grasps close on a face
+#: normal; a block seen a few degrees off square is turned square by the closing boards) [rad].
+_CLOSING_TOL_RAD = math.radians(45.0)
 
 
-def _via_regrasp(pick_centre_m, pick_yaw_rad, place_bottom_m, q_now, place_yaw_rad, obstacles, spots, full_only):
+def _along(closing_rad: float, direction_rad: float) -> bool:
+    """Is a closing axis along a direction, in either sense?"""
+    d = (closing_rad - direction_rad + math.pi / 2) % math.pi - math.pi / 2
+    return abs(d) <= _CLOSING_TOL_RAD
+
+
+def _via_regrasp(pick_centre_m, pick_yaw_rad, place_bottom_m, q_now, place_yaw_rad, obstacles, spots, full_only,
+                 pick_closing_rad=None):
     """The seed's fix: put the block down at a spot from which both halves work; None if none."""
     for spot in spots:
         spot = np.asarray(spot, float)
@@ -465,7 +483,7 @@ def _via_regrasp(pick_centre_m, pick_yaw_rad, place_bottom_m, q_now, place_yaw_r
         for yaw_at_spot in (math.atan2(spot[1], spot[0]), None):
             try:
                 first = plan_pick_place(pick_centre_m, pick_yaw_rad, spot, q_now, place_yaw_rad=yaw_at_spot,
-                                        obstacles=obstacles, full_only=full_only)
+                                        obstacles=obstacles, full_only=full_only, pick_closing_rad=pick_closing_rad)
                 second = plan_pick_place(
                     spot + [0.0, 0.0, BLOCK_SIZE_M / 2], first.place_yaw_rad, place_bottom_m,
                     first.waypoints[-1].q_rad, place_yaw_rad=place_yaw_rad, obstacles=obstacles, full_only=full_only,
@@ -476,11 +494,14 @@ def _via_regrasp(pick_centre_m, pick_yaw_rad, place_bottom_m, q_now, place_yaw_r
     return None
 
 
-def held_block(pick: Grasp, pick_yaw_rad: float) -> np.ndarray:
-    """T_tcp_block of a block picked with this grasp (grasps.grasp_pose, inverted)."""
+def held_block(pick: Grasp, pick_yaw_rad: float, grip_offset_m: np.ndarray | None = None) -> np.ndarray:
+    """T_tcp_block of a block picked with this grasp (grasps.grasp_pose, inverted), the grasp
+    aimed ``grip_offset_m`` (world, [m]) off the block's centre."""
     T = np.eye(4)
     T[:3, :3] = block_rotation(pick_yaw_rad)
     T[:3, 3] = pick.T_world_tcp[:3, 3] + CLAMP_CENTRE_X_M * pick.T_world_tcp[:3, 0] - [0.0, 0.0, grasp_lift_m(pick.tilt_rad)]
+    if grip_offset_m is not None:
+        T[:3, 3] -= grip_offset_m
     return np.linalg.inv(pick.T_world_tcp) @ T
 
 

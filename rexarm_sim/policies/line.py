@@ -5,13 +5,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from itertools import pairwise
 
 import numpy as np
 
 from ..perception.detect import Detection
 from ..workcell import BLOCK_SIZE_M, COLOUR_NAMES
 
-__all__ = ["Line", "LineEmUpParams", "choose_line", "ORDER"]
+__all__ = ["ORDER", "Line", "LineEmUpParams", "choose_line", "misfits", "side_aim"]
 
 #: The handout's order along the line: black, red, orange, yellow, green, blue, violet, pink.
 ORDER = COLOUR_NAMES
@@ -49,8 +50,19 @@ class LineEmUpParams:
     #: ... and within this of its slot along the line [m].
     along_tol_m: float = 0.006
     #: Neighbours' faces further apart than this, as the camera sees them, are not both placed:
-    #: the handout allows 10 mm, and the camera reads a block ~1 mm off [m].
+    #: the handout allows 10 mm, and the camera reads a block ~1 mm off [m] ...
     max_gap_m: float = 0.008
+    #: ... nor nearer than this: the boards are 40 mm wide, 1.2 mm past a square block's faces
+    #: on either side, and a pick of one of two touching blocks drags the other along [m].
+    min_gap_m: float = 0.0025
+    #: Placed blocks with empty slots between them leave room to fill them with every gap
+    #: within min_gap_m .. max_gap_m and this to spare: a block lands ~1 mm off its target [m].
+    fill_margin_m: float = 0.001
+    #: A block picked in the line with a neighbour's face nearer than this is aimed away from
+    #: it, so that the boards' overhang clears it (the planner sets it down as it is held) [m] ...
+    pick_side_clear_m: float = 0.004
+    #: ... by at most this [m].
+    max_side_aim_m: float = 0.003
     #: A face cut by what the arm hides has hidden points this close to its centre as seen (less
     #: than hidden_clear_m: a block in a slot is never taken for one) [m].
     cut_face_near_m: float = 0.028
@@ -158,3 +170,35 @@ def choose_line(seen: list[Detection], n: int = len(ORDER), hidden: np.ndarray |
             nrm = np.array([math.cos(th), math.sin(th)])
             lines.append(Line.of(d_m * nrm, np.array([nrm[1], -nrm[0]]), n, params))
     return min(lines, key=cost)
+
+
+def misfits(line: Line, placed: dict[int, Detection], params: LineEmUpParams = LineEmUpParams()
+            ) -> list[tuple[float, int, int]]:
+    """(by how much [m], i, j) for each two placed blocks i < j (slot -> its block) with none
+    placed between them whose faces are too far apart or too near: neighbours outside
+    min_gap_m .. max_gap_m; with empty slots between them, too little or too much room to fill
+    those with every gap in that band and fill_margin_m to spare."""
+    p, out = params, []
+    idx = sorted(placed)
+    for i, j in pairwise(idx):
+        k = j - i  # gaps between them once the slots between are filled
+        room = line.along_across(placed[j].xyz_m)[0] - line.along_across(placed[i].xyz_m)[0] - k * BLOCK_SIZE_M
+        margin = 0.0 if k == 1 else p.fill_margin_m  # the blocks between share the room evenly
+        lo, hi = k * p.min_gap_m + margin, k * p.max_gap_m - margin
+        if room > hi or room < lo:
+            out.append((max(room - hi, lo - room), i, j))
+    return out
+
+
+def side_aim(line: Line, block: Detection, seen: list[Detection], params: LineEmUpParams = LineEmUpParams()) -> float:
+    """How far along the line to aim a pick of ``block`` away from the blocks beside it in the
+    line whose faces are nearer than params.pick_side_clear_m (signed, along the line's
+    direction; at most params.max_side_aim_m) [m]."""
+    p, (s0, x0) = params, line.along_across(block.xyz_m)
+    aim = 0.0
+    for o in seen:
+        s, x = line.along_across(o.xyz_m)
+        gap = abs(s - s0) - BLOCK_SIZE_M
+        if o is not block and abs(s - s0) > 1e-9 and abs(x - x0) < BLOCK_SIZE_M and gap < p.pick_side_clear_m:
+            aim += math.copysign(p.pick_side_clear_m - max(gap, 0.0), s0 - s)
+    return float(np.clip(aim, -p.max_side_aim_m, p.max_side_aim_m))

@@ -5,11 +5,12 @@ The line is chosen once, from the first look: a chord of the board 115-125 mm fr
 arm at home hides from the camera (measured in that look: the arm and its projector shadow, a
 strip from the base along +x in the twin), turned to where the fewest blocks stand in its way.
 Slots are a block side plus a small gap apart, each block placed square to the line at its slot,
-moved a little where a placed neighbour stands off its own, so that every gap stays in a band
-well inside the handout's 10 mm (the camera reads a block ~1 mm off; the policy moves a block
-whose face the arm half hides back towards the hidden part). After each place the gaps are
-measured again from the camera; of a pair too far apart, the block further off its slot goes
-again.
+moved a little where the nearest placed block on either side stands off its own, so that every
+gap stays in a band well inside the handout's 10 mm (the camera reads a block ~1 mm off; the
+policy moves a block whose face the arm half hides back towards the hidden part). After each
+place the gaps are measured again from the camera; of two placed blocks too far apart or too
+near (touching, or leaving too little or too much room for the empty slots between them), the
+one further off its slot goes again.
 
 Slots fill in whatever order the blocks come free: a block on top of a column goes straight to
 its slot, outer slots before their inner neighbours (a block landing far out swings towards the
@@ -17,7 +18,9 @@ base, which near the ends is towards the middle). The open gripper boards stand 
 the block's faces along the closing axis, so no grasp in the line may close along it next to a
 neighbour: a block whose place grasp would goes to a free spot first, turned so that its next
 grasp closes across the line, and a pick in the line is aimed a few degrees off the block's yaw
-to tip the planner's choice across. A block whose hand would come down steeply tilted beside a
+to tip the planner's choice across (else the planner is asked for a pick across the line), and
+aimed off its centre, away from a neighbour nearer than the boards' overhang (the planner sets it
+down as it is then held). A block whose hand would come down steeply tilted beside a
 placed neighbour is set down flat at a free spot first too. Blocks standing in the line's way
 are moved aside first; when no move is left, a loose block goes aside (a few times at most).
 The planner's choices are read from its own plan for each candidate move, made from home as
@@ -38,7 +41,7 @@ from ..perception.hidden import hidden_points, uncut
 from ..planning.pick_place import HOME_Q, Obstacle, PickPlacePlan, plan_pick_place
 from ..rehearsal.types import Briefing
 from ..workcell import BLOCK_SIZE_M
-from .line import ORDER, Line, LineEmUpParams, choose_line
+from .line import ORDER, Line, LineEmUpParams, choose_line, misfits, side_aim
 from .spots import free_spots
 
 __all__ = ["LineEmUp"]
@@ -66,7 +69,8 @@ def _plan(action: PickPlace, policy: Policy, seen: list[Detection]) -> PickPlace
     return plan_pick_place(
         action.block.xyz_m - [0.0, 0.0, BLOCK_SIZE_M / 2], action.block.yaw_rad, action.place_bottom_m, HOME_Q,
         place_yaw_rad=action.place_yaw_rad, obstacles=policy.obstacles(seen, action.block),
-        regrasp_spots=policy.regrasp_spots(seen),
+        regrasp_spots=policy.regrasp_spots(seen), pick_closing_rad=action.pick_closing_rad,
+        grip_offset_m=action.grip_offset_m,
     )
 
 
@@ -92,9 +96,9 @@ class LineEmUp(Policy):
 
     def _placed(self, seen: list[Detection]) -> dict[int, Detection]:
         """Slots holding their block, alone on the board, within params.place_tol_m of the line and
-        params.along_tol_m of the slot's centre, and its faces at most params.max_gap_m from a placed
-        neighbour's: of a pair too far apart (the widest gap first), the block further off its
-        slot does not count; it is placed again."""
+        params.along_tol_m of the slot's centre, and fitting the placed blocks beside it (line.misfits):
+        of a pair that does not (the worst first), the block further off its slot does not count;
+        it is placed again."""
         out, off = {}, {}
         for i, colour in enumerate(self.order):
             d = self._occupant(seen, i)
@@ -104,12 +108,11 @@ class LineEmUp(Policy):
                 if across < self.params.place_tol_m and off[i] < self.params.along_tol_m:
                     out[i] = d
         while True:
-            wide = [(self._gap(out[i], out[i + 1]), i) for i in range(self.line.n - 1) if i in out and i + 1 in out]
-            wide = [w for w in wide if w[0] > self.params.max_gap_m]
-            if not wide:
+            bad = misfits(self.line, out, self.params)
+            if not bad:
                 return out
-            i = max(wide)[1]
-            del out[i if off[i] > off[i + 1] else i + 1]
+            _, i, j = max(bad)
+            del out[i if off[i] > off[j] else j]
 
     def _slot_along(self, i: int) -> float:
         return self.line.along_across(self.line.slot(i))[0]
@@ -125,15 +128,22 @@ class LineEmUp(Policy):
 
     def _target(self, i: int, placed: dict[int, Detection]) -> np.ndarray:
         """Where slot i's block goes: on the line at the slot's centre, moved along it to the
-        nearest position within params.gap_band_m of each placed neighbour's faces where one position
-        does for both, else half-way between the two."""
+        nearest position from which the nearest placed block on either side stands the slots
+        between apart with every gap within params.gap_band_m, where one position does for both,
+        else in proportion between the two."""
         lo, hi, nbs = -math.inf, math.inf, []
-        for j in (i - 1, i + 1):
-            if j in placed:
-                nbs.append(self.line.along_across(placed[j].xyz_m)[0])
-                ends = [nbs[-1] + (i - j) * (BLOCK_SIZE_M + g) for g in self.params.gap_band_m]
-                lo, hi = max(lo, min(ends)), min(hi, max(ends))
-        s = min(max(self._slot_along(i), lo), hi) if lo <= hi else sum(nbs) / 2
+        below = [j for j in placed if j < i]
+        above = [j for j in placed if j > i]
+        for j in ([max(below)] if below else []) + ([min(above)] if above else []):
+            s_j = self.line.along_across(placed[j].xyz_m)[0]
+            nbs.append((j, s_j))
+            ends = [s_j + (i - j) * (BLOCK_SIZE_M + g) for g in self.params.gap_band_m]
+            lo, hi = max(lo, min(ends)), min(hi, max(ends))
+        if lo <= hi:
+            s = min(max(self._slot_along(i), lo), hi)
+        else:  # both placed, too near or too far for the band: the room shared evenly
+            (j0, s0), (j1, s1) = nbs
+            s = s0 + (s1 - s0) * (i - j0) / (j1 - j0)
         xy = self.line.centre_m + s * self.line.dir_xy
         return np.array([xy[0], xy[1], 0.0])
 
@@ -316,16 +326,18 @@ class LineEmUp(Policy):
         line it is none."""
         d = act.block
         in_line = self.line.in_corridor(d.xyz_m)
+        side = side_aim(self.line, d, seen, self.params) * self.line.dir_xy if in_line else np.zeros(2)
         best: tuple[tuple[bool, bool], PickPlace, PickPlacePlan] | None = None
         aims = ([(shift, 0.0) for shift in self.params.pick_shifts_m]
                 + [(0.0, dyaw) for dyaw in self.params.pick_yaw_nudges_rad])
         for shift, dyaw in aims:
             aimed = replace(act, block=replace(_nearer_base(d, shift), yaw_rad=(d.yaw_rad + dyaw) % (math.pi / 2)))
             try:
-                plan = _plan(aimed, self, seen)
+                aimed, plan = self._side_aimed(aimed, seen, side)
             except PlanningError:
                 continue
-            crowded = not self._boards_clear(seen, d.xyz_m, d, plan.pick.closing_rad)
+            # Where the boards come down: on the block, or on the aim off its centre beside a neighbour.
+            crowded = not self._boards_clear(seen, d.xyz_m + np.r_[aimed.grip_offset_m, 0.0], d, plan.pick.closing_rad)
             if crowded and in_line:
                 continue  # the open boards would come down on a neighbour in the line
             rank = (crowded, _blind(plan))
@@ -333,9 +345,51 @@ class LineEmUp(Policy):
                 return aimed, plan
             if best is None or rank < best[0]:
                 best = (rank, aimed, plan)
+        if best is None or best[0][0]:  # no aim tipped the planner's choice off the neighbours
+            clear = self._clear_of_neighbours(act, seen, side if in_line else None)
+            best = clear if clear is not None else best
         if best is None:
             raise PlanningError(f"no plan picks the {d.colour} block")
         return best[1], best[2]
+
+    def _clear_of_neighbours(self, act: PickPlace, seen: list[Detection], side: np.ndarray | None
+                             ) -> tuple[tuple[bool, bool], PickPlace, PickPlacePlan] | None:
+        """A pick that closes across the line (``side``: aimed that far off the block's centre),
+        or off the line across the direction to the nearest neighbour, aimed away from it where
+        the boards' overhang would reach it; its boards clear of every neighbour; None if none."""
+        d, p = act.block, self.params
+        if side is not None:
+            u = self.line.dir_xy
+        else:
+            others = [o for o in seen if not self._same(o, d)]
+            if not others:
+                return None
+            o = min(others, key=lambda o: float(np.hypot(*(o.xyz_m[:2] - d.xyz_m[:2]))))
+            dist = float(np.hypot(*(o.xyz_m[:2] - d.xyz_m[:2])))
+            if dist > BLOCK_SIZE_M + p.boards_reach_m + BLOCK_SIZE_M / 2:
+                return None
+            u = (o.xyz_m[:2] - d.xyz_m[:2]) / dist
+            side = -u * float(np.clip(p.pick_side_clear_m - (dist - BLOCK_SIZE_M), 0.0, p.max_side_aim_m))
+        aimed = replace(act, pick_closing_rad=math.atan2(u[0], -u[1]))  # across u
+        try:
+            aimed, plan = self._side_aimed(aimed, seen, side)
+        except PlanningError:
+            return None
+        if not self._boards_clear(seen, d.xyz_m + np.r_[aimed.grip_offset_m, 0.0], d, plan.pick.closing_rad):
+            return None
+        return (False, _blind(plan)), aimed, plan
+
+    def _side_aimed(self, act: PickPlace, seen: list[Detection], side_xy: np.ndarray) -> tuple[PickPlace, PickPlacePlan]:
+        """``act`` with its pick aimed side_xy off the block's centre (the planner sets the block
+        down as it then sits in the hand), and its plan; raises PlanningError when there is none
+        (a re-grasp would hold it elsewhere)."""
+        if not np.any(side_xy):
+            return act, _plan(act, self, seen)
+        out = replace(act, grip_offset_m=(float(side_xy[0]), float(side_xy[1])))
+        plan = _plan(out, self, seen)
+        if plan.regrasp_at is not None:
+            raise PlanningError(f"no direct plan picks the {act.block.colour} block aimed off its centre")
+        return out, plan
 
     def obstacles(self, seen: list[Detection], moving: Detection) -> list[Obstacle]:
         """Every block seen but the moving one (which may be aimed at a few mm off its detection)."""
