@@ -22,6 +22,7 @@ from ...arm.guard import offset_within_guard
 from ...errors import PlanningError, UnreachableError
 from ...kinematics import fk, ik
 from ...perception.detect import Detection
+from ...planning.pick_place import HOME_Q
 from ...trajectory import Trajectory, plan_line, plan_segment
 from ..follow import follow
 from ..pace import scaled
@@ -95,6 +96,7 @@ class Slider:
         self.samples: list[np.ndarray] = []
         self._entered = -1  # the side of the last stroke entered
         self._stuck = False  # the last stroke moved the block no further, on a corner on the way
+        self._unseen: np.ndarray | None = None  # where the last step should have left a block it then did not see
 
     @property
     def step_m(self) -> float:
@@ -115,11 +117,29 @@ class Slider:
         q = q_cmd
         while True:
             q = self._push(q)
+            if self._unseen is not None:
+                q = self._look_clear(q)
             if self._side_done():
                 self._side += 1
             if self._side == len(self.action.path_m) - 1:
                 return q
             q = self._enter(q)
+
+    def _look_clear(self, q: np.ndarray) -> np.ndarray:
+        """The look after a step left the block unseen beside the tool: home (the transit clear
+        of the column) and look from there; PlanningError when it is not seen there either."""
+        to, self._unseen = self._unseen, None
+        way = transit(q, HOME_Q, self.xy, self.top_m, self.params)
+        if way is None:
+            raise PlanningError(f"lost sight of the {self.action.block.colour} block while sliding it, and no "
+                                f"way out of view from ({self.xy[0] * 1e3:.0f}, {self.xy[1] * 1e3:.0f}) mm")
+        for q_next in way:
+            follow(self.arm, plan_segment(q, q_next, scaled(self.params.transit_rad_s)), abort=self.abort)
+            q = q_next
+        if not self._sample(expect=to):
+            raise PlanningError(f"lost sight of the {self.action.block.colour} block while sliding it "
+                                f"(last seen at ({self.xy[0] * 1e3:.0f}, {self.xy[1] * 1e3:.0f}) mm)")
+        return q
 
     def _last_side(self, k: int) -> bool:
         return k + 2 >= len(self.action.path_m)
@@ -201,7 +221,7 @@ class Slider:
         p, strategy, st = self.params, self.strategy, self._stroke
         a = np.asarray(self.action.path_m[self._side], dtype=float)
         n = np.array([-st.d[1], st.d[0]])
-        misses = stalls = 0
+        stalls = 0
         start = self.xy.copy()
         at = self.xy - st.gap_m * st.d  # where the tool is: on the block centred here
         peek = strategy.peek_m if st.peek_m is None else st.peek_m
@@ -235,15 +255,11 @@ class Slider:
                 break
             q = self._line(q, st.pose(onto), p.enter_m_s)
             at = onto
-            if seen:
-                misses = 0
-                stalls = stalls + 1 if float((self.xy - was) @ st.d) < p.min_progress_m else 0
-            else:
-                misses += 1
-                if misses > p.max_misses:
-                    raise PlanningError(f"lost sight of the {self.action.block.colour} block while sliding it "
-                                        f"(last seen at ({self.xy[0] * 1e3:.0f}, {self.xy[1] * 1e3:.0f}) mm)")
-        if float((self.xy - start) @ st.d) < p.min_progress_m:
+            if not seen:  # no blind push: out of the stroke, and a look with the arm out of view
+                self._unseen = to
+                break
+            stalls = stalls + 1 if float((self.xy - was) @ st.d) < p.min_progress_m else 0
+        if self._unseen is None and float((self.xy - start) @ st.d) < p.min_progress_m:
             corner = np.asarray(self.action.path_m[self._side + 1], dtype=float)
             if not self._last_side(self._side) and float(np.hypot(*(self.xy - corner))) <= p.corner_near_m:
                 self._stuck = True  # it stands on the corner already: the next side goes on from here

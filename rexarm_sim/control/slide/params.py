@@ -179,8 +179,6 @@ class SlideParams:
     #: A block seen further than this from where a step should have left it is not the one
     #: moved [m].
     track_radius_m: float = 0.030
-    #: How many looks in a row may miss the block before the slide gives up.
-    max_misses: int = 2
 
     # --- moving between and out of strokes --------------------------------------------------
     #: Peak joint speed of the transits between strokes [rad/s]: half the pick-and-place one,
