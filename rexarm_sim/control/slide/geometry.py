@@ -159,8 +159,10 @@ class Stroke:
 def links_high(q: np.ndarray, clearance_m: float = DEFAULT_PARAMS.link_clearance_m) -> bool:
     """Are the elbow, the wrist centre and the middle of both links at q clearance_m above the board?"""
     f = fk_frames(q, last=4)
-    pts = (f[2][:3, 3], f[4][:3, 3], 0.5 * (f[1][:3, 3] + f[2][:3, 3]), 0.5 * (f[2][:3, 3] + f[4][:3, 3]))
-    return all(p[2] > clearance_m for p in pts)
+    # the heights alone, as floats (the same sums and halves as on the points' arrays): stroke
+    # planning asks this of every configuration it solves
+    z1, z2, z4 = float(f[1][2, 3]), float(f[2][2, 3]), float(f[4][2, 3])
+    return z2 > clearance_m and z4 > clearance_m and 0.5 * (z1 + z2) > clearance_m and 0.5 * (z2 + z4) > clearance_m
 
 
 def hand_clear(T: np.ndarray, column_xy: np.ndarray, top_m: float, pts: np.ndarray = HAND_PTS,

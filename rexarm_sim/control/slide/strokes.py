@@ -18,7 +18,7 @@ from functools import lru_cache, partial
 import numpy as np
 
 from ...errors import UnreachableError
-from ...kinematics import fk, fk_many, ik, wrap_angle
+from ...kinematics import fk, fk_many, ik
 from ...planning.pick_place import HOME_Q, near_full_stretch
 from .geometry import (
     PUSHERS,
@@ -56,7 +56,9 @@ def _solve_cached(T_b: bytes, q_ref_b: bytes, same_branch: bool, margin: bool, j
         q = ik(T, q_ref)[0]
     except UnreachableError:
         return None
-    if same_branch and np.max(np.abs(wrap_angle(q - q_ref))) > jump_rad:
+    # wrap_angle's operations on floats (the same bits), the largest jump first found
+    if same_branch and any(abs((a - b + math.pi) % _TWO_PI - math.pi) > jump_rad
+                           for a, b in zip(q.tolist(), q_ref.tolist())):
         return None
     if not links_high(q, link_clearance_m):
         return None
@@ -64,10 +66,21 @@ def _solve_cached(T_b: bytes, q_ref_b: bytes, same_branch: bool, margin: bool, j
     return q
 
 
+_TWO_PI = 2 * math.pi
+
+
+@lru_cache(maxsize=64)
+def _linspace(start: float, stop: float, n: int) -> np.ndarray:
+    """np.linspace(start, stop, n), read only: planning asks the same few again and again."""
+    s = np.linspace(start, stop, n)
+    s.flags.writeable = False
+    return s
+
+
 def transit_clear(q_a: np.ndarray, q_b: np.ndarray, column_xy: np.ndarray, top_m: float,
                   clear_m: float = DEFAULT_PARAMS.transit_clear_m, n: int = DEFAULT_PARAMS.transit_samples) -> bool:
     """Does the joint-space move q_a -> q_b (n samples) keep the hand and the boards clear_m off the column?"""
-    s = np.linspace(0.0, 1.0, n)
+    s = _linspace(0.0, 1.0, n)
     return hand_clear(fk_many(q_a + s[:, None] * (q_b - q_a)), column_xy, top_m, TOOL_PTS, clear_m)
 
 
@@ -109,10 +122,13 @@ def walk(q: np.ndarray, T_to: np.ndarray, params: SlideParams = DEFAULT_PARAMS,
     T = fk(q)
     p0, p1 = T[:3, 3], T_to[:3, 3]
     n = max(1, int(math.ceil(float(np.linalg.norm(p1 - p0)) / params.walk_step_m)))
+    # solve's cached IK asked directly (its keys are the arrays' bytes), one pose rewritten per point
+    T_k = np.array(T_to, dtype=float)
+    q = np.asarray(q, dtype=float)
+    jump_rad, link_clearance_m = params.branch_jump_rad, params.link_clearance_m
     for k in range(1, n + 1):
-        T_k = T_to.copy()
         T_k[:3, 3] = p0 + (k / n) * (p1 - p0)
-        q = solve(T_k, q, params, margin=margin or k < n)
+        q = _solve_cached(T_k.tobytes(), q.tobytes(), True, margin or k < n, jump_rad, link_clearance_m)
         if q is None:
             return None
     return q
@@ -142,7 +158,7 @@ def _entries(st: Stroke, start_xy: np.ndarray, top_m: float, q_from: np.ndarray,
                 if off[0] > 0.0 and gap < sweep_gap_m - 1e-9:
                     continue
                 foot = start_xy - gap * st.d
-                if not hand_clear(entered.approaches(foot, np.linspace(0.0, up, 5)), start_xy, top_m,
+                if not hand_clear(entered.approaches(foot, _linspace(0.0, up, 5)), start_xy, top_m,
                                   clear_m=p.hand_clear_m):
                     continue
                 for q_ref in q_refs:
