@@ -121,13 +121,14 @@ def walk(q: np.ndarray, T_to: np.ndarray, params: SlideParams = DEFAULT_PARAMS,
     on one IK branch, checked every params.walk_step_m; None when some point of it is not."""
     T = fk(q)
     p0, p1 = T[:3, 3], T_to[:3, 3]
-    n = max(1, int(math.ceil(float(np.linalg.norm(p1 - p0)) / params.walk_step_m)))
+    dp = p1 - p0
+    n = max(1, int(math.ceil(float(np.linalg.norm(dp)) / params.walk_step_m)))
     # solve's cached IK asked directly (its keys are the arrays' bytes), one pose rewritten per point
     T_k = np.array(T_to, dtype=float)
     q = np.asarray(q, dtype=float)
     jump_rad, link_clearance_m = params.branch_jump_rad, params.link_clearance_m
     for k in range(1, n + 1):
-        T_k[:3, 3] = p0 + (k / n) * (p1 - p0)
+        T_k[:3, 3] = p0 + (k / n) * dp
         q = _solve_cached(T_k.tobytes(), q.tobytes(), True, margin or k < n, jump_rad, link_clearance_m)
         if q is None:
             return None
@@ -232,8 +233,12 @@ def plan_stroke(start_xy: np.ndarray, end_xy: np.ndarray, top_m: float, q_from: 
                             st, start_xy, along(1, out), top_m, p):
                         continue
                     entries = _entries(st, start_xy, top_m, q_from, strategy, gaps, sweep_gap_m)
+                    # a stroke cut short (last < n) that could not beat the best even to its end is
+                    # followed only as far as the break below needs (does it move the block at all)
+                    upto = last if best is None or last == n or last / n > float(
+                        (best.end_xy - start_xy) @ d) / span + 1e-9 else 1
                     for tries, (off, up, gap, q_top, q) in enumerate(entries, 1):
-                        k = _reach(st, replace(st, off_m=off), q, up, peek, top_m, last, partial(along, out=out), p)
+                        k = _reach(st, replace(st, off_m=off), q, up, peek, top_m, upto, partial(along, out=out), p)
                         if k >= 1 and (best is None or k / n > float((best.end_xy - start_xy) @ d) / span + 1e-9):
                             best = Stroke(pusher, tilt, lat, d, lean, along(k, out), q_top, gap, up, off, high, peek_m)
                         if best is not None and k == n:
@@ -259,8 +264,9 @@ def _reach(st: Stroke, entered: Stroke, q: np.ndarray | None, up: float, peek: f
         back = at - params.gap_m * st.d
         if q_next is not None:
             q_out = walk(q_next, entered.approach(back, 0.0), params) if entered.off_m != (0.0, 0.0) else q_next
-            if (q_out is None or walk(q_out, entered.approach(back, up), params) is None  # the way out
-                    or (peek and walk(q_next, st.pose(back, 0.0, peek), params) is None)):
+            # the look aside (a short walk) before the way out (a long one): either fails the sample
+            if (q_out is None or (peek and walk(q_next, st.pose(back, 0.0, peek), params) is None)
+                    or walk(q_out, entered.approach(back, up), params) is None):  # the way out
                 q_next = None
         if q_next is not None:
             k += 1
