@@ -1,0 +1,64 @@
+"""control/slide's stroke planning shortcuts give the same bits as the plain formulation:
+links_high's heights on floats, walk's direct use of solve's cache, solve's branch-jump check."""
+
+import math
+
+import numpy as np
+
+from rexarm_sim.control.slide.geometry import links_high
+from rexarm_sim.control.slide.params import DEFAULT_PARAMS
+from rexarm_sim.control.slide.strokes import solve, walk
+from rexarm_sim.kinematics import fk, fk_frames, ik, wrap_angle
+
+
+def _links_high_arrays(q, clearance_m):
+    f = fk_frames(q, last=4)
+    pts = (f[2][:3, 3], f[4][:3, 3], 0.5 * (f[1][:3, 3] + f[2][:3, 3]), 0.5 * (f[2][:3, 3] + f[4][:3, 3]))
+    return all(p[2] > clearance_m for p in pts)
+
+
+def test_links_high_answers_as_the_points_arrays_do():
+    rng = np.random.default_rng(0)
+    qs = rng.uniform(-2.0, 2.0, (400, 6))
+    answers = [links_high(q, 0.03) for q in qs]
+    assert answers == [_links_high_arrays(q, 0.03) for q in qs]
+    assert any(answers) and not all(answers)  # both outcomes exercised
+
+
+def _walk_plain(q, T_to, params, margin=True):
+    T = fk(q)
+    p0, p1 = T[:3, 3], T_to[:3, 3]
+    n = max(1, int(math.ceil(float(np.linalg.norm(p1 - p0)) / params.walk_step_m)))
+    for k in range(1, n + 1):
+        T_k = T_to.copy()
+        T_k[:3, 3] = p0 + (k / n) * (p1 - p0)
+        q = solve(T_k, q, params, margin=margin or k < n)
+        if q is None:
+            return None
+    return q
+
+
+def test_walk_gives_the_same_bits_as_solving_each_point():
+    q0 = np.array([math.pi / 2, 0.3, 1.0, 0.0, 1.2, 0.0])
+    T0 = fk(q0)
+    found = lost = 0
+    for dx in np.linspace(-0.3, 0.3, 7):
+        for dz in (-0.25, 0.0, 0.05):
+            T_to = T0.copy()
+            T_to[:3, 3] += (dx, 0.5 * dx, dz)
+            got, want = walk(q0, T_to), _walk_plain(q0, T_to, DEFAULT_PARAMS)
+            assert (got is None) == (want is None)
+            if got is None:
+                lost += 1
+            else:
+                found += 1
+                assert got.tobytes() == want.tobytes()
+    assert found and lost  # both outcomes exercised
+
+
+def test_solve_refuses_a_branch_jump_as_wrap_angle_does():
+    T = fk(np.array([0.3, 0.4, 0.5, 0.1, 0.6, 0.2]))
+    for q_ref in (np.array([0.3, 0.4, 0.5, 0.1, 0.6, 0.2]), np.array([0.3, 0.4, 0.5, 0.1 + math.pi, -0.6, 0.2 + math.pi])):
+        q = ik(T, q_ref)[0]
+        jumps = float(np.max(np.abs(wrap_angle(q - q_ref)))) > DEFAULT_PARAMS.branch_jump_rad
+        assert (solve(T, q_ref) is None) == (jumps or not links_high(q, DEFAULT_PARAMS.link_clearance_m))
