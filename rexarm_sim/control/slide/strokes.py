@@ -18,7 +18,7 @@ from functools import lru_cache, partial
 import numpy as np
 
 from ...errors import UnreachableError
-from ...kinematics import fk, fk_many, ik, wrap_angle
+from ...kinematics import fk, fk_many, ik
 from ...planning.pick_place import HOME_Q, near_full_stretch
 from .geometry import (
     PUSHERS,
@@ -56,7 +56,9 @@ def _solve_cached(T_b: bytes, q_ref_b: bytes, same_branch: bool, margin: bool, j
         q = ik(T, q_ref)[0]
     except UnreachableError:
         return None
-    if same_branch and np.max(np.abs(wrap_angle(q - q_ref))) > jump_rad:
+    # wrap_angle's operations on floats (the same bits), the largest jump first found
+    if same_branch and any(abs((a - b + math.pi) % _TWO_PI - math.pi) > jump_rad
+                           for a, b in zip(q.tolist(), q_ref.tolist())):
         return None
     if not links_high(q, link_clearance_m):
         return None
@@ -64,10 +66,21 @@ def _solve_cached(T_b: bytes, q_ref_b: bytes, same_branch: bool, margin: bool, j
     return q
 
 
+_TWO_PI = 2 * math.pi
+
+
+@lru_cache(maxsize=64)
+def _linspace(start: float, stop: float, n: int) -> np.ndarray:
+    """np.linspace(start, stop, n), read only: planning asks the same few again and again."""
+    s = np.linspace(start, stop, n)
+    s.flags.writeable = False
+    return s
+
+
 def transit_clear(q_a: np.ndarray, q_b: np.ndarray, column_xy: np.ndarray, top_m: float,
                   clear_m: float = DEFAULT_PARAMS.transit_clear_m, n: int = DEFAULT_PARAMS.transit_samples) -> bool:
     """Does the joint-space move q_a -> q_b (n samples) keep the hand and the boards clear_m off the column?"""
-    s = np.linspace(0.0, 1.0, n)
+    s = _linspace(0.0, 1.0, n)
     return hand_clear(fk_many(q_a + s[:, None] * (q_b - q_a)), column_xy, top_m, TOOL_PTS, clear_m)
 
 
@@ -108,11 +121,15 @@ def walk(q: np.ndarray, T_to: np.ndarray, params: SlideParams = DEFAULT_PARAMS,
     on one IK branch, checked every params.walk_step_m; None when some point of it is not."""
     T = fk(q)
     p0, p1 = T[:3, 3], T_to[:3, 3]
-    n = max(1, int(math.ceil(float(np.linalg.norm(p1 - p0)) / params.walk_step_m)))
+    dp = p1 - p0
+    n = max(1, int(math.ceil(float(np.linalg.norm(dp)) / params.walk_step_m)))
+    # solve's cached IK asked directly (its keys are the arrays' bytes), one pose rewritten per point
+    T_k = np.array(T_to, dtype=float)
+    q = np.asarray(q, dtype=float)
+    jump_rad, link_clearance_m = params.branch_jump_rad, params.link_clearance_m
     for k in range(1, n + 1):
-        T_k = T_to.copy()
-        T_k[:3, 3] = p0 + (k / n) * (p1 - p0)
-        q = solve(T_k, q, params, margin=margin or k < n)
+        T_k[:3, 3] = p0 + (k / n) * dp
+        q = _solve_cached(T_k.tobytes(), q.tobytes(), True, margin or k < n, jump_rad, link_clearance_m)
         if q is None:
             return None
     return q
@@ -142,7 +159,7 @@ def _entries(st: Stroke, start_xy: np.ndarray, top_m: float, q_from: np.ndarray,
                 if off[0] > 0.0 and gap < sweep_gap_m - 1e-9:
                     continue
                 foot = start_xy - gap * st.d
-                if not hand_clear(entered.approaches(foot, np.linspace(0.0, up, 5)), start_xy, top_m,
+                if not hand_clear(entered.approaches(foot, _linspace(0.0, up, 5)), start_xy, top_m,
                                   clear_m=p.hand_clear_m):
                     continue
                 for q_ref in q_refs:
@@ -216,8 +233,12 @@ def plan_stroke(start_xy: np.ndarray, end_xy: np.ndarray, top_m: float, q_from: 
                             st, start_xy, along(1, out), top_m, p):
                         continue
                     entries = _entries(st, start_xy, top_m, q_from, strategy, gaps, sweep_gap_m)
+                    # a stroke cut short (last < n) that could not beat the best even to its end is
+                    # followed only as far as the break below needs (does it move the block at all)
+                    upto = last if best is None or last == n or last / n > float(
+                        (best.end_xy - start_xy) @ d) / span + 1e-9 else 1
                     for tries, (off, up, gap, q_top, q) in enumerate(entries, 1):
-                        k = _reach(st, replace(st, off_m=off), q, up, peek, top_m, last, partial(along, out=out), p)
+                        k = _reach(st, replace(st, off_m=off), q, up, peek, top_m, upto, partial(along, out=out), p)
                         if k >= 1 and (best is None or k / n > float((best.end_xy - start_xy) @ d) / span + 1e-9):
                             best = Stroke(pusher, tilt, lat, d, lean, along(k, out), q_top, gap, up, off, high, peek_m)
                         if best is not None and k == n:
@@ -243,8 +264,9 @@ def _reach(st: Stroke, entered: Stroke, q: np.ndarray | None, up: float, peek: f
         back = at - params.gap_m * st.d
         if q_next is not None:
             q_out = walk(q_next, entered.approach(back, 0.0), params) if entered.off_m != (0.0, 0.0) else q_next
-            if (q_out is None or walk(q_out, entered.approach(back, up), params) is None  # the way out
-                    or (peek and walk(q_next, st.pose(back, 0.0, peek), params) is None)):
+            # the look aside (a short walk) before the way out (a long one): either fails the sample
+            if (q_out is None or (peek and walk(q_next, st.pose(back, 0.0, peek), params) is None)
+                    or walk(q_out, entered.approach(back, up), params) is None):  # the way out
                 q_next = None
         if q_next is not None:
             k += 1
