@@ -2,7 +2,8 @@
 nothing.
 
 Layers, each timed exclusively (a layer's time excludes the layers it calls):
-  render     mujoco.Renderer scene updates and renders (RGB and depth)
+  render     scene updates, renders and read-backs (RGB and depth; SimKinect's OffscreenRenderer
+             and mujoco.Renderer), the depth's linearisation included
   sensor     SimKinect around the renders: distortion, noise, shadows, quantisation
   detect     BlockDetector: registration, height map, blobs, faces, colour, fusion
   plan       planning: IK, grasp search, clearance and sweep checks, trajectories, strokes
@@ -31,6 +32,7 @@ from pathlib import Path
 import mujoco
 
 from rexarm_sim import kinematics, trajectory
+from rexarm_sim.camera.render import OffscreenRenderer
 from rexarm_sim.camera.sim import SimKinect
 from rexarm_sim.control import slide
 from rexarm_sim.control.slide import geometry as slide_geometry, strokes as slide_strokes
@@ -108,6 +110,8 @@ def _patch_method(clock: LayerClock, layer: str, cls, name: str) -> None:
 def instrument(clock: LayerClock) -> None:
     for name in ("update_scene", "render"):
         _patch_method(clock, "render", mujoco.Renderer, name)
+    for name in ("rgb_gl", "depth_m"):  # SimKinect's own renderer
+        _patch_method(clock, "render", OffscreenRenderer, name)
     for name in ("grab", "render_rgb", "render_depth_m"):
         _patch_method(clock, "sensor", SimKinect, name)
     _patch_method(clock, "setup", SimKinect, "__init__")
