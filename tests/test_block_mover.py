@@ -12,6 +12,7 @@ from rexarm_sim.control.slide import (
     PUSHERS, Slide, SlideParams, Slider, Stroke, contact_low_m, hand_clear, max_gap_m, plan_stroke, push_pose,
     spans_face, track,
 )
+from rexarm_sim.control.slide import execute
 from rexarm_sim.control.state_machine import State
 from rexarm_sim.errors import PlanningError
 from rexarm_sim.perception.detect import Detection
@@ -194,3 +195,27 @@ def test_past_the_last_corner_a_wide_entry_gap_is_reached_only_from_inside_it():
     assert st is not None and st.gap_m >= 0.012 and st.end_xy[0] < 0.15
     lead_clear_m = 0.030 + 0.026 - BLOCK_SIZE_M - st.gap_m  # the open cage's inner faces, rexarm.xml
     assert st.pusher.name != "cage" or lead_clear_m >= P.cage_lead_clear_m - 1e-9
+
+
+def test_a_look_that_misses_the_block_sends_the_arm_out_of_view_to_look_again(monkeypatch):
+    """No blind push: the sixth look of the slide is made to miss the block; the stroke ends,
+    the arm looks from home, and the slide goes on from what it sees there to full points."""
+    looks, clear = [0], []
+    real_track, real_clear = execute.track, Slider._look_clear
+
+    def track(*args, **kwargs):
+        looks[0] += 1
+        return None if looks[0] == 6 else real_track(*args, **kwargs)
+
+    def look_clear(self, q):
+        q = real_clear(self, q)
+        clear.append(q.copy())
+        return q
+
+    monkeypatch.setattr(execute, "track", track)
+    monkeypatch.setattr(Slider, "_look_clear", look_clear)
+    spec = load_task(ROOT / "tasks" / "block_mover.toml")
+    r = rehearse(spec, 0)
+    assert len(clear) == 1 and np.allclose(clear[0], HOME_Q), clear
+    assert r.score.success and r.score.score == spec.max_score, r.as_dict()
+    assert max_gap_m(r.episode.log.slid_path_m) < 0.04
