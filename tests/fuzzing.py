@@ -1,5 +1,5 @@
 """Shared by the fuzz tests: one hypothesis settings profile (bounded, no deadline, no example
-database), a scale for longer local runs, and the tallies printed at the end of the session.
+database, derandomised), a scale for longer local runs, and the tallies printed at the end of the session.
 
 REXARM_FUZZ_SCALE=10 pytest tests/test_fuzz_*.py runs ten times the CI counts.
 """
@@ -16,6 +16,9 @@ SCALE = float(os.environ.get("REXARM_FUZZ_SCALE", "1"))
 settings.register_profile(
     "rexarm-fuzz",
     deadline=None,
+    # The same examples on every run: a CI job passes or fails by the code, not by the draw (a
+    # random draw that fails can spend many minutes shrinking). Wider local runs: REXARM_FUZZ_SCALE.
+    derandomize=True,
     database=None,  # CI starts clean; a failure prints its reproducing example
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture, HealthCheck.data_too_large],
 )
