@@ -1,7 +1,8 @@
 """Shared by the fuzz tests: one hypothesis settings profile (bounded, no deadline, no example
 database, derandomised), a scale for longer local runs, and the tallies printed at the end of the session.
 
-REXARM_FUZZ_SCALE=10 pytest tests/test_fuzz_*.py runs ten times the CI counts.
+REXARM_FUZZ_SCALE=10 pytest tests/test_fuzz_*.py runs ten times the CI counts;
+REXARM_FUZZ_RANDOM=1 draws new examples (with pytest's --hypothesis-seed=N, a given draw).
 """
 
 from __future__ import annotations
@@ -17,8 +18,8 @@ settings.register_profile(
     "rexarm-fuzz",
     deadline=None,
     # The same examples on every run: a CI job passes or fails by the code, not by the draw (a
-    # random draw that fails can spend many minutes shrinking). Wider local runs: REXARM_FUZZ_SCALE.
-    derandomize=True,
+    # random draw that fails can spend many minutes shrinking). REXARM_FUZZ_RANDOM=1 draws afresh.
+    derandomize=os.environ.get("REXARM_FUZZ_RANDOM", "") != "1",
     database=None,  # CI starts clean; a failure prints its reproducing example
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture, HealthCheck.data_too_large],
 )
