@@ -12,11 +12,8 @@ spot and grasped again (the seed's second proposal).
 
 from __future__ import annotations
 
-import copy
 import functools
-import inspect
 import math
-import pickle
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,6 +23,7 @@ from ..kinematics import fk_frames, ik
 from ..robot import L0_M, L1_M, L2_M, L3_M
 from ..workcell import BLOCK_SIZE_M
 from .clearance import Column, clearance
+from .plan_memory import PLANS as _PLANS, remembered  # noqa: F401 (_PLANS: cleared by tests and benches)
 from .grasps import CLAMP_CENTRE_X_M, Grasp, block_rotation, grasp_candidates, grasp_lift_m, landing_yaw, solve
 
 __all__ = [
@@ -423,42 +421,7 @@ def plan_pick_place(
     )
 
 
-#: plan_pick_place's plans by its arguments: a policy asks whether a move plans (choosing a
-#: spot, a release height) and the state machine then asks for the same move.
-_PLANS: dict[bytes, PickPlacePlan] = {}
-_PLANS_MAX = 256
-
-
-def _remembered(plan):
-    """plan_pick_place, answering a call it has answered before from memory (a copy). A direct
-    plan found under ``full_only`` is also the answer without it and with any re-grasp spots:
-    the first pair with full approaches at both ends that builds wins either way."""
-    signature = inspect.signature(plan)
-
-    @functools.wraps(plan)
-    def remembered(*args, **kwargs):
-        bound = signature.bind(*args, **kwargs)
-        bound.apply_defaults()
-        a = bound.arguments
-        a["obstacles"] = a["obstacles"] or None  # None and [] plan alike
-        a["regrasp_spots"] = a["regrasp_spots"] or None
-        direct = pickle.dumps([v for k, v in a.items() if k not in ("full_only", "regrasp_spots")])
-        exact = pickle.dumps(list(a.values()))
-        for key in (exact, b"direct" + direct):
-            if key in _PLANS:
-                return copy.deepcopy(_PLANS[key])
-        result = plan(*args, **kwargs)
-        if len(_PLANS) >= _PLANS_MAX:
-            _PLANS.clear()
-        _PLANS[exact] = copy.deepcopy(result)
-        if a["full_only"] and result.regrasp_at is None:
-            _PLANS[b"direct" + direct] = _PLANS[exact]
-        return result
-
-    return remembered
-
-
-plan_pick_place = _remembered(plan_pick_place)
+plan_pick_place = remembered(plan_pick_place)
 
 
 #: When the direct plan has a short approach, this many re-grasp spots are tried first.
