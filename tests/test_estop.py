@@ -15,7 +15,7 @@ import pytest
 
 from rexarm_sim.arm.dynamixel import VIRTUAL, DynamixelArm
 from rexarm_sim.arm.sim import SimArm
-from rexarm_sim.cli.common import EStopKey, EStopped
+from rexarm_sim.cli.common import EStopKey, EStopped, restore_terminals
 from rexarm_sim.control import execute_waypoints
 from rexarm_sim.errors import HardwareError
 from rexarm_sim.waypoints import load_waypoints
@@ -104,3 +104,48 @@ def test_cli_execute_stops_on_the_key_from_a_terminal():
     assert "rexarm execute: interrupted, torque released" in err and "Traceback" not in err
     assert "samples" not in out  # no tracking report: the run did not finish
     assert canonical  # the terminal's line mode is back
+
+
+
+def test_a_key_landing_while_the_context_is_entered_gives_the_terminal_back(monkeypatch):
+    """The key's exception arrives asynchronously. Where it lands inside __enter__ (here: while
+    the prompt is printed), no __exit__ runs: __enter__ itself stops the watcher and restores
+    the terminal's line mode."""
+    master, slave = pty.openpty()
+
+    class Pressed:
+        def write(self, s: str) -> int:
+            raise EStopped("E-stop key 'e'")
+
+        def flush(self) -> None:
+            pass
+
+    try:
+        monkeypatch.setattr(sys, "stderr", Pressed())
+        key = EStopKey(fd=slave)
+        with pytest.raises(EStopped):
+            with key:
+                raise AssertionError("the body must not run")
+        monkeypatch.undo()
+        assert key._thread is None
+        assert termios.tcgetattr(slave)[3] & termios.ICANON
+    finally:
+        os.close(master)
+        os.close(slave)
+
+
+def test_the_cli_restores_a_terminal_whose_context_never_exited():
+    """Where the key's exception lands between __enter__ and the with-block (or as __exit__
+    starts), the CLI's restore_terminals() on the way out brings the line mode back."""
+    master, slave = pty.openpty()
+    try:
+        key = EStopKey(fd=slave, announce=False)
+        key.__enter__()
+        assert not termios.tcgetattr(slave)[3] & termios.ICANON  # cbreak while watching
+        key._stop.set()
+        key._thread.join()
+        restore_terminals()
+        assert termios.tcgetattr(slave)[3] & termios.ICANON
+    finally:
+        os.close(master)
+        os.close(slave)

@@ -14,6 +14,7 @@ import threading
 from collections.abc import Sequence
 
 from ..errors import RexarmError
+from .common import restore_terminals
 from . import bus, calibrate, execute, grab, hw, perceive, plot, regress, rehearse, robustness, sysid, teach, view
 
 __all__ = ["main"]
@@ -52,6 +53,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"rexarm {args.command}: interrupted{how}, torque released", file=sys.stderr)
         return 130
     finally:
+        restore_terminals()
         if in_main and previous is not None:  # None: a handler set outside Python, left as it is
             signal.signal(signal.SIGTERM, previous)
 

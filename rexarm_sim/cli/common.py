@@ -21,7 +21,7 @@ from ..plant import Plant, load_plant
 
 __all__ = ["add_backend_option", "add_plant_option", "add_log_option", "add_randomize_options", "plant_of",
            "randomization_of", "speed_of", "open_arm", "bridge_log",
-           "write_json", "write_text", "write_bytes", "EStopped", "EStopKey", "ESTOP_KEYS"]
+           "write_json", "write_text", "write_bytes", "EStopped", "EStopKey", "ESTOP_KEYS", "restore_terminals"]
 
 #: Keys that stop the arm while a motion command runs on a terminal (besides Ctrl-C).
 ESTOP_KEYS = "e "
@@ -158,6 +158,27 @@ def _raise_in_main(exc: type[BaseException] | None) -> None:
     ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(threading.main_thread().ident), ctypes.py_object(exc) if exc else None)
 
 
+# Terminals put in cbreak mode and not yet restored. The key's exception arrives in the main
+# thread asynchronously, so it can land before a context's __exit__ runs (e.g. inside __enter__);
+# the CLI restores whatever is left here on its way out.
+_UNRESTORED: dict[int, list] = {}
+
+
+def _restore(fd: int | None) -> None:
+    attrs = _UNRESTORED.pop(fd, None) if fd is not None else None
+    if attrs is not None:
+        try:
+            termios.tcsetattr(fd, termios.TCSADRAIN, attrs)
+        except (OSError, termios.error):  # the terminal has gone: nothing left to restore
+            pass
+
+
+def restore_terminals() -> None:
+    """Restore every terminal an EStopKey left in cbreak mode (the CLI calls this on exit)."""
+    for fd in list(_UNRESTORED):
+        _restore(fd)
+
+
 class EStopKey:
     """While active (a context manager), a background thread reads single keys from a terminal
     and, on any of ESTOP_KEYS, stops the arm: ``arm.estop()`` where the backend has one (the hw
@@ -184,18 +205,24 @@ class EStopKey:
         self._stop = threading.Event()
         self._lock = threading.Lock()
         self._thread: threading.Thread | None = None
-        self._tty_attrs: list | None = None
 
     def __enter__(self) -> EStopKey:
         if self.fd is None or threading.current_thread() is not threading.main_thread():
             return self
         if os.isatty(self.fd):
-            self._tty_attrs = termios.tcgetattr(self.fd)
+            _UNRESTORED.setdefault(self.fd, termios.tcgetattr(self.fd))  # nested: the outermost state
             tty.setcbreak(self.fd, termios.TCSANOW)
         self._thread = threading.Thread(target=self._watch, name="estop-key", daemon=True)
-        self._thread.start()
-        if self.announce:
-            print("E-stop: press 'e' or space (or Ctrl-C) to stop the arm", file=sys.stderr, flush=True)
+        try:
+            self._thread.start()
+            if self.announce:
+                print("E-stop: press 'e' or space (or Ctrl-C) to stop the arm", file=sys.stderr, flush=True)
+        except BaseException:  # the key's exception can land here, where no __exit__ follows
+            self._stop.set()
+            self._thread.join()
+            self._thread = None
+            _restore(self.fd)
+            raise
         return self
 
     def __exit__(self, exc_type: object, exc: BaseException | None, tb: object) -> None:
@@ -209,8 +236,7 @@ class EStopKey:
             self._thread.join()
         finally:
             self._thread = None
-            if self._tty_attrs is not None:
-                termios.tcsetattr(self.fd, termios.TCSADRAIN, self._tty_attrs)
+            _restore(self.fd)
         if self.pressed is not None and not isinstance(exc, EStopped):
             raise EStopped(f"E-stop key {self.pressed!r}") from exc
 
