@@ -7,6 +7,7 @@ import pytest
 from dynamixel_sdk import Protocol2PacketHandler
 
 from rexarm_sim.dynamixel.protocol import (
+    MAX_P2_LENGTH,
     Inst,
     PacketParser,
     checksum1,
@@ -90,6 +91,18 @@ def test_parser_splits_a_mixed_noisy_stream_and_flags_bad_checksums():
     assert [(x.protocol, x.id, x.valid) for x in pkts] == [(1, 3, True), (2, 6, True), (1, 4, False), (1, 3, True)]
     assert pkts[1].instruction == Inst.READ and pkts[1].params == H("25000200")
 
+
+
+def test_parser_skips_a_header_longer_than_a_receiver_takes_and_reads_ff_ids_a_byte_later():
+    """Two cases a fuzzed stream found: a 2.0 length field past MAX_P2_LENGTH is no packet (its
+    header is skipped like noise, so nothing answers it, not even with a CRC error); and a 1.0
+    packet to id 0xFF reads as FF FF FF, so a receiver takes the next bytes as the packet."""
+    oversized = bytearray(instruction2(1, 0x7E, bytes(MAX_P2_LENGTH)))  # length field MAX + 3
+    oversized[-1] ^= 0x01
+    good = instruction2(6, Inst.PING)
+    assert [(x.id, x.valid) for x in PacketParser().feed(bytes(oversized) + good)] == [(6, True)]
+    misread = PacketParser().feed(H("FFFFFF04024E2477"))  # "id 255, length 4": id 4, length 2 to a servo
+    assert [(x.protocol, x.id, x.valid) for x in misread] == [(1, 4, False)]
 
 def test_tables_have_the_reference_addresses_and_no_overlaps():
     ref = {  # shared/REFERENCE.md section 1

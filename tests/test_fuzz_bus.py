@@ -11,7 +11,15 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from rexarm_sim.dynamixel.clock_device import CLOCK_ID
-from rexarm_sim.dynamixel.protocol import BROADCAST_ID, STATUS_INST, Inst, PacketParser, instruction1, instruction2
+from rexarm_sim.dynamixel.protocol import (
+    BROADCAST_ID,
+    MAX_P2_LENGTH,
+    STATUS_INST,
+    Inst,
+    PacketParser,
+    instruction1,
+    instruction2,
+)
 from rexarm_sim.dynamixel.servo import AMBIENT_C
 from rexarm_sim.dynamixel.virtual_bus import VirtualBus
 
@@ -49,6 +57,10 @@ def chunk(draw) -> tuple[str, int, int, int, bytes]:
         p = p[:252]
     pkt = (instruction1 if protocol == 1 else instruction2)(dxl_id, inst, p)
     kind = draw(st.sampled_from(["valid", "valid", "valid", "bad checksum", "truncated", "noise"]))
+    if protocol == 2 and int.from_bytes(pkt[5:7], "little") > MAX_P2_LENGTH and kind != "noise":
+        kind = "oversized"  # longer than a receiver takes: its header is skipped like noise
+    if protocol == 1 and dxl_id == 0xFF and kind != "noise":
+        kind = "misread"  # FF FF FF: a receiver takes the id as the header's, a byte later
     if kind == "bad checksum":
         b = bytearray(pkt)
         b[-1] ^= draw(st.integers(1, 255))
@@ -94,7 +106,7 @@ def _check(bus, replies, kind, protocol, dxl_id, inst, after_gap):
     for r in replies:
         rp, rid, _, _ = _status(r)
         assert (rid, rp) in devs, (rid, rp)
-    if not after_gap or kind in ("truncated", "noise"):
+    if not after_gap or kind in ("truncated", "noise", "oversized", "misread"):
         return
     if dxl_id == BROADCAST_ID:
         if inst not in (Inst.PING, Inst.SYNC_READ, Inst.BULK_READ) or kind != "valid":

@@ -30,11 +30,14 @@ __all__ = [
     "status2",
     "BROADCAST_ID",
     "STATUS_INST",
+    "MAX_P2_LENGTH",
 ]
 
 BROADCAST_ID = 0xFE
 STATUS_INST = 0x55  # 2.0 status packets carry this instruction byte
-_MAX_P2_LENGTH = 1024
+#: The longest 2.0 packet (its length field) a receiver takes; a longer one is not a packet: its
+#: header is skipped like noise, and nothing answers it.
+MAX_P2_LENGTH = 1024
 
 
 class Inst:
@@ -177,7 +180,7 @@ class PacketParser:
                 if len(buf) < 7:
                     break
                 n = buf[5] | (buf[6] << 8)
-                if not 3 <= n <= _MAX_P2_LENGTH:
+                if not 3 <= n <= MAX_P2_LENGTH:
                     del buf[0]
                     continue
                 total = 7 + n
