@@ -167,6 +167,7 @@ class Arm(ABC):
     def _send_goals(self, idx: np.ndarray, q: np.ndarray) -> np.ndarray:
         """Round to whole encoder ticks inside the joint limits, write, return what was sent."""
         lo, hi, res = LOWER_RAD[idx], UPPER_RAD[idx], RESOLUTION_RAD[idx]
+        q = np.clip(q, lo, hi)  # first: a huge finite goal would overflow q / res
         ticks = np.clip(np.round(q / res), np.ceil(lo / res - 1e-9), np.floor(hi / res + 1e-9))
         q = ticks * res
         if len(idx) >= len(ARM_JOINTS):  # the six arm joints come together (6 or 7 values)
