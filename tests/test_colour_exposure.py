@@ -9,7 +9,7 @@ from rexarm_sim.perception import BlockDetector, load_calibration
 from rexarm_sim.perception.colour import ColourClassifier, estimate_exposure
 from rexarm_sim.plant import LightingParams, Plant
 from rexarm_sim.twin import Block, Twin
-from rexarm_sim.workcell import BLOCK_COLOURS, COLOUR_NAMES, TWIN_CALIBRATION
+from rexarm_sim.workcell import BLOCK_COLOURS, BLOCK_SIZE_M, COLOUR_NAMES, TWIN_CALIBRATION
 
 
 @pytest.mark.parametrize("k", [0.72, 0.8, 1.0, 1.2])
@@ -58,3 +58,20 @@ def test_neighbours_of_near_colours_keep_their_own_centres_in_dim_light(pair):
     for b in blocks:
         d = next(d for d in dets if d.colour == b.colour)
         assert np.hypot(*(d.xyz_m[:2] - b.xyz_m[:2])) < 0.002, (b.colour, d.xyz_m, b.xyz_m)
+
+
+@pytest.mark.parametrize("scale", [0.8, 1.2])
+def test_the_top_of_an_eight_high_stack_is_sampled_clear_of_the_parallax(scale):
+    # The registration is one affine map, fitted near the board: a top 0.3 m up has its depth
+    # face ~7 px along the rows from its RGB face, and a sample from the depth face took in the
+    # board beside it (a pink top then sat half-way to violet). The sample keeps clear of that.
+    cal = load_calibration(TWIN_CALIBRATION)
+    base, yaw = np.array([-0.023, -0.129]), 1.395
+    blocks = [Block(f"b{k}", (*(base + ([-0.006, -0.003] if k == 7 else [0.0, 0.0])), k * BLOCK_SIZE_M), yaw_rad=yaw, colour=c)
+              for k, c in enumerate(COLOUR_NAMES)]
+    twin = Twin(blocks=blocks, plant=Plant(lighting=LightingParams(scale=scale)))
+    twin.step(50)
+    det = BlockDetector(cal)
+    top = max(det.detect([SimKinect(twin, seed=0).grab()]), key=lambda d: d.xyz_m[2])
+    assert (top.colour, top.level) == ("pink", 7) and top.confidence > 0.6, top
+    assert det.parallax_px(8 * BLOCK_SIZE_M) > 5.0 > det.parallax_px(BLOCK_SIZE_M) >= 0.0

@@ -416,3 +416,28 @@ def test_camera_follows_a_slid_stack_seen_only_from_the_top():
     obs[-1] = Observation(99.0, (BlockPose(colours[-1], np.array([*start.path_m[-1], S]), 0.0, 0),))
     cam = score_camera(spec, start, RunLog(sim_time_s=100.0, observations=obs, slid_path_m=path))
     assert cam.breakdown["upright"] == 0.0
+
+
+def _col_obs(t: float, tops: list[tuple[str, float, float, int]], **kw) -> Observation:
+    return Observation(t, tuple(BlockPose(c, np.array([x, y, (lv + 1) * S]), 0.0, lv) for c, x, y, lv in tops), **kw)
+
+
+def test_a_column_the_arm_hides_is_not_seen_cleared():
+    """A column with no top in a look stays when the arm hid its top's centre, or a top there was
+    seen only in part; with its spot in view it is cleared."""
+    first = [_col_obs(0.0, [("red", 0.15, 0.0, 0), ("blue", -0.15, 0.0, 0)]),
+             _col_obs(0.5, [("green", 0.15, 0.0, 1), ("blue", -0.15, 0.0, 0)])]
+    per_level = tuple(np.array([[0.151, 0.001]]) if lv == 1 else np.zeros((0, 2)) for lv in range(8))
+    hid = _col_obs(1.0, [("blue", -0.15, 0.0, 0)], hidden_m=per_level)
+    part = _col_obs(1.0, [("blue", -0.15, 0.0, 0)], partial=(BlockPose("green", np.array([0.16, 0.0, 2 * S]), 0.0, 1),))
+    empty = _col_obs(1.0, [("blue", -0.15, 0.0, 0)])
+    for looks, kept in (([hid], True), ([part], True), ([empty], False), ([hid, empty], False)):
+        scene = scene_from_observations(RunLog(observations=first + looks))
+        assert sorted(b.colour for b in scene) == (["blue", "green", "red"] if kept else ["blue"])
+    # hidden only below the top, or far from its centre, does not keep it
+    low = tuple(np.array([[0.15, 0.0]]) if lv == 0 else np.zeros((0, 2)) for lv in range(8))
+    far = tuple(np.array([[0.15 + S / 2, 0.0]]) for _ in range(8))
+    for h in (low, far):
+        scene = scene_from_observations(RunLog(observations=first + [_col_obs(1.0, [("blue", -0.15, 0.0, 0)], hidden_m=h)]))
+        assert sorted(b.colour for b in scene) == ["blue"]
+    assert hid.hides(np.array([0.15, 0.0]), 0, 0.005) and not hid.hides(np.array([0.15, 0.0]), 2, 0.005)

@@ -24,7 +24,7 @@ from ..robot import JOINTS
 from ..workcell import ROBOT_XML, SCENE_XML
 from .calibration import Calibration
 
-__all__ = ["MARGIN_PX", "ArmSilhouette", "Hidden"]
+__all__ = ["MARGIN_PX", "ArmSilhouette", "Hidden", "kinect_baseline_m"]
 
 
 class Hidden(NamedTuple):
@@ -41,7 +41,7 @@ MARGIN_PX = 4
 
 
 @functools.cache
-def _baseline_m() -> tuple[float, float]:
+def kinect_baseline_m() -> tuple[float, float]:
     """(IR-to-RGB baseline [m], depth of the board plane from the camera [m]) from scene.xml."""
     m = mujoco.MjModel.from_xml_path(str(SCENE_XML))
     d = mujoco.MjData(m)
@@ -60,7 +60,7 @@ class ArmSilhouette:
         self._qadr = [self.model.joint(j).qposadr[0] for j in JOINTS]
         self._rvec = cv2.Rodrigues(np.asarray(cal.R_cam_world, float))[0]
         self._signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
-        self._baseline_m, self._board_depth_m = _baseline_m()
+        self._baseline_m, self._board_depth_m = kinect_baseline_m()
 
     def mask(self, q_rad: np.ndarray) -> Hidden:
         """What the arm may hide at the 7 joint angles [rad] (JOINTS order)."""

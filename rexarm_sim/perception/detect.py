@@ -13,11 +13,11 @@ from typing import NamedTuple
 import cv2
 import numpy as np
 
-from ..camera.base import DEPTH_INVALID, Frame
+from ..camera.base import DEPTH_INVALID, FRAME_SHAPE, Frame
 from ..errors import PerceptionError
 from ..layout import BASE_CLEARANCE_M
 from ..workcell import BLOCK_SIZE_M, BOARD_SIZE_M
-from .arm_mask import Hidden
+from .arm_mask import Hidden, kinect_baseline_m
 from .calibration import Calibration
 from .colour import ColourClassifier, estimate_exposure
 from .registration import WorldMapper, fuse_frames
@@ -29,6 +29,7 @@ MAX_LEVELS = 8
 _TOP_TOL_M = 0.010  # a pixel belongs to a top face within this of its height
 _MIN_HEIGHT_M = 0.5 * BLOCK_SIZE_M
 _ERODE_KERNEL = np.ones((5, 5), np.uint8)  # colour samples keep 2 px off the face's edges
+_ERODE_PX = 2  # (that kernel's reach)
 _NEAR_KERNEL = np.ones((7, 7), np.uint8)  # the RGB outline may reach 3 px past the depth face
 _OPEN_KERNEL = np.ones((3, 3), np.uint8)
 _CROSS_KERNEL = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
@@ -91,6 +92,12 @@ class BlockDetector:
         self.classifier = ColourClassifier(cal.colours)
         self.rows, self.cols, self.px_per_m = self._board_roi()
         r_px = 0.5 * BLOCK_SIZE_M * self.px_per_m  # blob radius: half the cube's side
+        # The registration is one affine map, right near the board: the depth of a face nearer
+        # the camera lands off its RGB face along image rows by the IR-RGB parallax.
+        g, off = self.mapper._gain, self.mapper._offset
+        cv, cu = FRAME_SHAPE[0] // 2, FRAME_SHAPE[1] // 2
+        self._board_depth_m = float(-off[2] / g[2, cv, cu])
+        self._parallax_fb = float(cal.K[0, 0]) * kinect_baseline_m()[0]
         self.sigma_px = r_px / math.sqrt(2.0)  # seed: r = sqrt(2) sigma
 
     def _board_roi(self) -> tuple[slice, slice, float]:
@@ -205,7 +212,7 @@ class BlockDetector:
             if not (_MIN_OCCLUDED_AREA if cut else 0.35) < area_ratio < 2.2:
                 continue
             taken[va:vb, ua:ub] |= face
-            core = cv2.erode(face_u8, _ERODE_KERNEL)
+            core = cv2.erode(face_u8, self._sample_kernel(h_top))
             win_rgb = rgb_roi[va:vb, ua:ub]
             sample = cv2.mean(win_rgb, core if cv2.countNonZero(core) >= 9 else face_u8)[:3]
             faces.append((va, vb, ua, ub, face, face_u8, n_face, h_top, area_ratio, cut, win_rgb, sample))
@@ -266,6 +273,18 @@ class BlockDetector:
                 )
             )
         return _merge_duplicates(out)
+
+    def parallax_px(self, height_m: float) -> float:
+        """How far along image rows the registered depth of a face at this height lands from
+        its RGB face, at most (the registration is fitted near the board) [px]."""
+        z = self._board_depth_m - float(height_m)
+        return self._parallax_fb * max(0.0, 1.0 / max(z, 1e-3) - 1.0 / self._board_depth_m)
+
+    def _sample_kernel(self, h_top: float) -> np.ndarray:
+        """The erosion that keeps a face's colour sample _ERODE_PX off its edges and, along image
+        rows, off where the parallax of a tall stack's top could put the board or the face below."""
+        extra = max(0, int(round(self.parallax_px(h_top))) - _ERODE_PX)
+        return _ERODE_KERNEL if extra == 0 else np.ones((5, 5 + 2 * extra), np.uint8)
 
     @staticmethod
     def _face(hw: np.ndarray, h_top: float, pv: int, pu: int) -> np.ndarray | None:

@@ -21,7 +21,7 @@ import numpy as np
 
 from ..workcell import BLOCK_SIZE_M
 from .rules import COLUMN_RADIUS_M, SCORERS, SceneBlock, ScorerDef, ScoringRules, TimeBonus, time_bonus_points
-from .types import BlockPose, RunLog, ScoreResult, StartState
+from .types import BlockPose, Observation, RunLog, ScoreResult, StartState
 
 if TYPE_CHECKING:
     from ..twin import Twin
@@ -44,6 +44,10 @@ __all__ = [
 
 #: A block is upright when one of its axes is within this of vertical [interpretation].
 _UPRIGHT_COS = math.cos(math.radians(10.0))
+#: A column's top whose centre the arm hid within this may stand there unseen: with its centre
+#: in view, the camera would see at least a part of its face (the detector reports parts down to
+#: a small fraction of a face) [m].
+_HIDDEN_CENTRE_M = BLOCK_SIZE_M / 4
 
 
 # --- the final scene --------------------------------------------------------------------------
@@ -67,8 +71,9 @@ def scene_from_observations(log: RunLog) -> list[SceneBlock]:
     column seen before at that spot (keeping what was seen below its level, which stands under
     it), or, when a column's spot is now empty and a top of the same colour and level appears
     elsewhere, that column moved (a slid stack); otherwise it starts a new column. A column with
-    no top in an observation has been cleared. Two detections closer than half a side in one
-    observation are one top (the higher is kept)."""
+    no top in an observation has been cleared, unless the arm may hide it there: a top seen
+    only in part stands at its spot, or the arm hid its top's centre; then it stays as it was.
+    Two detections closer than half a side in one observation are one top (the higher is kept)."""
     cols: list[dict] = []  # {"xy": top (x, y), "levels": {level: (colour, yaw)}}
     for obs in log.observations:
         tops: list[tuple[np.ndarray, BlockPose]] = []
@@ -96,6 +101,7 @@ def scene_from_observations(log: RunLog) -> list[SceneBlock]:
             levels = {lv: v for lv, v in cols[i]["levels"].items() if lv < bp.level} if i is not None else {}
             levels[bp.level] = (bp.colour, float(bp.yaw_rad))
             new.append({"xy": xy, "levels": levels})
+        new += [cols[i] for i in sorted(free) if _may_hide(obs, cols[i])]
         cols = new
     scene = []
     for col in cols:
@@ -103,6 +109,13 @@ def scene_from_observations(log: RunLog) -> list[SceneBlock]:
             colour, yaw = col["levels"].get(lv, (None, 0.0))
             scene.append(SceneBlock(colour, col["xy"], yaw % (math.pi / 2), lv, True))
     return scene
+
+
+def _may_hide(obs: Observation, col: dict) -> bool:
+    """Might the column still stand, out of this observation's sight behind the arm?"""
+    top = max(col["levels"])
+    near = any(np.hypot(*(np.asarray(bp.xyz_m, float)[:2] - col["xy"])) < COLUMN_RADIUS_M for bp in obs.partial)
+    return near or obs.hides(col["xy"], top, _HIDDEN_CENTRE_M)
 
 
 def max_points(rules: ScoringRules, start: StartState) -> float:

@@ -74,10 +74,22 @@ class BlockPose:
 
 @dataclass(frozen=True)
 class Observation:
-    """What the camera saw at one moment of the run (after each place, and at the end)."""
+    """What the camera saw at one moment of the run (after each place, and at the end): the
+    blocks whose top face it saw whole; ``partial``: those it saw only in part, cut by the arm
+    (their centres are not to be trusted); ``hidden_m``: for each level L, (N, 2) points [m] on the
+    plane of a level-L top face that the arm (at its joints' readings) hid, on a grid of a few
+    mm (empty: nothing hidden, or the arm's pose unknown)."""
 
     t_s: float
     blocks: tuple[BlockPose, ...]
+    partial: tuple[BlockPose, ...] = ()
+    hidden_m: tuple[np.ndarray, ...] = ()
+
+    def hides(self, xy_m: np.ndarray, level: int, radius_m: float) -> bool:
+        """Did the arm hide a point within radius_m of xy_m [m] on a top face at ``level`` or above?"""
+        xy = np.asarray(xy_m, float)[:2]
+        return any(len(p) > 0 and float(np.min(np.hypot(p[:, 0] - xy[0], p[:, 1] - xy[1]))) < radius_m
+                   for p in self.hidden_m[max(level, 0):])
 
 
 @dataclass

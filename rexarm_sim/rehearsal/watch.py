@@ -2,7 +2,10 @@
 over, wrapped, and one observer that turns their calls into the run log.
 
 The observer is the referee: the camera's looks (the frames a controller grabbed between two
-motion commands) are detected here, with the run's own detector, for the camera scorer.
+motion commands) are detected here, with the run's own detector, for the camera scorer. Like the
+controller's own looks, the referee leaves out what the arm may hide, from the joints' readings
+(the arm's silhouette), so it neither takes the arm for blocks nor a face the arm cuts for a
+whole one, and it notes where the arm hid the board (a column there is not seen cleared).
 Watchers the caller adds see the simulator after every wait: LiftWatch notes, from ground
 truth, each block that rose off where it stood, for the ground-truth scorer. The controller
 sees none of it.
@@ -16,9 +19,11 @@ from ..arm.base import Arm, Feedback
 from ..camera.base import Camera, Frame
 from ..camera.sim import RGB_CAMERA
 from ..errors import TimeUp
+from ..perception.arm_mask import ArmSilhouette, Hidden
 from ..perception.calibration import register_to_board
-from ..perception.detect import BlockDetector, Detection
+from ..perception.detect import MAX_LEVELS, BlockDetector, Detection
 from ..twin import Twin
+from ..workcell import BLOCK_SIZE_M
 from .types import BlockPose, Observation, RunLog, StartState
 
 __all__ = ["RunWatch", "Watcher", "LiftWatch", "WatchedArm", "WatchedCamera", "LIFT_M", "TRACK_M"]
@@ -31,6 +36,11 @@ LIFT_M = 0.005
 TRACK_M = 0.06
 #: The recorder draws the arm at 10 Hz of simulated time [s].
 _ARM_LOG_PERIOD_S = 0.1
+#: Where the arm hid the board is kept on a grid of this pitch [px] (~2 mm on the board: a
+#: fraction of a block side, and a few hundred points a look).
+_HIDDEN_STEP_PX = 3
+#: Joint readings this close give the same silhouette (the hand moves ~0.3 mm per mrad) [rad].
+_SAME_POSE_RAD = 1e-3
 
 
 def _poses(dets: list[Detection]) -> tuple[BlockPose, ...]:
@@ -79,7 +89,10 @@ class RunWatch:
         self.log = RunLog()
         self.bridge_log = None  # a BridgeLog (rexarm_sim.sysid.log) that also gets every frame, or None
         self._look: list[Frame] = []
+        self._look_q: list[np.ndarray | None] = []  # the joints' readings at each frame of the look
         self._registered = False
+        self._silhouette: ArmSilhouette | None = None
+        self._hidden_cache: dict[bytes, tuple[Hidden, tuple[np.ndarray, ...]]] = {}
         self._last_arm_log = -1.0
         self._cam_id = twin.model.camera(RGB_CAMERA).id
         top = max(start.layout.blocks, key=lambda b: b.level) if start.path_m else None
@@ -88,6 +101,7 @@ class RunWatch:
     # --- what the wrappers report -----------------------------------------------------------
     def frame(self, frame: Frame) -> None:
         self._look.append(frame)
+        self._look_q.append(self._joints())
         if self.bridge_log is not None:
             self.bridge_log.look(frame.t_s, self.arm.feedback().positions_rad, frame.rgb, frame.depth_raw)
 
@@ -114,20 +128,51 @@ class RunWatch:
         if not self._look:
             return
         frames, self._look = self._look, []
+        qs, self._look_q = self._look_q, []
         if not self._registered:  # the referee finds the camera's pose from the board, once
             self._registered = True
             cal, _ = register_to_board(self.detector.cal, frames)
             if cal is not self.detector.cal:
                 self.detector = BlockDetector(cal)
-        seen = self.detector.detect(frames)
+            self._silhouette = ArmSilhouette(self.detector.cal)
+        hidden, hidden_m = self._hidden(qs)
+        seen = self.detector.detect(frames, hidden=hidden)
         t = frames[-1].t_s
-        self.log.observations.append(Observation(t, _poses(seen)))
+        whole, partial = [d for d in seen if not d.occluded], [d for d in seen if d.occluded]
+        self.log.observations.append(Observation(t, _poses(whole), _poses(partial), hidden_m))
         if self._moved is not None:
             self._track(seen)
         if self.recorder is not None:
             self._record_look(t, frames[-1], seen)
 
     # --- internals ---------------------------------------------------------------------------
+    def _joints(self) -> np.ndarray | None:
+        """The arm's joints [rad] as last read, without a bus read of its own on the hw backend
+        (which reads every servo each cycle of its waits); None when the arm cannot say."""
+        if hasattr(self.arm, "last_state"):
+            state = self.arm.last_state
+            return None if state is None else np.asarray(state.positions_rad, float).copy()
+        return np.asarray(self.arm.feedback().positions_rad, float).copy()
+
+    def _hidden(self, qs: list[np.ndarray | None]) -> tuple[Hidden | None, tuple[np.ndarray, ...]]:
+        """What the arm may hide in a look taken at these readings (the first frame's; a look is
+        taken with the arm still), and, per level, the top-face points it hid (Observation.hidden_m)."""
+        q = qs[0] if qs else None
+        if q is None or self._silhouette is None or not np.all(np.isfinite(q)):
+            return None, ()
+        key = np.round(q / _SAME_POSE_RAD).astype(np.int64).tobytes()
+        if key not in self._hidden_cache:
+            hid = self._silhouette.mask(q)
+            det = self.detector
+            win = hid.rgb[det.rows, det.cols]
+            vs, us = np.nonzero(win[::_HIDDEN_STEP_PX, ::_HIDDEN_STEP_PX])
+            vs, us = vs * _HIDDEN_STEP_PX + det.rows.start, us * _HIDDEN_STEP_PX + det.cols.start
+            per_level = tuple(det.mapper.xy_on_plane(vs, us, (lv + 1) * BLOCK_SIZE_M) for lv in range(MAX_LEVELS))
+            if len(self._hidden_cache) > 64:  # the poses a run looks from are few; keep memory bounded
+                self._hidden_cache.clear()
+            self._hidden_cache[key] = (hid, per_level)
+        return self._hidden_cache[key]
+
     def _track(self, seen: list[Detection]) -> None:
         colour, level = self._moved
         path = self.log.slid_path_m
