@@ -247,3 +247,32 @@ def test_a_block_touching_a_neighbour_is_picked_aimed_away_from_it():
     aim = np.asarray(act.grip_offset_m)
     assert float(aim @ ln.dir_xy) > 0.0
     assert pol._boards_clear([yellow], green.xyz_m + np.r_[aim, 0.0], green, plan.pick.closing_rad)
+
+
+def test_a_slot_whose_block_landed_off_is_aimed_against_it_next_time():
+    pol = _policy_with_line()
+    ln = pol.line
+    yaw = math.degrees(ln.yaw_rad)
+    act = PickPlace(_det("orange", 0.0, -0.15), ln.slot(2), ln.yaw_rad, "orange to slot 2")
+    pol._remember(act, "slot")
+    landed = _det("orange", *(ln.slot(2)[:2] + 0.002 * ln.dir_xy + 0.001 * ln.normal_xy), yaw_deg=yaw)
+    assert pol.verify(act, [landed])
+    aim = pol._target(2, {})
+    assert ln.along_across(aim)[0] - ln.along_across(ln.slot(2))[0] == pytest.approx(-0.002)
+    assert ln.along_across(aim)[1] == pytest.approx(0.0, abs=1e-9)  # along the line only
+    assert np.allclose(pol._target(3, {}), ln.slot(3))  # other slots keep their own
+    pol._landed[2] = [0.02]
+    assert ln.along_across(pol._target(2, {}))[0] - ln.along_across(ln.slot(2))[0] == pytest.approx(-_P.reaim_max_m)
+
+
+def test_a_block_at_its_own_slot_that_does_not_fit_is_not_moved_aside():
+    pol = _policy_with_line()
+    ln = pol.line
+    yaw = math.degrees(ln.yaw_rad)
+    # red placed; black at its slot but too far from red: it is not put aside as in the way
+    black = _det("black", *(ln.slot(0)[:2] - (MAX_GAP_M - GAP_M + 0.002) * ln.dir_xy), yaw_deg=yaw)
+    seen = [black, _det("red", *ln.slot(1)[:2], yaw_deg=yaw)]
+    assert sorted(pol._placed(seen)) == [1]
+    assert pol._at_own_slot(black) and not pol._at_own_slot(replace(black, colour="red"))
+    act = pol.next_action(seen)
+    assert act.block.colour == "black" and "aside" not in act.label

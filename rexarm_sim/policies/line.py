@@ -50,8 +50,10 @@ class LineEmUpParams:
     #: ... and within this of its slot along the line [m].
     along_tol_m: float = 0.006
     #: Neighbours' faces further apart than this, as the camera sees them, are not both placed:
-    #: the handout allows 10 mm, and the camera reads a block ~1 mm off [m] ...
-    max_gap_m: float = 0.008
+    #: the handout allows 10 mm, and the camera reads the gap between two neighbours to under a
+    #: millimetre (their errors are alike); less, and a block between two placed neighbours must
+    #: land within ~2 mm of its target, which a randomised arm misses again and again [m] ...
+    max_gap_m: float = 0.009
     #: ... nor nearer than this: the boards are 40 mm wide, 1.2 mm past a square block's faces
     #: on either side, and a pick of one of two touching blocks drags the other along [m].
     min_gap_m: float = 0.0025
@@ -101,6 +103,11 @@ class LineEmUpParams:
     #: tilt, from a tall stack or far out) lands a few mm off now and then and knocks the
     #: neighbour: it is set down at a free spot first [rad].
     max_beside_tilt_rad: float = math.radians(20.0)
+    #: A slot's block is aimed along the line against the mean of its landings there (seen
+    #: minus aimed, along the line), by at most this [m]: landings at one slot, between the same
+    #: neighbours, err alike (how the hand holds it, the arm's bias there), and a block that
+    #: lands a little off between two placed neighbours otherwise misses again.
+    reaim_max_m: float = 0.003
     #: Yaws tried for a block set down to be re-grasped across the line [rad].
     turn_yaws_rad: tuple[float, ...] = tuple(np.radians((0.0, 45.0, 22.5, 67.5)))
 

@@ -85,6 +85,7 @@ class LineEmUp(Policy):
         self._hidden: np.ndarray | None = None  # what the first look from home could not see
         self._kind: dict[int, str] = {}  # id(action) -> "slot" / "aside"
         self._rescues: dict[str, int] = {}  # colour -> moves aside when nothing else worked
+        self._landed: dict[int, list[float]] = {}  # slot -> its blocks' landings off their aim, along the line [m]
 
     # --- what is where ----------------------------------------------------------------------
     def _same(self, a: Detection, b: Detection) -> bool:
@@ -144,8 +145,14 @@ class LineEmUp(Policy):
         else:  # both placed, too near or too far for the band: the room shared evenly
             (j0, s0), (j1, s1) = nbs
             s = s0 + (s1 - s0) * (i - j0) / (j1 - j0)
+        if self._landed.get(i):
+            s -= float(np.clip(np.mean(self._landed[i]), -self.params.reaim_max_m, self.params.reaim_max_m))
         xy = self.line.centre_m + s * self.line.dir_xy
         return np.array([xy[0], xy[1], 0.0])
+
+    def _at_own_slot(self, d: Detection) -> bool:
+        i = self.order.index(d.colour) if d.colour in self.order else -1
+        return i >= 0 and d.level == 0 and float(np.hypot(*(d.xyz_m[:2] - self.line.slot(i)[:2]))) < self.params.on_slot_m
 
     def _slot_clear(self, loose: list[Detection], i: int, moving: Detection) -> bool:
         """No block but the moving one (and those placed in their slots) within a block's
@@ -204,9 +211,12 @@ class LineEmUp(Policy):
                     if lands:
                         return self._remember(act, "slot")
                     turn.append(act)
-            # Blocks standing in the line's way go aside.
+            # Blocks standing in the line's way go aside; not one standing at its own slot (one
+            # that does not fit its neighbours): its slot move puts it right, from where it stands.
             if safe:
                 for d in in_way:
+                    if self._at_own_slot(d):
+                        continue
                     act = self._aside(d, seen)
                     if act is not None:
                         return act
@@ -409,7 +419,10 @@ class LineEmUp(Policy):
         if top is None or top.colour != action.block.colour or top.level != 0:
             return False
         if self._kind.get(id(action)) == "slot":
-            return self.order.index(top.colour) in self._placed(seen)
+            i = self.order.index(top.colour)
+            aimed = self.line.along_across(action.place_bottom_m)[0]
+            self._landed.setdefault(i, []).append(self.line.along_across(top.xyz_m)[0] - aimed)
+            return i in self._placed(seen)
         return True
 
     def regrasp_spots(self, seen: list[Detection]) -> list[np.ndarray]:
