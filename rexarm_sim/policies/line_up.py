@@ -25,12 +25,12 @@ placed neighbour is set down flat at a free spot first too. Blocks standing in t
 are moved aside first; when no move is left, a loose block goes aside (a few times at most).
 The planner's choices are read from its own plan for each candidate move, made from home as
 the state machine makes it, in priority order up to the first that will do.
+How a block is picked so that the open boards clear its neighbours: line_picks.py.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 import numpy as np
 
@@ -38,43 +38,16 @@ from ..control.state_machine import NeedAnotherLook, PickPlace, Policy
 from ..errors import PlanningError
 from ..perception.detect import BlockDetector, Detection
 from ..perception.hidden import hidden_points, uncut
-from ..planning.pick_place import HOME_Q, Obstacle, PickPlacePlan, plan_pick_place
 from ..rehearsal.types import Briefing
 from ..workcell import BLOCK_SIZE_M
-from .line import ORDER, Line, LineEmUpParams, choose_line, misfits, side_aim
+from .line import ORDER, Line, LineEmUpParams, choose_line, misfits
+from .line_picks import LinePicks, plan_from_home
 from .spots import free_spots
 
 __all__ = ["LineEmUp"]
 
 
-def _blind(plan: PickPlacePlan) -> bool:
-    """Does the plan enter its pick by the planner's unchecked transit (home, then the pre-grasp)?"""
-    return [w.name for w in plan.waypoints[:2]] == ["C0", "C2"]
-
-
-def _same(a: Detection, b: Detection, near_m: float) -> bool:
-    """Is b the block a (b may be a aimed at a few mm or degrees off; near_m [m])?"""
-    return a.colour == b.colour and float(np.hypot(*(a.xyz_m[:2] - b.xyz_m[:2]))) < near_m
-
-
-def _nearer_base(d: Detection, by_m: float) -> Detection:
-    if by_m == 0.0:
-        return d
-    xy = d.xyz_m[:2]
-    return replace(d, xyz_m=np.array([*(xy * (1.0 - by_m / float(np.hypot(*xy)))), d.xyz_m[2]]))
-
-
-def _plan(action: PickPlace, policy: Policy, seen: list[Detection]) -> PickPlacePlan:
-    """The plan the state machine will make for ``action`` (it plans from home)."""
-    return plan_pick_place(
-        action.block.xyz_m - [0.0, 0.0, BLOCK_SIZE_M / 2], action.block.yaw_rad, action.place_bottom_m, HOME_Q,
-        place_yaw_rad=action.place_yaw_rad, obstacles=policy.obstacles(seen, action.block),
-        regrasp_spots=policy.regrasp_spots(seen), pick_closing_rad=action.pick_closing_rad,
-        grip_offset_m=action.grip_offset_m,
-    )
-
-
-class LineEmUp(Policy):
+class LineEmUp(LinePicks, Policy):
     """Event 3: black, red, orange, yellow, green, blue, violet, pink along one line."""
 
     def __init__(self, briefing: Briefing | None = None, order: tuple[str, ...] = ORDER,
@@ -88,9 +61,6 @@ class LineEmUp(Policy):
         self._landed: dict[int, list[float]] = {}  # slot -> its blocks' landings off their aim, along the line [m]
 
     # --- what is where ----------------------------------------------------------------------
-    def _same(self, a: Detection, b: Detection) -> bool:
-        return _same(a, b, self.params.same_place_m)
-
     def _occupant(self, seen: list[Detection], i: int) -> Detection | None:
         here = [d for d in seen if np.hypot(*(d.xyz_m[:2] - self.line.slot(i)[:2])) < self.params.on_slot_m]
         return max(here, key=lambda d: d.xyz_m[2]) if here else None
@@ -159,17 +129,6 @@ class LineEmUp(Policy):
         diagonal of slot i's centre."""
         c = self.line.slot(i)[:2]
         return all(self._same(d, moving) or np.hypot(*(d.xyz_m[:2] - c)) >= BLOCK_SIZE_M * math.sqrt(2) for d in loose)
-
-    def _boards_clear(self, seen: list[Detection], xy: np.ndarray, moving: Detection, closing_rad: float | None = None) -> bool:
-        """No block but the moving one where open boards closing at xy along ``closing_rad``
-        (default: along the line) would come down."""
-        c = self.line.dir_xy if closing_rad is None else np.array([math.cos(closing_rad), math.sin(closing_rad)])
-        for d in seen:
-            v = d.xyz_m[:2] - xy[:2]
-            if (not self._same(d, moving) and abs(float(v @ [-c[1], c[0]])) < BLOCK_SIZE_M
-                    and abs(float(v @ c)) < BLOCK_SIZE_M + self.params.boards_reach_m):
-                return False
-        return True
 
     def _inner_free(self, placed: dict[int, Detection], i: int) -> bool:
         """Slot i's neighbour towards the line's middle is empty, or i is a middle slot (a
@@ -321,90 +280,12 @@ class LineEmUp(Policy):
                 there = Detection(d.colour, spot + [0.0, 0.0, BLOCK_SIZE_M], p1.place_yaw_rad, 0, d.confidence, d.pixel, d.area_ratio)
                 after = [there if self._same(o, d) else o for o in seen]
                 try:
-                    p2 = _plan(PickPlace(there, act.place_bottom_m, act.place_yaw_rad), self, after)
+                    p2 = plan_from_home(PickPlace(there, act.place_bottom_m, act.place_yaw_rad), self, after)
                 except PlanningError:
                     continue
                 if self._across(p2.place.closing_rad) and p2.place.tilt_rad <= self.params.max_beside_tilt_rad:
                     return self._remember(first, "aside")
         return None
-
-    def _planned(self, act: PickPlace, seen: list[Detection]) -> tuple[PickPlace, PickPlacePlan]:
-        """The move and its plan, its pick aimed nearer the base where that avoids a blind
-        approach (params.pick_shifts_m) and off the block's yaw where the open boards would otherwise
-        come down on a neighbour (params.pick_yaw_nudges_rad); raises PlanningError when no aim works.
-        Off the line, a pick whose boards come down by a neighbour is the last choice; in the
-        line it is none."""
-        d = act.block
-        in_line = self.line.in_corridor(d.xyz_m)
-        side = side_aim(self.line, d, seen, self.params) * self.line.dir_xy if in_line else np.zeros(2)
-        best: tuple[tuple[bool, bool], PickPlace, PickPlacePlan] | None = None
-        aims = ([(shift, 0.0) for shift in self.params.pick_shifts_m]
-                + [(0.0, dyaw) for dyaw in self.params.pick_yaw_nudges_rad])
-        for shift, dyaw in aims:
-            aimed = replace(act, block=replace(_nearer_base(d, shift), yaw_rad=(d.yaw_rad + dyaw) % (math.pi / 2)))
-            try:
-                aimed, plan = self._side_aimed(aimed, seen, side)
-            except PlanningError:
-                continue
-            # Where the boards come down: on the block, or on the aim off its centre beside a neighbour.
-            crowded = not self._boards_clear(seen, d.xyz_m + np.r_[aimed.grip_offset_m, 0.0], d, plan.pick.closing_rad)
-            if crowded and in_line:
-                continue  # the open boards would come down on a neighbour in the line
-            rank = (crowded, _blind(plan))
-            if rank == (False, False):
-                return aimed, plan
-            if best is None or rank < best[0]:
-                best = (rank, aimed, plan)
-        if best is None or best[0][0]:  # no aim tipped the planner's choice off the neighbours
-            clear = self._clear_of_neighbours(act, seen, side if in_line else None)
-            best = clear if clear is not None else best
-        if best is None:
-            raise PlanningError(f"no plan picks the {d.colour} block")
-        return best[1], best[2]
-
-    def _clear_of_neighbours(self, act: PickPlace, seen: list[Detection], side: np.ndarray | None
-                             ) -> tuple[tuple[bool, bool], PickPlace, PickPlacePlan] | None:
-        """A pick that closes across the line (``side``: aimed that far off the block's centre),
-        or off the line across the direction to the nearest neighbour, aimed away from it where
-        the boards' overhang would reach it; its boards clear of every neighbour; None if none."""
-        d, p = act.block, self.params
-        if side is not None:
-            u = self.line.dir_xy
-        else:
-            others = [o for o in seen if not self._same(o, d)]
-            if not others:
-                return None
-            o = min(others, key=lambda o: float(np.hypot(*(o.xyz_m[:2] - d.xyz_m[:2]))))
-            dist = float(np.hypot(*(o.xyz_m[:2] - d.xyz_m[:2])))
-            if dist > BLOCK_SIZE_M + p.boards_reach_m + BLOCK_SIZE_M / 2:
-                return None
-            u = (o.xyz_m[:2] - d.xyz_m[:2]) / dist
-            side = -u * float(np.clip(p.pick_side_clear_m - (dist - BLOCK_SIZE_M), 0.0, p.max_side_aim_m))
-        aimed = replace(act, pick_closing_rad=math.atan2(u[0], -u[1]))  # across u
-        try:
-            aimed, plan = self._side_aimed(aimed, seen, side)
-        except PlanningError:
-            return None
-        if not self._boards_clear(seen, d.xyz_m + np.r_[aimed.grip_offset_m, 0.0], d, plan.pick.closing_rad):
-            return None
-        return (False, _blind(plan)), aimed, plan
-
-    def _side_aimed(self, act: PickPlace, seen: list[Detection], side_xy: np.ndarray) -> tuple[PickPlace, PickPlacePlan]:
-        """``act`` with its pick aimed side_xy off the block's centre (the planner sets the block
-        down as it then sits in the hand), and its plan; raises PlanningError when there is none
-        (a re-grasp would hold it elsewhere)."""
-        if not np.any(side_xy):
-            return act, _plan(act, self, seen)
-        out = replace(act, grip_offset_m=(float(side_xy[0]), float(side_xy[1])))
-        plan = _plan(out, self, seen)
-        if plan.regrasp_at is not None:
-            raise PlanningError(f"no direct plan picks the {act.block.colour} block aimed off its centre")
-        return out, plan
-
-    def obstacles(self, seen: list[Detection], moving: Detection) -> list[Obstacle]:
-        """Every block seen but the moving one (which may be aimed at a few mm off its detection)."""
-        return [Obstacle(float(d.xyz_m[0]), float(d.xyz_m[1]), float(d.xyz_m[2])) for d in seen
-                if not self._same(d, moving)]
 
     def _remember(self, act: PickPlace, kind: str) -> PickPlace:
         self._kind = {id(act): kind}
