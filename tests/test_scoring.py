@@ -441,3 +441,48 @@ def test_a_column_the_arm_hides_is_not_seen_cleared():
         scene = scene_from_observations(RunLog(observations=first + [_col_obs(1.0, [("blue", -0.15, 0.0, 0)], hidden_m=h)]))
         assert sorted(b.colour for b in scene) == ["blue"]
     assert hid.hides(np.array([0.15, 0.0]), 0, 0.005) and not hid.hides(np.array([0.15, 0.0]), 2, 0.005)
+
+
+def test_the_referee_leaves_out_what_the_arm_hides_and_keeps_the_block_under_it():
+    """A look with the arm over a block (its silhouette at the joints' readings covers it): the
+    referee neither reports the block nor the arm, notes the spot hidden, and the camera scorer
+    keeps the block it saw there from home."""
+    import cv2
+
+    from rexarm_sim.arm import make_twin_arm
+    from rexarm_sim.camera.sim import SimKinect
+    from rexarm_sim.perception import BlockDetector, load_calibration
+    from rexarm_sim.perception.arm_mask import ArmSilhouette
+    from rexarm_sim.rehearsal.fixtures import build_twin
+    from rexarm_sim.rehearsal.watch import RunWatch
+    from rexarm_sim.workcell import TWIN_CALIBRATION
+
+    start = _task("pick_n_stack").start(0)
+    b = start.layout.blocks[0]
+    cal = load_calibration(TWIN_CALIBRATION)
+    px, _ = cv2.projectPoints(np.array([[b.x_m, b.y_m, S]]), cv2.Rodrigues(np.asarray(cal.R_cam_world))[0],
+                              np.asarray(cal.t_cam_world), cal.K, cal.dist)
+    u, v = px.reshape(2).round().astype(int)
+    sil = ArmSilhouette(cal)
+    over = None
+    for shoulder in np.radians(np.arange(10, 80, 5)):  # the first pose whose silhouette covers the block's top
+        q = np.zeros(7)
+        q[:3] = math.atan2(b.y_m, b.x_m), shoulder, shoulder
+        if sil.mask(q).core[v - 12 : v + 13, u - 12 : u + 13].all():
+            over = q
+            break
+    assert over is not None
+    twin = build_twin(start)
+    arm, cam = make_twin_arm("sim", twin), SimKinect(twin, seed=0)
+    watch = RunWatch(twin, start, BlockDetector(cal), arm)
+    with arm, cam:
+        for q in (np.zeros(6), over[:6]):
+            arm.set_positions(q)
+            arm.wait(2.0)
+            watch.frame(cam.grab())
+            watch.end_look()
+    home, leaning = watch.log.observations
+    assert sorted(p.colour for p in home.blocks) == sorted(x.colour for x in start.layout.blocks)
+    assert sorted(p.colour for p in leaning.blocks) == sorted(x.colour for x in start.layout.blocks if x is not b)
+    assert leaning.hides(np.array([b.x_m, b.y_m]), 0, S / 4) and not home.hides(np.array([b.x_m, b.y_m]), 0, S / 4)
+    assert sorted(x.colour for x in scene_from_observations(watch.log)) == sorted(x.colour for x in start.layout.blocks)
