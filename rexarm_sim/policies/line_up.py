@@ -10,7 +10,8 @@ gap stays in a band well inside the handout's 10 mm (the camera reads a block ~1
 policy moves a block whose face the arm half hides back towards the hidden part). After each
 place the gaps are measured again from the camera; of two placed blocks too far apart or too
 near (touching, or leaving too little or too much room for the empty slots between them), the
-one further off its slot goes again.
+one further off its slot goes again, from where it stands; a slot's block is aimed along the
+line against where its blocks landed there before, off their aim.
 
 Slots fill in whatever order the blocks come free: a block on top of a column goes straight to
 its slot, outer slots before their inner neighbours (a block landing far out swings towards the
@@ -22,7 +23,7 @@ to tip the planner's choice across (else the planner is asked for a pick across 
 aimed off its centre, away from a neighbour nearer than the boards' overhang (the planner sets it
 down as it is then held). A block whose hand would come down steeply tilted beside a
 placed neighbour is set down flat at a free spot first too. Blocks standing in the line's way
-are moved aside first; when no move is left, a loose block goes aside (a few times at most).
+(but not at their own slot) are moved aside first; when no move is left, a loose block goes aside (a few times at most).
 The planner's choices are read from its own plan for each candidate move, made from home as
 the state machine makes it, in priority order up to the first that will do.
 How a block is picked so that the open boards clear its neighbours: line_picks.py.
