@@ -416,3 +416,73 @@ def test_camera_follows_a_slid_stack_seen_only_from_the_top():
     obs[-1] = Observation(99.0, (BlockPose(colours[-1], np.array([*start.path_m[-1], S]), 0.0, 0),))
     cam = score_camera(spec, start, RunLog(sim_time_s=100.0, observations=obs, slid_path_m=path))
     assert cam.breakdown["upright"] == 0.0
+
+
+def _col_obs(t: float, tops: list[tuple[str, float, float, int]], **kw) -> Observation:
+    return Observation(t, tuple(BlockPose(c, np.array([x, y, (lv + 1) * S]), 0.0, lv) for c, x, y, lv in tops), **kw)
+
+
+def test_a_column_the_arm_hides_is_not_seen_cleared():
+    """A column with no top in a look stays when the arm hid its top's centre, or a top there was
+    seen only in part; with its spot in view it is cleared."""
+    first = [_col_obs(0.0, [("red", 0.15, 0.0, 0), ("blue", -0.15, 0.0, 0)]),
+             _col_obs(0.5, [("green", 0.15, 0.0, 1), ("blue", -0.15, 0.0, 0)])]
+    per_level = tuple(np.array([[0.151, 0.001]]) if lv == 1 else np.zeros((0, 2)) for lv in range(8))
+    hid = _col_obs(1.0, [("blue", -0.15, 0.0, 0)], hidden_m=per_level)
+    part = _col_obs(1.0, [("blue", -0.15, 0.0, 0)], partial=(BlockPose("green", np.array([0.16, 0.0, 2 * S]), 0.0, 1),))
+    empty = _col_obs(1.0, [("blue", -0.15, 0.0, 0)])
+    for looks, kept in (([hid], True), ([part], True), ([empty], False), ([hid, empty], False)):
+        scene = scene_from_observations(RunLog(observations=first + looks))
+        assert sorted(b.colour for b in scene) == (["blue", "green", "red"] if kept else ["blue"])
+    # hidden only below the top, or far from its centre, does not keep it
+    low = tuple(np.array([[0.15, 0.0]]) if lv == 0 else np.zeros((0, 2)) for lv in range(8))
+    far = tuple(np.array([[0.15 + S / 2, 0.0]]) for _ in range(8))
+    for h in (low, far):
+        scene = scene_from_observations(RunLog(observations=first + [_col_obs(1.0, [("blue", -0.15, 0.0, 0)], hidden_m=h)]))
+        assert sorted(b.colour for b in scene) == ["blue"]
+    assert hid.hides(np.array([0.15, 0.0]), 0, 0.005) and not hid.hides(np.array([0.15, 0.0]), 2, 0.005)
+
+
+def test_the_referee_leaves_out_what_the_arm_hides_and_keeps_the_block_under_it():
+    """A look with the arm over a block (its silhouette at the joints' readings covers it): the
+    referee neither reports the block nor the arm, notes the spot hidden, and the camera scorer
+    keeps the block it saw there from home."""
+    import cv2
+
+    from rexarm_sim.arm import make_twin_arm
+    from rexarm_sim.camera.sim import SimKinect
+    from rexarm_sim.perception import BlockDetector, load_calibration
+    from rexarm_sim.perception.arm_mask import ArmSilhouette
+    from rexarm_sim.rehearsal.fixtures import build_twin
+    from rexarm_sim.rehearsal.watch import RunWatch
+    from rexarm_sim.workcell import TWIN_CALIBRATION
+
+    start = _task("pick_n_stack").start(0)
+    b = start.layout.blocks[0]
+    cal = load_calibration(TWIN_CALIBRATION)
+    px, _ = cv2.projectPoints(np.array([[b.x_m, b.y_m, S]]), cv2.Rodrigues(np.asarray(cal.R_cam_world))[0],
+                              np.asarray(cal.t_cam_world), cal.K, cal.dist)
+    u, v = px.reshape(2).round().astype(int)
+    sil = ArmSilhouette(cal)
+    over = None
+    for shoulder in np.radians(np.arange(10, 80, 5)):  # the first pose whose silhouette covers the block's top
+        q = np.zeros(7)
+        q[:3] = math.atan2(b.y_m, b.x_m), shoulder, shoulder
+        if sil.mask(q).core[v - 12 : v + 13, u - 12 : u + 13].all():
+            over = q
+            break
+    assert over is not None
+    twin = build_twin(start)
+    arm, cam = make_twin_arm("sim", twin), SimKinect(twin, seed=0)
+    watch = RunWatch(twin, start, BlockDetector(cal), arm)
+    with arm, cam:
+        for q in (np.zeros(6), over[:6]):
+            arm.set_positions(q)
+            arm.wait(2.0)
+            watch.frame(cam.grab())
+            watch.end_look()
+    home, leaning = watch.log.observations
+    assert sorted(p.colour for p in home.blocks) == sorted(x.colour for x in start.layout.blocks)
+    assert sorted(p.colour for p in leaning.blocks) == sorted(x.colour for x in start.layout.blocks if x is not b)
+    assert leaning.hides(np.array([b.x_m, b.y_m]), 0, S / 4) and not home.hides(np.array([b.x_m, b.y_m]), 0, S / 4)
+    assert sorted(x.colour for x in scene_from_observations(watch.log)) == sorted(x.colour for x in start.layout.blocks)
