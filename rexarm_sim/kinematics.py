@@ -20,7 +20,7 @@ import numpy as np
 from .errors import KinematicsError, UnreachableError
 from .robot import ARM_JOINTS, DH, L0_M, L1_M, L2_M, L3_M, LOWER_RAD, UPPER_RAD
 
-__all__ = ["dh_matrix", "fk", "fk_frames", "fk_many", "fk_frames_many", "ik", "wrap_angle", "pose_error"]
+__all__ = ["dh_matrix", "fk", "fk_frames", "fk_many", "fk_frames_many", "ik", "ik_each", "wrap_angle", "pose_error"]
 
 _N = len(ARM_JOINTS)
 _LIMIT_TOL_RAD = 1e-9
@@ -184,12 +184,7 @@ def ik(
     # IK runs ~10^5 times a slide: the scalar work is done on Python floats (the same IEEE
     # operations as numpy's elementwise ones, so the same bits), numpy kept for the matrix
     # products and the sums, whose rounding order is numpy's own.
-    T = np.asarray(T_world_tcp, dtype=float)
-    if T.shape != (4, 4):
-        raise KinematicsError(f"T_world_tcp must be a finite 4x4 matrix, got shape {T.shape}")
-    (r00, r01, r02, px), (r10, r11, r12, py), (r20, r21, r22, pz), last_row = T.tolist()
-    if not all(map(math.isfinite, (r00, r01, r02, px, r10, r11, r12, py, r20, r21, r22, pz, *last_row))):
-        raise KinematicsError(f"T_world_tcp must be a finite 4x4 matrix, got shape {T.shape}")
+    T, (px, py, pz, r02, r12, r22) = _as_pose(T_world_tcp)
     if lower_rad is None:
         lo, lo_tol = _LOWER, _LOWER_TOL
     else:
@@ -203,6 +198,54 @@ def ik(
     q_ref = None if q_current is None else _as_q(q_current)
 
     R = T[:3, :3]
+    r, s, c3 = _wrist_reach(px, py, pz, r02, r12, r22)
+    Q = _solutions(R, _q1_front(px, py, r02, r12, r, q_ref), r, s, c3, _q4_hint(q_ref), lo, hi, lo_tol, hi_tol)
+    return _nearest_first(Q, q_ref)
+
+
+def ik_each(T_world_tcp: np.ndarray, q_refs: Sequence[Sequence[float] | np.ndarray]) -> list[list[np.ndarray] | None]:
+    """ik(T_world_tcp, q_ref) for each of q_refs (the default limits), None where it raises
+    UnreachableError: the branches solved once for the references that share them (the same
+    wrist hint, and the same base where the wrist centre is on the base axis), each sorted
+    from ik's own branch order, so each list is ik's, bit for bit."""
+    T, (px, py, pz, r02, r12, r22) = _as_pose(T_world_tcp)
+    refs = [_as_q(q) for q in q_refs]
+    R = T[:3, :3]
+    try:
+        r, s, c3 = _wrist_reach(px, py, pz, r02, r12, r22)
+    except UnreachableError:
+        return [None] * len(refs)
+    solved: dict[tuple[str, str], np.ndarray | None] = {}  # by (q1_front, q4 hint), bit for bit (signed zeros apart)
+    out: list[list[np.ndarray] | None] = []
+    for q_ref in refs:
+        q1_front, q4_hint = _q1_front(px, py, r02, r12, r, q_ref), _q4_hint(q_ref)
+        key = (q1_front.hex(), q4_hint.hex())
+        if key in solved:
+            Q = None if solved[key] is None else solved[key].copy()  # each list its own arrays, as ik's
+        else:
+            try:
+                Q = solved[key] = _solutions(R, q1_front, r, s, c3, q4_hint, _LOWER, _UPPER, _LOWER_TOL, _UPPER_TOL)
+            except UnreachableError:
+                Q = solved[key] = None
+        out.append(None if Q is None else _nearest_first(Q, q_ref))
+    return out
+
+
+def _as_pose(T_world_tcp: np.ndarray) -> tuple[np.ndarray, tuple[float, ...]]:
+    """T_world_tcp as a float array, checked finite 4x4, and its (px, py, pz, r02, r12, r22) as floats."""
+    T = np.asarray(T_world_tcp, dtype=float)
+    if T.shape != (4, 4):
+        raise KinematicsError(f"T_world_tcp must be a finite 4x4 matrix, got shape {T.shape}")
+    (r00, r01, r02, px), (r10, r11, r12, py), (r20, r21, r22, pz), last_row = T.tolist()
+    if not all(map(math.isfinite, (r00, r01, r02, px, r10, r11, r12, py, r20, r21, r22, pz, *last_row))):
+        raise KinematicsError(f"T_world_tcp must be a finite 4x4 matrix, got shape {T.shape}")
+    return T, (px, py, pz, r02, r12, r22)
+
+
+def _wrist_reach(px: float, py: float, pz: float, r02: float, r12: float, r22: float) -> tuple[float, float, float]:
+    """The wrist centre's distance r from the base axis and height s over the shoulder, and the
+    elbow's cosine c3, of a tcp at (px, py, pz) with approach (r02, r12, r22); raises
+    UnreachableError saying how far out of reach the wrist centre is."""
     # p_wrist = p - L3 R[:, 2] (seed eq. 5)
     x, y, z = px - L3_M * r02, py - L3_M * r12, pz - L3_M * r22
     r = math.hypot(x, y)
@@ -222,12 +265,26 @@ def ik(
     c3 = min(1.0, max(-1.0, c3))
     if abs(c3) > _STRAIGHT_ELBOW_COS:
         c3 = math.copysign(1.0, c3)
+    return r, s, c3
 
-    if r < _SINGULAR_EPS:  # wrist centre on the base axis: q1 is free
-        q1_front = float(q_ref[0]) if q_ref is not None else 0.0
-    else:
-        q1_front = math.atan2(y, x)
-    q4_hint = float(q_ref[3]) if q_ref is not None else 0.0
+
+def _q1_front(px: float, py: float, r02: float, r12: float, r: float, q_ref: np.ndarray | None) -> float:
+    """The front branch's base angle: towards the wrist centre, or where it is on the base
+    axis (q1 free) q_ref's (0 without one)."""
+    if r < _SINGULAR_EPS:
+        return float(q_ref[0]) if q_ref is not None else 0.0
+    return math.atan2(py - L3_M * r12, px - L3_M * r02)
+
+
+def _q4_hint(q_ref: np.ndarray | None) -> float:
+    """q4 where the wrist is singular: q_ref's (0 without one)."""
+    return float(q_ref[3]) if q_ref is not None else 0.0
+
+
+def _solutions(R: np.ndarray, q1_front: float, r: float, s: float, c3: float, q4_hint: float, lo: np.ndarray,
+               hi: np.ndarray, lo_tol: list[float], hi_tol: list[float]) -> np.ndarray:
+    """The in-limit branches, wrapped, clipped and deduplicated, one per row in the fixed
+    branch order; raises _LimitsExclude when there is none."""
     branch = (R, q1_front, r, s, c3, q4_hint)
     rows = _branches(*branch, lo_tol, hi_tol)
 
@@ -240,7 +297,12 @@ def ik(
             ok.append(c)
     if not ok:
         raise _LimitsExclude((R.copy(), *branch[1:]), lo, hi)
-    Q = _dedupe(np.minimum(np.maximum(np.array(ok), lo), hi))  # np.clip's values, without its overhead
+    return _dedupe(np.minimum(np.maximum(np.array(ok), lo), hi))  # np.clip's values, without its overhead
+
+
+def _nearest_first(Q: np.ndarray, q_ref: np.ndarray | None) -> list[np.ndarray]:
+    """The solutions Q (rows, in branch order) as ik returns them: sorted by joint travel from
+    q_ref (stable: ties keep the branch order), as they are without one."""
     if q_ref is not None and len(Q) > 1:
         # Joint travel, not the wrapped difference: every joint's limits lie within +-180 deg, so
         # a servo at 170 deg reaches -170 deg the long way round (340 deg), never across. (A

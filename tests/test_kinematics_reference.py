@@ -168,3 +168,32 @@ def test_scalar_wrap_is_numpy_wrap(x):
 def test_scalar_wrap_is_numpy_wrap_on_random_values():
     x = np.random.default_rng(21).normal(0.0, 5.0, 20000)
     assert np.array([K._wrap(v) for v in x.tolist()]).tobytes() == _ref_wrap(x).tobytes()
+
+
+def test_ik_each_is_ik_for_each_reference_bit_for_bit():
+    """The branches solved once for references that share them, sorted for each: ik's lists,
+    ties in joint travel kept in ik's branch order, the base-axis case solved per base."""
+    rng = np.random.default_rng(22)
+    for T, q in _poses(rng, 800):
+        b = math.atan2(T[1, 3], T[0, 3])
+        refs = [np.array([b, 0.0, 0.0, 0.0, 0.0, 0.0]), np.array([b + math.pi, 0.0, 0.0, 0.0, 0.0, 0.0]),
+                q + rng.normal(0.0, 0.3, 6), np.array([-0.0, 0.0, 0.0, -0.0, 0.0, 0.0]), np.zeros(6)]
+        for q_ref, got in zip(refs, K.ik_each(T, refs)):
+            want = _outcome(K.ik, T, q_ref)
+            assert (None if isinstance(want, str) else want) == (None if got is None else [x.tobytes() for x in got])
+
+
+def test_ik_each_keeps_ik_tie_breaks():
+    """Two solutions as far from the reference (a wrist flip mirrored about it): ik's stable
+    order, not the first reference's."""
+    q = np.array([0.4, 0.2, 0.9, 0.5, 0.7, -0.3])
+    T = K.fk(q)
+    rows = K.ik(T)
+    ties = 0
+    for i in range(len(rows)):
+        for j in range(i + 1, len(rows)):
+            mid = 0.5 * (rows[i] + rows[j])  # equidistant (in joint travel) from both, up to rounding
+            got = [x.tobytes() for x in K.ik_each(T, [rows[j], mid, rows[i]])[1]]
+            assert got == [x.tobytes() for x in K.ik(T, mid)]
+            ties += 1
+    assert ties

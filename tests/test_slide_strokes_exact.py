@@ -62,3 +62,26 @@ def test_solve_refuses_a_branch_jump_as_wrap_angle_does():
         q = ik(T, q_ref)[0]
         jumps = float(np.max(np.abs(wrap_angle(q - q_ref)))) > DEFAULT_PARAMS.branch_jump_rad
         assert (solve(T, q_ref) is None) == (jumps or not links_high(q, DEFAULT_PARAMS.link_clearance_m))
+
+
+def test_solve_each_is_solve_for_each_reference():
+    """The entries' IK solved once for both base seeds: solve's answer (same_branch=False) for
+    each, bit for bit, None where solve has none."""
+    from rexarm_sim.control.slide.strokes import solve_each
+
+    rng = np.random.default_rng(3)
+    found = lost = 0
+    for _ in range(300):
+        T = fk(rng.uniform([-2.5, -1.5, -1.8, -2.5, -1.8, -2.5], [2.5, 1.5, 1.8, 2.5, 1.8, 2.5]))
+        T[:3, 3] += rng.normal(0.0, 0.02, 3)
+        b = math.atan2(T[1, 3], T[0, 3])
+        refs = [np.array([b, 0.0, 0.0, 0.0, 0.0, 0.0]), np.array([b + math.pi, 0.0, 0.0, 0.0, 0.0, 0.0])]
+        for q_ref, got in zip(refs, solve_each(T, refs)):
+            want = solve(T, q_ref, same_branch=False)
+            assert (got is None) == (want is None)
+            if got is None:
+                lost += 1
+            else:
+                found += 1
+                assert got.tobytes() == want.tobytes() and not got.flags.writeable
+    assert found and lost  # both outcomes exercised

@@ -18,7 +18,7 @@ from functools import lru_cache, partial
 import numpy as np
 
 from ...errors import UnreachableError
-from ...kinematics import fk, fk_many, ik
+from ...kinematics import fk, fk_many, ik, ik_each
 from ...planning.pick_place import HOME_Q, near_full_stretch
 from .geometry import (
     PUSHERS,
@@ -67,6 +67,29 @@ def _solve_cached(T_b: bytes, q_ref_b: bytes, same_branch: bool, margin: bool, j
 
 
 _TWO_PI = 2 * math.pi
+
+
+def solve_each(T: np.ndarray, q_refs: Sequence[np.ndarray], params: SlideParams = DEFAULT_PARAMS
+               ) -> tuple[np.ndarray | None, ...]:
+    """solve(T, q_ref, params, same_branch=False) for each of q_refs, the same values, the IK
+    solved once (kinematics.ik_each) and sorted for each. (Read only, as solve's.)"""
+    T = np.asarray(T, dtype=float)
+    return _solve_each_cached(T.tobytes(), tuple(np.asarray(q, dtype=float).tobytes() for q in q_refs),
+                              params.link_clearance_m)
+
+
+@lru_cache(maxsize=16384)
+def _solve_each_cached(T_b: bytes, q_refs_b: tuple[bytes, ...], link_clearance_m: float) -> tuple[np.ndarray | None, ...]:
+    T = np.frombuffer(T_b).reshape(4, 4)
+    if near_full_stretch(T):
+        return (None,) * len(q_refs_b)
+    out = []
+    for Q in ik_each(T, [np.frombuffer(b) for b in q_refs_b]):
+        q = None if Q is None or not links_high(Q[0], link_clearance_m) else Q[0]
+        if q is not None:
+            q.flags.writeable = False
+        out.append(q)
+    return tuple(out)
 
 
 @lru_cache(maxsize=64)
@@ -162,8 +185,7 @@ def _entries(st: Stroke, start_xy: np.ndarray, top_m: float, q_from: np.ndarray,
                 if not hand_clear(entered.approaches(foot, _linspace(0.0, up, 5)), start_xy, top_m,
                                   clear_m=p.hand_clear_m):
                     continue
-                for q_ref in q_refs:
-                    q_top = solve(entered.approach(foot, up), q_ref, p, same_branch=False)
+                for q_top in solve_each(entered.approach(foot, up), q_refs, p):
                     if q_top is None or transit(q_from, q_top, start_xy, top_m, p) is None:
                         continue
                     q_low = q_top if off == (0.0, 0.0) else walk(q_top, entered.approach(foot, 0.0), p)
