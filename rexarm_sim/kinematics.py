@@ -20,7 +20,7 @@ import numpy as np
 from .errors import KinematicsError, UnreachableError
 from .robot import ARM_JOINTS, DH, L0_M, L1_M, L2_M, L3_M, LOWER_RAD, UPPER_RAD
 
-__all__ = ["dh_matrix", "fk", "fk_frames", "fk_many", "fk_frames_many", "ik", "ik_each", "wrap_angle", "pose_error"]
+__all__ = ["dh_matrix", "fk", "fk_frames", "frame_heights", "fk_many", "fk_frames_many", "ik", "ik_each", "ik_nearest", "wrap_angle", "pose_error"]
 
 _N = len(ARM_JOINTS)
 _LIMIT_TOL_RAD = 1e-9
@@ -71,6 +71,19 @@ def fk_frames(q_rad: Sequence[float] | np.ndarray, last: int = _N) -> list[np.nd
         T = T @ _dh(math.cos(qi + offset), math.sin(qi + offset), d, a, ca, sa)
         frames.append(T)
     return frames
+
+
+def frame_heights(q_rad: np.ndarray, last: int = _N) -> list[float]:
+    """The heights of DH frames 1..last at q_rad (6 finite angles, unchecked) [m]: fk_frames'
+    values (the first frame not multiplied into the identity, which can only flip the sign of
+    a zero), for checks that compare them with a number."""
+    T = None
+    z = []
+    for qi, (offset, d, a, ca, sa) in zip(q_rad.tolist()[:last], _DH_TRIG):
+        A = _dh(math.cos(qi + offset), math.sin(qi + offset), d, a, ca, sa)
+        T = A if T is None else T @ A
+        z.append(float(T[2, 3]))
+    return z
 
 
 def fk(q_rad: Sequence[float] | np.ndarray) -> np.ndarray:
@@ -231,6 +244,48 @@ def ik_each(T_world_tcp: np.ndarray, q_refs: Sequence[Sequence[float] | np.ndarr
     return out
 
 
+def ik_nearest(T_world_tcp: np.ndarray, q_ref: Sequence[float] | np.ndarray) -> np.ndarray | None:
+    """ik(T_world_tcp, q_ref)[0] (the default limits), None where ik raises UnreachableError:
+    the nearest solution, the rest left unsorted, and the base branch further from q_ref's
+    base left unsolved where its base alone is further than the nearer branch's best."""
+    T, (px, py, pz, r02, r12, r22) = _as_pose(T_world_tcp)
+    q = _as_q(q_ref)
+    try:
+        r, s, c3 = _wrist_reach(px, py, pz, r02, r12, r22)
+    except UnreachableError:
+        return None
+    R, q1_front, q4_hint = T[:3, :3], _q1_front(px, py, r02, r12, r, q), _q4_hint(q)
+    w = wrap_angle(q)
+    bases = ((q1_front, r), (q1_front + math.pi, -r))  # _branches' order
+    # a base's rows are never duplicates of the other's (their bases differ by pi), and every
+    # row's distance (a sum of non-negative terms) is at least its base's term, as rounded
+    lo0, hi0, w0 = float(_LOWER[0]), float(_UPPER[0]), float(w[0])
+    base_term = [abs(min(max(_wrap(q1), lo0), hi0) - w0) for q1, _ in bases]
+    near = 0 if base_term[0] <= base_term[1] else 1
+    parts: list[np.ndarray | None] = [None, None]
+    parts[near] = _base_solutions(R, *bases[near], s, c3, q4_hint)
+    if parts[near] is not None:
+        Q = parts[near]
+        dist = np.abs(Q - w).sum(axis=1)
+        k = int(dist.argmin())
+        if base_term[1 - near] > dist[k]:
+            return Q[k]  # the other base's rows all further: the full argmin is this one
+    parts[1 - near] = _base_solutions(R, *bases[1 - near], s, c3, q4_hint)
+    found = [P for P in parts if P is not None]
+    if not found:
+        return None
+    Q = found[0] if len(found) == 1 else np.concatenate(found)  # ik's rows, in its order
+    if len(Q) == 1:
+        return Q[0]
+    return Q[int(np.abs(Q - w).sum(axis=1).argmin())]  # _nearest_first's distances; argmin: the first
+
+
+def _base_solutions(R: np.ndarray, q1: float, rho: float, s: float, c3: float, q4_hint: float) -> np.ndarray | None:
+    """_solutions' rows of one base (the default limits); None where none is in them."""
+    ok = _in_limits(_base_rows(R, q1, rho, s, c3, q4_hint, _LOWER_TOL, _UPPER_TOL), _LOWER_TOL, _UPPER_TOL)
+    return _dedupe(np.minimum(np.maximum(np.array(ok), _LOWER), _UPPER)) if ok else None
+
+
 def _as_pose(T_world_tcp: np.ndarray) -> tuple[np.ndarray, tuple[float, ...]]:
     """T_world_tcp as a float array, checked finite 4x4, and its (px, py, pz, r02, r12, r22) as floats."""
     T = np.asarray(T_world_tcp, dtype=float)
@@ -288,16 +343,21 @@ def _solutions(R: np.ndarray, q1_front: float, r: float, s: float, c3: float, q4
     branch = (R, q1_front, r, s, c3, q4_hint)
     rows = _branches(*branch, lo_tol, hi_tol)
 
-    # each branch wrapped (_wrap, inline) and checked against the limits
+    ok = _in_limits(rows, lo_tol, hi_tol)
+    if not ok:
+        raise _LimitsExclude((R.copy(), *branch[1:]), lo, hi)
+    return _dedupe(np.minimum(np.maximum(np.array(ok), lo), hi))  # np.clip's values, without its overhead
+
+
+def _in_limits(rows: list[tuple[float, ...]], lo_tol: list[float], hi_tol: list[float]) -> list[list[float]]:
+    """The rows wrapped (_wrap, inline), those within the limits (with their tolerance)."""
     pi, two_pi = math.pi, _TWO_PI
     ok = []
     for row in rows:
         c = [(v + pi) % two_pi - pi for v in row]
         if all(map(operator.le, lo_tol, c)) and all(map(operator.le, c, hi_tol)):
             ok.append(c)
-    if not ok:
-        raise _LimitsExclude((R.copy(), *branch[1:]), lo, hi)
-    return _dedupe(np.minimum(np.maximum(np.array(ok), lo), hi))  # np.clip's values, without its overhead
+    return ok
 
 
 def _nearest_first(Q: np.ndarray, q_ref: np.ndarray | None) -> list[np.ndarray]:
@@ -318,24 +378,31 @@ def _branches(R: np.ndarray, q1_front: float, r: float, s: float, c3: float, q4_
     above the shoulder, the elbow's cosine c3, for the tcp rotation R: two bases x two elbows
     x two wrist flips. With limits (each with its tolerance), an arm branch whose base, shoulder
     or elbow is out of them is left out before its wrist is solved (ik would drop its rows)."""
+    rows = _base_rows(R, q1_front, r, s, c3, q4_hint, lo_tol, hi_tol)
+    rows += _base_rows(R, q1_front + math.pi, -r, s, c3, q4_hint, lo_tol, hi_tol)
+    return rows
+
+
+def _base_rows(R: np.ndarray, q1: float, rho: float, s: float, c3: float, q4_hint: float,
+               lo_tol: list[float] | None, hi_tol: list[float] | None) -> list[tuple[float, ...]]:
+    """_branches' rows of one base q1 (the wrist centre rho out along it): two elbows x two wrist flips."""
     pi, two_pi = math.pi, _TWO_PI
     rows: list[tuple[float, ...]] = []
-    for q1, rho in ((q1_front, r), (q1_front + math.pi, -r)):
-        if lo_tol is not None and not lo_tol[0] <= (q1 + pi) % two_pi - pi <= hi_tol[0]:
-            continue
-        Rz = None
-        for q3 in (math.acos(c3), -math.acos(c3)):
-            q2 = math.atan2(rho, s) - math.atan2(L2_M * math.sin(q3), L1_M + L2_M * math.cos(q3))
-            if lo_tol is None or (lo_tol[1] <= (q2 + pi) % two_pi - pi <= hi_tol[1]
-                                  and lo_tol[2] <= (q3 + pi) % two_pi - pi <= hi_tol[2]):
-                if Rz is None:
-                    Rz = _rot_z(-q1)
-                # For this DH table R_world_3 = Rz(q1) Ry(q2 + q3), so R_3_6 = Ry(-(q2+q3)) Rz(-q1) R.
-                R36 = _rot_y(-(q2 + q3)) @ Rz @ R  # seed eq. 10
-                for q4, q5, q6 in _wrist_solutions(R36, q4_hint):
-                    rows.append((q1, q2, q3, q4, q5, q6))
-            if abs(c3) == 1.0:
-                break  # elbow straight: both elbow branches coincide
+    if lo_tol is not None and not lo_tol[0] <= (q1 + pi) % two_pi - pi <= hi_tol[0]:
+        return rows
+    Rz = None
+    for q3 in (math.acos(c3), -math.acos(c3)):
+        q2 = math.atan2(rho, s) - math.atan2(L2_M * math.sin(q3), L1_M + L2_M * math.cos(q3))
+        if lo_tol is None or (lo_tol[1] <= (q2 + pi) % two_pi - pi <= hi_tol[1]
+                              and lo_tol[2] <= (q3 + pi) % two_pi - pi <= hi_tol[2]):
+            if Rz is None:
+                Rz = _rot_z(-q1)
+            # For this DH table R_world_3 = Rz(q1) Ry(q2 + q3), so R_3_6 = Ry(-(q2+q3)) Rz(-q1) R.
+            R36 = _rot_y(-(q2 + q3)) @ Rz @ R  # seed eq. 10
+            for q4, q5, q6 in _wrist_solutions(R36, q4_hint):
+                rows.append((q1, q2, q3, q4, q5, q6))
+        if abs(c3) == 1.0:
+            break  # elbow straight: both elbow branches coincide
     return rows
 
 

@@ -197,3 +197,43 @@ def test_ik_each_keeps_ik_tie_breaks():
             assert got == [x.tobytes() for x in K.ik(T, mid)]
             ties += 1
     assert ties
+
+
+def test_ik_nearest_is_ik_first_bit_for_bit():
+    rng = np.random.default_rng(23)
+    for T, q in _poses(rng, 1500):
+        q_ref = q + rng.normal(0.0, 0.3, 6)
+        want = _outcome(K.ik, T, q_ref)
+        got = K.ik_nearest(T, q_ref)
+        assert (None if isinstance(want, str) else want[0]) == (None if got is None else got.tobytes())
+
+
+def test_frame_heights_are_fk_frames_heights():
+    """Equal as numbers (the sign of a zero aside), on angles with exact zeros and right angles too."""
+    rng = np.random.default_rng(24)
+    qs = rng.uniform(-4.0, 4.0, (1500, 6))
+    qs[::3, 1:3] = 0.0
+    qs[1::3, 4] = rng.choice([0.0, math.pi / 2, -math.pi / 2], len(qs[1::3]))
+    for q in qs:
+        for last in (4, 6):
+            assert K.frame_heights(q, last) == [float(f[2, 3]) for f in K.fk_frames(q, last)[1:]]
+
+
+def test_ik_nearest_with_and_without_the_far_base_solved(monkeypatch):
+    """References near the front base, the back one and between them: the far base's branches
+    left unsolved (some calls) or solved (others), ik's first answer either way."""
+    solved = []
+    base_solutions = K._base_solutions
+    monkeypatch.setattr(K, "_base_solutions", lambda *a: solved.append(a[1]) or base_solutions(*a))
+    rng = np.random.default_rng(25)
+    calls = 0
+    for T, q in _poses(rng, 500):
+        b = math.atan2(T[1, 3], T[0, 3])
+        for dq1 in (0.0, math.pi, math.pi / 2, -math.pi / 2 + 1e-3):
+            q_ref = q + rng.normal(0.0, 0.2, 6)
+            q_ref[0] = b + dq1
+            want = _outcome(K.ik, T, q_ref)
+            got = K.ik_nearest(T, q_ref)
+            assert (None if isinstance(want, str) else want[0]) == (None if got is None else got.tobytes())
+            calls += 1
+    assert calls < len(solved) < 2 * calls  # both ways exercised

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ...kinematics import fk_frames
+from ...kinematics import frame_heights
 from ...planning.grasps import (
     BOARD_CLEARANCE_M,
     BOARD_HALF_M,
@@ -158,10 +158,9 @@ class Stroke:
 
 def links_high(q: np.ndarray, clearance_m: float = DEFAULT_PARAMS.link_clearance_m) -> bool:
     """Are the elbow, the wrist centre and the middle of both links at q clearance_m above the board?"""
-    f = fk_frames(q, last=4)
     # the heights alone, as floats (the same sums and halves as on the points' arrays): stroke
     # planning asks this of every configuration it solves
-    z1, z2, z4 = float(f[1][2, 3]), float(f[2][2, 3]), float(f[4][2, 3])
+    z1, z2, _, z4 = frame_heights(np.asarray(q, dtype=float), last=4)
     return z2 > clearance_m and z4 > clearance_m and 0.5 * (z1 + z2) > clearance_m and 0.5 * (z2 + z4) > clearance_m
 
 

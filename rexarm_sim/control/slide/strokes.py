@@ -18,7 +18,7 @@ from functools import lru_cache, partial
 import numpy as np
 
 from ...errors import UnreachableError
-from ...kinematics import fk, fk_many, ik, ik_each
+from ...kinematics import fk, fk_many, ik, ik_each, ik_nearest
 from ...planning.pick_place import HOME_Q, near_full_stretch
 from .geometry import (
     PUSHERS,
@@ -52,9 +52,8 @@ def _solve_cached(T_b: bytes, q_ref_b: bytes, same_branch: bool, margin: bool, j
     T, q_ref = np.frombuffer(T_b).reshape(4, 4), np.frombuffer(q_ref_b)
     if margin and near_full_stretch(T):
         return None
-    try:
-        q = ik(T, q_ref)[0]
-    except UnreachableError:
+    q = ik_nearest(T, q_ref)  # ik(T, q_ref)[0]
+    if q is None:
         return None
     # wrap_angle's operations on floats (the same bits), the largest jump first found
     if same_branch and any(abs((a - b + math.pi) % _TWO_PI - math.pi) > jump_rad
