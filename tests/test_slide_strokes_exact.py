@@ -85,3 +85,39 @@ def test_solve_each_is_solve_for_each_reference():
                 found += 1
                 assert got.tobytes() == want.tobytes() and not got.flags.writeable
     assert found and lost  # both outcomes exercised
+
+
+def _transit_plain(q_a, q_b, column_xy, top_m, params=DEFAULT_PARAMS):
+    from rexarm_sim.control.slide.strokes import _upright, transit_clear
+    from rexarm_sim.planning.pick_place import HOME_Q
+
+    for via in ([], [HOME_Q.copy()], [_upright(q_a), HOME_Q.copy(), _upright(q_b)]):
+        way = [np.asarray(q, dtype=float) for q in [q_a] + via + [q_b]]
+        if all(transit_clear(u, v, column_xy, top_m, params.transit_clear_m, params.transit_samples)
+               for u, v in zip(way, way[1:])):
+            return way[1:]
+    return None
+
+
+def test_transit_out_of_a_pose_not_clear_is_none_as_checking_its_legs():
+    """transit's shortcut (none out of a start not clear of the column) answers as its legs do,
+    and a leg out of such a start is never clear."""
+    from rexarm_sim.control.slide.strokes import _start_clear, transit, transit_clear
+
+    rng = np.random.default_rng(4)
+    outcomes = set()
+    for _ in range(150):
+        q_a = np.array([0.8, 0.3, 1.3, 0.0, 1.2, 0.0]) + rng.normal(0.0, 0.25, 6)
+        q_b = rng.uniform(-1.5, 1.5, 6)
+        p = fk(q_a)[:3, 3]
+        column = p[:2] + rng.normal(0.0, 0.04, 2)
+        top = float(rng.uniform(0.0, 0.12))
+        got, want = transit(q_a, q_b, column, top), _transit_plain(q_a, q_b, column, top)
+        assert (got is None) == (want is None)
+        if got is not None:
+            assert [q.tobytes() for q in got] == [q.tobytes() for q in want]
+        start = _start_clear(q_a.tobytes(), column.tobytes(), top, DEFAULT_PARAMS.transit_clear_m)
+        if not start:
+            assert not transit_clear(q_a, q_b, column, top)
+        outcomes.add((start, got is None))
+    assert {(False, True), (True, True), (True, False)} <= outcomes  # every case exercised

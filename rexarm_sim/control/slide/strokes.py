@@ -118,11 +118,20 @@ def _leg_clear(q_a: bytes, q_b: bytes, column_xy: bytes, top_m: float, clear_m: 
     return transit_clear(np.frombuffer(q_a), np.frombuffer(q_b), np.frombuffer(column_xy), top_m, clear_m, n)
 
 
+@lru_cache(maxsize=1024)
+def _start_clear(q_a: bytes, column_xy: bytes, top_m: float, clear_m: float) -> bool:
+    """Is configuration q_a (bytes) itself clear as transit_clear checks its samples? A leg out
+    of it is not where it is not: its first sample is q_a (the same values, as 0 * x added)."""
+    return hand_clear(fk_many(np.frombuffer(q_a)[None]), np.frombuffer(column_xy), top_m, TOOL_PTS, clear_m)
+
+
 def transit(q_a: np.ndarray, q_b: np.ndarray, column_xy: np.ndarray, top_m: float,
             params: SlideParams = DEFAULT_PARAMS) -> list[np.ndarray] | None:
     """Configurations of a transit clear of the column: direct, else via home, else up out of
     q_a (shoulder and elbow straight), home, and down into q_b the same way; None if none."""
     col, clear_m, n = np.asarray(column_xy, dtype=float).tobytes(), params.transit_clear_m, params.transit_samples
+    if not _start_clear(np.asarray(q_a, dtype=float).tobytes(), col, float(top_m), clear_m):
+        return None  # every way's first leg starts at q_a: its first sample is not clear
     for via in ([], [HOME_Q.copy()], [_upright(q_a), HOME_Q.copy(), _upright(q_b)]):
         way = [np.asarray(q, dtype=float) for q in [q_a] + via + [q_b]]
         if all(_leg_clear(u.tobytes(), v.tobytes(), col, float(top_m), clear_m, n) for u, v in zip(way, way[1:])):
