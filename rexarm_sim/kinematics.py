@@ -416,9 +416,10 @@ def _dedupe(Q: np.ndarray) -> np.ndarray:
     keep = []
     for i, a in enumerate(rows):
         for b in rows[:i]:
-            d = a[0] - b[0]
-            # every angle is within +-pi: a first joint this far apart cannot wrap to within 1e-9
-            if 1e-6 < abs(d) < two_pi - 1e-6:
+            # every angle is within +-pi: a joint this far apart cannot wrap to within 1e-9 (the
+            # base tells two bases apart, the shoulder two elbows, wrist1 two wrist flips)
+            if (1e-6 < abs(a[0] - b[0]) < two_pi - 1e-6 or 1e-6 < abs(a[1] - b[1]) < two_pi - 1e-6
+                    or 1e-6 < abs(a[3] - b[3]) < two_pi - 1e-6):
                 continue
             if all(abs((u - v + pi) % two_pi - pi) < 1e-9 for u, v in zip(a, b)):  # _wrap(u - v)
                 break
