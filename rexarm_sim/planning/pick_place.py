@@ -18,13 +18,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import PlanningError, UnreachableError
-from ..kinematics import fk_frames, ik
+from ..errors import PlanningError
+from ..kinematics import fk_frames, ik_nearest
 from ..robot import L0_M, L1_M, L2_M, L3_M
 from ..workcell import BLOCK_SIZE_M
 from .clearance import Column, clearance
 from .plan_memory import PLANS as _PLANS, remembered  # noqa: F401 (_PLANS: cleared by tests and benches)
-from .grasps import CLAMP_CENTRE_X_M, Grasp, block_rotation, grasp_candidates, grasp_lift_m, landing_yaw, solve
+from .grasps import CLAMP_CENTRE_X_M, Grasp, block_rotation, grasp_candidates, grasp_lift_m, landing_yaw
 
 __all__ = [
     "Waypoint", "PickPlacePlan", "Obstacle", "PlanParams", "PARAMS", "plan_pick_place", "plan_place", "held_block",
@@ -157,11 +157,12 @@ def _solve_pair_uncached(g: Grasp, q_ref: np.ndarray) -> tuple[Grasp, np.ndarray
     if near_full_stretch(g.T_world_tcp):
         return None
     for up in APPROACH_M:
-        try:
-            pre = ik(_above(g.T_world_tcp, up), q_ref)[0]
-            at = solve(g, pre)
-        except UnreachableError:
+        # ik(...)[0] and grasps.solve's answer, None where they raise UnreachableError
+        pre = ik_nearest(_above(g.T_world_tcp, up), q_ref)
+        q_at = None if pre is None else ik_nearest(g.T_world_tcp, pre)
+        if q_at is None:
             continue
+        at = Grasp(g.T_world_tcp, g.tilt_rad, g.closing_rad, q_at)
         if np.max(np.abs(at.q_rad - pre)) < math.radians(60) and links_clear(at.q_rad) and links_clear(pre):
             return at, pre
     return None
@@ -211,10 +212,9 @@ def raised(q_ref: np.ndarray, T: np.ndarray, heights: tuple[float, ...]):
     for h in heights:
         T_up = T.copy()
         T_up[2, 3] += h
-        try:
-            yield h, ik(T_up, q_ref)[0]
-        except UnreachableError:
-            continue
+        q = ik_nearest(T_up, q_ref)  # ik(T_up, q_ref)[0], None where it raises UnreachableError
+        if q is not None:
+            yield h, q
 
 
 def _transit(q_from: np.ndarray, q_to: np.ndarray, obstacles: list[Obstacle], carrying: bool, name: str,
