@@ -172,6 +172,7 @@ _UPPER = UPPER_RAD[:_N]
 #: The default limits with their tolerance, as floats (ik checks each branch in Python).
 _LOWER_TOL = (_LOWER - _LIMIT_TOL_RAD).tolist()
 _UPPER_TOL = (_UPPER + _LIMIT_TOL_RAD).tolist()
+_LOWER_L, _UPPER_L = _LOWER.tolist(), _UPPER.tolist()
 _TWO_PI = 2 * math.pi
 
 
@@ -246,44 +247,60 @@ def ik_each(T_world_tcp: np.ndarray, q_refs: Sequence[Sequence[float] | np.ndarr
 
 def ik_nearest(T_world_tcp: np.ndarray, q_ref: Sequence[float] | np.ndarray) -> np.ndarray | None:
     """ik(T_world_tcp, q_ref)[0] (the default limits), None where ik raises UnreachableError:
-    the nearest solution, the rest left unsorted, and the base branch further from q_ref's
-    base left unsolved where its base alone is further than the nearer branch's best."""
+    the nearest solution, the rest left unsorted, and an arm branch (base and elbow) left
+    without its wrist solved where its base, shoulder or elbow alone is further from q_ref
+    than a solution found already."""
     T, (px, py, pz, r02, r12, r22) = _as_pose(T_world_tcp)
     q = _as_q(q_ref)
     try:
         r, s, c3 = _wrist_reach(px, py, pz, r02, r12, r22)
     except UnreachableError:
         return None
-    R, q1_front, q4_hint = T[:3, :3], _q1_front(px, py, r02, r12, r, q), _q4_hint(q)
     w = wrap_angle(q)
-    bases = ((q1_front, r), (q1_front + math.pi, -r))  # _branches' order
-    # a base's rows are never duplicates of the other's (their bases differ by pi), and every
-    # row's distance (a sum of non-negative terms) is at least its base's term, as rounded
-    lo0, hi0, w0 = float(_LOWER[0]), float(_UPPER[0]), float(w[0])
-    base_term = [abs(min(max(_wrap(q1), lo0), hi0) - w0) for q1, _ in bases]
-    near = 0 if base_term[0] <= base_term[1] else 1
-    parts: list[np.ndarray | None] = [None, None]
-    parts[near] = _base_solutions(R, *bases[near], s, c3, q4_hint)
-    if parts[near] is not None:
-        Q = parts[near]
-        dist = np.abs(Q - w).sum(axis=1)
-        k = int(dist.argmin())
-        if base_term[1 - near] > dist[k]:
-            return Q[k]  # the other base's rows all further: the full argmin is this one
-    parts[1 - near] = _base_solutions(R, *bases[1 - near], s, c3, q4_hint)
-    found = [P for P in parts if P is not None]
-    if not found:
+    arms = _arm_branches(_q1_front(px, py, r02, r12, r, q), r, s, c3, w[:3].tolist())
+    # An arm branch's rows are never duplicates of another's (their bases differ by pi, or
+    # their elbows by more than 1e-6), so each is deduplicated alone; and every row's distance
+    # (a sum of non-negative terms, however numpy adds them) is at least its arm's bound.
+    R, q4_hint = T[:3, :3], _q4_hint(q)
+    solved: dict[int, np.ndarray] = {}
+    best = math.inf
+    for bound, i, q1, q2, q3 in sorted(arms):
+        if bound > best:
+            break  # this arm's rows and the rest's all further than a solution found
+        ok = _in_limits([(q1, q2, q3, *wr) for wr in _wrist_solutions(_rot_y(-(q2 + q3)) @ _rot_z(-q1) @ R, q4_hint)],
+                        _LOWER_TOL, _UPPER_TOL)
+        if ok:
+            Q = solved[i] = _dedupe(np.minimum(np.maximum(np.array(ok), _LOWER), _UPPER))
+            best = min(best, float(np.abs(Q - w).sum(axis=1).min()))
+    if not solved:
         return None
-    Q = found[0] if len(found) == 1 else np.concatenate(found)  # ik's rows, in its order
+    parts = [solved[i] for i in sorted(solved)]  # ik's rows, in its order, less some that cannot be nearest
+    Q = parts[0] if len(parts) == 1 else np.concatenate(parts)
     if len(Q) == 1:
         return Q[0]
     return Q[int(np.abs(Q - w).sum(axis=1).argmin())]  # _nearest_first's distances; argmin: the first
 
 
-def _base_solutions(R: np.ndarray, q1: float, rho: float, s: float, c3: float, q4_hint: float) -> np.ndarray | None:
-    """_solutions' rows of one base (the default limits); None where none is in them."""
-    ok = _in_limits(_base_rows(R, q1, rho, s, c3, q4_hint, _LOWER_TOL, _UPPER_TOL), _LOWER_TOL, _UPPER_TOL)
-    return _dedupe(np.minimum(np.maximum(np.array(ok), _LOWER), _UPPER)) if ok else None
+def _arm_branches(q1_front: float, r: float, s: float, c3: float, w: list[float]) -> list[tuple]:
+    """(bound, index, q1, q2, q3) of each arm branch _base_rows solves a wrist for (the default
+    limits), in its order: bound, the largest of the base's, shoulder's and elbow's travel from
+    w (the reference's first three angles, wrapped), wrapped and clipped as ik's rows are."""
+    pi, two_pi = math.pi, _TWO_PI
+    lo, hi, lo_tol, hi_tol = _LOWER_L, _UPPER_L, _LOWER_TOL, _UPPER_TOL
+    arms = []
+    for q1, rho in ((q1_front, r), (q1_front + math.pi, -r)):
+        c1 = (q1 + pi) % two_pi - pi
+        if not lo_tol[0] <= c1 <= hi_tol[0]:
+            continue
+        for q3 in (math.acos(c3), -math.acos(c3)):
+            q2 = math.atan2(rho, s) - math.atan2(L2_M * math.sin(q3), L1_M + L2_M * math.cos(q3))
+            c2, c3w = (q2 + pi) % two_pi - pi, (q3 + pi) % two_pi - pi
+            if lo_tol[1] <= c2 <= hi_tol[1] and lo_tol[2] <= c3w <= hi_tol[2]:
+                bound = max(abs(min(max(c, lo[j]), hi[j]) - w[j]) for j, c in enumerate((c1, c2, c3w)))
+                arms.append((bound, len(arms), q1, q2, q3))
+            if abs(c3) == 1.0:
+                break  # elbow straight: both elbow branches coincide
+    return arms
 
 
 def _as_pose(T_world_tcp: np.ndarray) -> tuple[np.ndarray, tuple[float, ...]]:

@@ -219,21 +219,24 @@ def test_frame_heights_are_fk_frames_heights():
             assert K.frame_heights(q, last) == [float(f[2, 3]) for f in K.fk_frames(q, last)[1:]]
 
 
-def test_ik_nearest_with_and_without_the_far_base_solved(monkeypatch):
-    """References near the front base, the back one and between them: the far base's branches
-    left unsolved (some calls) or solved (others), ik's first answer either way."""
-    solved = []
-    base_solutions = K._base_solutions
-    monkeypatch.setattr(K, "_base_solutions", lambda *a: solved.append(a[1]) or base_solutions(*a))
+def test_ik_nearest_with_and_without_every_arm_branch_solved(monkeypatch):
+    """References near the front base, the back one and between them: arm branches left
+    without their wrist solved (some calls) or all solved (others), ik's first answer either way."""
+    solves = []
+    wrist = K._wrist_solutions
+    monkeypatch.setattr(K, "_wrist_solutions", lambda *a: solves.append(1) or wrist(*a))
     rng = np.random.default_rng(25)
-    calls = 0
+    counts = []
     for T, q in _poses(rng, 500):
         b = math.atan2(T[1, 3], T[0, 3])
         for dq1 in (0.0, math.pi, math.pi / 2, -math.pi / 2 + 1e-3):
             q_ref = q + rng.normal(0.0, 0.2, 6)
             q_ref[0] = b + dq1
+            solves.clear()
             want = _outcome(K.ik, T, q_ref)
+            n_ik = len(solves)
+            solves.clear()
             got = K.ik_nearest(T, q_ref)
+            counts.append((len(solves), n_ik))
             assert (None if isinstance(want, str) else want[0]) == (None if got is None else got.tobytes())
-            calls += 1
-    assert calls < len(solved) < 2 * calls  # both ways exercised
+    assert any(n < n_ik for n, n_ik in counts) and any(n == n_ik > 1 for n, n_ik in counts)  # both ways exercised
