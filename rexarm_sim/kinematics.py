@@ -20,7 +20,7 @@ import numpy as np
 from .errors import KinematicsError, UnreachableError
 from .robot import ARM_JOINTS, DH, L0_M, L1_M, L2_M, L3_M, LOWER_RAD, UPPER_RAD
 
-__all__ = ["dh_matrix", "fk", "fk_frames", "frame_heights", "fk_many", "fk_frames_many", "ik", "ik_each", "ik_nearest", "wrap_angle", "pose_error"]
+__all__ = ["dh_matrix", "fk", "fk_frames", "frame_heights", "fk_many", "fk_frames_many", "ik", "wrap_angle", "pose_error"]
 
 _N = len(ARM_JOINTS)
 _LIMIT_TOL_RAD = 1e-9
@@ -172,7 +172,6 @@ _UPPER = UPPER_RAD[:_N]
 #: The default limits with their tolerance, as floats (ik checks each branch in Python).
 _LOWER_TOL = (_LOWER - _LIMIT_TOL_RAD).tolist()
 _UPPER_TOL = (_UPPER + _LIMIT_TOL_RAD).tolist()
-_LOWER_L, _UPPER_L = _LOWER.tolist(), _UPPER.tolist()
 _TWO_PI = 2 * math.pi
 
 
@@ -215,92 +214,6 @@ def ik(
     r, s, c3 = _wrist_reach(px, py, pz, r02, r12, r22)
     Q = _solutions(R, _q1_front(px, py, r02, r12, r, q_ref), r, s, c3, _q4_hint(q_ref), lo, hi, lo_tol, hi_tol)
     return _nearest_first(Q, q_ref)
-
-
-def ik_each(T_world_tcp: np.ndarray, q_refs: Sequence[Sequence[float] | np.ndarray]) -> list[list[np.ndarray] | None]:
-    """ik(T_world_tcp, q_ref) for each of q_refs (the default limits), None where it raises
-    UnreachableError: the branches solved once for the references that share them (the same
-    wrist hint, and the same base where the wrist centre is on the base axis), each sorted
-    from ik's own branch order, so each list is ik's, bit for bit."""
-    T, (px, py, pz, r02, r12, r22) = _as_pose(T_world_tcp)
-    refs = [_as_q(q) for q in q_refs]
-    R = T[:3, :3]
-    try:
-        r, s, c3 = _wrist_reach(px, py, pz, r02, r12, r22)
-    except UnreachableError:
-        return [None] * len(refs)
-    solved: dict[tuple[str, str], np.ndarray | None] = {}  # by (q1_front, q4 hint), bit for bit (signed zeros apart)
-    out: list[list[np.ndarray] | None] = []
-    for q_ref in refs:
-        q1_front, q4_hint = _q1_front(px, py, r02, r12, r, q_ref), _q4_hint(q_ref)
-        key = (q1_front.hex(), q4_hint.hex())
-        if key in solved:
-            Q = None if solved[key] is None else solved[key].copy()  # each list its own arrays, as ik's
-        else:
-            try:
-                Q = solved[key] = _solutions(R, q1_front, r, s, c3, q4_hint, _LOWER, _UPPER, _LOWER_TOL, _UPPER_TOL)
-            except UnreachableError:
-                Q = solved[key] = None
-        out.append(None if Q is None else _nearest_first(Q, q_ref))
-    return out
-
-
-def ik_nearest(T_world_tcp: np.ndarray, q_ref: Sequence[float] | np.ndarray) -> np.ndarray | None:
-    """ik(T_world_tcp, q_ref)[0] (the default limits), None where ik raises UnreachableError:
-    the nearest solution, the rest left unsorted, and an arm branch (base and elbow) left
-    without its wrist solved where its base, shoulder or elbow alone is further from q_ref
-    than a solution found already."""
-    T, (px, py, pz, r02, r12, r22) = _as_pose(T_world_tcp)
-    q = _as_q(q_ref)
-    try:
-        r, s, c3 = _wrist_reach(px, py, pz, r02, r12, r22)
-    except UnreachableError:
-        return None
-    w = wrap_angle(q)
-    arms = _arm_branches(_q1_front(px, py, r02, r12, r, q), r, s, c3, w[:3].tolist())
-    # An arm branch's rows are never duplicates of another's (their bases differ by pi, or
-    # their elbows by more than 1e-6), so each is deduplicated alone; and every row's distance
-    # (a sum of non-negative terms, however numpy adds them) is at least its arm's bound.
-    R, q4_hint = T[:3, :3], _q4_hint(q)
-    solved: dict[int, np.ndarray] = {}
-    best = math.inf
-    for bound, i, q1, q2, q3 in sorted(arms):
-        if bound > best:
-            break  # this arm's rows and the rest's all further than a solution found
-        ok = _in_limits([(q1, q2, q3, *wr) for wr in _wrist_solutions(_rot_y(-(q2 + q3)) @ _rot_z(-q1) @ R, q4_hint)],
-                        _LOWER_TOL, _UPPER_TOL)
-        if ok:
-            Q = solved[i] = _dedupe(np.minimum(np.maximum(np.array(ok), _LOWER), _UPPER))
-            best = min(best, float(np.abs(Q - w).sum(axis=1).min()))
-    if not solved:
-        return None
-    parts = [solved[i] for i in sorted(solved)]  # ik's rows, in its order, less some that cannot be nearest
-    Q = parts[0] if len(parts) == 1 else np.concatenate(parts)
-    if len(Q) == 1:
-        return Q[0]
-    return Q[int(np.abs(Q - w).sum(axis=1).argmin())]  # _nearest_first's distances; argmin: the first
-
-
-def _arm_branches(q1_front: float, r: float, s: float, c3: float, w: list[float]) -> list[tuple]:
-    """(bound, index, q1, q2, q3) of each arm branch _base_rows solves a wrist for (the default
-    limits), in its order: bound, the largest of the base's, shoulder's and elbow's travel from
-    w (the reference's first three angles, wrapped), wrapped and clipped as ik's rows are."""
-    pi, two_pi = math.pi, _TWO_PI
-    lo, hi, lo_tol, hi_tol = _LOWER_L, _UPPER_L, _LOWER_TOL, _UPPER_TOL
-    arms = []
-    for q1, rho in ((q1_front, r), (q1_front + math.pi, -r)):
-        c1 = (q1 + pi) % two_pi - pi
-        if not lo_tol[0] <= c1 <= hi_tol[0]:
-            continue
-        for q3 in (math.acos(c3), -math.acos(c3)):
-            q2 = math.atan2(rho, s) - math.atan2(L2_M * math.sin(q3), L1_M + L2_M * math.cos(q3))
-            c2, c3w = (q2 + pi) % two_pi - pi, (q3 + pi) % two_pi - pi
-            if lo_tol[1] <= c2 <= hi_tol[1] and lo_tol[2] <= c3w <= hi_tol[2]:
-                bound = max(abs(min(max(c, lo[j]), hi[j]) - w[j]) for j, c in enumerate((c1, c2, c3w)))
-                arms.append((bound, len(arms), q1, q2, q3))
-            if abs(c3) == 1.0:
-                break  # elbow straight: both elbow branches coincide
-    return arms
 
 
 def _as_pose(T_world_tcp: np.ndarray) -> tuple[np.ndarray, tuple[float, ...]]:

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from rexarm_sim import kinematics as K
+from rexarm_sim import planner_ik
 from rexarm_sim.errors import UnreachableError
 from rexarm_sim.robot import DH, L0_M, L1_M, L2_M, L3_M, LOWER_RAD, UPPER_RAD
 
@@ -178,7 +179,7 @@ def test_ik_each_is_ik_for_each_reference_bit_for_bit():
         b = math.atan2(T[1, 3], T[0, 3])
         refs = [np.array([b, 0.0, 0.0, 0.0, 0.0, 0.0]), np.array([b + math.pi, 0.0, 0.0, 0.0, 0.0, 0.0]),
                 q + rng.normal(0.0, 0.3, 6), np.array([-0.0, 0.0, 0.0, -0.0, 0.0, 0.0]), np.zeros(6)]
-        for q_ref, got in zip(refs, K.ik_each(T, refs)):
+        for q_ref, got in zip(refs, planner_ik.ik_each(T, refs)):
             want = _outcome(K.ik, T, q_ref)
             assert (None if isinstance(want, str) else want) == (None if got is None else [x.tobytes() for x in got])
 
@@ -193,7 +194,7 @@ def test_ik_each_keeps_ik_tie_breaks():
     for i in range(len(rows)):
         for j in range(i + 1, len(rows)):
             mid = 0.5 * (rows[i] + rows[j])  # equidistant (in joint travel) from both, up to rounding
-            got = [x.tobytes() for x in K.ik_each(T, [rows[j], mid, rows[i]])[1]]
+            got = [x.tobytes() for x in planner_ik.ik_each(T, [rows[j], mid, rows[i]])[1]]
             assert got == [x.tobytes() for x in K.ik(T, mid)]
             ties += 1
     assert ties
@@ -204,7 +205,7 @@ def test_ik_nearest_is_ik_first_bit_for_bit():
     for T, q in _poses(rng, 1500):
         q_ref = q + rng.normal(0.0, 0.3, 6)
         want = _outcome(K.ik, T, q_ref)
-        got = K.ik_nearest(T, q_ref)
+        got = planner_ik.ik_nearest(T, q_ref)
         assert (None if isinstance(want, str) else want[0]) == (None if got is None else got.tobytes())
 
 
@@ -236,7 +237,7 @@ def test_ik_nearest_with_and_without_every_arm_branch_solved(monkeypatch):
             want = _outcome(K.ik, T, q_ref)
             n_ik = len(solves)
             solves.clear()
-            got = K.ik_nearest(T, q_ref)
+            got = planner_ik.ik_nearest(T, q_ref)
             counts.append((len(solves), n_ik))
             assert (None if isinstance(want, str) else want[0]) == (None if got is None else got.tobytes())
     assert any(n < n_ik for n, n_ik in counts) and any(n == n_ik > 1 for n, n_ik in counts)  # both ways exercised

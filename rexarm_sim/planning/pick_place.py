@@ -19,7 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import PlanningError
-from ..kinematics import fk_frames, ik_nearest
+from ..kinematics import fk_frames
+from ..planner_ik import ik_nearest
 from ..robot import L0_M, L1_M, L2_M, L3_M
 from ..workcell import BLOCK_SIZE_M
 from .clearance import Column, clearance

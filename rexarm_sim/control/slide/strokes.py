@@ -18,7 +18,8 @@ from functools import lru_cache, partial
 import numpy as np
 
 from ...errors import UnreachableError
-from ...kinematics import fk, fk_many, ik, ik_each, ik_nearest
+from ...kinematics import fk, fk_many, ik
+from ...planner_ik import ik_each, ik_nearest
 from ...planning.pick_place import HOME_Q, near_full_stretch
 from .geometry import (
     PUSHERS,
@@ -71,7 +72,7 @@ _TWO_PI = 2 * math.pi
 def solve_each(T: np.ndarray, q_refs: Sequence[np.ndarray], params: SlideParams = DEFAULT_PARAMS
                ) -> tuple[np.ndarray | None, ...]:
     """solve(T, q_ref, params, same_branch=False) for each of q_refs, the same values, the IK
-    solved once (kinematics.ik_each) and sorted for each. (Read only, as solve's.)"""
+    solved once (planner_ik.ik_each) and sorted for each. (Read only, as solve's.)"""
     T = np.asarray(T, dtype=float)
     return _solve_each_cached(T.tobytes(), tuple(np.asarray(q, dtype=float).tobytes() for q in q_refs),
                               params.link_clearance_m)
