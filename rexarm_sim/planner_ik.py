@@ -96,11 +96,12 @@ def _arm_branches(q1_front: float, r: float, s: float, c3: float, w: list[float]
         c1 = (q1 + pi) % two_pi - pi
         if not lo_tol[0] <= c1 <= hi_tol[0]:
             continue
+        b1 = abs(min(max(c1, lo[0]), hi[0]) - w[0])
         for q3 in (math.acos(c3), -math.acos(c3)):
             q2 = math.atan2(rho, s) - math.atan2(L2_M * math.sin(q3), L1_M + L2_M * math.cos(q3))
             c2, c3w = (q2 + pi) % two_pi - pi, (q3 + pi) % two_pi - pi
             if lo_tol[1] <= c2 <= hi_tol[1] and lo_tol[2] <= c3w <= hi_tol[2]:
-                bound = max(abs(min(max(c, lo[j]), hi[j]) - w[j]) for j, c in enumerate((c1, c2, c3w)))
+                bound = max(b1, abs(min(max(c2, lo[1]), hi[1]) - w[1]), abs(min(max(c3w, lo[2]), hi[2]) - w[2]))
                 arms.append((bound, len(arms), q1, q2, q3))
             if abs(c3) == 1.0:
                 break  # elbow straight: both elbow branches coincide
