@@ -77,11 +77,15 @@ def frame_heights(q_rad: np.ndarray, last: int = _N) -> list[float]:
     """The heights of DH frames 1..last at q_rad (6 finite angles, unchecked) [m]: fk_frames'
     values (the first frame not multiplied into the identity, which can only flip the sign of
     a zero), for checks that compare them with a number."""
-    T = None
-    z = []
+    flat = []  # _dh's entries of every joint, built as one array
     for qi, (offset, d, a, ca, sa) in zip(q_rad.tolist()[:last], _DH_TRIG):
-        A = _dh(math.cos(qi + offset), math.sin(qi + offset), d, a, ca, sa)
-        T = A if T is None else T @ A
+        ct, st = math.cos(qi + offset), math.sin(qi + offset)
+        flat += (ct, -st * ca, st * sa, a * ct, st, ct * ca, -ct * sa, a * st, 0.0, sa, ca, d, 0.0, 0.0, 0.0, 1.0)
+    A = np.array(flat).reshape(-1, 4, 4)
+    T = A[0]
+    z = [float(T[2, 3])]
+    for j in range(1, len(A)):
+        T = T @ A[j]
         z.append(float(T[2, 3]))
     return z
 
