@@ -20,7 +20,7 @@ import numpy as np
 from .errors import KinematicsError, UnreachableError
 from .robot import ARM_JOINTS, DH, L0_M, L1_M, L2_M, L3_M, LOWER_RAD, UPPER_RAD
 
-__all__ = ["dh_matrix", "fk", "fk_frames", "fk_many", "fk_frames_many", "ik", "wrap_angle", "pose_error"]
+__all__ = ["dh_matrix", "fk", "fk_frames", "frame_heights", "fk_many", "fk_frames_many", "ik", "wrap_angle", "pose_error"]
 
 _N = len(ARM_JOINTS)
 _LIMIT_TOL_RAD = 1e-9
@@ -71,6 +71,23 @@ def fk_frames(q_rad: Sequence[float] | np.ndarray, last: int = _N) -> list[np.nd
         T = T @ _dh(math.cos(qi + offset), math.sin(qi + offset), d, a, ca, sa)
         frames.append(T)
     return frames
+
+
+def frame_heights(q_rad: np.ndarray, last: int = _N) -> list[float]:
+    """The heights of DH frames 1..last at q_rad (6 finite angles, unchecked) [m]: fk_frames'
+    values (the first frame not multiplied into the identity, which can only flip the sign of
+    a zero), for checks that compare them with a number."""
+    flat = []  # _dh's entries of every joint, built as one array
+    for qi, (offset, d, a, ca, sa) in zip(q_rad.tolist()[:last], _DH_TRIG):
+        ct, st = math.cos(qi + offset), math.sin(qi + offset)
+        flat += (ct, -st * ca, st * sa, a * ct, st, ct * ca, -ct * sa, a * st, 0.0, sa, ca, d, 0.0, 0.0, 0.0, 1.0)
+    A = np.array(flat).reshape(-1, 4, 4)
+    T = A[0]
+    z = [float(T[2, 3])]
+    for j in range(1, len(A)):
+        T = T @ A[j]
+        z.append(float(T[2, 3]))
+    return z
 
 
 def fk(q_rad: Sequence[float] | np.ndarray) -> np.ndarray:
@@ -184,12 +201,7 @@ def ik(
     # IK runs ~10^5 times a slide: the scalar work is done on Python floats (the same IEEE
     # operations as numpy's elementwise ones, so the same bits), numpy kept for the matrix
     # products and the sums, whose rounding order is numpy's own.
-    T = np.asarray(T_world_tcp, dtype=float)
-    if T.shape != (4, 4):
-        raise KinematicsError(f"T_world_tcp must be a finite 4x4 matrix, got shape {T.shape}")
-    (r00, r01, r02, px), (r10, r11, r12, py), (r20, r21, r22, pz), last_row = T.tolist()
-    if not all(map(math.isfinite, (r00, r01, r02, px, r10, r11, r12, py, r20, r21, r22, pz, *last_row))):
-        raise KinematicsError(f"T_world_tcp must be a finite 4x4 matrix, got shape {T.shape}")
+    T, (px, py, pz, r02, r12, r22) = _as_pose(T_world_tcp)
     if lower_rad is None:
         lo, lo_tol = _LOWER, _LOWER_TOL
     else:
@@ -203,6 +215,26 @@ def ik(
     q_ref = None if q_current is None else _as_q(q_current)
 
     R = T[:3, :3]
+    r, s, c3 = _wrist_reach(px, py, pz, r02, r12, r22)
+    Q = _solutions(R, _q1_front(px, py, r02, r12, r, q_ref), r, s, c3, _q4_hint(q_ref), lo, hi, lo_tol, hi_tol)
+    return _nearest_first(Q, q_ref)
+
+
+def _as_pose(T_world_tcp: np.ndarray) -> tuple[np.ndarray, tuple[float, ...]]:
+    """T_world_tcp as a float array, checked finite 4x4, and its (px, py, pz, r02, r12, r22) as floats."""
+    T = np.asarray(T_world_tcp, dtype=float)
+    if T.shape != (4, 4):
+        raise KinematicsError(f"T_world_tcp must be a finite 4x4 matrix, got shape {T.shape}")
+    (r00, r01, r02, px), (r10, r11, r12, py), (r20, r21, r22, pz), last_row = T.tolist()
+    if not all(map(math.isfinite, (r00, r01, r02, px, r10, r11, r12, py, r20, r21, r22, pz, *last_row))):
+        raise KinematicsError(f"T_world_tcp must be a finite 4x4 matrix, got shape {T.shape}")
+    return T, (px, py, pz, r02, r12, r22)
+
+
+def _wrist_reach(px: float, py: float, pz: float, r02: float, r12: float, r22: float) -> tuple[float, float, float]:
+    """The wrist centre's distance r from the base axis and height s over the shoulder, and the
+    elbow's cosine c3, of a tcp at (px, py, pz) with approach (r02, r12, r22); raises
+    UnreachableError saying how far out of reach the wrist centre is."""
     # p_wrist = p - L3 R[:, 2] (seed eq. 5)
     x, y, z = px - L3_M * r02, py - L3_M * r12, pz - L3_M * r22
     r = math.hypot(x, y)
@@ -222,25 +254,49 @@ def ik(
     c3 = min(1.0, max(-1.0, c3))
     if abs(c3) > _STRAIGHT_ELBOW_COS:
         c3 = math.copysign(1.0, c3)
+    return r, s, c3
 
-    if r < _SINGULAR_EPS:  # wrist centre on the base axis: q1 is free
-        q1_front = float(q_ref[0]) if q_ref is not None else 0.0
-    else:
-        q1_front = math.atan2(y, x)
-    q4_hint = float(q_ref[3]) if q_ref is not None else 0.0
+
+def _q1_front(px: float, py: float, r02: float, r12: float, r: float, q_ref: np.ndarray | None) -> float:
+    """The front branch's base angle: towards the wrist centre, or where it is on the base
+    axis (q1 free) q_ref's (0 without one)."""
+    if r < _SINGULAR_EPS:
+        return float(q_ref[0]) if q_ref is not None else 0.0
+    return math.atan2(py - L3_M * r12, px - L3_M * r02)
+
+
+def _q4_hint(q_ref: np.ndarray | None) -> float:
+    """q4 where the wrist is singular: q_ref's (0 without one)."""
+    return float(q_ref[3]) if q_ref is not None else 0.0
+
+
+def _solutions(R: np.ndarray, q1_front: float, r: float, s: float, c3: float, q4_hint: float, lo: np.ndarray,
+               hi: np.ndarray, lo_tol: list[float], hi_tol: list[float]) -> np.ndarray:
+    """The in-limit branches, wrapped, clipped and deduplicated, one per row in the fixed
+    branch order; raises _LimitsExclude when there is none."""
     branch = (R, q1_front, r, s, c3, q4_hint)
     rows = _branches(*branch, lo_tol, hi_tol)
 
-    # each branch wrapped (_wrap, inline) and checked against the limits
+    ok = _in_limits(rows, lo_tol, hi_tol)
+    if not ok:
+        raise _LimitsExclude((R.copy(), *branch[1:]), lo, hi)
+    return _dedupe(np.minimum(np.maximum(np.array(ok), lo), hi))  # np.clip's values, without its overhead
+
+
+def _in_limits(rows: list[tuple[float, ...]], lo_tol: list[float], hi_tol: list[float]) -> list[list[float]]:
+    """The rows wrapped (_wrap, inline), those within the limits (with their tolerance)."""
     pi, two_pi = math.pi, _TWO_PI
     ok = []
     for row in rows:
         c = [(v + pi) % two_pi - pi for v in row]
         if all(map(operator.le, lo_tol, c)) and all(map(operator.le, c, hi_tol)):
             ok.append(c)
-    if not ok:
-        raise _LimitsExclude((R.copy(), *branch[1:]), lo, hi)
-    Q = _dedupe(np.minimum(np.maximum(np.array(ok), lo), hi))  # np.clip's values, without its overhead
+    return ok
+
+
+def _nearest_first(Q: np.ndarray, q_ref: np.ndarray | None) -> list[np.ndarray]:
+    """The solutions Q (rows, in branch order) as ik returns them: sorted by joint travel from
+    q_ref (stable: ties keep the branch order), as they are without one."""
     if q_ref is not None and len(Q) > 1:
         # Joint travel, not the wrapped difference: every joint's limits lie within +-180 deg, so
         # a servo at 170 deg reaches -170 deg the long way round (340 deg), never across. (A
@@ -256,24 +312,31 @@ def _branches(R: np.ndarray, q1_front: float, r: float, s: float, c3: float, q4_
     above the shoulder, the elbow's cosine c3, for the tcp rotation R: two bases x two elbows
     x two wrist flips. With limits (each with its tolerance), an arm branch whose base, shoulder
     or elbow is out of them is left out before its wrist is solved (ik would drop its rows)."""
+    rows = _base_rows(R, q1_front, r, s, c3, q4_hint, lo_tol, hi_tol)
+    rows += _base_rows(R, q1_front + math.pi, -r, s, c3, q4_hint, lo_tol, hi_tol)
+    return rows
+
+
+def _base_rows(R: np.ndarray, q1: float, rho: float, s: float, c3: float, q4_hint: float,
+               lo_tol: list[float] | None, hi_tol: list[float] | None) -> list[tuple[float, ...]]:
+    """_branches' rows of one base q1 (the wrist centre rho out along it): two elbows x two wrist flips."""
     pi, two_pi = math.pi, _TWO_PI
     rows: list[tuple[float, ...]] = []
-    for q1, rho in ((q1_front, r), (q1_front + math.pi, -r)):
-        if lo_tol is not None and not lo_tol[0] <= (q1 + pi) % two_pi - pi <= hi_tol[0]:
-            continue
-        Rz = None
-        for q3 in (math.acos(c3), -math.acos(c3)):
-            q2 = math.atan2(rho, s) - math.atan2(L2_M * math.sin(q3), L1_M + L2_M * math.cos(q3))
-            if lo_tol is None or (lo_tol[1] <= (q2 + pi) % two_pi - pi <= hi_tol[1]
-                                  and lo_tol[2] <= (q3 + pi) % two_pi - pi <= hi_tol[2]):
-                if Rz is None:
-                    Rz = _rot_z(-q1)
-                # For this DH table R_world_3 = Rz(q1) Ry(q2 + q3), so R_3_6 = Ry(-(q2+q3)) Rz(-q1) R.
-                R36 = _rot_y(-(q2 + q3)) @ Rz @ R  # seed eq. 10
-                for q4, q5, q6 in _wrist_solutions(R36, q4_hint):
-                    rows.append((q1, q2, q3, q4, q5, q6))
-            if abs(c3) == 1.0:
-                break  # elbow straight: both elbow branches coincide
+    if lo_tol is not None and not lo_tol[0] <= (q1 + pi) % two_pi - pi <= hi_tol[0]:
+        return rows
+    Rz = None
+    for q3 in (math.acos(c3), -math.acos(c3)):
+        q2 = math.atan2(rho, s) - math.atan2(L2_M * math.sin(q3), L1_M + L2_M * math.cos(q3))
+        if lo_tol is None or (lo_tol[1] <= (q2 + pi) % two_pi - pi <= hi_tol[1]
+                              and lo_tol[2] <= (q3 + pi) % two_pi - pi <= hi_tol[2]):
+            if Rz is None:
+                Rz = _rot_z(-q1)
+            # For this DH table R_world_3 = Rz(q1) Ry(q2 + q3), so R_3_6 = Ry(-(q2+q3)) Rz(-q1) R.
+            R36 = _rot_y(-(q2 + q3)) @ Rz @ R  # seed eq. 10
+            for q4, q5, q6 in _wrist_solutions(R36, q4_hint):
+                rows.append((q1, q2, q3, q4, q5, q6))
+        if abs(c3) == 1.0:
+            break  # elbow straight: both elbow branches coincide
     return rows
 
 
@@ -287,9 +350,10 @@ def _dedupe(Q: np.ndarray) -> np.ndarray:
     keep = []
     for i, a in enumerate(rows):
         for b in rows[:i]:
-            d = a[0] - b[0]
-            # every angle is within +-pi: a first joint this far apart cannot wrap to within 1e-9
-            if 1e-6 < abs(d) < two_pi - 1e-6:
+            # every angle is within +-pi: a joint this far apart cannot wrap to within 1e-9 (the
+            # base tells two bases apart, the shoulder two elbows, wrist1 two wrist flips)
+            if (1e-6 < abs(a[0] - b[0]) < two_pi - 1e-6 or 1e-6 < abs(a[1] - b[1]) < two_pi - 1e-6
+                    or 1e-6 < abs(a[3] - b[3]) < two_pi - 1e-6):
                 continue
             if all(abs((u - v + pi) % two_pi - pi) < 1e-9 for u, v in zip(a, b)):  # _wrap(u - v)
                 break

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from rexarm_sim import kinematics as K
+from rexarm_sim import planner_ik
 from rexarm_sim.errors import UnreachableError
 from rexarm_sim.robot import DH, L0_M, L1_M, L2_M, L3_M, LOWER_RAD, UPPER_RAD
 
@@ -168,3 +169,75 @@ def test_scalar_wrap_is_numpy_wrap(x):
 def test_scalar_wrap_is_numpy_wrap_on_random_values():
     x = np.random.default_rng(21).normal(0.0, 5.0, 20000)
     assert np.array([K._wrap(v) for v in x.tolist()]).tobytes() == _ref_wrap(x).tobytes()
+
+
+def test_ik_each_is_ik_for_each_reference_bit_for_bit():
+    """The branches solved once for references that share them, sorted for each: ik's lists,
+    ties in joint travel kept in ik's branch order, the base-axis case solved per base."""
+    rng = np.random.default_rng(22)
+    for T, q in _poses(rng, 800):
+        b = math.atan2(T[1, 3], T[0, 3])
+        refs = [np.array([b, 0.0, 0.0, 0.0, 0.0, 0.0]), np.array([b + math.pi, 0.0, 0.0, 0.0, 0.0, 0.0]),
+                q + rng.normal(0.0, 0.3, 6), np.array([-0.0, 0.0, 0.0, -0.0, 0.0, 0.0]), np.zeros(6)]
+        for q_ref, got in zip(refs, planner_ik.ik_each(T, refs)):
+            want = _outcome(K.ik, T, q_ref)
+            assert (None if isinstance(want, str) else want) == (None if got is None else [x.tobytes() for x in got])
+
+
+def test_ik_each_keeps_ik_tie_breaks():
+    """Two solutions as far from the reference (a wrist flip mirrored about it): ik's stable
+    order, not the first reference's."""
+    q = np.array([0.4, 0.2, 0.9, 0.5, 0.7, -0.3])
+    T = K.fk(q)
+    rows = K.ik(T)
+    ties = 0
+    for i in range(len(rows)):
+        for j in range(i + 1, len(rows)):
+            mid = 0.5 * (rows[i] + rows[j])  # equidistant (in joint travel) from both, up to rounding
+            got = [x.tobytes() for x in planner_ik.ik_each(T, [rows[j], mid, rows[i]])[1]]
+            assert got == [x.tobytes() for x in K.ik(T, mid)]
+            ties += 1
+    assert ties
+
+
+def test_ik_nearest_is_ik_first_bit_for_bit():
+    rng = np.random.default_rng(23)
+    for T, q in _poses(rng, 1500):
+        q_ref = q + rng.normal(0.0, 0.3, 6)
+        want = _outcome(K.ik, T, q_ref)
+        got = planner_ik.ik_nearest(T, q_ref)
+        assert (None if isinstance(want, str) else want[0]) == (None if got is None else got.tobytes())
+
+
+def test_frame_heights_are_fk_frames_heights():
+    """Equal as numbers (the sign of a zero aside), on angles with exact zeros and right angles too."""
+    rng = np.random.default_rng(24)
+    qs = rng.uniform(-4.0, 4.0, (1500, 6))
+    qs[::3, 1:3] = 0.0
+    qs[1::3, 4] = rng.choice([0.0, math.pi / 2, -math.pi / 2], len(qs[1::3]))
+    for q in qs:
+        for last in (4, 6):
+            assert K.frame_heights(q, last) == [float(f[2, 3]) for f in K.fk_frames(q, last)[1:]]
+
+
+def test_ik_nearest_with_and_without_every_arm_branch_solved(monkeypatch):
+    """References near the front base, the back one and between them: arm branches left
+    without their wrist solved (some calls) or all solved (others), ik's first answer either way."""
+    solves = []
+    wrist = K._wrist_solutions
+    monkeypatch.setattr(K, "_wrist_solutions", lambda *a: solves.append(1) or wrist(*a))
+    rng = np.random.default_rng(25)
+    counts = []
+    for T, q in _poses(rng, 500):
+        b = math.atan2(T[1, 3], T[0, 3])
+        for dq1 in (0.0, math.pi, math.pi / 2, -math.pi / 2 + 1e-3):
+            q_ref = q + rng.normal(0.0, 0.2, 6)
+            q_ref[0] = b + dq1
+            solves.clear()
+            want = _outcome(K.ik, T, q_ref)
+            n_ik = len(solves)
+            solves.clear()
+            got = planner_ik.ik_nearest(T, q_ref)
+            counts.append((len(solves), n_ik))
+            assert (None if isinstance(want, str) else want[0]) == (None if got is None else got.tobytes())
+    assert any(n < n_ik for n, n_ik in counts) and any(n == n_ik > 1 for n, n_ik in counts)  # both ways exercised

@@ -19,6 +19,7 @@ import numpy as np
 
 from ...errors import UnreachableError
 from ...kinematics import fk, fk_many, ik
+from ...planner_ik import ik_each, ik_nearest
 from ...planning.pick_place import HOME_Q, near_full_stretch
 from .geometry import (
     PUSHERS,
@@ -52,9 +53,8 @@ def _solve_cached(T_b: bytes, q_ref_b: bytes, same_branch: bool, margin: bool, j
     T, q_ref = np.frombuffer(T_b).reshape(4, 4), np.frombuffer(q_ref_b)
     if margin and near_full_stretch(T):
         return None
-    try:
-        q = ik(T, q_ref)[0]
-    except UnreachableError:
+    q = ik_nearest(T, q_ref)  # ik(T, q_ref)[0]
+    if q is None:
         return None
     # wrap_angle's operations on floats (the same bits), the largest jump first found
     if same_branch and any(abs((a - b + math.pi) % _TWO_PI - math.pi) > jump_rad
@@ -67,6 +67,29 @@ def _solve_cached(T_b: bytes, q_ref_b: bytes, same_branch: bool, margin: bool, j
 
 
 _TWO_PI = 2 * math.pi
+
+
+def solve_each(T: np.ndarray, q_refs: Sequence[np.ndarray], params: SlideParams = DEFAULT_PARAMS
+               ) -> tuple[np.ndarray | None, ...]:
+    """solve(T, q_ref, params, same_branch=False) for each of q_refs, the same values, the IK
+    solved once (planner_ik.ik_each) and sorted for each. (Read only, as solve's.)"""
+    T = np.asarray(T, dtype=float)
+    return _solve_each_cached(T.tobytes(), tuple(np.asarray(q, dtype=float).tobytes() for q in q_refs),
+                              params.link_clearance_m)
+
+
+@lru_cache(maxsize=16384)
+def _solve_each_cached(T_b: bytes, q_refs_b: tuple[bytes, ...], link_clearance_m: float) -> tuple[np.ndarray | None, ...]:
+    T = np.frombuffer(T_b).reshape(4, 4)
+    if near_full_stretch(T):
+        return (None,) * len(q_refs_b)
+    out = []
+    for Q in ik_each(T, [np.frombuffer(b) for b in q_refs_b]):
+        q = None if Q is None or not links_high(Q[0], link_clearance_m) else Q[0]
+        if q is not None:
+            q.flags.writeable = False
+        out.append(q)
+    return tuple(out)
 
 
 @lru_cache(maxsize=64)
@@ -96,11 +119,20 @@ def _leg_clear(q_a: bytes, q_b: bytes, column_xy: bytes, top_m: float, clear_m: 
     return transit_clear(np.frombuffer(q_a), np.frombuffer(q_b), np.frombuffer(column_xy), top_m, clear_m, n)
 
 
+@lru_cache(maxsize=1024)
+def _start_clear(q_a: bytes, column_xy: bytes, top_m: float, clear_m: float) -> bool:
+    """Is configuration q_a (bytes) itself clear as transit_clear checks its samples? A leg out
+    of it is not where it is not: its first sample is q_a (the same values, as 0 * x added)."""
+    return hand_clear(fk_many(np.frombuffer(q_a)[None]), np.frombuffer(column_xy), top_m, TOOL_PTS, clear_m)
+
+
 def transit(q_a: np.ndarray, q_b: np.ndarray, column_xy: np.ndarray, top_m: float,
             params: SlideParams = DEFAULT_PARAMS) -> list[np.ndarray] | None:
     """Configurations of a transit clear of the column: direct, else via home, else up out of
     q_a (shoulder and elbow straight), home, and down into q_b the same way; None if none."""
     col, clear_m, n = np.asarray(column_xy, dtype=float).tobytes(), params.transit_clear_m, params.transit_samples
+    if not _start_clear(np.asarray(q_a, dtype=float).tobytes(), col, float(top_m), clear_m):
+        return None  # every way's first leg starts at q_a: its first sample is not clear
     for via in ([], [HOME_Q.copy()], [_upright(q_a), HOME_Q.copy(), _upright(q_b)]):
         way = [np.asarray(q, dtype=float) for q in [q_a] + via + [q_b]]
         if all(_leg_clear(u.tobytes(), v.tobytes(), col, float(top_m), clear_m, n) for u, v in zip(way, way[1:])):
@@ -162,8 +194,7 @@ def _entries(st: Stroke, start_xy: np.ndarray, top_m: float, q_from: np.ndarray,
                 if not hand_clear(entered.approaches(foot, _linspace(0.0, up, 5)), start_xy, top_m,
                                   clear_m=p.hand_clear_m):
                     continue
-                for q_ref in q_refs:
-                    q_top = solve(entered.approach(foot, up), q_ref, p, same_branch=False)
+                for q_top in solve_each(entered.approach(foot, up), q_refs, p):
                     if q_top is None or transit(q_from, q_top, start_xy, top_m, p) is None:
                         continue
                     q_low = q_top if off == (0.0, 0.0) else walk(q_top, entered.approach(foot, 0.0), p)
