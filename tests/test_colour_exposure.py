@@ -73,5 +73,7 @@ def test_the_top_of_an_eight_high_stack_is_sampled_clear_of_the_parallax(scale):
     twin.step(50)
     det = BlockDetector(cal)
     top = max(det.detect([SimKinect(twin, seed=0).grab()]), key=lambda d: d.xyz_m[2])
-    assert (top.colour, top.level) == ("pink", 7) and top.confidence > 0.6, top
+    # (the light level still comes from the plain samples, so the confidence stays under a
+    # low top's; a sample that takes in the board reads pink at a third of this or as violet)
+    assert (top.colour, top.level) == ("pink", 7) and top.confidence > 0.4, top
     assert det.parallax_px(8 * BLOCK_SIZE_M) > 5.0 > det.parallax_px(BLOCK_SIZE_M) >= 0.0

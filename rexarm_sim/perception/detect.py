@@ -212,17 +212,25 @@ class BlockDetector:
             if not (_MIN_OCCLUDED_AREA if cut else 0.35) < area_ratio < 2.2:
                 continue
             taken[va:vb, ua:ub] |= face
-            core = cv2.erode(face_u8, self._sample_kernel(h_top))
             win_rgb = rgb_roi[va:vb, ua:ub]
+            core = cv2.erode(face_u8, _ERODE_KERNEL)
             sample = cv2.mean(win_rgb, core if cv2.countNonZero(core) >= 9 else face_u8)[:3]
-            faces.append((va, vb, ua, ub, face, face_u8, n_face, h_top, area_ratio, cut, win_rgb, sample))
+            kernel = self._sample_kernel(h_top)
+            if kernel is not _ERODE_KERNEL:  # a tall top: its colour from a sample clear of the parallax
+                core = cv2.erode(face_u8, kernel)
+                top_sample = cv2.mean(win_rgb, core if cv2.countNonZero(core) >= 9 else face_u8)[:3]
+            else:
+                top_sample = sample
+            faces.append((va, vb, ua, ub, face, face_u8, n_face, h_top, area_ratio, cut, win_rgb, top_sample, sample))
 
-        samples = np.array([f[-1] for f in faces])
-        exposure = estimate_exposure(self.classifier.references, samples) if faces else 1.0
+        # The light level from the plain samples: the arm's faces (high up, where the parallax
+        # trim would reach) take part in it, and it must not move for the blocks below.
+        exposure = estimate_exposure(self.classifier.references, np.array([f[-1] for f in faces])) if faces else 1.0
+        samples = np.array([f[-2] for f in faces])
         classifier = self.classifier.at_exposure(exposure)
         classes = classifier.classify_all(samples) if faces else []
         out: list[Detection] = []
-        for (va, vb, ua, ub, face, face_u8, n_face, h_top, area_ratio, cut, win_rgb, sample), (colour, _, margin) in zip(
+        for (va, vb, ua, ub, face, face_u8, n_face, h_top, area_ratio, cut, win_rgb, sample, _), (colour, _, margin) in zip(
                 faces, classes):
             if colour is None:
                 continue
