@@ -87,6 +87,11 @@ def test_line_keeps_every_slot_clear_of_what_the_arm_at_home_hides():
     assert closest(choose_line([], hidden=hidden)) >= HIDDEN_CLEAR_M
 
 
+def _at_slot(ln, i: int, along_m: float = 0.0) -> Detection:
+    """Slot i's block as the camera would see it, moved along_m along the line."""
+    return _det(ORDER[i], *(ln.slot(i)[:2] + along_m * ln.dir_xy), yaw_deg=math.degrees(ln.yaw_rad))
+
+
 def _policy_with_line() -> LineEmUp:
     pol = LineEmUp()
     pol.line = choose_line([])
@@ -186,19 +191,15 @@ def test_a_block_half_in_what_the_arm_hides_is_moved_towards_it():
 def test_a_block_goes_to_its_slot_moved_to_keep_the_gaps_in_band():
     pol = _policy_with_line()
     ln = pol.line
-    yaw = math.degrees(ln.yaw_rad)
-
-    def at(i, along_m=0.0):
-        return _det(ORDER[i], *(ln.slot(i)[:2] + along_m * ln.dir_xy), yaw_deg=yaw)
 
     assert np.allclose(pol._target(2, {}), ln.slot(2))
-    assert np.allclose(pol._target(2, {1: at(1)}), ln.slot(2))  # the slot's own gap is in band
+    assert np.allclose(pol._target(2, {1: _at_slot(ln, 1)}), ln.slot(2))  # the slot's own gap is in band
     # A neighbour 4 mm further out: the block follows it, to the band's widest gap.
-    t = pol._target(2, {1: at(1, -0.004)})
-    assert ln.along_across(t)[0] - ln.along_across(at(1, -0.004).xyz_m)[0] - BLOCK_SIZE_M == pytest.approx(GAP_BAND_M[1])
+    t = pol._target(2, {1: _at_slot(ln, 1, -0.004)})
+    assert ln.along_across(t)[0] - ln.along_across(_at_slot(ln, 1, -0.004).xyz_m)[0] - BLOCK_SIZE_M == pytest.approx(GAP_BAND_M[1])
     assert ln.along_across(t)[1] == pytest.approx(0.0, abs=1e-9)
     # Neighbours 3 mm out on both sides: no one spot is in band for both; half-way between.
-    wide = {1: at(1, -0.003), 3: at(3, 0.004)}
+    wide = {1: _at_slot(ln, 1, -0.003), 3: _at_slot(ln, 3, 0.004)}
     assert np.allclose(pol._target(2, wide), (wide[1].xyz_m * [1, 1, 0] + wide[3].xyz_m * [1, 1, 0]) / 2)
     assert GAP_BAND_M[0] < GAP_M < GAP_BAND_M[1] < MAX_GAP_M < 0.010
 
@@ -216,22 +217,18 @@ def test_line_em_up_rehearsal_gets_full_points(seed):
 def test_placed_blocks_leave_room_for_the_slots_between_and_touching_neighbours_do_not_count():
     pol = _policy_with_line()
     ln = pol.line
-    yaw = math.degrees(ln.yaw_rad)
-
-    def at(i, along_m=0.0):
-        return _det(ORDER[i], *(ln.slot(i)[:2] + along_m * ln.dir_xy), yaw_deg=yaw)
 
     # Slot 1 empty between black and orange: room for it within the band, or not.
-    assert sorted(pol._placed([at(0), at(2)])) == [0, 2]
+    assert sorted(pol._placed([_at_slot(ln, 0), _at_slot(ln, 2)])) == [0, 2]
     spare = 2 * _P.max_gap_m - _P.fill_margin_m - 2 * GAP_M  # how much wider the room may get
-    assert sorted(pol._placed([at(0, -0.4 * spare), at(2, 0.4 * spare)])) == [0, 2]
-    assert len(pol._placed([at(0, -0.6 * spare), at(2, 0.6 * spare)])) == 1
+    assert sorted(pol._placed([_at_slot(ln, 0, -0.4 * spare), _at_slot(ln, 2, 0.4 * spare)])) == [0, 2]
+    assert len(pol._placed([_at_slot(ln, 0, -0.6 * spare), _at_slot(ln, 2, 0.6 * spare)])) == 1
     # Neighbours touching (a pick of one would drag the other): one goes again.
     touching = GAP_M - _P.min_gap_m + 0.001
-    assert len(pol._placed([at(3), at(4, -touching)])) == 1
+    assert len(pol._placed([_at_slot(ln, 3), _at_slot(ln, 4, -touching)])) == 1
     # The target of an end slot keeps the room to the nearest placed block fillable.
-    t = pol._target(7, {5: at(5, 0.004)})
-    room = ln.along_across(t)[0] - ln.along_across(at(5, 0.004).xyz_m)[0] - 2 * BLOCK_SIZE_M
+    t = pol._target(7, {5: _at_slot(ln, 5, 0.004)})
+    room = ln.along_across(t)[0] - ln.along_across(_at_slot(ln, 5, 0.004).xyz_m)[0] - 2 * BLOCK_SIZE_M
     assert 2 * GAP_BAND_M[0] - 1e-9 <= room <= 2 * GAP_BAND_M[1] + 1e-9
 
 
