@@ -112,6 +112,7 @@ def test_policy_sets_each_block_down_beside_its_target_then_puts_it_in(detector)
     assert "beside" in stage.label
     assert np.hypot(*(stage.place_bottom_m[:2] - xy)) == pytest.approx(STAGE_M, abs=0.012)  # plus the hanging offset
     assert stage.place_yaw_rad == pytest.approx(yaw)
+    assert stage.landing_correction  # a plain place: the machine's correction applies
     assert stage.block.xyz_m[2] == pytest.approx(d.xyz_m[2] + GRIP_RAISE_M)  # gripped above the walls
     walls = [o for o in policy.obstacles(seen, stage.block) if o.top_m == pytest.approx(POCKET_HEIGHT_M + WALL_MARGIN_M)]
     assert len(walls) == 6
@@ -124,6 +125,7 @@ def test_policy_sets_each_block_down_beside_its_target_then_puts_it_in(detector)
     into = policy.next_action(seen)
     assert into.block.colour == d.colour and f"into target{pair}" in into.label and "(measured)" in into.label
     assert np.hypot(*(into.place_bottom_m[:2] - xy)) < 0.012
+    assert not into.landing_correction  # the pocket's aim is the policy's own
     assert not policy.verify(into, seen)
 
     in_pocket = replace(landed, xyz_m=np.array([*xy, BLOCK_SIZE_M]))

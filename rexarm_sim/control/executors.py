@@ -69,7 +69,8 @@ class PickPlaceExecution(Execution):
         arm, policy = machine.arm, machine.policy
         # Sent where the block should land, less the landing error the machine has seen there.
         place = np.asarray(action.place_bottom_m, float)
-        self.place_cmd = np.r_[machine.correction.command_for(place), place[2]]
+        self.place_cmd = (np.r_[machine.correction.command_for(place), place[2]] if action.landing_correction
+                          else place.copy())
         try:
             self.plan = plan_pick_place(
                 action.block.xyz_m - [0.0, 0.0, BLOCK_SIZE_M / 2], action.block.yaw_rad, self.place_cmd,
@@ -106,6 +107,8 @@ class PickPlaceExecution(Execution):
 
     def seen_after(self, seen: list[Detection]) -> None:
         """Where the block landed against where it was sent, for the next places."""
+        if not self.action.landing_correction:
+            return
         level = int(round(self.action.place_bottom_m[2] / BLOCK_SIZE_M))
         same = [d for d in seen if d.colour == self.action.block.colour and d.level == level and not d.occluded]
         if same:

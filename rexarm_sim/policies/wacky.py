@@ -19,7 +19,8 @@ The pockets' 10 mm walls leave 2 mm around the cube, so a plain pick and place d
   cube carried from afar landed on a wall about half the time. So each block is first set
   down beside its target, at the target's yaw (a verified move of its own), and goes into the
   pocket from there: pick and place then share nearly one arm pose and its errors cancel.
-  After a miss the block goes out beside the pocket and in again, aimed against the miss.
+  After a miss the block goes out beside the pocket and in again, aimed against the miss
+  (policies/pocket_aim.py).
   On the way down into a pocket the servos lag their goals sideways, so the cube would come
   down on a wall's edge; skills.hold_at takes the lag out at the bottom, before the boards
   open.
@@ -46,6 +47,7 @@ from ..perception.pockets import Pocket, match_pockets, pockets_in_frames
 from ..planning.pick_place import HOME_Q, Obstacle, plan_pick_place
 from ..rehearsal.types import Briefing, Fixture
 from ..workcell import BLOCK_SIZE_M, POCKET_HEIGHT_M, POCKET_OUTER_HALF_M, POCKET_WALL_M
+from .pocket_aim import PocketAim, PocketAimParams
 from .spots import free_spots
 
 __all__ = ["WackyPickNPlace", "WackyParams"]
@@ -90,15 +92,8 @@ class WackyParams:
     match_m: float = 0.020
     #: A detection this close (xy) to the moving block is that block [m].
     same_block_m: float = 0.010
-    #: A cube resting flat shows its top this close to a block side up [m]; one tipped onto a
-    #: wall shows it ~4 mm higher.
-    flat_tol_m: float = 0.0025
-    #: After a place that missed, the next try aims against the miss seen: this fraction of a
-    #: flat cube's miss, at most aim_max_m; for a cube tipped onto a wall, aim_max_m towards
-    #: where its top leans (its foot fell short the other way) ...
-    aim_gain: float = 0.7
-    #: ... [m].
-    aim_max_m: float = 0.003
+    #: Where each pocket's next try is aimed, learned from its misses (policies/pocket_aim.py).
+    pocket_aim: PocketAimParams = PocketAimParams()
     #: A pair whose block missed its pocket this many times waits until the others are done ...
     defer_after_misses: int = 2
     #: ... and after this many misses, or max_moves moves planned for it, it is given up (the
@@ -143,7 +138,7 @@ class WackyPickNPlace(Policy):
         self.pockets = {f.name: (np.array([f.x_m, f.y_m]), f.yaw_rad) for f in self.fixtures}
         self.measured: dict[str, Pocket] = {}
         self._aside: PickPlace | None = None
-        self._aim = {pair: np.zeros(2) for pair in self.targets}  # correction learnt from misses [m]
+        self._aim = {pair: PocketAim(params.pocket_aim) for pair in self.targets}  # learnt from misses
         self._restage: set[int] = set()  # pairs whose last try missed: out to the side again first
         self._misses = {pair: 0 for pair in self.targets}  # tries into the pocket that missed
         self._moves = {pair: 0 for pair in self.targets}  # moves planned (into the pocket, beside it)
@@ -167,7 +162,7 @@ class WackyPickNPlace(Policy):
     def _in_target(self, pair: int, d: Detection) -> bool:
         xy, yaw = self._target(pair)
         p = self.params
-        return (d.level == 0 and abs(float(d.xyz_m[2]) - BLOCK_SIZE_M) < p.flat_tol_m
+        return (d.level == 0 and abs(float(d.xyz_m[2]) - BLOCK_SIZE_M) < p.pocket_aim.flat_tol_m
                 and float(np.hypot(*(d.xyz_m[:2] - xy))) < p.in_pocket_m and _yaw_diff(d.yaw_rad, yaw) < p.in_pocket_yaw_rad)
 
     def next_action(self, seen: list[Detection], final: bool = False) -> PickPlace | None:
@@ -234,17 +229,7 @@ class WackyPickNPlace(Policy):
         self._restage.add(pair)
         self._misses[pair] += 1
         if near:  # aim the next try against the miss
-            d = max(near, key=lambda d: d.confidence)
-            miss = d.xyz_m[:2] - xy
-            n = float(np.linalg.norm(miss))
-            p = self.params
-            if 1e-4 < n < 4 * p.aim_max_m:
-                if abs(float(d.xyz_m[2]) - BLOCK_SIZE_M) < p.flat_tol_m:  # flat: it is where it shows
-                    self._aim[pair] -= p.aim_gain * miss * min(1.0, p.aim_max_m / (p.aim_gain * n))
-                else:  # on a wall: it fell short of the top's shift, which leans away from that wall
-                    self._aim[pair] += p.aim_max_m * miss / n
-                n_aim = float(np.linalg.norm(self._aim[pair]))  # the arm's own misses are smaller than this
-                self._aim[pair] *= min(1.0, p.aim_max_m / max(n_aim, 1e-9))
+            self._aim[pair].missed(max(near, key=lambda d: d.confidence).xyz_m, xy)
         return False
 
     def completed(self, action: PickPlace, seen: list[Detection]) -> None:
@@ -265,14 +250,17 @@ class WackyPickNPlace(Policy):
 
     # --- moves ----------------------------------------------------------------------------
     def _move(self, d: Detection, xy: np.ndarray, yaw: float | None, seen: list[Detection], label: str,
-              floor_m: float = 0.0, lift_m: float = 0.0, lower_m: tuple[float, ...] = (0.0,)) -> PickPlace:
+              floor_m: float = 0.0, lift_m: float = 0.0, lower_m: tuple[float, ...] = (0.0,),
+              into_pocket: bool = False) -> PickPlace:
         """A PickPlace whose cube lands on xy, released lift_m higher than a plain place: the
         grasp raised by params.grip_raise_m, the target moved against the offset that the planned
         grasps turn the hanging cube by, and planned no lower than floor_m. The state machine
         plans again from that target, so it must be a fixed point (the plan made for it
         shifts the cube by what the target allows for), and the plan must be level (see the
         module's docstring). Where the first release height has none, it is tried lower by
-        each of ``lower_m``. Raises PlanningError when no direct, level, settled plan exists."""
+        each of ``lower_m``. ``into_pocket``: the policy's pocket aim is the place's only
+        correction (the machine's landing correction neither moves it nor learns from it).
+        Raises PlanningError when no direct, level, settled plan exists."""
         held = replace(d, xyz_m=d.xyz_m + [0.0, 0.0, self.params.grip_raise_m])
         obstacles = self.obstacles(seen, held)
         why = ""
@@ -290,7 +278,7 @@ class WackyPickNPlace(Policy):
                     break
                 if np.linalg.norm(new - goal) < self.params.fixed_point_m:
                     self.last_plan = plan  # what the state machine will plan for this move
-                    return PickPlace(held, goal, yaw, label)
+                    return PickPlace(held, goal, yaw, label, landing_correction=not into_pocket)
                 goal = new
             else:
                 why = "the place target does not settle"
@@ -298,12 +286,12 @@ class WackyPickNPlace(Policy):
 
     def _into_pocket(self, pair: int, d: Detection, seen: list[Detection]) -> PickPlace:
         xy, yaw = self._target(pair)
-        xy = xy + self._aim[pair]
+        xy = xy + self._aim[pair].offset
         name = self.targets[pair].name
         src = "measured" if name in self.measured else "briefed"
         return self._move(d, xy, yaw, seen, f"{d.colour} into {name} ({xy[0] * 1e3:.0f}, {xy[1] * 1e3:.0f}) mm, "
                           f"{math.degrees(yaw):.0f} deg ({src})", self.params.min_place_raise_m,
-                          self.params.pocket_release_m, self.params.lower_release_m)
+                          self.params.pocket_release_m, self.params.lower_release_m, into_pocket=True)
 
     def _stage(self, pair: int, d: Detection, seen: list[Detection]) -> PickPlace | None:
         """Set the block down beside its target first, turned to the target's yaw: the move into
