@@ -101,3 +101,45 @@ def test_the_silhouette_follows_the_joints():
     leaning = s.mask(np.radians([90, 60, 30, 0, 0, 0, 0]))
     assert home.rgb.sum() > 1000 and (home.depth >= home.rgb).all() and (home.rgb >= home.core).all()
     assert (leaning.rgb & ~home.rgb).sum() > 1000  # somewhere else in the image
+
+
+def test_the_arms_projector_shadow_is_where_the_depth_has_no_data_and_the_referee_counts_it_hidden():
+    """At home the upright arm shades a band of the board from the projector (along +u, past its
+    registered depth): the depth has no data there, so a block standing in it is not seen. The
+    mask's shadow covers those pixels, with little to spare, and the referee's look counts the
+    band as hidden."""
+    from rexarm_sim.arm import make_twin_arm
+    from rexarm_sim.perception.registration import fuse_frames
+    from rexarm_sim.rehearsal.fixtures import build_twin
+    from rexarm_sim.rehearsal.spec import load_task
+    from rexarm_sim.rehearsal.watch import RunWatch
+
+    start = load_task(MODELS_DIR.parent / "tasks" / "wacky_pick_n_place.toml").start(12)
+    twin = build_twin(start)
+    cal = load_calibration(TWIN_CALIBRATION)
+    det = BlockDetector(cal)
+    arm, cam = make_twin_arm("sim", twin), SimKinect(twin, seed=0)
+    watch = RunWatch(twin, start, det, arm)
+    with arm, cam:
+        arm.set_positions(HOME_Q)
+        arm.wait(1.0)
+        frames = [cam.grab() for _ in range(3)]
+        for f in frames:
+            watch.frame(f)
+        watch.end_look()
+    hid = ArmSilhouette(cal).mask(np.r_[arm.feedback().positions_rad[:6], 0.0])
+    rgb, z_ir = fuse_frames(frames, cal)
+    no_data = np.zeros(hid.rgb.shape, bool)
+    no_data[det.rows, det.cols] = np.isnan(det.mapper.registered_depth_m(z_ir)[det.rows, det.cols])
+    unexplained = no_data & ~hid.depth  # beyond the arm's own (registered) outline
+    assert unexplained.sum() > 300  # the band is there
+    assert (unexplained & ~hid.shadow).sum() < 0.05 * unexplained.sum()
+    assert (hid.shadow & ~hid.depth).sum() < 3 * unexplained.sum()
+    import cv2
+
+    off_arm = cv2.distanceTransform((~hid.rgb).astype(np.uint8), cv2.DIST_L2, 5)  # [px] from the RGB outline
+    shaded = np.where(unexplained & hid.shadow, off_arm, 0.0)
+    v, u = np.unravel_index(np.argmax(shaded), shaded.shape)  # shaded, well clear of the arm in RGB
+    assert shaded[v, u] > 10
+    xy = det.mapper.xy_on_plane(np.array([v]), np.array([u]), BLOCK_SIZE_M)[0]
+    assert watch.log.observations[0].hides(xy, 0, 0.005)

@@ -7,7 +7,9 @@ through the calibration (K, distortion, extrinsics) as the convex hull of its bo
 corners, widened along image rows by the depth-to-RGB parallax at its depth (the registration
 is fitted at the board, so the registered depth of something nearer the camera lands off its
 RGB outline, towards -u: the IR camera sits 25 mm along +x),
-then dilated by MARGIN_PX for the calibration's error.
+then dilated by MARGIN_PX for the calibration's error. The projector (75 mm beyond the IR
+camera) casts the arm's shadow on the board: a band along +u where the depth has no data; a
+block standing there is not seen in depth at all (``Hidden.shadow``).
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import mujoco
 import numpy as np
 
 from ..camera.base import FRAME_SHAPE
+from ..camera.kinect import PROJECTOR_X_FROM_IR_M
 from ..robot import JOINTS
 from ..workcell import ROBOT_XML, SCENE_XML
 from .calibration import Calibration
@@ -34,6 +37,7 @@ class Hidden(NamedTuple):
     rgb: np.ndarray
     depth: np.ndarray
     core: np.ndarray  # the RGB outline itself, without the margin: what surely hides
+    shadow: np.ndarray  # the board the arm may shade from the projector: no depth there
 
 #: Dilation of the projected silhouette [px] (estimated: calibration and sag error of a few mm
 #: at the hand, where a pixel is ~0.7 mm).
@@ -70,6 +74,7 @@ class ArmSilhouette:
         mujoco.mj_kinematics(m, d)
         out = np.zeros(FRAME_SHAPE, np.uint8)
         out_rgb = np.zeros(FRAME_SHAPE, np.uint8)
+        out_shadow = np.zeros(FRAME_SHAPE, np.uint8)
         f = float(self.cal.K[0, 0])
         R, t = np.asarray(self.cal.R_cam_world), np.asarray(self.cal.t_cam_world)
         for g in range(m.ngeom):
@@ -81,12 +86,19 @@ class ArmSilhouette:
                 continue
             px, _ = cv2.projectPoints(world, self._rvec, t, self.cal.K, self.cal.dist)
             px = px.reshape(-1, 2)
-            shift = f * self._baseline_m * max(0.0, 1.0 / float(z_cam.min()) - 1.0 / self._board_depth_m)
+            nearer = max(0.0, 1.0 / float(z_cam.min()) - 1.0 / self._board_depth_m)
+            shift = f * self._baseline_m * nearer
             pts = np.concatenate([px, px - (shift, 0.0)])  # registered depth lands towards -u
-            if not np.all(np.isfinite(pts)) or np.abs(pts).max() > 1e5:
+            # The board the geom shades from the projector: a band from its registered depth on,
+            # away from the projector's side (along -PROJECTOR_X_FROM_IR_M).
+            band = -np.sign(PROJECTOR_X_FROM_IR_M) * f * abs(PROJECTOR_X_FROM_IR_M) * nearer
+            shade = np.concatenate([px - (shift, 0.0), px + (band - shift, 0.0)])
+            if not np.all(np.isfinite(shade)) or np.abs(shade).max() > 1e5:
                 continue
             cv2.fillConvexPoly(out, cv2.convexHull(np.round(pts).astype(np.int32)), 1)
+            cv2.fillConvexPoly(out_shadow, cv2.convexHull(np.round(shade).astype(np.int32)), 1)
             cv2.fillConvexPoly(out_rgb, cv2.convexHull(np.round(px).astype(np.int32)), 1)
         disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * MARGIN_PX + 1, 2 * MARGIN_PX + 1))
         rgb = cv2.dilate(out_rgb, disc).astype(bool)
-        return Hidden(rgb, cv2.dilate(out, disc).astype(bool) | rgb, out_rgb.astype(bool))
+        return Hidden(rgb, cv2.dilate(out, disc).astype(bool) | rgb, out_rgb.astype(bool),
+                      cv2.dilate(out_shadow, disc).astype(bool))

@@ -77,8 +77,9 @@ class Observation:
     """What the camera saw at one moment of the run (after each place, and at the end): the
     blocks whose top face it saw whole; ``partial``: those it saw only in part, cut by the arm
     (their centres are not to be trusted); ``hidden_m``: for each level L, (N, 2) points [m] on the
-    plane of a level-L top face that the arm (at its joints' readings) hid, on a grid of a few
-    mm (empty: nothing hidden, or the arm's pose unknown)."""
+    plane of a level-L top face that the arm (at its joints' readings) hid, or shaded from the
+    projector (no depth there), on a grid of a few mm (empty: nothing hidden, or the arm's pose
+    unknown)."""
 
     t_s: float
     blocks: tuple[BlockPose, ...]

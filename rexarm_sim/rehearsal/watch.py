@@ -156,7 +156,8 @@ class RunWatch:
 
     def _hidden(self, qs: list[np.ndarray | None]) -> tuple[Hidden | None, tuple[np.ndarray, ...]]:
         """What the arm may hide in a look taken at these readings (the first frame's; a look is
-        taken with the arm still), and, per level, the top-face points it hid (Observation.hidden_m)."""
+        taken with the arm still), and, per level, the top-face points it hid or shaded from the
+        projector (Observation.hidden_m)."""
         q = qs[0] if qs else None
         if q is None or self._silhouette is None or not np.all(np.isfinite(q)):
             return None, ()
@@ -164,7 +165,7 @@ class RunWatch:
         if key not in self._hidden_cache:
             hid = self._silhouette.mask(q)
             det = self.detector
-            win = hid.rgb[det.rows, det.cols]
+            win = (hid.rgb | hid.shadow)[det.rows, det.cols]  # no depth in the shadow: a block there goes unseen
             vs, us = np.nonzero(win[::_HIDDEN_STEP_PX, ::_HIDDEN_STEP_PX])
             vs, us = vs * _HIDDEN_STEP_PX + det.rows.start, us * _HIDDEN_STEP_PX + det.cols.start
             per_level = tuple(det.mapper.xy_on_plane(vs, us, (lv + 1) * BLOCK_SIZE_M) for lv in range(MAX_LEVELS))
