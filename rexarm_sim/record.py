@@ -31,8 +31,6 @@ from __future__ import annotations
 
 import math
 import os
-import shutil
-import sys
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
@@ -45,13 +43,12 @@ import numpy as np
 # user sets RUST_LOG.
 os.environ.setdefault("RUST_LOG", "warn,re_log_encoding::rrd::file_sink=error")  # warn: rerun's own default
 import rerun as rr  # noqa: E402
-import rerun.blueprint as rrb  # noqa: E402
 
 from .camera.base import DEPTH_INVALID, Frame
 from .camera.kinect import raw_to_m
-from .errors import BackendError
 from .kinematics import fk_frames
 from .robot import ARM_JOINTS, JOINTS
+from .viewer import ViewerUnavailable, default_blueprint, require_display, rerun_viewer
 from .workcell import BLOCK_COLOURS, BLOCK_SIZE_M
 
 __all__ = [
@@ -74,53 +71,6 @@ _PLANNED_RGB = (230, 140, 20)
 _MEASURED_RGB = (30, 110, 220)
 _SHADOW_RGB = (80, 190, 120)
 _RUB_FROM_RDF = np.diag([1.0, -1.0, -1.0])  # OpenCV camera axes (x right, y down, z ahead) -> MuJoCo's
-
-
-class ViewerUnavailable(BackendError):
-    """A viewer (rerun's or MuJoCo's) cannot start here: no display, or no viewer executable."""
-
-
-def require_display(what: str, instead: str) -> None:
-    """Raise ViewerUnavailable unless a desktop session is there to show a window (Linux: DISPLAY
-    or WAYLAND_DISPLAY; other systems always have one). ``instead`` says what works headless."""
-    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-        raise ViewerUnavailable(f"{what} needs a desktop: neither DISPLAY nor WAYLAND_DISPLAY is set (headless machine); {instead}")
-
-
-def rerun_viewer() -> str:
-    """Path of the rerun viewer executable (shipped with rerun-sdk); ViewerUnavailable if none
-    is found next to this Python or on PATH, or no display is there to show it."""
-    require_display("the rerun viewer (--view)", "use --record FILE.rrd and open it later with `rerun FILE.rrd`")
-    beside = Path(sys.executable).parent / "rerun"
-    exe = str(beside) if beside.is_file() else shutil.which("rerun")
-    if exe is None:
-        raise ViewerUnavailable(f"the rerun viewer executable was not found (looked in {beside.parent} and on PATH)")
-    return exe
-
-
-def default_blueprint() -> rrb.Blueprint:
-    """3D work cell | camera image (RGB with registered depth over it, raw IR depth tabs) over
-    the joint plots | state log, fault log and score."""
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Spatial3DView(origin="world", name="work cell"),
-            rrb.Vertical(
-                rrb.Tabs(
-                    rrb.Spatial2DView(origin="world/kinect/rgb", name="Kinect RGB + registered depth"),
-                    rrb.Spatial2DView(origin="kinect/ir_depth", name="Kinect IR depth [m]"),
-                ),
-                rrb.TimeSeriesView(origin="joints", name="joints [rad]: planned / measured"),
-                row_shares=[3, 2],
-            ),
-            rrb.Vertical(
-                rrb.TextLogView(origin="state", name="state machine"),
-                rrb.TextLogView(origin="faults", name="faults"),
-                rrb.TextLogView(origin="score", name="score"),
-            ),
-            column_shares=[3, 3, 2],
-        ),
-        collapse_panels=True,
-    )
 
 
 def camera_pose(twin: Any, camera: str = "kinect_rgb") -> np.ndarray:
