@@ -9,6 +9,7 @@ from rexarm_sim.errors import UnreachableError
 from rexarm_sim.kinematics import ik
 from rexarm_sim.planning import pick_place as P
 from rexarm_sim.planning.grasps import grasp_candidates, solve
+from rexarm_sim.planning.transit import raised
 
 
 def _solve_pair_plain(g, q_ref):
@@ -57,4 +58,4 @@ def test_raised_is_ik_first_at_each_reachable_height():
                 want.append((h, ik(T_up, q)[0].tobytes()))
             except UnreachableError:
                 pass
-        assert [(h, x.tobytes()) for h, x in P.raised(q, T, heights)] == want
+        assert [(h, x.tobytes()) for h, x in raised(q, T, heights)] == want

@@ -64,8 +64,8 @@ def test_the_forearm_is_kept_off_a_stack_between_the_base_and_the_block():
     f = fk_frames(q)
     mid = 0.5 * (f[2][:3, 3] + f[4][:3, 3])  # the forearm's middle
     under = pp.Obstacle(float(mid[0]), float(mid[1]), float(mid[2]))  # a stack as tall as the forearm there
-    assert pp._links_hit(q, [under])
-    assert not pp._links_hit(q, [pp.Obstacle(-0.15, 0.1, 0.3)])  # far away: no matter how tall
+    assert pp.links_hit(q, [under])
+    assert not pp.links_hit(q, [pp.Obstacle(-0.15, 0.1, 0.3)])  # far away: no matter how tall
 
 
 def test_a_pick_off_a_stack_leaves_the_column_below_as_an_obstacle():
@@ -122,12 +122,12 @@ def test_the_way_home_from_low_down_rises_first_when_the_direct_swing_would_swee
     q_low = _low_grasp_q()
     column = [pp.Obstacle(0.22, -0.06, 2 * BLOCK_SIZE_M)]
     assert pp.sweeps(q_low, pp.HOME_Q, column, carrying=True)
-    way = pp._way_home(q_low, column, carrying=True)
+    way = pp.way_home(q_low, column, carrying=True)
     assert [w.name for w in way] == ["C0^", "C0"]
     assert way[0].slow and fk(way[0].q_rad)[2, 3] > fk(q_low)[2, 3] + 0.05
     assert not pp.sweeps(way[0].q_rad, pp.HOME_Q, column, carrying=True)
     # Nothing near: straight home.
-    assert [w.name for w in pp._way_home(q_low, [pp.Obstacle(-0.2, 0.1, BLOCK_SIZE_M)], carrying=True)] == ["C0"]
+    assert [w.name for w in pp.way_home(q_low, [pp.Obstacle(-0.2, 0.1, BLOCK_SIZE_M)], carrying=True)] == ["C0"]
 
 
 def test_a_long_swing_past_a_column_is_a_sweep_and_ik_ranks_by_joint_travel():
@@ -153,9 +153,9 @@ def test_the_hand_box_ends_are_kept_off_a_column_beside_the_grasp():
     grasps = [g for g in grasp_candidates(np.array([0.15, 0.0, HALF]), 0.0) if g.tilt_rad == 0.0]
     g = next(g for g in grasps if abs(g.T_world_tcp[0, 0]) > 0.99)
     q = ik(g.T_world_tcp, pp.HOME_Q)[0]
-    assert not pp._links_hit(q, [pp.Obstacle(0.15, 0.065, 2 * BLOCK_SIZE_M)])
-    assert pp._links_hit(q, [pp.Obstacle(0.215, 0.0, 2 * BLOCK_SIZE_M)])
-    assert not pp._links_hit(q, [pp.Obstacle(0.215, 0.0, BLOCK_SIZE_M)])  # a single block stays below the hand
+    assert not pp.links_hit(q, [pp.Obstacle(0.15, 0.065, 2 * BLOCK_SIZE_M)])
+    assert pp.links_hit(q, [pp.Obstacle(0.215, 0.0, 2 * BLOCK_SIZE_M)])
+    assert not pp.links_hit(q, [pp.Obstacle(0.215, 0.0, BLOCK_SIZE_M)])  # a single block stays below the hand
 
 
 @pytest.mark.parametrize("level, yaw", [(3, 0.0), (6, 0.3), (6, 0.7)])

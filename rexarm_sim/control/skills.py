@@ -18,7 +18,8 @@ from ..arm.base import Arm
 from ..arm.guard import offset_within_guard
 from ..errors import RexarmError, UnreachableError
 from ..kinematics import fk, ik
-from ..planning.pick_place import HOME_Q, PickPlacePlan, Waypoint, raised
+from ..planning.pick_place import HOME_Q, PickPlacePlan, Waypoint
+from ..planning.transit import raised
 from ..robot import ARM_JOINTS, GRIPPER_CLOSED_RAD, GRIPPER_OPEN_RAD
 from ..trajectory import plan_line, plan_segment
 from .follow import follow

@@ -26,6 +26,7 @@ from ..workcell import BLOCK_SIZE_M
 from .clearance import Column, clearance
 from .plan_memory import PLANS as _PLANS, remembered  # noqa: F401 (_PLANS: cleared by tests and benches)
 from .grasps import CLAMP_CENTRE_X_M, Grasp, block_rotation, grasp_candidates, grasp_lift_m, landing_yaw
+from .transit import HOME_Q, PARAMS, Obstacle, PlanParams, Waypoint, links_clear, links_hit, sweeps, transit, way_home
 
 __all__ = [
     "Waypoint", "PickPlacePlan", "Obstacle", "PlanParams", "PARAMS", "plan_pick_place", "plan_place", "held_block",
@@ -35,64 +36,10 @@ __all__ = [
 #: Heights of the pre-grasp / pre-place poses above the grasp, tried in order [m]: high on a
 #: tall stack the arm cannot rise the full 60 mm.
 APPROACH_M = (0.06, 0.04, 0.025, 0.015)
-#: C0: all joints zero, the arm straight up, clear of everything on the board.
-HOME_Q = np.zeros(6)
 _YAW_TOL_RAD = math.radians(8.0)
 #: A placed block is released this far above its seat: a held block sits up to ~2.5 mm lower
 #: in the grip than nominal, and pressing it down would shift it in the boards.
 PLACE_DROP_M = 0.003
-
-
-@dataclass(frozen=True)
-class PlanParams:
-    """The planner's clearances, kept by the arm's collision geoms (planning/clearance.py)."""
-
-    #: Links (the servos and brackets of the upper arm and forearm) above the board [m]: the
-    #: arm sags up to ~5 mm at full reach, and a servo on the board stalls the arm.
-    link_board_margin_m: float = 0.015
-    #: The links and the hand at a grasp or pre-pose, from a column beside it [m]: the arm sags
-    #: a few mm at reach (bench/table2_ik.py).
-    rest_margin_m: float = 0.004
-    #: Everything of the arm (and a carried block) in a transit, from every column [m]: the
-    #: servos track a transit's joint-space line within a few mm at the hand; more margin
-    #: turns direct transits onto high stacks into re-grasps.
-    transit_margin_m: float = 0.005
-    #: A transit is checked at least every this much of its largest joint change [rad] (the
-    #: hand then moves under ~15 mm between samples at full reach), and at least this often.
-    sweep_step_rad: float = math.radians(3.0)
-    sweep_min_samples: int = 24
-    #: The boards and the hand stay this far from what a block is set down on [m] ...
-    place_clearance_m: float = 0.002
-    #: ... by releasing the block up to this much higher than PLACE_DROP_M [m].
-    max_extra_drop_m: float = 0.005
-
-
-PARAMS = PlanParams()
-
-
-@dataclass(frozen=True)
-class Obstacle:
-    """A block or stack to keep clear of: (x, y) of its centre [m] and the height of its top
-    (its yaw unknown: kept clear of as the cylinder round its footprint)."""
-
-    x_m: float
-    y_m: float
-    top_m: float
-
-    def column(self) -> Column:
-        return Column(self.x_m, self.y_m, self.top_m)
-
-
-def _columns(obstacles: list[Obstacle]) -> list[Column]:
-    return [o.column() for o in obstacles]
-
-
-@dataclass(frozen=True)
-class Waypoint:
-    name: str  # C0..C4 of the seed, plus "via" ones for a re-grasp
-    q_rad: np.ndarray
-    slow: bool = False  # approach / retreat segments run slower
-    gripper: str | None = None  # "open" / "close" on arrival
 
 
 @dataclass(frozen=True)
@@ -113,17 +60,6 @@ def _above(T: np.ndarray, dz: float) -> np.ndarray:
 #: Grasps whose wrist centre is within this of the arm's full stretch are skipped: a straight
 #: arm cannot take up its sag, so the boards arrive low and off target [m].
 REACH_MARGIN_M = 0.006
-
-
-def links_clear(q: np.ndarray, margin_m: float = PARAMS.link_board_margin_m) -> bool:
-    """Are the upper arm and the forearm at q margin_m above the board?"""
-    return clearance().clear(q, (), margin_m, parts=("links",), board=True)
-
-
-def _links_hit(q: np.ndarray, obstacles: list[Obstacle]) -> bool:
-    """Would the links or the hand at q rest on or in an obstacle (within PARAMS.rest_margin_m)?"""
-    return bool(obstacles) and not clearance().clear(q, _columns(obstacles), PARAMS.rest_margin_m,
-                                                     parts=("links", "hand"))
 
 
 def near_full_stretch(T: np.ndarray) -> bool:
@@ -186,69 +122,6 @@ def _solved_sorted(grasps: list[Grasp], q_ref: np.ndarray) -> list[tuple[Grasp, 
         return (not _full_approach(g, pre), round(g.tilt_rad, 6), float(np.sum(np.abs(pre - q_ref))))
 
     return sorted((s for s in (_solve_pair(g, q_ref) for g in grasps) if s is not None), key=rank)
-
-
-#: When a transit would sweep, it ends this high above its goal first (tried in order) [m].
-_HIGH_APPROACH_M = (0.12, 0.09, 0.06, 0.03)
-#: A carried block, as the sweep test models it when the grasp is not given: centred on the
-#: clamp, as a straight-down grasp holds it.
-_HELD_NOMINAL = np.eye(4)
-_HELD_NOMINAL[0, 3] = CLAMP_CENTRE_X_M
-
-
-def sweeps(q_a: np.ndarray, q_b: np.ndarray, obstacles: list[Obstacle], carrying: bool,
-           held: np.ndarray | None = None) -> bool:
-    """Would a joint-space move from q_a to q_b bring the arm (its links, hand and boards, and
-    the block it carries, at T_tcp_block ``held``) within PARAMS.transit_margin_m of an
-    obstacle, or its links within PARAMS.link_board_margin_m of the board?"""
-    ok, _ = clearance().swept(
-        q_a, q_b, _columns(obstacles), PARAMS.transit_margin_m, step_rad=PARAMS.sweep_step_rad,
-        min_samples=PARAMS.sweep_min_samples, board_margin_m=PARAMS.link_board_margin_m,
-        held=(_HELD_NOMINAL if held is None else held) if carrying else None)
-    return not ok
-
-
-def raised(q_ref: np.ndarray, T: np.ndarray, heights: tuple[float, ...]):
-    """(height, IK solution nearest q_ref) for T raised straight up by each reachable height."""
-    for h in heights:
-        T_up = T.copy()
-        T_up[2, 3] += h
-        q = ik_nearest(T_up, q_ref)  # ik(T_up, q_ref)[0], None where it raises UnreachableError
-        if q is not None:
-            yield h, q
-
-
-def _transit(q_from: np.ndarray, q_to: np.ndarray, obstacles: list[Obstacle], carrying: bool, name: str,
-             held: np.ndarray | None = None) -> list[Waypoint]:
-    """Waypoints of a transit ending at q_to: direct when it sweeps nothing, else via a point
-    straight above q_to's tcp (then a vertical line down), from home if need be. Raises
-    PlanningError when every one of those sweeps."""
-    if not sweeps(q_from, q_to, obstacles, carrying, held):
-        return [Waypoint(name, q_to)]
-    T = fk_frames(q_to)[6]
-    home = _way_home(q_from, obstacles, carrying, held)
-    for start in (q_from, HOME_Q) if home is not None else (q_from,):
-        for _, q_high in raised(q_to, T, _HIGH_APPROACH_M):
-            if not sweeps(start, q_high, obstacles, carrying, held):
-                via = home if start is HOME_Q else []
-                return via + [Waypoint(name + "+", q_high), Waypoint(name, q_to, slow=True)]
-    raise PlanningError("every way into the pose sweeps through a block or stack")
-
-
-#: To go home from low down, the tcp first rises this much straight up (tried in order) [m].
-_RISE_HOME_M = (0.10, 0.07, 0.045)
-
-
-def _way_home(q_from: np.ndarray, obstacles: list[Obstacle], carrying: bool,
-              held: np.ndarray | None = None) -> list[Waypoint] | None:
-    """Waypoints from q_from to home (C0) that sweep nothing: straight there, or up first and
-    then there; None when neither is clear."""
-    if not sweeps(q_from, HOME_Q, obstacles, carrying, held):
-        return [Waypoint("C0", HOME_Q.copy())]
-    for _, q_up in raised(q_from, fk_frames(q_from)[6], _RISE_HOME_M):
-        if not sweeps(q_up, HOME_Q, obstacles, carrying, held):
-            return [Waypoint("C0^", q_up, slow=True), Waypoint("C0", HOME_Q.copy())]
-    return None
 
 
 @functools.lru_cache(maxsize=256)
@@ -335,7 +208,7 @@ def plan_pick_place(
     target = Obstacle(float(pick_centre_m[0]), float(pick_centre_m[1]), float(pick_centre_m[2] + BLOCK_SIZE_M / 2))
     picks = [
         (g, pre) for g, pre in _solved_sorted(grasp_candidates(pick_centre_m + offset, pick_yaw_rad), q_now)
-        if not (_links_hit(g.q_rad, obstacles) or _links_hit(pre, obstacles))
+        if not (links_hit(g.q_rad, obstacles) or links_hit(pre, obstacles))
         and (pick_closing_rad is None or _along(g.closing_rad, pick_closing_rad))
     ]
     if pick_centre_m[2] > BLOCK_SIZE_M:  # taken off a stack: what stays behind is an obstacle
@@ -360,7 +233,7 @@ def plan_pick_place(
                         continue
                 landing.append(opt)
             for place, pre_place in _solved_sorted(landing, pre_pick):
-                if not (_links_hit(place.q_rad, beside) or _links_hit(pre_place, beside)):
+                if not (links_hit(place.q_rad, beside) or links_hit(pre_place, beside)):
                     yield pick, pre_pick, place, pre_place, landing_yaw(pick, R_block, place.T_world_tcp)
                     break
 
@@ -368,11 +241,11 @@ def plan_pick_place(
         """The pair's waypoints, or None when no transit into or between them is clear."""
         pick, pre_pick, place, pre_place, yaw = pair
         try:
-            into_pick = _transit(q_now, pre_pick, obstacles + [target], False, "C2")
-            carry = _transit(pre_pick, pre_place, obstacles, True, "C4", held_block(pick, pick_yaw_rad, offset))
+            into_pick = transit(q_now, pre_pick, obstacles + [target], False, "C2")
+            carry = transit(pre_pick, pre_place, obstacles, True, "C4", held_block(pick, pick_yaw_rad, offset))
         except PlanningError:
             return None
-        home = _way_home(pre_place, beside + [placed], carrying=False)
+        home = way_home(pre_place, beside + [placed], carrying=False)
         if home is None:
             return None
         wps = [
@@ -487,12 +360,12 @@ def plan_place(
     opts = [o for o in _place_options(centre, pick, None, held_block(pick, pick_yaw_rad)) if landing_yaw(pick, R_block, o.T_world_tcp) is not None]
     placed = Obstacle(float(centre[0]), float(centre[1]), float(place_bottom_m[2] + BLOCK_SIZE_M))
     for place, pre_place in _solved_sorted(opts, pick.q_rad):
-        if _links_hit(place.q_rad, beside) or _links_hit(pre_place, beside):
+        if links_hit(place.q_rad, beside) or links_hit(pre_place, beside):
             continue
-        home = _way_home(pre_place, beside + [placed], carrying=False)
+        home = way_home(pre_place, beside + [placed], carrying=False)
         if home is None:
             continue
-        return [*_transit(q_now, pre_place, obstacles, True, "C4", held_block(pick, pick_yaw_rad)),
+        return [*transit(q_now, pre_place, obstacles, True, "C4", held_block(pick, pick_yaw_rad)),
                 Waypoint("C3", place.q_rad, slow=True, gripper="open"), Waypoint("C4", pre_place, slow=True), *home[:-1]]
     raise PlanningError(
         f"no place grasp reaches ({place_bottom_m[0] * 1e3:.0f}, {place_bottom_m[1] * 1e3:.0f}, {place_bottom_m[2] * 1e3:.0f}) mm "
