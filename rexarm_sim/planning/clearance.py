@@ -27,14 +27,12 @@ from ..errors import ModelError
 from ..kinematics import fk_frames, fk_frames_many
 from ..robot import ARM_JOINTS
 from ..workcell import BLOCK_SIZE_M, SCENE_XML
+from .arm_geoms import PARTS, arm_geoms, geom_shapes
 
 __all__ = ["Column", "Clearance", "PARTS", "clearance"]
 
-#: The arm's parts a query may ask about.
-PARTS = ("links", "hand", "boards")
 #: Distances at or beyond this are reported as this [m]: nothing on the board is further.
 FAR_M = 1.0
-_COLLISION_GROUP, _VISUAL_GROUP = 3, 2
 _N_FRAMES = len(ARM_JOINTS) + 1  # DH frames: the base's and one per joint, the last the tcp's
 _ANSWERS = 1 << 16  # distance answers (and configurations' frames) remembered
 _POOL = 16  # obstacle bodies in the private model: more columns than any event has
@@ -52,53 +50,6 @@ class Column:
     bottom_m: float = 0.0
     yaw_rad: float | None = None
     half_m: float = BLOCK_SIZE_M / 2
-
-
-def _arm_geoms(m: mujoco.MjModel) -> dict[str, list[int]]:
-    """The arm's geoms by part, from the model's tree: boards are the collision geoms of bodies
-    moved by a slide joint, the hand the collision geoms of the rest of the subtree holding the
-    tcp site, links the collision and visual geoms of the rest of the arm."""
-    hand_body = int(m.site_bodyid[m.site("tcp").id])
-    arm_root = int(m.body("turntable").id)
-
-    def ancestors(b: int) -> set[int]:
-        out = {b}
-        while b:
-            b = int(m.body_parentid[b])
-            out.add(b)
-        return out
-
-    parts: dict[str, list[int]] = {p: [] for p in PARTS}
-    for g in range(m.ngeom):
-        b = int(m.geom_bodyid[g])
-        up = ancestors(b)
-        if arm_root not in up or m.geom_group[g] not in (_COLLISION_GROUP, _VISUAL_GROUP):
-            continue
-        slide = any(m.jnt_type[j] == mujoco.mjtJoint.mjJNT_SLIDE
-                    for j in range(m.body_jntadr[b], m.body_jntadr[b] + m.body_jntnum[b]))
-        part = "boards" if slide else "hand" if hand_body in up else "links"
-        if m.geom_group[g] == _COLLISION_GROUP or part == "links":
-            parts[part].append(g)
-    return parts
-
-
-def _shapes(m: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Each geom as a box's half-sizes (G, 3), swept by a sphere's radius (G,) and by a radius
-    in its local x-y plane (G,): a box, capsule or cylinder exactly, anything else its
-    bounding sphere."""
-    lin, rnd, disk = np.zeros((m.ngeom, 3)), np.zeros(m.ngeom), np.zeros(m.ngeom)
-    T = mujoco.mjtGeom
-    for g in range(m.ngeom):
-        t, s = m.geom_type[g], m.geom_size[g]
-        if t == T.mjGEOM_BOX:
-            lin[g] = s
-        elif t == T.mjGEOM_CAPSULE:
-            lin[g, 2], rnd[g] = s[1], s[0]
-        elif t == T.mjGEOM_CYLINDER:
-            lin[g, 2], disk[g] = s[1], s[0]
-        else:
-            rnd[g] = m.geom_rbound[g]
-    return lin, rnd, disk
 
 
 def _yaw_quat(yaw: float) -> np.ndarray:
@@ -123,12 +74,12 @@ class Clearance:
         self._board_qadr = [int(m.jnt_qposadr[j]) for j in range(m.njnt) if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_SLIDE]
         self._board_travel_m = float(m.jnt_range[m.jnt_qposadr.tolist().index(self._board_qadr[0])][1]) \
             if self._board_qadr else 0.0
-        self.parts = _arm_geoms(m)
+        self.parts = arm_geoms(m)
         self._base_geoms = np.array([g for g in self.parts["links"] if int(m.geom_bodyid[g]) == int(m.body("turntable").id)])
         self.board_geom = int(m.geom("work_board").id)
         self._board_top_m = float(m.geom_pos[self.board_geom][2] + m.geom_size[self.board_geom][2])
         self._board_half_xy = m.geom_size[self.board_geom][:2].copy()  # the board is a box square to the world's axes
-        self._lin, self._round, self._disk = _shapes(m)
+        self._lin, self._round, self._disk = geom_shapes(m)
         # world-axis half-extents of the geoms an arm geom is measured to: the board's, and each
         # column's as it is placed
         self._other_ext = np.zeros((m.ngeom, 3))
@@ -257,7 +208,7 @@ class Clearance:
 
     # --- distances ---------------------------------------------------------------------------------
     def _shape_of(self, geoms: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray]:
-        """These arm geoms' _shapes rows (the disk radii None when there are none), and which
+        """These arm geoms' geom_shapes rows (the disk radii None when there are none), and which
         of them stand off the turntable (remembered: a handful of groups are asked about)."""
         if geoms not in self._groups:
             a = np.array(geoms, int)
