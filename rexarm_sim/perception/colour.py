@@ -58,27 +58,34 @@ class ColourClassifier:
         """The same references as seen under ``exposure`` times the calibration's light."""
         return self if exposure == self.exposure else ColourClassifier(self.references, exposure)
 
-    def mask(self, rgb_image: np.ndarray, colour: str) -> np.ndarray:
-        """Pixels of an RGB image (H, W, 3) uint8 that show ``colour``: within PIXEL_DISTANCE_LAB
-        of its reference and nearer it than any other. Blue and violet (red and pink) are nearer
-        each other than twice that distance: without the second test a block's outline takes in
-        the face of such a neighbour next to it and its centre is pulled towards it."""
-        lab = cv2.cvtColor(cv2.LUT(rgb_image, _UNIT_RGB), cv2.COLOR_RGB2Lab)
-        k = self.names.index(colour)
-        own = self._dist2(lab, self._lab[k])
+    def mask(self, rgb: np.ndarray, colour: str) -> np.ndarray:
+        """Which RGB values (uint8, any shape (..., 3): an image or a list of pixels) show
+        ``colour``: within PIXEL_DISTANCE_LAB of its reference and nearer it than any other.
+        Blue and violet (red and pink) are nearer each other than twice that distance: without
+        the second test a block's outline takes in the face of such a neighbour next to it and
+        its centre is pulled towards it."""
+        shape = rgb.shape[:-1]
+        lab = cv2.cvtColor(cv2.LUT(np.reshape(rgb, (1, -1, 3)), _UNIT_RGB), cv2.COLOR_RGB2Lab).reshape(-1, 1, 3)
+        refs = self._mask_refs(self.names.index(colour))  # (1 + rivals, 3): its own first
+        d = lab - refs
+        d2 = np.square(d[..., 0])  # squared distances summed in channel order, as np.sum does
+        d2 += np.square(d[..., 1])
+        d2 += np.square(d[..., 2])
+        own = d2[:, 0]
         out = own < PIXEL_DISTANCE_LAB**2
-        for j, ref in enumerate(self._lab):
-            if j != k and float(np.linalg.norm(ref - self._lab[k])) < 2 * PIXEL_DISTANCE_LAB:
-                out &= own <= self._dist2(lab, ref)  # only references this near can claim a pixel within reach
-        return out
+        if refs.shape[0] > 1:
+            out &= (own[:, None] <= d2[:, 1:]).all(axis=1)
+        return out.reshape(shape)
 
-    @staticmethod
-    def _dist2(lab: np.ndarray, ref: np.ndarray) -> np.ndarray:
-        """Squared Lab distance of every pixel to ref, summed in channel order as np.sum does."""
-        d = np.square(lab - ref)
-        total = d[..., 0] + d[..., 1]
-        total += d[..., 2]
-        return total
+    def _mask_refs(self, k: int) -> np.ndarray:
+        """Reference k's Lab, then those of the references within twice PIXEL_DISTANCE_LAB of it
+        (only they can claim a pixel within reach of it)."""
+        cache = self.__dict__.setdefault("_mask_ref_cache", {})
+        if k not in cache:
+            rivals = [j for j, ref in enumerate(self._lab)
+                      if j != k and float(np.linalg.norm(ref - self._lab[k])) < 2 * PIXEL_DISTANCE_LAB]
+            cache[k] = self._lab[[k, *rivals]]
+        return cache[k]
 
     def classify(self, rgb: np.ndarray) -> tuple[str | None, float, float]:
         """(colour or None, Lab distance to it, confidence in [0, 1]) for one RGB value.

@@ -194,7 +194,7 @@ class BlockDetector:
             ua, ub = max(0, u0 - win), min(height.shape[1], u0 + win + 1)
             hw = height[va:vb, ua:ub]
             pv, pu = v0 - va, u0 - ua
-            h_top = float(hw[max(0, pv - 2) : pv + 3, max(0, pu - 2) : pu + 3].mean())
+            h_top = _mean32(hw[max(0, pv - 2) : pv + 3, max(0, pu - 2) : pu + 3])
             face = self._face(hw, h_top, pv, pu)
             if face is None:
                 continue
@@ -244,29 +244,32 @@ class BlockDetector:
             bx, by, bw, bh = cv2.boundingRect(near_face)
             ya, xa = max(0, by - 2), max(0, bx - 2)
             box = slice(ya, by + bh + 2), slice(xa, bx + bw + 2)
-            box_rgb = win_rgb[box]
-            brightest = np.maximum(np.maximum(box_rgb[..., 0], box_rgb[..., 1]), box_rgb[..., 2])
-            lit = brightest >= _SIDE_SHADE * max(sample)
-            rgb_face = near_face[box].astype(bool) & lit & classifier.mask(box_rgb, colour)
-            rgb_face = rgb_face.astype(np.uint8)
+            near_box = near_face[box]
+            cand = np.flatnonzero(near_box)
+            px = win_rgb[box].reshape(-1, 3).take(cand, axis=0)  # the candidates' RGB, (N, 3)
+            lit = np.maximum(np.maximum(px[:, 0], px[:, 1]), px[:, 2]) >= _SIDE_SHADE * max(sample)
+            lit[lit] = classifier.mask(px[lit], colour)
+            rgb_face = np.zeros(near_box.shape, np.uint8)
+            rgb_face.ravel()[cand] = lit
             rgb_face = cv2.morphologyEx(rgb_face, cv2.MORPH_OPEN, _OPEN_KERNEL)  # stray pixels
             outlined = cv2.countNonZero(rgb_face) > 0.5 * n_face
             pts, dv, du = (rgb_face, ya, xa) if outlined else (face_u8, 0, 0)
-            fv, fu = np.nonzero(pts)
-            fv += dv
-            fu += du
             occluded = False
             if cut:
                 # Occluded: the outline comes within 3 px of the arm's RGB silhouette (the arm's
                 # shadow darkens the pixels next to it), or little of the outline shows.
                 use = np.zeros(face.shape, np.uint8)
-                use[fv, fu] = 1
+                use[dv : dv + pts.shape[0], du : du + pts.shape[1]] = pts
                 occluded = not outlined or bool((cv2.dilate(use, _NEAR_KERNEL).astype(bool) & hid_core[va:vb, ua:ub]).any())
             # the outline's rectangle from its edge pixels: the inner ones lie inside their hull
-            ev, eu = np.nonzero(cv2.subtract(pts, cv2.erode(pts, _CROSS_KERNEL, borderType=cv2.BORDER_CONSTANT,
-                                                            borderValue=0)))
-            xy = self.mapper.xy_on_plane(ev + (dv + va + rows.start), eu + (du + ua + cols.start), h_top)
+            edge = cv2.findNonZero(cv2.subtract(pts, cv2.erode(pts, _CROSS_KERNEL, borderType=cv2.BORDER_CONSTANT,
+                                                               borderValue=0))).reshape(-1, 2)  # (u, v), row by row
+            xy = self.mapper.xy_on_plane(edge[:, 1] + (dv + va + rows.start), edge[:, 0] + (du + ua + cols.start), h_top)
             (cx, cy), _, angle = cv2.minAreaRect((xy * 1e3).astype(np.float32))
+            # the outline's mean pixel, from integer sums
+            uv = cv2.findNonZero(pts).reshape(-1, 2)
+            n_pts = len(uv)
+            m_u, m_v = int(uv[:, 0].sum()) + n_pts * du, int(uv[:, 1].sum()) + n_pts * dv
             conf = margin * min(1.0, area_ratio / 0.8) * min(1.0, 1.6 / max(area_ratio, 1e-9))
             out.append(
                 Detection(
@@ -275,7 +278,7 @@ class BlockDetector:
                     yaw_rad=math.radians(angle) % (math.pi / 2),
                     level=max(0, int(round(h_top / BLOCK_SIZE_M)) - 1),
                     confidence=min(max(float(conf), 0.0), 1.0),
-                    pixel=(float(fu.sum() / fu.size + ua + cols.start), float(fv.sum() / fv.size + va + rows.start)),
+                    pixel=(float(m_u / n_pts + ua + cols.start), float(m_v / n_pts + va + rows.start)),
                     area_ratio=area_ratio,
                     occluded=occluded,
                 )
@@ -302,6 +305,12 @@ class BlockDetector:
             return None
         cv2.floodFill(near, None, (pu, pv), 2, flags=4)  # the peak's 4-connected component -> 2
         return near == 2
+
+
+def _mean32(a: np.ndarray) -> float:
+    """float(a.mean()) of a float32 array, without np.mean's Python-level overhead: the same
+    float32 sum, divided in float64 and rounded to float32 as np.mean does."""
+    return float(np.float32(float(np.add.reduce(a, axis=None)) / a.size))
 
 
 def _merge_duplicates(dets: list[Detection]) -> list[Detection]:

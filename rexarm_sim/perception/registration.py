@@ -151,13 +151,11 @@ class WorldMapper:
     def xy_on_plane(self, vs: np.ndarray, us: np.ndarray, z_world_m: float) -> np.ndarray:
         """(N, 2) world x, y [m] where the rays of RGB pixels (vs, us) meet the plane z = z_world_m."""
         flat = np.asarray(vs) * FRAME_SHAPE[1] + np.asarray(us)
-        g = self._gain.reshape(3, -1)
-        depth = (z_world_m - self._offset[2]) / g[2].take(flat)
-        xy = np.empty((flat.size, 2), np.float32)
-        for k in range(2):
-            np.multiply(g[k].take(flat), depth, out=xy[:, k])
-            xy[:, k] += self._offset[k]
-        return xy
+        g = self._gain.reshape(3, -1).take(flat, axis=1)  # float32 throughout, as the per-plane form
+        depth = (z_world_m - self._offset[2]) / g[2]
+        xy = g[:2] * depth
+        xy += self._offset[:2, None]
+        return np.ascontiguousarray(xy.T)  # (N, 2) rows, as callers reduce over them
 
     def pixel_to_world(self, u: float, v: float, z_m: float) -> np.ndarray:
         """World point [m] of one RGB pixel (sub-pixel positions interpolate the rays)."""
