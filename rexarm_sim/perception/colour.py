@@ -58,34 +58,47 @@ class ColourClassifier:
         """The same references as seen under ``exposure`` times the calibration's light."""
         return self if exposure == self.exposure else ColourClassifier(self.references, exposure)
 
-    def mask(self, rgb: np.ndarray, colour: str) -> np.ndarray:
+    def mask(self, rgb: np.ndarray, colour: str | np.ndarray) -> np.ndarray:
         """Which RGB values (uint8, any shape (..., 3): an image or a list of pixels) show
-        ``colour``: within PIXEL_DISTANCE_LAB of its reference and nearer it than any other.
-        Blue and violet (red and pink) are nearer each other than twice that distance: without
-        the second test a block's outline takes in the face of such a neighbour next to it and
-        its centre is pulled towards it."""
+        ``colour`` (a name, or each value's reference index: an int array of shape (...)):
+        within PIXEL_DISTANCE_LAB of its reference and nearer it than any other. Blue and violet
+        (red and pink) are nearer each other than twice that distance: without the second test
+        a block's outline takes in the face of such a neighbour next to it and its centre is
+        pulled towards it."""
         shape = rgb.shape[:-1]
-        lab = cv2.cvtColor(cv2.LUT(np.reshape(rgb, (1, -1, 3)), _UNIT_RGB), cv2.COLOR_RGB2Lab).reshape(-1, 1, 3)
-        refs = self._mask_refs(self.names.index(colour))  # (1 + rivals, 3): its own first
-        d = lab - refs
-        d2 = np.square(d[..., 0])  # squared distances summed in channel order, as np.sum does
-        d2 += np.square(d[..., 1])
-        d2 += np.square(d[..., 2])
-        own = d2[:, 0]
+        k = np.full(shape, self.names.index(colour)) if isinstance(colour, str) else np.asarray(colour)
+        k = k.ravel()
+        lab = cv2.cvtColor(cv2.LUT(np.reshape(rgb, (1, -1, 3)), _UNIT_RGB), cv2.COLOR_RGB2Lab)
+        # squared distances to every reference, (R, N): L, a, b planes in turn, summed in channel
+        # order as np.sum of the squared differences does
+        d2 = None
+        for c, plane in enumerate(cv2.split(lab)):
+            sq = np.square(plane - self._lab[:, c, None])
+            d2 = sq if d2 is None else np.add(d2, sq, out=d2)
+        own = d2.ravel().take(k * d2.shape[1] + np.arange(d2.shape[1]))
         out = own < PIXEL_DISTANCE_LAB**2
-        if refs.shape[0] > 1:
-            out &= (own[:, None] <= d2[:, 1:]).all(axis=1)
+        # only the references near its own can claim a pixel within reach of it: the references
+        # nearer than its own as bits (reference j: bit j), against the bits of its rivals
+        rival_bits, shifts = self._rival_bits()
+        nearer = np.left_shift(np.less(d2, own).view(np.uint8).astype(shifts.dtype), shifts)
+        out &= (np.bitwise_or.reduce(nearer, axis=0) & rival_bits.take(k)) == 0
         return out.reshape(shape)
 
-    def _mask_refs(self, k: int) -> np.ndarray:
-        """Reference k's Lab, then those of the references within twice PIXEL_DISTANCE_LAB of it
-        (only they can claim a pixel within reach of it)."""
-        cache = self.__dict__.setdefault("_mask_ref_cache", {})
-        if k not in cache:
-            rivals = [j for j, ref in enumerate(self._lab)
-                      if j != k and float(np.linalg.norm(ref - self._lab[k])) < 2 * PIXEL_DISTANCE_LAB]
-            cache[k] = self._lab[[k, *rivals]]
-        return cache[k]
+    def _rival_bits(self) -> tuple[np.ndarray, np.ndarray]:
+        """(R,) each reference's rivals (those within twice PIXEL_DISTANCE_LAB of it) as bits,
+        reference j bit j, and (R, 1) each reference's bit position, in an unsigned type that
+        holds R bits."""
+        cached = self.__dict__.get("_rival_bit_cache")
+        if cached is None:
+            n = len(self._lab)
+            dtype = next(t for t in (np.uint8, np.uint16, np.uint32, np.uint64) if np.iinfo(t).bits >= n)
+            bits = np.zeros(n, dtype)
+            for k in range(n):
+                for j in range(n):
+                    if j != k and float(np.linalg.norm(self._lab[j] - self._lab[k])) < 2 * PIXEL_DISTANCE_LAB:
+                        bits[k] |= dtype(1) << dtype(j)
+            cached = self._rival_bit_cache = (bits, np.arange(n, dtype=dtype)[:, None])
+        return cached
 
     def classify(self, rgb: np.ndarray) -> tuple[str | None, float, float]:
         """(colour or None, Lab distance to it, confidence in [0, 1]) for one RGB value.

@@ -229,14 +229,15 @@ class BlockDetector:
         samples = np.array([f[-2] for f in faces])
         classifier = self.classifier.at_exposure(exposure)
         classes = classifier.classify_all(samples) if faces else []
-        out: list[Detection] = []
+        # The faces' outlines from RGB (sharp, no registration offset): pixels of the face's
+        # colour near the depth face, lit as a top face is. Only the dilated face's bounding box
+        # can hold them (2 px more keep the opening exact). The pixels of all faces are
+        # classified in one pass.
+        outlines = []
         for (va, vb, ua, ub, face, face_u8, n_face, h_top, area_ratio, cut, win_rgb, sample, _), (colour, _, margin) in zip(
                 faces, classes):
             if colour is None:
                 continue
-            # The face's outline from RGB (sharp, no registration offset): pixels of this colour
-            # near the depth face, lit as a top face is, put on the plane z = h_top. Only the
-            # dilated face's bounding box can hold them (2 px more keep the opening exact).
             near_face = cv2.dilate(face_u8, _NEAR_KERNEL)
             if cut:  # where only the arm's depth covers it, the colour still shows the block
                 reach = cv2.dilate(face_u8, np.ones((win, win), np.uint8)).astype(bool)
@@ -246,11 +247,20 @@ class BlockDetector:
             box = slice(ya, by + bh + 2), slice(xa, bx + bw + 2)
             near_box = near_face[box]
             cand = np.flatnonzero(near_box)
-            px = win_rgb[box].reshape(-1, 3).take(cand, axis=0)  # the candidates' RGB, (N, 3)
-            lit = np.maximum(np.maximum(px[:, 0], px[:, 1]), px[:, 2]) >= _SIDE_SHADE * max(sample)
-            lit[lit] = classifier.mask(px[lit], colour)
-            rgb_face = np.zeros(near_box.shape, np.uint8)
-            rgb_face.ravel()[cand] = lit
+            outlines.append((cand, near_box.shape, ya, xa, win_rgb[box].reshape(-1, 3).take(cand, axis=0),
+                             _SIDE_SHADE * max(sample), classifier.names.index(colour)))
+        if outlines:
+            px = np.concatenate([o[4] for o in outlines])
+            counts = [len(o[0]) for o in outlines]
+            lit = np.maximum(np.maximum(px[:, 0], px[:, 1]), px[:, 2]) >= np.repeat([o[5] for o in outlines], counts)
+            lit[lit] = classifier.mask(px[lit], np.repeat([o[6] for o in outlines], counts)[lit])
+            ends = np.cumsum(counts)
+        out: list[Detection] = []
+        for i, ((va, vb, ua, ub, face, face_u8, n_face, h_top, area_ratio, cut, win_rgb, sample, _), (colour, _, margin)) in enumerate(
+                (f, c) for f, c in zip(faces, classes) if c[0] is not None):
+            cand, shape, ya, xa = outlines[i][:4]
+            rgb_face = np.zeros(shape, np.uint8)
+            rgb_face.ravel()[cand] = lit[ends[i] - len(cand) : ends[i]]
             rgb_face = cv2.morphologyEx(rgb_face, cv2.MORPH_OPEN, _OPEN_KERNEL)  # stray pixels
             outlined = cv2.countNonZero(rgb_face) > 0.5 * n_face
             pts, dv, du = (rgb_face, ya, xa) if outlined else (face_u8, 0, 0)
