@@ -102,8 +102,8 @@ def depth_to_raw(z_m: np.ndarray, invalid: np.ndarray | None = None) -> np.ndarr
     in_step = np.flatnonzero(raw == _IN_STEP)
     if in_step.size:
         raw.ravel()[in_step] = _formula_raw(z.ravel()[in_step])
-    if invalid is not None:
-        raw[invalid] = DEPTH_INVALID
+    if invalid is not None:  # raw <= 2047 = 0x7ff: or-ing it in sets 2047 (one masked pass, no scatter)
+        cv2.bitwise_or(raw, DEPTH_INVALID, dst=raw, mask=np.asarray(invalid, bool).view(np.uint8))
     return raw
 
 

@@ -49,12 +49,21 @@ os.register_at_fork(after_in_child=_worker.cache_clear)
 @functools.lru_cache(maxsize=4)
 def _fixed_point_maps(K: tuple[float, ...], dist: tuple[float, ...],
                       shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
-    """The lens distortion's remap maps in OpenCV's fixed-point form (half the remap's time)."""
+    """The lens distortion's remap maps in OpenCV's fixed-point form (half the remap's time),
+    reading the image bottom row first as OpenGL delivers it: the vertical flip folded in.
+
+    A fixed-point map holds each source point as integer pixel (x, y) plus fractions of
+    1/INTER_TAB_SIZE; mirroring y exactly (row h - 1 - y, fraction 1 - f) in those integers
+    gives the bilinear weights of the flipped image's rows, value for value."""
     mx, my = distortion_maps(np.array(K).reshape(3, 3), dist, shape)
-    maps = cv2.convertMaps(mx, my, cv2.CV_16SC2)
-    for a in maps:
+    xy, frac = cv2.convertMaps(mx, my, cv2.CV_16SC2)
+    bits = int(np.log2(cv2.INTER_TAB_SIZE))
+    fx, fy = frac & (cv2.INTER_TAB_SIZE - 1), frac >> bits
+    xy[..., 1] = shape[0] - 1 - xy[..., 1] - (fy > 0)
+    frac = ((-fy & (cv2.INTER_TAB_SIZE - 1)) << bits | fx).astype(frac.dtype)
+    for a in (xy, frac):
         a.setflags(write=False)
-    return maps
+    return xy, frac
 
 
 def _render_option() -> mujoco.MjvOption:
@@ -90,7 +99,6 @@ class SimKinect(Camera):
         self.depth_noise_scale = self.twin.plant.camera.depth_noise_scale
         h, w = FRAME_SHAPE
         self._renderer = OffscreenRenderer(m, h, w, _render_option())  # one GL context for both cameras
-        self._flipped = np.empty((h, w, 3), np.uint8)  # the remap's source, top row first
         self._dz = np.empty((h, w), np.float32)  # the depth noise, then the noisy depth
         self._rng = np.random.default_rng(seed)
         self._maps = None
@@ -120,10 +128,18 @@ class SimKinect(Camera):
     def grab(self) -> Frame:
         gl = self._renderer.rgb_gl(self.twin.data, RGB_CAMERA)
         rgb_start = self._noise_start(self._noise_pos, gl.size)  # the draws in render_rgb's order
-        z = self.render_depth_m()
-        depth_start = self._noise_start(self._depth_noise, z.size)
-        # the RGB sensor model on the second core while this one does the depth's
+        # the RGB sensor model on the second core while this one renders and models the depth
+        # (the depth render leaves the colour buffer alone)
         rgb = _worker().submit(self._sensor_rgb, gl, rgb_start)
+        try:
+            raw = self._sensor_depth(self.render_depth_m())
+        finally:
+            rgb_image = rgb.result()  # (also before an error leaves: the next render reuses the buffer)
+        return Frame(rgb_image, raw, self.twin.time_s)
+
+    def _sensor_depth(self, z: np.ndarray) -> np.ndarray:
+        """The depth sensor model on an ideal z-depth image [m]: shadows, noise, quantisation."""
+        depth_start = self._noise_start(self._depth_noise, z.size)
         invalid = projector_shadow(z, self.K_ir[0, 0]) if self.shadows else None
         if depth_start is not None:
             dz = sigma_z_m(z, out=self._dz)
@@ -131,8 +147,7 @@ class SimKinect(Camera):
                 dz *= np.float32(self.depth_noise_scale)
             dz *= self._depth_noise[depth_start : depth_start + z.size].reshape(z.shape)
             z = np.add(dz, z, out=dz)
-        raw = depth_to_raw(z, invalid)
-        return Frame(rgb.result(), raw, self.twin.time_s)
+        return depth_to_raw(z, invalid)
 
     def _noise_start(self, bank: np.ndarray | None, size: int) -> int | None:
         """A frame's random offset into a noise bank for ``size`` values (None: noise off)."""
@@ -141,10 +156,8 @@ class SimKinect(Camera):
     def _sensor_rgb(self, gl: np.ndarray, noise_start: int | None) -> np.ndarray:
         """The RGB sensor model on an image read bottom row first: flip, distortion, noise."""
         rgb = np.empty(gl.shape, np.uint8)
-        if self._maps is not None:
-            cv2.flip(gl, 0, dst=self._flipped)
-            cv2.remap(self._flipped, self._maps[0], self._maps[1], cv2.INTER_LINEAR, dst=rgb,
-                      borderMode=cv2.BORDER_REPLICATE)
+        if self._maps is not None:  # (the maps read the image bottom row first)
+            cv2.remap(gl, self._maps[0], self._maps[1], cv2.INTER_LINEAR, dst=rgb, borderMode=cv2.BORDER_REPLICATE)
         else:
             cv2.flip(gl, 0, dst=rgb)
         if noise_start is not None:
