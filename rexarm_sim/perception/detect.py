@@ -255,7 +255,7 @@ class BlockDetector:
             lit = np.maximum(np.maximum(px[:, 0], px[:, 1]), px[:, 2]) >= np.repeat([o[5] for o in outlines], counts)
             lit[lit] = classifier.mask(px[lit], np.repeat([o[6] for o in outlines], counts)[lit])
             ends = np.cumsum(counts)
-        out: list[Detection] = []
+        found = []  # per face: what the detection needs, and its outline's edge and pixels
         for i, ((va, vb, ua, ub, face, face_u8, n_face, h_top, area_ratio, cut, win_rgb, sample, _), (colour, _, margin)) in enumerate(
                 (f, c) for f, c in zip(faces, classes) if c[0] is not None):
             cand, shape, ya, xa = outlines[i][:4]
@@ -274,12 +274,24 @@ class BlockDetector:
             # the outline's rectangle from its edge pixels: the inner ones lie inside their hull
             edge = cv2.findNonZero(cv2.subtract(pts, cv2.erode(pts, _CROSS_KERNEL, borderType=cv2.BORDER_CONSTANT,
                                                                borderValue=0))).reshape(-1, 2)  # (u, v), row by row
-            xy = self.mapper.xy_on_plane(edge[:, 1] + (dv + va + rows.start), edge[:, 0] + (du + ua + cols.start), h_top)
-            (cx, cy), _, angle = cv2.minAreaRect((xy * 1e3).astype(np.float32))
-            # the outline's mean pixel, from integer sums
-            uv = cv2.findNonZero(pts).reshape(-1, 2)
-            n_pts = len(uv)
-            m_u, m_v = int(uv[:, 0].sum()) + n_pts * du, int(uv[:, 1].sum()) + n_pts * dv
+            found.append((colour, margin, h_top, area_ratio, occluded, (du, dv), (ua, va),
+                          edge, cv2.findNonZero(pts).reshape(-1, 2)))
+        if not found:
+            return []
+        # every face's edge on the plane of its top, in one pass
+        n_edge = [len(f[7]) for f in found]
+        corner = np.repeat(np.array([f[5] for f in found]) + np.array([f[6] for f in found]) + (cols.start, rows.start),
+                           n_edge, axis=0)
+        edges = np.concatenate([f[7] for f in found]) + corner
+        tops = np.repeat(np.array([f[2] for f in found], np.float32), n_edge)
+        xy_mm = (self.mapper.xy_on_plane(edges[:, 1], edges[:, 0], tops) * 1e3).astype(np.float32)
+        # each outline's mean pixel, from integer sums
+        n_pts = [len(f[8]) for f in found]
+        sums = np.add.reduceat(np.concatenate([f[8] for f in found]), np.cumsum([0] + n_pts[:-1]), axis=0, dtype=np.int64)
+        out: list[Detection] = []
+        for (colour, margin, h_top, area_ratio, occluded, (du, dv), (ua, va), *_), e0, e1, n, (s_u, s_v) in zip(
+                found, np.cumsum([0] + n_edge[:-1]), np.cumsum(n_edge), n_pts, sums.tolist()):
+            (cx, cy), _, angle = cv2.minAreaRect(xy_mm[e0:e1])
             conf = margin * min(1.0, area_ratio / 0.8) * min(1.0, 1.6 / max(area_ratio, 1e-9))
             out.append(
                 Detection(
@@ -288,7 +300,7 @@ class BlockDetector:
                     yaw_rad=math.radians(angle) % (math.pi / 2),
                     level=max(0, int(round(h_top / BLOCK_SIZE_M)) - 1),
                     confidence=min(max(float(conf), 0.0), 1.0),
-                    pixel=(float(m_u / n_pts + ua + cols.start), float(m_v / n_pts + va + rows.start)),
+                    pixel=(float((s_u + n * du) / n + ua + cols.start), float((s_v + n * dv) / n + va + rows.start)),
                     area_ratio=area_ratio,
                     occluded=occluded,
                 )
