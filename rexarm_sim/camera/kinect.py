@@ -130,9 +130,10 @@ def projector_shadow(z_m: np.ndarray, fx_px: float, projector_x_m: float = PROJE
     with np.errstate(divide="ignore", invalid="ignore"):
         q = shift / z
         u_p = np.arange(w, dtype=np.float32)[None, :] - q
-    finite = np.isfinite(u_p)
-    all_finite = bool(finite.all())
+    # (a float64 sum of float32 values cannot overflow: it is finite exactly when all are)
+    all_finite = bool(np.isfinite(cv2.sumElems(q)[0]))
     if not all_finite:
+        finite = np.isfinite(u_p)
         np.copyto(u_p, np.float32(-np.inf if projector_x_m < 0 else np.inf), where=~finite)
     # Only a point less than (max - min of q) columns away can hide another: a running max
     # (min) over that window along the row (cv2.dilate / erode) equals the one from the row's
