@@ -56,7 +56,12 @@ class ColourClassifier:
 
     def at_exposure(self, exposure: float) -> ColourClassifier:
         """The same references as seen under ``exposure`` times the calibration's light."""
-        return self if exposure == self.exposure else ColourClassifier(self.references, exposure)
+        if exposure == self.exposure:
+            return self
+        seen = self.__dict__.setdefault("_at_exposure", {})  # (exposures come from a fixed grid)
+        if exposure not in seen:
+            seen[exposure] = ColourClassifier(self.references, exposure)
+        return seen[exposure]
 
     def mask(self, rgb: np.ndarray, colour: str | np.ndarray) -> np.ndarray:
         """Which RGB values (uint8, any shape (..., 3): an image or a list of pixels) show
