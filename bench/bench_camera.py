@@ -4,18 +4,20 @@
   quantisation) at 640 x 480, against bare mujoco.Renderer renders of the same scene, timed
   interleaved, on the seed's Table V set-up and on varied scenes (16 blocks in columns of up
   to 3, fresh seeds);
-- detection + colour milliseconds per frame with 16 blocks, on both;
+- detection + colour milliseconds per frame with 16 blocks, on both, and a digest of every
+  detection's fields bit for bit (a change meant to keep detections must keep it);
 - rendered vs real median RGB of each block colour;
 - the Table V experiment: 10 frames, per-colour accuracy, false negatives/positives,
   localisation error (seed: black and orange 70 %, others 100 %; mean 9 mm, max < 15 mm).
 Calibration accuracy is printed by `rexarm calibrate --eval`.
 
-    python bench/bench_camera.py
+    python bench/bench_camera.py [--timing-only]
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import time
 from pathlib import Path
 
@@ -82,6 +84,16 @@ def detect_ms(det: BlockDetector, frames: list, reps: int = 5) -> float:
     return float(np.median(per))
 
 
+def detections_digest(det: BlockDetector, frames: list) -> str:
+    """sha256 (first 16 hex digits) of every detection's fields, full precision, over the frames."""
+    h = hashlib.sha256()
+    for f in frames:
+        for d in det.detect(f):
+            h.update(repr((d.colour, np.asarray(d.xyz_m, float).tobytes(), float(d.yaw_rad), d.level,
+                           float(d.confidence), tuple(map(float, d.pixel)), float(d.area_ratio), d.occluded)).encode())
+    return h.hexdigest()[:16]
+
+
 def print_speed(label: str, grab: np.ndarray, rgb: np.ndarray, pair: np.ndarray) -> None:
     print(f"  {label}: SimKinect.grab {1 / np.median(grab):5.1f} frames/s, bare RGB {1 / np.median(rgb):5.1f}/s, "
           f"bare RGB + depth {1 / np.median(pair):5.1f} pairs/s; grab / pair {np.median(grab / pair):.2f} "
@@ -92,6 +104,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenes", type=int, default=4, help="varied scenes (seeds 100..)")
     ap.add_argument("--reps", type=int, default=20, help="timed frames per scene and kind")
+    ap.add_argument("--timing-only", action="store_true", help="the speeds and the digest only (no colour or accuracy)")
     args = ap.parse_args()
     layout = load_layout(ROOT / "examples" / "table_v_layout.toml")
     twin = Twin(blocks=layout.twin_blocks())
@@ -114,6 +127,9 @@ def main() -> None:
     frames = [cam.grab() for _ in range(10)]
     print(f"detection + colour, 16 blocks: {detect_ms(det, frames):.2f} ms per frame on the Table V set-up, "
           f"{detect_ms(det, varied_frames):.2f} ms on {args.scenes} varied scenes (columns up to 3)")
+    print(f"detections digest over those {len(frames) + len(varied_frames)} frames: {detections_digest(det, frames + varied_frames)}")
+    if args.timing_only:
+        return
 
     quiet = SimKinect(twin, noise=False, distortion=False)
     rgb = quiet.render_rgb()
