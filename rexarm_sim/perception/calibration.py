@@ -103,7 +103,10 @@ class Calibration:
             lut = (a * np.tan(np.arange(DEPTH_INVALID + 1) / b + c)).astype(np.float32)
             lut[DEPTH_INVALID] = np.nan
             object.__setattr__(self, "_lut", lut)
-        return lut.take(np.minimum(raw, DEPTH_INVALID) if np.asarray(raw).max(initial=0) > DEPTH_INVALID else raw)
+        raw = np.asarray(raw)
+        if raw.dtype.kind == "u":  # (no negative values: clipping the index is the minimum with 2047)
+            return lut.take(raw, mode="clip")
+        return lut.take(np.minimum(raw, DEPTH_INVALID) if raw.max(initial=0) > DEPTH_INVALID else raw)
 
     def with_method(self, method: str) -> Calibration:
         return replace(self, method=method)
