@@ -340,12 +340,14 @@ def _merge_duplicates(dets: list[Detection]) -> list[Detection]:
     and whose tops are level (a tall stack's top can give two LoG peaks) become the one with
     the fuller face."""
     keep: list[Detection] = []
+    kept: dict[str, list[Detection]] = {}  # the kept ones by colour: only those can merge
     for d in sorted(dets, key=lambda d: -d.area_ratio):
+        same = kept.setdefault(d.colour, [])
         if not any(
-            o.colour == d.colour
-            and float(np.hypot(*(o.xyz_m[:2] - d.xyz_m[:2]))) < BLOCK_SIZE_M / 3
+            float(np.hypot(*(o.xyz_m[:2] - d.xyz_m[:2]))) < BLOCK_SIZE_M / 3
             and abs(float(o.xyz_m[2] - d.xyz_m[2])) < _TOP_TOL_M
-            for o in keep
+            for o in same
         ):
             keep.append(d)
+            same.append(d)
     return keep
