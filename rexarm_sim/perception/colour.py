@@ -73,6 +73,8 @@ class ColourClassifier:
         shape = rgb.shape[:-1]
         k = np.full(shape, self.names.index(colour)) if isinstance(colour, str) else np.asarray(colour)
         k = k.ravel()
+        if k.size == 0:
+            return np.zeros(shape, bool)
         lab = cv2.cvtColor(cv2.LUT(np.reshape(rgb, (1, -1, 3)), _UNIT_RGB), cv2.COLOR_RGB2Lab)
         # squared distances to every reference, (R, N): L, a, b planes in turn, summed in channel
         # order as np.sum of the squared differences does

@@ -148,8 +148,9 @@ class WorldMapper:
         """height_map of a window's depth (z_window_m holds only the pixels [rows, cols])."""
         return self._gain[2, rows, cols] * z_window_m + self._offset[2]
 
-    def xy_on_plane(self, vs: np.ndarray, us: np.ndarray, z_world_m: float) -> np.ndarray:
-        """(N, 2) world x, y [m] where the rays of RGB pixels (vs, us) meet the plane z = z_world_m."""
+    def xy_on_plane(self, vs: np.ndarray, us: np.ndarray, z_world_m: float | np.ndarray) -> np.ndarray:
+        """(N, 2) world x, y [m] where the rays of RGB pixels (vs, us) meet the plane z = z_world_m
+        (one height, or each pixel's as an (N,) float32 array)."""
         flat = np.asarray(vs) * FRAME_SHAPE[1] + np.asarray(us)
         g = self._gain.reshape(3, -1).take(flat, axis=1)  # float32 throughout, as the per-plane form
         depth = (z_world_m - self._offset[2]) / g[2]
