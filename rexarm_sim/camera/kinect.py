@@ -129,7 +129,7 @@ def projector_shadow(z_m: np.ndarray, fx_px: float, projector_x_m: float = PROJE
     shift = np.float32(fx_px * projector_x_m)
     with np.errstate(divide="ignore", invalid="ignore"):
         q = shift / z
-        u_p = np.arange(w, dtype=np.float32)[None, :] - q
+        u_p = cv2.subtract(_column_grid(h, w), q)
     # (a float64 sum of float32 values cannot overflow: it is finite exactly when all are)
     all_finite = bool(np.isfinite(cv2.sumElems(q)[0]))
     if not all_finite:
@@ -152,11 +152,21 @@ def projector_shadow(z_m: np.ndarray, fx_px: float, projector_x_m: float = PROJE
         return shadow
     if projector_x_m < 0:  # projector on the -u side: compare with the max of the columns before
         seen = _running_extreme(u_p, width, cv2.max)
-        np.less_equal(u_p[:, 1:], seen[:, :-1], out=shadow[:, 1:])
+        hidden = shadow.view(np.uint8)  # OpenCV compares the shifted views faster; 255 -> 1
+        cv2.compare(u_p[:, 1:], seen[:, :-1], cv2.CMP_LE, dst=hidden[:, 1:])
+        cv2.bitwise_and(hidden, 1, dst=hidden)
     else:  # projector on the +u side: the min of the columns after
         seen = _running_extreme(u_p[:, ::-1], width, cv2.min)[:, ::-1]
         np.greater_equal(u_p[:, :-1], seen[:, 1:], out=shadow[:, :-1])
     return shadow
+
+
+@functools.lru_cache(maxsize=2)
+def _column_grid(h: int, w: int) -> np.ndarray:
+    """(h, w) float32: each pixel's column index (read-only)."""
+    grid = np.broadcast_to(np.arange(w, dtype=np.float32), (h, w)).copy()
+    grid.setflags(write=False)
+    return grid
 
 
 def _running_extreme(a: np.ndarray, width: int, op) -> np.ndarray:
