@@ -194,7 +194,7 @@ class BlockDetector:
             ua, ub = max(0, u0 - win), min(height.shape[1], u0 + win + 1)
             hw = height[va:vb, ua:ub]
             pv, pu = v0 - va, u0 - ua
-            h_top = float(hw[max(0, pv - 2) : pv + 3, max(0, pu - 2) : pu + 3].mean())
+            h_top = _mean32(hw[max(0, pv - 2) : pv + 3, max(0, pu - 2) : pu + 3])
             face = self._face(hw, h_top, pv, pu)
             if face is None:
                 continue
@@ -229,14 +229,15 @@ class BlockDetector:
         samples = np.array([f[-2] for f in faces])
         classifier = self.classifier.at_exposure(exposure)
         classes = classifier.classify_all(samples) if faces else []
-        out: list[Detection] = []
+        # The faces' outlines from RGB (sharp, no registration offset): pixels of the face's
+        # colour near the depth face, lit as a top face is. Only the dilated face's bounding box
+        # can hold them (2 px more keep the opening exact). The pixels of all faces are
+        # classified in one pass.
+        outlines = []
         for (va, vb, ua, ub, face, face_u8, n_face, h_top, area_ratio, cut, win_rgb, sample, _), (colour, _, margin) in zip(
                 faces, classes):
             if colour is None:
                 continue
-            # The face's outline from RGB (sharp, no registration offset): pixels of this colour
-            # near the depth face, lit as a top face is, put on the plane z = h_top. Only the
-            # dilated face's bounding box can hold them (2 px more keep the opening exact).
             near_face = cv2.dilate(face_u8, _NEAR_KERNEL)
             if cut:  # where only the arm's depth covers it, the colour still shows the block
                 reach = cv2.dilate(face_u8, np.ones((win, win), np.uint8)).astype(bool)
@@ -244,29 +245,53 @@ class BlockDetector:
             bx, by, bw, bh = cv2.boundingRect(near_face)
             ya, xa = max(0, by - 2), max(0, bx - 2)
             box = slice(ya, by + bh + 2), slice(xa, bx + bw + 2)
-            box_rgb = win_rgb[box]
-            brightest = np.maximum(np.maximum(box_rgb[..., 0], box_rgb[..., 1]), box_rgb[..., 2])
-            lit = brightest >= _SIDE_SHADE * max(sample)
-            rgb_face = near_face[box].astype(bool) & lit & classifier.mask(box_rgb, colour)
-            rgb_face = rgb_face.astype(np.uint8)
+            near_box = near_face[box]
+            cand = np.flatnonzero(near_box)
+            outlines.append((cand, near_box.shape, ya, xa, win_rgb[box].reshape(-1, 3).take(cand, axis=0),
+                             _SIDE_SHADE * max(sample), classifier.names.index(colour)))
+        if outlines:
+            px = np.concatenate([o[4] for o in outlines])
+            counts = [len(o[0]) for o in outlines]
+            lit = np.maximum(np.maximum(px[:, 0], px[:, 1]), px[:, 2]) >= np.repeat([o[5] for o in outlines], counts)
+            lit[lit] = classifier.mask(px[lit], np.repeat([o[6] for o in outlines], counts)[lit])
+            ends = np.cumsum(counts)
+        found = []  # per face: what the detection needs, and its outline's edge and pixels
+        for i, ((va, vb, ua, ub, face, face_u8, n_face, h_top, area_ratio, cut, win_rgb, sample, _), (colour, _, margin)) in enumerate(
+                (f, c) for f, c in zip(faces, classes) if c[0] is not None):
+            cand, shape, ya, xa = outlines[i][:4]
+            rgb_face = np.zeros(shape, np.uint8)
+            rgb_face.ravel()[cand] = lit[ends[i] - len(cand) : ends[i]]
             rgb_face = cv2.morphologyEx(rgb_face, cv2.MORPH_OPEN, _OPEN_KERNEL)  # stray pixels
             outlined = cv2.countNonZero(rgb_face) > 0.5 * n_face
             pts, dv, du = (rgb_face, ya, xa) if outlined else (face_u8, 0, 0)
-            fv, fu = np.nonzero(pts)
-            fv += dv
-            fu += du
             occluded = False
             if cut:
                 # Occluded: the outline comes within 3 px of the arm's RGB silhouette (the arm's
                 # shadow darkens the pixels next to it), or little of the outline shows.
                 use = np.zeros(face.shape, np.uint8)
-                use[fv, fu] = 1
+                use[dv : dv + pts.shape[0], du : du + pts.shape[1]] = pts
                 occluded = not outlined or bool((cv2.dilate(use, _NEAR_KERNEL).astype(bool) & hid_core[va:vb, ua:ub]).any())
             # the outline's rectangle from its edge pixels: the inner ones lie inside their hull
-            ev, eu = np.nonzero(cv2.subtract(pts, cv2.erode(pts, _CROSS_KERNEL, borderType=cv2.BORDER_CONSTANT,
-                                                            borderValue=0)))
-            xy = self.mapper.xy_on_plane(ev + (dv + va + rows.start), eu + (du + ua + cols.start), h_top)
-            (cx, cy), _, angle = cv2.minAreaRect((xy * 1e3).astype(np.float32))
+            edge = cv2.findNonZero(cv2.subtract(pts, cv2.erode(pts, _CROSS_KERNEL, borderType=cv2.BORDER_CONSTANT,
+                                                               borderValue=0))).reshape(-1, 2)  # (u, v), row by row
+            found.append((colour, margin, h_top, area_ratio, occluded, (du, dv), (ua, va),
+                          edge, cv2.findNonZero(pts).reshape(-1, 2)))
+        if not found:
+            return []
+        # every face's edge on the plane of its top, in one pass
+        n_edge = [len(f[7]) for f in found]
+        corner = np.repeat(np.array([f[5] for f in found]) + np.array([f[6] for f in found]) + (cols.start, rows.start),
+                           n_edge, axis=0)
+        edges = np.concatenate([f[7] for f in found]) + corner
+        tops = np.repeat(np.array([f[2] for f in found], np.float32), n_edge)
+        xy_mm = (self.mapper.xy_on_plane(edges[:, 1], edges[:, 0], tops) * 1e3).astype(np.float32)
+        # each outline's mean pixel, from integer sums
+        n_pts = [len(f[8]) for f in found]
+        sums = np.add.reduceat(np.concatenate([f[8] for f in found]), np.cumsum([0] + n_pts[:-1]), axis=0, dtype=np.int64)
+        out: list[Detection] = []
+        for (colour, margin, h_top, area_ratio, occluded, (du, dv), (ua, va), *_), e0, e1, n, (s_u, s_v) in zip(
+                found, np.cumsum([0] + n_edge[:-1]), np.cumsum(n_edge), n_pts, sums.tolist()):
+            (cx, cy), _, angle = cv2.minAreaRect(xy_mm[e0:e1])
             conf = margin * min(1.0, area_ratio / 0.8) * min(1.0, 1.6 / max(area_ratio, 1e-9))
             out.append(
                 Detection(
@@ -275,7 +300,7 @@ class BlockDetector:
                     yaw_rad=math.radians(angle) % (math.pi / 2),
                     level=max(0, int(round(h_top / BLOCK_SIZE_M)) - 1),
                     confidence=min(max(float(conf), 0.0), 1.0),
-                    pixel=(float(fu.sum() / fu.size + ua + cols.start), float(fv.sum() / fv.size + va + rows.start)),
+                    pixel=(float((s_u + n * du) / n + ua + cols.start), float((s_v + n * dv) / n + va + rows.start)),
                     area_ratio=area_ratio,
                     occluded=occluded,
                 )
@@ -304,17 +329,25 @@ class BlockDetector:
         return near == 2
 
 
+def _mean32(a: np.ndarray) -> float:
+    """float(a.mean()) of a float32 array, without np.mean's Python-level overhead: the same
+    float32 sum, divided in float64 and rounded to float32 as np.mean does."""
+    return float(np.float32(float(np.add.reduce(a, axis=None)) / a.size))
+
+
 def _merge_duplicates(dets: list[Detection]) -> list[Detection]:
     """One detection per block: two of one colour whose centres are within a third of a block
     and whose tops are level (a tall stack's top can give two LoG peaks) become the one with
     the fuller face."""
     keep: list[Detection] = []
+    kept: dict[str, list[Detection]] = {}  # the kept ones by colour: only those can merge
     for d in sorted(dets, key=lambda d: -d.area_ratio):
+        same = kept.setdefault(d.colour, [])
         if not any(
-            o.colour == d.colour
-            and float(np.hypot(*(o.xyz_m[:2] - d.xyz_m[:2]))) < BLOCK_SIZE_M / 3
+            float(np.hypot(*(o.xyz_m[:2] - d.xyz_m[:2]))) < BLOCK_SIZE_M / 3
             and abs(float(o.xyz_m[2] - d.xyz_m[2])) < _TOP_TOL_M
-            for o in keep
+            for o in same
         ):
             keep.append(d)
+            same.append(d)
     return keep
