@@ -20,7 +20,8 @@ import numpy as np
 from ...errors import UnreachableError
 from ...kinematics import fk, fk_many, ik
 from ...planner_ik import ik_each, ik_nearest
-from ...planning.pick_place import HOME_Q, near_full_stretch
+from ...planning.pick_place import HOME_Q, REACH_MARGIN_M, near_full_stretch
+from ...robot import L0_M, L1_M, L2_M, L3_M
 from .geometry import (
     PUSHERS,
     TOOL_PTS,
@@ -150,21 +151,56 @@ def raised(T: np.ndarray, up_m: float) -> np.ndarray:
 def walk(q: np.ndarray, T_to: np.ndarray, params: SlideParams = DEFAULT_PARAMS,
          margin: bool = True) -> np.ndarray | None:
     """The configuration at T_to reached from q along a straight tcp line (same orientation)
-    on one IK branch, checked every params.walk_step_m; None when some point of it is not."""
-    T = fk(q)
-    p0, p1 = T[:3, 3], T_to[:3, 3]
-    dp = p1 - p0
-    n = max(1, int(math.ceil(float(np.linalg.norm(dp)) / params.walk_step_m)))
+    on one IK branch, checked every params.walk_step_m; None when some point of it is not.
+    (Read only: a stroke's planning walks the same lines again from the same configurations.)"""
+    return _walk_cached(np.asarray(q, dtype=float).tobytes(), np.asarray(T_to, dtype=float).tobytes(), margin,
+                        params.walk_step_m, params.branch_jump_rad, params.link_clearance_m)
+
+
+@lru_cache(maxsize=16384)
+def _walk_cached(q_b: bytes, T_to_b: bytes, margin: bool, step_m: float, jump_rad: float,
+                 link_clearance_m: float) -> np.ndarray | None:
+    q, T_to = np.frombuffer(q_b), np.frombuffer(T_to_b).reshape(4, 4)
+    p0 = fk(q)[:3, 3]
+    dp = T_to[:3, 3] - p0
+    n = max(1, int(math.ceil(float(np.linalg.norm(dp)) / step_m)))
+    pts = p0 + (np.arange(1, n + 1) / n)[:, None] * dp  # the points' positions: the loop's k / n, the same bits
+    stretched = _stretch_screen(pts, T_to[:3, 2], margin)
+    if stretched is None:
+        return None  # some point cannot be solved on any branch: the walk fails there or before
     # solve's cached IK asked directly (its keys are the arrays' bytes), one pose rewritten per point
     T_k = np.array(T_to, dtype=float)
-    q = np.asarray(q, dtype=float)
-    jump_rad, link_clearance_m = params.branch_jump_rad, params.link_clearance_m
-    for k in range(1, n + 1):
-        T_k[:3, 3] = p0 + (k / n) * dp
-        q = _solve_cached(T_k.tobytes(), q.tobytes(), True, margin or k < n, jump_rad, link_clearance_m)
+    for k in range(n):
+        T_k[:3, 3] = pts[k]
+        q = _solve_cached(T_k.tobytes(), q.tobytes(), True, bool(stretched[k]), jump_rad, link_clearance_m)
         if q is None:
             return None
     return q
+
+
+#: How far the screen's sums may be from near_full_stretch's and _wrist_reach's own (rounding
+#: alone, ~1e-16) before a point is left to them [m^2 and cosine].
+_SCREEN_TOL = 1e-9
+_STRETCH_M = L1_M + L2_M - REACH_MARGIN_M
+
+
+def _stretch_screen(pts: np.ndarray, z: np.ndarray, margin: bool) -> np.ndarray | None:
+    """For a walk's tcp points pts (n, 3) with approach z: None when some point is surely out
+    of reach (_wrist_reach) or, where the margin applies (every point but the last without
+    margin), surely near full stretch; else, per point, whether solve must still check the
+    stretch (False where it surely passes). Only the clear cases are decided here."""
+    w = pts - L3_M * z
+    w[:, 2] -= L0_M
+    d2 = (w * w).sum(axis=1)
+    c3 = (d2 - L1_M**2 - L2_M**2) / (2 * L1_M * L2_M)
+    if (c3 > 1.0 + 1e-12 + _SCREEN_TOL).any() or (c3 < -1.0 - 1e-12 - _SCREEN_TOL).any():
+        return None
+    check = np.full(len(pts), margin)
+    check[:-1] = True
+    far = d2 > _STRETCH_M**2 + _SCREEN_TOL
+    if (far & check).any():
+        return None
+    return check & (d2 >= _STRETCH_M**2 - _SCREEN_TOL)
 
 
 def _entries(st: Stroke, start_xy: np.ndarray, top_m: float, q_from: np.ndarray, strategy: Strategy,
