@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ...kinematics import frame_heights
+from ...kinematics import frame_heights, frame_heights_near
 from ...planning.grasps import (
     BOARD_CLEARANCE_M,
     BOARD_HALF_M,
@@ -158,10 +158,20 @@ class Stroke:
 
 def links_high(q: np.ndarray, clearance_m: float = DEFAULT_PARAMS.link_clearance_m) -> bool:
     """Are the elbow, the wrist centre and the middle of both links at q clearance_m above the board?"""
-    # the heights alone, as floats (the same sums and halves as on the points' arrays): stroke
-    # planning asks this of every configuration it solves
-    z1, z2, _, z4 = frame_heights(np.asarray(q, dtype=float), last=4)
+    # stroke planning asks this of every configuration it solves: the heights summed as floats
+    # first, the exact ones (fk_frames' products) only for a point within _NEAR_M of the line
+    q = np.asarray(q, dtype=float)
+    z1, z2, _, z4 = frame_heights_near(q, last=4)
+    pts = (z2, z4, 0.5 * (z1 + z2), 0.5 * (z2 + z4))
+    if all(abs(z - clearance_m) > _NEAR_M for z in pts):
+        return all(z > clearance_m for z in pts)
+    z1, z2, _, z4 = frame_heights(q, last=4)
     return z2 > clearance_m and z4 > clearance_m and 0.5 * (z1 + z2) > clearance_m and 0.5 * (z2 + z4) > clearance_m
+
+
+#: How far from the clearance a height summed as floats decides links_high (its rounding is
+#: ~1e-17 m) [m].
+_NEAR_M = 1e-12
 
 
 def hand_clear(T: np.ndarray, column_xy: np.ndarray, top_m: float, pts: np.ndarray = HAND_PTS,
