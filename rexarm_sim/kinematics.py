@@ -358,7 +358,12 @@ def _dedupe(Q: np.ndarray) -> np.ndarray:
     within 1e-9 rad, wrapped)."""
     if len(Q) < 2:
         return Q
-    rows = Q.tolist()
+    keep = _distinct(Q.tolist())
+    return Q if len(keep) == len(Q) else Q[keep]
+
+
+def _distinct(rows: list[list[float]]) -> list[int]:
+    """_dedupe's rows kept, by index, of rows given as lists of floats."""
     pi, two_pi = math.pi, _TWO_PI
     keep = []
     for i, a in enumerate(rows):
@@ -372,7 +377,7 @@ def _dedupe(Q: np.ndarray) -> np.ndarray:
                 break
         else:
             keep.append(i)
-    return Q if len(keep) == len(rows) else Q[keep]
+    return keep
 
 
 class _LimitsExclude(UnreachableError):

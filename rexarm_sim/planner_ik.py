@@ -1,5 +1,5 @@
 """IK as the planners ask it, thousands of times a plan: the nearest solution alone
-(ik_nearest), or one pose for several references (ik_each). Each answer is kinematics.ik's,
+(ik_nearest), or one pose for several references (ik_each, or nearest_each for the nearest alone). Each answer is kinematics.ik's,
 bit for bit: the same branches, wrapped, clipped and deduplicated the same way, ties in
 joint travel kept in ik's branch order; only work that cannot change it is left out.
 """
@@ -15,7 +15,7 @@ from . import kinematics as K
 from .errors import UnreachableError
 from .robot import L1_M, L2_M
 
-__all__ = ["ik_each", "ik_nearest"]
+__all__ = ["ik_each", "ik_nearest", "nearest_each"]
 
 _LOWER_L, _UPPER_L = K._LOWER.tolist(), K._UPPER.tolist()
 
@@ -49,6 +49,41 @@ def ik_each(T_world_tcp: np.ndarray, q_refs: Sequence[Sequence[float] | np.ndarr
     return out
 
 
+def nearest_each(T_world_tcp: np.ndarray, q_refs: Sequence[Sequence[float] | np.ndarray]
+                 ) -> list[tuple[int, np.ndarray] | None]:
+    """ik(T_world_tcp, q_ref)[0] for each of q_refs (the default limits), None where ik raises
+    UnreachableError, as (which, row): ``which`` numbers the distinct solution sets (references
+    that share one share its rows; the row read only). The branches solved once as ik_each's;
+    the nearest is the first row of the least joint travel, which ik's stable sort puts first."""
+    T, (px, py, pz, r02, r12, r22) = K._as_pose(T_world_tcp)
+    refs = [K._as_q(q) for q in q_refs]
+    R = T[:3, :3]
+    try:
+        r, s, c3 = K._wrist_reach(px, py, pz, r02, r12, r22)
+    except UnreachableError:
+        return [None] * len(refs)
+    solved: dict[tuple[str, str], tuple[int, np.ndarray] | None] = {}
+    out: list[tuple[int, np.ndarray] | None] = []
+    for q_ref in refs:
+        q1_front, q4_hint = K._q1_front(px, py, r02, r12, r, q_ref), K._q4_hint(q_ref)
+        key = (q1_front.hex(), q4_hint.hex())
+        if key not in solved:
+            try:
+                Q = K._solutions(R, q1_front, r, s, c3, q4_hint, K._LOWER, K._UPPER, K._LOWER_TOL, K._UPPER_TOL)
+                Q.flags.writeable = False
+                solved[key] = (len(solved), Q)
+            except UnreachableError:
+                solved[key] = None
+        if solved[key] is None:
+            out.append(None)
+            continue
+        which, Q = solved[key]
+        # kinematics._nearest_first's distances; argmin, the first of the least: its sort's first
+        i = 0 if len(Q) == 1 else int(np.abs(Q - K.wrap_angle(q_ref)).sum(axis=1).argmin())
+        out.append((which * 8 + i, Q[i]))
+    return out
+
+
 def ik_nearest(T_world_tcp: np.ndarray, q_ref: Sequence[float] | np.ndarray) -> np.ndarray | None:
     """ik(T_world_tcp, q_ref)[0] (the default limits), None where ik raises UnreachableError:
     the nearest solution, the rest left unsorted, and an arm branch (base and elbow) left
@@ -60,13 +95,14 @@ def ik_nearest(T_world_tcp: np.ndarray, q_ref: Sequence[float] | np.ndarray) -> 
         r, s, c3 = K._wrist_reach(px, py, pz, r02, r12, r22)
     except UnreachableError:
         return None
-    w = K.wrap_angle(q)
-    arms = _arm_branches(K._q1_front(px, py, r02, r12, r, q), r, s, c3, w[:3].tolist())
+    pi, two_pi = math.pi, K._TWO_PI
+    w = [(v + pi) % two_pi - pi for v in q.tolist()]  # wrap_angle's operations on floats: the same bits
+    arms = _arm_branches(K._q1_front(px, py, r02, r12, r, q), r, s, c3, w[:3])
     # An arm branch's rows are never duplicates of another's (their bases differ by pi, or
     # their elbows by more than 1e-6), so each is deduplicated alone; and every row's distance
-    # (a sum of non-negative terms, however numpy adds them) is at least its arm's bound.
+    # (a sum of non-negative terms) is at least its arm's bound.
     R, q4_hint = T[:3, :3], K._q4_hint(q)
-    solved: dict[int, np.ndarray] = {}
+    solved: dict[int, list[tuple[float, list[float]]]] = {}  # by arm: its rows, each with its travel from w
     best = math.inf
     for bound, i, q1, q2, q3 in sorted(arms):
         if bound > best:
@@ -74,15 +110,28 @@ def ik_nearest(T_world_tcp: np.ndarray, q_ref: Sequence[float] | np.ndarray) -> 
         R36 = K._rot_y(-(q2 + q3)) @ K._rot_z(-q1) @ R  # as kinematics._base_rows
         ok = K._in_limits([(q1, q2, q3, *wr) for wr in K._wrist_solutions(R36, q4_hint)], K._LOWER_TOL, K._UPPER_TOL)
         if ok:
-            Q = solved[i] = K._dedupe(np.minimum(np.maximum(np.array(ok), K._LOWER), K._UPPER))
-            best = min(best, float(np.abs(Q - w).sum(axis=1).min()))
+            # np.clip's values (np.minimum(np.maximum(...))), on floats
+            rows = [[min(max(v, a), b) for v, a, b in zip(row, _LOWER_L, _UPPER_L)] for row in ok]
+            if len(rows) > 1:
+                rows = [rows[k] for k in K._distinct(rows)]
+            solved[i] = [(_travel(row, w), row) for row in rows]
+            best = min(best, min(d for d, _ in solved[i]))
     if not solved:
         return None
-    parts = [solved[i] for i in sorted(solved)]  # ik's rows, in its order, less some that cannot be nearest
-    Q = parts[0] if len(parts) == 1 else np.concatenate(parts)
-    if len(Q) == 1:
-        return Q[0]
-    return Q[int(np.abs(Q - w).sum(axis=1).argmin())]  # kinematics._nearest_first's distances; argmin: the first
+    # ik's rows in its order (less some that cannot be nearest): the first of the least travel
+    pick, least = None, math.inf
+    for i in sorted(solved):
+        for d, row in solved[i]:
+            if d < least:
+                pick, least = row, d
+    return np.array(pick)
+
+
+def _travel(row: list[float], w: list[float]) -> float:
+    """kinematics._nearest_first's joint travel, np.abs(row - w).sum(): on floats, numpy's
+    sum of a row of six in its order (first to last)."""
+    a0, a1, a2, a3, a4, a5 = (abs(u - v) for u, v in zip(row, w))
+    return ((((a0 + a1) + a2) + a3) + a4) + a5
 
 
 def _arm_branches(q1_front: float, r: float, s: float, c3: float, w: list[float]) -> list[tuple]:

@@ -19,7 +19,7 @@ import numpy as np
 
 from ...errors import UnreachableError
 from ...kinematics import fk, fk_many, ik
-from ...planner_ik import ik_each, ik_nearest
+from ...planner_ik import ik_nearest, nearest_each
 from ...planning.pick_place import HOME_Q, REACH_MARGIN_M, near_full_stretch
 from ...robot import L0_M, L1_M, L2_M, L3_M
 from .geometry import (
@@ -73,7 +73,7 @@ _TWO_PI = 2 * math.pi
 def solve_each(T: np.ndarray, q_refs: Sequence[np.ndarray], params: SlideParams = DEFAULT_PARAMS
                ) -> tuple[np.ndarray | None, ...]:
     """solve(T, q_ref, params, same_branch=False) for each of q_refs, the same values, the IK
-    solved once (planner_ik.ik_each) and sorted for each. (Read only, as solve's.)"""
+    solved once (planner_ik.nearest_each), the nearest of each. (Read only, as solve's.)"""
     T = np.asarray(T, dtype=float)
     return _solve_each_cached(T.tobytes(), tuple(np.asarray(q, dtype=float).tobytes() for q in q_refs),
                               params.link_clearance_m)
@@ -84,12 +84,15 @@ def _solve_each_cached(T_b: bytes, q_refs_b: tuple[bytes, ...], link_clearance_m
     T = np.frombuffer(T_b).reshape(4, 4)
     if near_full_stretch(T):
         return (None,) * len(q_refs_b)
-    out = []
-    for Q in ik_each(T, [np.frombuffer(b) for b in q_refs_b]):
-        q = None if Q is None or not links_high(Q[0], link_clearance_m) else Q[0]
-        if q is not None:
-            q.flags.writeable = False
-        out.append(q)
+    out, high = [], {}  # links_high of each row once: references often share their nearest
+    for found in nearest_each(T, [np.frombuffer(b) for b in q_refs_b]):
+        if found is None:
+            out.append(None)
+            continue
+        row, q = found
+        if row not in high:
+            high[row] = links_high(q, link_clearance_m)
+        out.append(q if high[row] else None)
     return tuple(out)
 
 
