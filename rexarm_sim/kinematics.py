@@ -20,7 +20,7 @@ import numpy as np
 from .errors import KinematicsError, UnreachableError
 from .robot import ARM_JOINTS, DH, L0_M, L1_M, L2_M, L3_M, LOWER_RAD, UPPER_RAD
 
-__all__ = ["dh_matrix", "fk", "fk_frames", "frame_heights", "frame_heights_near", "fk_many", "fk_frames_many", "ik", "wrap_angle", "pose_error"]
+__all__ = ["dh_matrix", "fk", "fk_frames", "frame_heights", "frame_heights_near", "fk_many", "fk_many_near", "fk_frames_many", "ik", "wrap_angle", "pose_error"]
 
 _N = len(ARM_JOINTS)
 _LIMIT_TOL_RAD = 1e-9
@@ -141,6 +141,25 @@ def fk_frames_many(q_rad: Sequence[Sequence[float]] | np.ndarray, last: int = _N
         T = T @ A[:, j]
         frames[:, j + 1] = T
     return frames
+
+
+def fk_many_near(q_rad: np.ndarray) -> np.ndarray:
+    """fk_many's poses to within rounding (~1e-15: numpy's cos and sin, the identity not
+    multiplied in) for an (N, 6) array of finite angles (unchecked), for checks that decide
+    only where the numbers are not that close."""
+    n = len(q_rad)
+    theta = q_rad + _DH_COLUMNS[0]
+    ct, st = np.cos(theta), np.sin(theta)
+    _, d, a, ca, sa = _DH_COLUMNS
+    A = np.zeros((n, _N, 4, 4))
+    A[..., 0, 0], A[..., 0, 1], A[..., 0, 2], A[..., 0, 3] = ct, -st * ca, st * sa, a * ct
+    A[..., 1, 0], A[..., 1, 1], A[..., 1, 2], A[..., 1, 3] = st, ct * ca, -ct * sa, a * st
+    A[..., 2, 1], A[..., 2, 2], A[..., 2, 3] = sa, ca, d
+    A[..., 3, 3] = 1.0
+    T = A[:, 0]
+    for j in range(1, _N):
+        T = T @ A[:, j]
+    return T
 
 
 def wrap_angle(x: np.ndarray | float) -> np.ndarray | float:

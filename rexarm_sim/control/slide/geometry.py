@@ -186,6 +186,21 @@ def hand_clear(T: np.ndarray, column_xy: np.ndarray, top_m: float, pts: np.ndarr
     return not bool(inside.any())
 
 
+def hand_clear_near(T: np.ndarray, column_xy: np.ndarray, top_m: float, pts: np.ndarray,
+                    clear_m: float) -> bool | None:
+    """hand_clear's answer for poses T (N, 4, 4) known only to within rounding (~1e-15 m;
+    kinematics.fk_many_near): None where a point is within _NEAR_M of the column's box on every
+    axis it is not surely outside of, there only the exact poses tell."""
+    p = T @ pts.T
+    reach = HALF_BLOCK_M + clear_m
+    # how far inside the box along each axis (negative: outside), the least of the three
+    depth = np.minimum(np.minimum(reach - np.abs(p[..., 0, :] - column_xy[0]),
+                                  reach - np.abs(p[..., 1, :] - column_xy[1])), top_m + clear_m - p[..., 2, :])
+    if (depth > _NEAR_M).any():
+        return False
+    return None if (depth > -_NEAR_M).any() else True
+
+
 def _face_contact(st: Stroke, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Lateral offsets from the centre line (towards the lean) and heights of the stroke's
     board points on the plane of the trailing face of the block centred at xy [m]."""

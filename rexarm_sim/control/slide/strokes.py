@@ -18,7 +18,7 @@ from functools import lru_cache, partial
 import numpy as np
 
 from ...errors import UnreachableError
-from ...kinematics import fk, fk_many, ik
+from ...kinematics import fk, fk_many, fk_many_near, ik
 from ...planner_ik import ik_nearest, nearest_each
 from ...planning.pick_place import HOME_Q, REACH_MARGIN_M, near_full_stretch
 from ...robot import L0_M, L1_M, L2_M, L3_M
@@ -28,6 +28,7 @@ from .geometry import (
     Stroke,
     cage_max_gap_m,
     hand_clear,
+    hand_clear_near,
     lean_away,
     links_high,
     push_height_m,
@@ -108,7 +109,10 @@ def transit_clear(q_a: np.ndarray, q_b: np.ndarray, column_xy: np.ndarray, top_m
                   clear_m: float = DEFAULT_PARAMS.transit_clear_m, n: int = DEFAULT_PARAMS.transit_samples) -> bool:
     """Does the joint-space move q_a -> q_b (n samples) keep the hand and the boards clear_m off the column?"""
     s = _linspace(0.0, 1.0, n)
-    return hand_clear(fk_many(q_a + s[:, None] * (q_b - q_a)), column_xy, top_m, TOOL_PTS, clear_m)
+    samples = q_a + s[:, None] * (q_b - q_a)
+    # the poses within rounding first (a fifth of the work): the exact ones only where that is too close to call
+    clear = hand_clear_near(fk_many_near(samples), column_xy, top_m, TOOL_PTS, clear_m)
+    return hand_clear(fk_many(samples), column_xy, top_m, TOOL_PTS, clear_m) if clear is None else clear
 
 
 def _upright(q: np.ndarray) -> np.ndarray:
