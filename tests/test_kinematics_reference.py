@@ -241,3 +241,52 @@ def test_ik_nearest_with_and_without_every_arm_branch_solved(monkeypatch):
             counts.append((len(solves), n_ik))
             assert (None if isinstance(want, str) else want[0]) == (None if got is None else got.tobytes())
     assert any(n < n_ik for n, n_ik in counts) and any(n == n_ik > 1 for n, n_ik in counts)  # both ways exercised
+
+
+def test_ik_nearest_and_nearest_each_keep_ik_tie_breaks():
+    """References equidistant (in joint travel) from two solutions: ik's first, as ik's stable
+    sort has it, from ik_nearest's and nearest_each's own distances on floats."""
+    q = np.array([0.4, 0.2, 0.9, 0.5, 0.7, -0.3])
+    T = K.fk(q)
+    rows = K.ik(T)
+    ties = 0
+    for i in range(len(rows)):
+        for j in range(i + 1, len(rows)):
+            mid = 0.5 * (rows[i] + rows[j])
+            want = K.ik(T, mid)[0].tobytes()
+            assert planner_ik.ik_nearest(T, mid).tobytes() == want
+            assert planner_ik.nearest_each(T, [rows[j], mid])[1][1].tobytes() == want
+            ties += 1
+    assert ties
+
+
+def test_nearest_each_is_ik_first_for_each_reference_bit_for_bit():
+    rng = np.random.default_rng(26)
+    for T, q in _poses(rng, 600):
+        b = math.atan2(T[1, 3], T[0, 3])
+        refs = [np.array([b, 0.0, 0.0, 0.0, 0.0, 0.0]), np.array([b + math.pi, 0.0, 0.0, 0.0, 0.0, 0.0]),
+                q + rng.normal(0.0, 0.3, 6), np.zeros(6)]
+        for q_ref, got in zip(refs, planner_ik.nearest_each(T, refs)):
+            want = _outcome(K.ik, T, q_ref)
+            assert (None if isinstance(want, str) else want[0]) == (None if got is None else got[1].tobytes())
+
+
+def test_travel_is_numpys_row_sum():
+    """planner_ik's joint travel on floats: np.abs(Q - w).sum(axis=1)'s bits, rows of any scale."""
+    rng = np.random.default_rng(27)
+    for m in (1, 2, 4):
+        Q = rng.uniform(-3.0, 3.0, (4000, m, 6)) * rng.choice([1.0, 1e-3, 1e3], (4000, m, 6))
+        w = rng.uniform(-3.0, 3.0, (4000, 6))
+        for Qk, wk in zip(Q, w):
+            want = np.abs(Qk - wk).sum(axis=1).tolist()
+            assert [planner_ik._travel(row, wk.tolist()) for row in Qk.tolist()] == want
+
+
+def test_near_fk_and_heights_are_within_rounding():
+    """fk_many_near and frame_heights_near, which only decide with a margin of 1e-12 m: far closer."""
+    rng = np.random.default_rng(28)
+    qs = rng.uniform(-4.0, 4.0, (2000, 6))
+    assert float(np.abs(K.fk_many_near(qs) - K.fk_many(qs)).max()) < 1e-14
+    for q in qs[:500]:
+        near, exact = K.frame_heights_near(q, 4), K.frame_heights(q, 4)
+        assert max(abs(a - b) for a, b in zip(near, exact)) < 1e-15

@@ -121,3 +121,68 @@ def test_transit_out_of_a_pose_not_clear_is_none_as_checking_its_legs():
             assert not transit_clear(q_a, q_b, column, top)
         outcomes.add((start, got is None))
     assert {(False, True), (True, True), (True, False)} <= outcomes  # every case exercised
+
+
+def test_links_high_at_its_clearance_answers_as_the_exact_heights():
+    """A clearance on (or a bit either side of) a height: the exact products decide."""
+    from rexarm_sim.kinematics import frame_heights
+
+    rng = np.random.default_rng(5)
+    for q in rng.uniform(-2.0, 2.0, (300, 6)):
+        z1, z2, _, z4 = frame_heights(q, 4)
+        for c in (z2, z4, 0.5 * (z1 + z2), 0.5 * (z2 + z4)):
+            for c in (c, float(np.nextafter(c, 1.0)), float(np.nextafter(c, -1.0)), c + 1e-12, c - 1e-12):
+                assert links_high(q, c) == _links_high_arrays(q, c)
+
+
+def test_transit_clear_answers_as_the_exact_poses():
+    """Legs near the column, and columns put with a tool point on the edge of their box (the
+    poses within rounding leave those undecided): the exact poses' answer every time."""
+    from rexarm_sim.control.slide.geometry import TOOL_PTS, hand_clear, hand_clear_near
+    from rexarm_sim.control.slide.strokes import transit_clear
+    from rexarm_sim.kinematics import fk_many, fk_many_near
+
+    rng = np.random.default_rng(6)
+    clear_m, n = DEFAULT_PARAMS.transit_clear_m, DEFAULT_PARAMS.transit_samples
+    seen, undecided = set(), 0
+    for _ in range(300):
+        q_a = np.array([0.8, 0.3, 1.3, 0.0, 1.2, 0.0]) + rng.normal(0.0, 0.3, 6)
+        q_b = q_a + rng.normal(0.0, 0.5, 6)
+        column = fk(q_a)[:2, 3] + rng.normal(0.0, 0.05, 2)
+        top = float(rng.uniform(0.0, 0.12))
+        samples = q_a + np.linspace(0.0, 1.0, n)[:, None] * (q_b - q_a)
+        want = hand_clear(fk_many(samples), column, top, TOOL_PTS, clear_m)
+        assert transit_clear(q_a, q_b, column, top) == want
+        seen.add(want)
+        # a column under the leg's lowest tool point, its box's top (with the clearance) through it
+        pts = (fk_many(samples) @ TOOL_PTS.T).transpose(0, 2, 1).reshape(-1, 4)
+        low = pts[int(np.argmin(pts[:, 2]))]
+        under, top = low[:2].copy(), float(low[2]) - clear_m
+        if hand_clear_near(fk_many_near(samples), under, top, TOOL_PTS, clear_m) is None:
+            undecided += 1
+        assert transit_clear(q_a, q_b, under, top) == hand_clear(fk_many(samples), under, top, TOOL_PTS, clear_m)
+    assert seen == {True, False} and undecided
+
+
+def test_walk_refused_by_its_screen_is_refused_point_by_point():
+    """Walks out past the arm's reach, and to the edge of full stretch: the screen's refusals
+    (some points surely unsolvable) are the plain walk's, bit for bit otherwise."""
+    from rexarm_sim.control.slide import strokes
+
+    q0 = np.array([0.2, 0.4, 0.6, 0.0, 1.0, 0.0])
+    T0 = fk(q0)
+    refused = 0
+    for reach in np.linspace(0.0, 0.45, 31):
+        for lift in (0.0, 0.1):
+            T_to = T0.copy()
+            T_to[:3, 3] += (reach * math.cos(0.2), reach * math.sin(0.2), lift)
+            for margin in (True, False):
+                got, want = walk(q0, T_to, margin=margin), _walk_plain(q0, T_to, DEFAULT_PARAMS, margin)
+                assert (got is None) == (want is None)
+                if got is not None:
+                    assert got.tobytes() == want.tobytes()
+                p0 = fk(q0)[:3, 3]
+                n = max(1, int(math.ceil(float(np.linalg.norm(T_to[:3, 3] - p0)) / DEFAULT_PARAMS.walk_step_m)))
+                pts = p0 + (np.arange(1, n + 1) / n)[:, None] * (T_to[:3, 3] - p0)
+                refused += strokes._stretch_screen(pts, T_to[:3, 2], margin) is None
+    assert refused
