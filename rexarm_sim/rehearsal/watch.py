@@ -69,11 +69,13 @@ class LiftWatch(Watcher):
         self.twin, self._colours = twin, [b.colour for b in start.layout.blocks]
         self._names = list(twin.block_names)
         self._seat_z = [float(twin.body_pose(n)[2, 3]) for n in self._names]
+        self._ids = [twin.model.body(n).id for n in self._names]  # body_pose's: its height is xpos's z
 
     def waited(self) -> None:
-        for i, n in enumerate(self._names):
+        xpos = self.twin.data.xpos
+        for i, bid in enumerate(self._ids):
             colour = self._colours[i]
-            if colour not in self.picked and self.twin.body_pose(n)[2, 3] - self._seat_z[i] > LIFT_M:
+            if colour not in self.picked and xpos[bid, 2] - self._seat_z[i] > LIFT_M:
                 self.picked.append(colour)
 
 
