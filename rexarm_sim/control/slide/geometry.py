@@ -181,8 +181,8 @@ def hand_clear(T: np.ndarray, column_xy: np.ndarray, top_m: float, pts: np.ndarr
     of a column square to the board axes at column_xy, top_m high?"""
     p = T @ pts.T  # (..., 4, points)
     reach = HALF_BLOCK_M + clear_m
-    inside = ((np.abs(p[..., 0, :] - column_xy[0]) < reach) & (np.abs(p[..., 1, :] - column_xy[1]) < reach)
-              & (p[..., 2, :] < top_m + clear_m))
+    across = np.abs(p[..., :2, :] - np.asarray(column_xy, dtype=float)[:2, None]) < reach  # x and y at once
+    inside = across.all(axis=-2) & (p[..., 2, :] < top_m + clear_m)
     return not bool(inside.any())
 
 
@@ -204,9 +204,19 @@ def hand_clear_near(T: np.ndarray, column_xy: np.ndarray, top_m: float, pts: np.
 def _face_contact(st: Stroke, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Lateral offsets from the centre line (towards the lean) and heights of the stroke's
     board points on the plane of the trailing face of the block centred at xy [m]."""
-    T = st.pose(xy)
-    p = T[:3, 3] + _FACE_PTS @ T[:3, 1:3].T
-    return (p[:, :2] - xy) @ st.lean[:2], p[:, 2]
+    # the last answer kept: a column's strategy asks both of its checks of each stroke at one xy
+    key = (st.pusher, st.tilt_rad, st.lateral_m, st.high_m, np.asarray(st.d, dtype=float).tobytes(),
+           np.asarray(st.lean, dtype=float).tobytes(), np.asarray(xy, dtype=float).tobytes())
+    if _LAST_CONTACT[0] != key:
+        T = st.pose(xy)
+        p = T[:3, 3] + _FACE_PTS @ T[:3, 1:3].T
+        lateral, z = (p[:, :2] - xy) @ st.lean[:2], p[:, 2]
+        lateral.flags.writeable = z.flags.writeable = False
+        _LAST_CONTACT[:] = key, (lateral, z)
+    return _LAST_CONTACT[1]
+
+
+_LAST_CONTACT: list = [None, None]  # [key, (lateral, z)] of _face_contact's last stroke and xy
 
 
 def spans_face(st: Stroke, xy: np.ndarray, below_m: float = 2 * BLOCK_SIZE_M,
