@@ -20,7 +20,7 @@ import numpy as np
 from .errors import KinematicsError, UnreachableError
 from .robot import ARM_JOINTS, DH, L0_M, L1_M, L2_M, L3_M, LOWER_RAD, UPPER_RAD
 
-__all__ = ["dh_matrix", "fk", "fk_frames", "frame_heights", "frame_heights_near", "fk_many", "fk_many_near", "fk_frames_many", "ik", "wrap_angle", "pose_error"]
+__all__ = ["dh_matrix", "fk", "fk_frames", "frame_heights", "frame_heights_near", "tcp_height_row_near", "fk_many", "fk_many_near", "fk_frames_many", "ik", "wrap_angle", "pose_error"]
 
 _N = len(ARM_JOINTS)
 _LIMIT_TOL_RAD = 1e-9
@@ -93,14 +93,25 @@ def frame_heights(q_rad: np.ndarray, last: int = _N) -> list[float]:
 def frame_heights_near(q_rad: np.ndarray, last: int = _N) -> list[float]:
     """frame_heights' values to within rounding (a few 1e-17 m: sums in another order, no
     matrices), for checks that decide only where the number is not that close [m]."""
-    z = []
-    r0, r1, r2, r3 = 0.0, 0.0, 1.0, 0.0  # the third row of T_world_i (height row), frame 0's
+    return [row[3] for row in _height_rows(q_rad, last)]
+
+
+def tcp_height_row_near(q_rad: np.ndarray) -> list[float]:
+    """The third row of fk(q_rad) (how high the tcp's axes reach, and its origin) to within
+    rounding, as frame_heights_near's."""
+    return _height_rows(q_rad, _N)[-1]
+
+
+def _height_rows(q_rad: np.ndarray, last: int) -> list[list[float]]:
+    """The third rows of T_world_i for i = 1..last, summed on floats."""
+    rows = []
+    r0, r1, r2, r3 = 0.0, 0.0, 1.0, 0.0  # frame 0's
     for qi, (offset, d, a, ca, sa) in zip(q_rad.tolist()[:last], _DH_TRIG):
         ct, st = math.cos(qi + offset), math.sin(qi + offset)
         r0, r1, r2, r3 = (r0 * ct + r1 * st, (r1 * ct - r0 * st) * ca + r2 * sa, (r0 * st - r1 * ct) * sa + r2 * ca,
                           (r0 * ct + r1 * st) * a + r2 * d + r3)
-        z.append(r3)
-    return z
+        rows.append([r0, r1, r2, r3])
+    return rows
 
 
 def fk(q_rad: Sequence[float] | np.ndarray) -> np.ndarray:

@@ -290,3 +290,15 @@ def test_near_fk_and_heights_are_within_rounding():
     for q in qs[:500]:
         near, exact = K.frame_heights_near(q, 4), K.frame_heights(q, 4)
         assert max(abs(a - b) for a, b in zip(near, exact)) < 1e-15
+
+
+def test_tool_below_answers_as_the_lowest_corner():
+    """The guard's check on floats: tool_lowest_z_m's answer, floors at the corner's height too."""
+    from rexarm_sim.arm.guard import tool_below, tool_lowest_z_m
+
+    rng = np.random.default_rng(29)
+    for q in rng.uniform(LOWER_RAD[:6], UPPER_RAD[:6], (300, 6)):
+        z = tool_lowest_z_m(q)
+        assert K.tcp_height_row_near(q)[3] == pytest.approx(K.fk(q)[2, 3], abs=1e-15)
+        for floor in (0.0, z, float(np.nextafter(z, 1.0)), float(np.nextafter(z, -1.0)), z + 1e-12, z - 0.01):
+            assert tool_below(q, floor) == (z < floor)

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import BackendError, CommandError
-from .guard import BOARD_MARGIN_M, board_top_z_m, tool_lowest_z_m
+from .guard import BOARD_MARGIN_M, board_top_z_m, tool_below, tool_lowest_z_m
 from ..robot import (
     ARM_JOINTS,
     GRIPPER_CLOSED_RAD,
@@ -171,8 +171,8 @@ class Arm(ABC):
         ticks = np.clip(np.round(q / res), np.ceil(lo / res - 1e-9), np.floor(hi / res + 1e-9))
         q = ticks * res
         if len(idx) >= len(ARM_JOINTS):  # the six arm joints come together (6 or 7 values)
-            z = tool_lowest_z_m(q[: len(ARM_JOINTS)])
-            if z < board_top_z_m() - BOARD_MARGIN_M:
+            if tool_below(q[: len(ARM_JOINTS)], board_top_z_m() - BOARD_MARGIN_M):
+                z = tool_lowest_z_m(q[: len(ARM_JOINTS)])
                 raise CommandError(
                     f"set_positions: the goal puts the tool {(board_top_z_m() - z) * 1e3:.1f} mm below the board surface "
                     f"(accepted: at most {BOARD_MARGIN_M * 1e3:g} mm below); q_deg = {np.round(np.degrees(q[:6]), 1).tolist()}"

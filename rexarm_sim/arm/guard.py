@@ -14,10 +14,10 @@ import functools
 import mujoco
 import numpy as np
 
-from ..kinematics import fk, fk_many
+from ..kinematics import fk, fk_many, tcp_height_row_near
 from ..workcell import ROBOT_XML, SCENE_XML
 
-__all__ = ["BOARD_MARGIN_M", "board_top_z_m", "tool_corners_tcp_m", "tool_lowest_z_m", "offset_within_guard"]
+__all__ = ["BOARD_MARGIN_M", "board_top_z_m", "tool_corners_tcp_m", "tool_lowest_z_m", "tool_below", "offset_within_guard"]
 
 #: How far below the board top the tool's lowest point may be commanded [m] (estimated).
 #: Holding a block at its centre puts the finger tips 1 mm below its bottom face, so placing
@@ -62,6 +62,21 @@ def tool_lowest_z_m(q_rad: np.ndarray) -> float:
     """World z of the tool's lowest corner for six arm joint angles [rad]."""
     T = fk(q_rad)
     return float(np.min(tool_corners_tcp_m() @ T[2, :3]) + T[2, 3])
+
+
+def tool_below(q_rad: np.ndarray, floor_z_m: float) -> bool:
+    """tool_lowest_z_m(q_rad) < floor_z_m: from the tcp's height row summed on floats (within
+    rounding, ~1e-16 m), the exact forward kinematics only within _NEAR_M of the floor."""
+    q = np.asarray(q_rad, dtype=float)
+    r0, r1, r2, r3 = tcp_height_row_near(q)
+    z = float(np.min(tool_corners_tcp_m() @ np.array([r0, r1, r2]))) + r3
+    if abs(z - floor_z_m) > _NEAR_M:
+        return z < floor_z_m
+    return tool_lowest_z_m(q) < floor_z_m
+
+
+#: How far from the floor the height on floats decides tool_below [m].
+_NEAR_M = 1e-12
 
 
 def offset_within_guard(q_rad: np.ndarray, offset_rad: np.ndarray, slack_m: float = 0.001) -> np.ndarray:
