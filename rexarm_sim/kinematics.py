@@ -90,7 +90,7 @@ def frame_heights(q_rad: np.ndarray, last: int = _N) -> list[float]:
     return z
 
 
-def frame_heights_near(q_rad: np.ndarray, last: int = _N) -> list[float]:
+def frame_heights_near(q_rad: np.ndarray | list[float], last: int = _N) -> list[float]:
     """frame_heights' values to within rounding (a few 1e-17 m: sums in another order, no
     matrices), for checks that decide only where the number is not that close [m]."""
     return [row[3] for row in _height_rows(q_rad, last)]
@@ -102,11 +102,11 @@ def tcp_height_row_near(q_rad: np.ndarray) -> list[float]:
     return _height_rows(q_rad, _N)[-1]
 
 
-def _height_rows(q_rad: np.ndarray, last: int) -> list[list[float]]:
-    """The third rows of T_world_i for i = 1..last, summed on floats."""
+def _height_rows(q_rad: np.ndarray | list[float], last: int) -> list[list[float]]:
+    """The third rows of T_world_i for i = 1..last, summed on floats (q_rad: an array, or its floats)."""
     rows = []
     r0, r1, r2, r3 = 0.0, 0.0, 1.0, 0.0  # frame 0's
-    for qi, (offset, d, a, ca, sa) in zip(q_rad.tolist()[:last], _DH_TRIG):
+    for qi, (offset, d, a, ca, sa) in zip((q_rad if isinstance(q_rad, list) else q_rad.tolist())[:last], _DH_TRIG):
         ct, st = math.cos(qi + offset), math.sin(qi + offset)
         r0, r1, r2, r3 = (r0 * ct + r1 * st, (r1 * ct - r0 * st) * ca + r2 * sa, (r0 * st - r1 * ct) * sa + r2 * ca,
                           (r0 * ct + r1 * st) * a + r2 * d + r3)

@@ -15,7 +15,7 @@ from . import kinematics as K
 from .errors import UnreachableError
 from .robot import L1_M, L2_M
 
-__all__ = ["ik_each", "ik_nearest", "nearest_each"]
+__all__ = ["ik_each", "ik_nearest", "nearest_each", "nearest_row"]
 
 _LOWER_L, _UPPER_L = K._LOWER.tolist(), K._UPPER.tolist()
 
@@ -89,19 +89,26 @@ def ik_nearest(T_world_tcp: np.ndarray, q_ref: Sequence[float] | np.ndarray) -> 
     the nearest solution, the rest left unsorted, and an arm branch (base and elbow) left
     without its wrist solved where its base, shoulder or elbow alone is further from q_ref
     than a solution found already."""
-    T, (px, py, pz, r02, r12, r22) = K._as_pose(T_world_tcp)
-    q = K._as_q(q_ref)
+    T, pose = K._as_pose(T_world_tcp)
+    row = nearest_row(T[:3, :3], *pose, K._as_q(q_ref).tolist())
+    return None if row is None else np.array(row)
+
+
+def nearest_row(R: np.ndarray, px: float, py: float, pz: float, r02: float, r12: float, r22: float,
+                q: list[float]) -> list[float] | None:
+    """ik_nearest's answer as floats, for a pose given as its rotation R (3 x 3), position and
+    approach axis (R's last column) as floats and q_ref as floats, all finite (unchecked)."""
     try:
         r, s, c3 = K._wrist_reach(px, py, pz, r02, r12, r22)
     except UnreachableError:
         return None
     pi, two_pi = math.pi, K._TWO_PI
-    w = [(v + pi) % two_pi - pi for v in q.tolist()]  # wrap_angle's operations on floats: the same bits
+    w = [(v + pi) % two_pi - pi for v in q]  # wrap_angle's operations on floats: the same bits
     arms = _arm_branches(K._q1_front(px, py, r02, r12, r, q), r, s, c3, w[:3])
     # An arm branch's rows are never duplicates of another's (their bases differ by pi, or
     # their elbows by more than 1e-6), so each is deduplicated alone; and every row's distance
     # (a sum of non-negative terms) is at least its arm's bound.
-    R, q4_hint = T[:3, :3], K._q4_hint(q)
+    q4_hint = K._q4_hint(q)
     solved: dict[int, list[tuple[float, list[float]]]] = {}  # by arm: its rows, each with its travel from w
     best = math.inf
     for bound, i, q1, q2, q3 in sorted(arms):
@@ -124,7 +131,7 @@ def ik_nearest(T_world_tcp: np.ndarray, q_ref: Sequence[float] | np.ndarray) -> 
         for d, row in solved[i]:
             if d < least:
                 pick, least = row, d
-    return np.array(pick)
+    return pick
 
 
 def _travel(row: list[float], w: list[float]) -> float:

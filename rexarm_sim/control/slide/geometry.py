@@ -160,12 +160,12 @@ def links_high(q: np.ndarray, clearance_m: float = DEFAULT_PARAMS.link_clearance
     """Are the elbow, the wrist centre and the middle of both links at q clearance_m above the board?"""
     # stroke planning asks this of every configuration it solves: the heights summed as floats
     # first, the exact ones (fk_frames' products) only for a point within _NEAR_M of the line
-    q = np.asarray(q, dtype=float)
+    q = q if isinstance(q, list) else np.asarray(q, dtype=float)  # an array, or its floats
     z1, z2, _, z4 = frame_heights_near(q, last=4)
     pts = (z2, z4, 0.5 * (z1 + z2), 0.5 * (z2 + z4))
     if all(abs(z - clearance_m) > _NEAR_M for z in pts):
         return all(z > clearance_m for z in pts)
-    z1, z2, _, z4 = frame_heights(q, last=4)
+    z1, z2, _, z4 = frame_heights(np.asarray(q, dtype=float), last=4)
     return z2 > clearance_m and z4 > clearance_m and 0.5 * (z1 + z2) > clearance_m and 0.5 * (z2 + z4) > clearance_m
 
 

@@ -19,7 +19,8 @@ import numpy as np
 
 from ...errors import UnreachableError
 from ...kinematics import fk, fk_many, fk_many_near, ik
-from ...planner_ik import ik_nearest, nearest_each
+from ...kinematics import _as_pose
+from ...planner_ik import ik_nearest, nearest_each, nearest_row
 from ...planning.pick_place import HOME_Q, REACH_MARGIN_M, near_full_stretch
 from ...robot import L0_M, L1_M, L2_M, L3_M
 from .geometry import (
@@ -168,6 +169,7 @@ def walk(q: np.ndarray, T_to: np.ndarray, params: SlideParams = DEFAULT_PARAMS,
 def _walk_cached(q_b: bytes, T_to_b: bytes, margin: bool, step_m: float, jump_rad: float,
                  link_clearance_m: float) -> np.ndarray | None:
     q, T_to = np.frombuffer(q_b), np.frombuffer(T_to_b).reshape(4, 4)
+    _, (_, _, _, r02, r12, r22) = _as_pose(T_to)  # checked finite, as solve's IK checks each point
     p0 = fk(q)[:3, 3]
     dp = T_to[:3, 3] - p0
     n = max(1, int(math.ceil(float(np.linalg.norm(dp)) / step_m)))
@@ -175,13 +177,22 @@ def _walk_cached(q_b: bytes, T_to_b: bytes, margin: bool, step_m: float, jump_ra
     stretched = _stretch_screen(pts, T_to[:3, 2], margin)
     if stretched is None:
         return None  # some point cannot be solved on any branch: the walk fails there or before
-    # solve's cached IK asked directly (its keys are the arrays' bytes), one pose rewritten per point
-    T_k = np.array(T_to, dtype=float)
-    for k in range(n):
-        T_k[:3, 3] = pts[k]
-        q = _solve_cached(T_k.tobytes(), q.tobytes(), True, bool(stretched[k]), jump_rad, link_clearance_m)
-        if q is None:
+    # solve's steps (_solve_cached, same_branch) on floats: each point's pose is T_to's rotation at pts[k]
+    R, pi, two_pi = T_to[:3, :3], math.pi, _TWO_PI
+    q_l = q.tolist()
+    for k, (px, py, pz) in enumerate(pts.tolist()):
+        if stretched[k]:
+            T_k = np.array(T_to)
+            T_k[:3, 3] = pts[k]
+            if near_full_stretch(T_k):
+                return None
+        row = nearest_row(R, px, py, pz, r02, r12, r22, q_l)
+        if (row is None or any(abs((a - b + pi) % two_pi - pi) > jump_rad for a, b in zip(row, q_l))
+                or not links_high(row, link_clearance_m)):
             return None
+        q_l = row
+    q = np.array(q_l)
+    q.flags.writeable = False
     return q
 
 
