@@ -52,35 +52,45 @@ def ik_each(T_world_tcp: np.ndarray, q_refs: Sequence[Sequence[float] | np.ndarr
 def nearest_each(T_world_tcp: np.ndarray, q_refs: Sequence[Sequence[float] | np.ndarray]
                  ) -> list[tuple[int, np.ndarray] | None]:
     """ik(T_world_tcp, q_ref)[0] for each of q_refs (the default limits), None where ik raises
-    UnreachableError, as (which, row): ``which`` numbers the distinct solution sets (references
-    that share one share its rows; the row read only). The branches solved once as ik_each's;
-    the nearest is the first row of the least joint travel, which ik's stable sort puts first."""
+    UnreachableError, as (which, row): ``which`` numbers the distinct rows (references whose
+    nearest is the same row share it, read only). The branches solved once for the references
+    that share them, as ik_each's, on floats; the nearest is the first row of the least joint
+    travel, which ik's stable sort puts first."""
     T, (px, py, pz, r02, r12, r22) = K._as_pose(T_world_tcp)
-    refs = [K._as_q(q) for q in q_refs]
+    refs = [K._as_q(q).tolist() for q in q_refs]
     R = T[:3, :3]
     try:
         r, s, c3 = K._wrist_reach(px, py, pz, r02, r12, r22)
     except UnreachableError:
         return [None] * len(refs)
-    solved: dict[tuple[str, str], tuple[int, np.ndarray] | None] = {}
+    pi, two_pi, lo_tol, hi_tol = math.pi, K._TWO_PI, K._LOWER_TOL, K._UPPER_TOL
+    solved: dict[tuple[str, str], tuple[int, list[list[float]], dict[int, np.ndarray]] | None] = {}
     out: list[tuple[int, np.ndarray] | None] = []
     for q_ref in refs:
         q1_front, q4_hint = K._q1_front(px, py, r02, r12, r, q_ref), K._q4_hint(q_ref)
-        key = (q1_front.hex(), q4_hint.hex())
-        if key not in solved:
-            try:
-                Q = K._solutions(R, q1_front, r, s, c3, q4_hint, K._LOWER, K._UPPER, K._LOWER_TOL, K._UPPER_TOL)
-                Q.flags.writeable = False
-                solved[key] = (len(solved), Q)
-            except UnreachableError:
-                solved[key] = None
+        key = (q1_front.hex(), q4_hint.hex())  # bit for bit (signed zeros apart)
+        if key not in solved:  # kinematics._solutions' rows, on floats (np.clip's values, deduplicated)
+            ok = K._in_limits(K._branches(R, q1_front, r, s, c3, q4_hint, lo_tol, hi_tol), lo_tol, hi_tol)
+            rows = [[min(max(v, a), b) for v, a, b in zip(row, _LOWER_L, _UPPER_L)] for row in ok]
+            if len(rows) > 1:
+                rows = [rows[k] for k in K._distinct(rows)]
+            solved[key] = (len(solved), rows, {}) if rows else None
         if solved[key] is None:
             out.append(None)
             continue
-        which, Q = solved[key]
-        # kinematics._nearest_first's distances; argmin, the first of the least: its sort's first
-        i = 0 if len(Q) == 1 else int(np.abs(Q - K.wrap_angle(q_ref)).sum(axis=1).argmin())
-        out.append((which * 8 + i, Q[i]))
+        which, rows, arrays = solved[key]
+        i = 0
+        if len(rows) > 1:  # kinematics._nearest_first's distances (_travel), the first of the least
+            w = [(v + pi) % two_pi - pi for v in q_ref]
+            least = math.inf
+            for k, row in enumerate(rows):
+                d = _travel(row, w)
+                if d < least:
+                    i, least = k, d
+        if i not in arrays:
+            arrays[i] = np.array(rows[i])
+            arrays[i].flags.writeable = False
+        out.append((which * 8 + i, arrays[i]))
     return out
 
 

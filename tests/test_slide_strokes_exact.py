@@ -186,3 +186,26 @@ def test_walk_refused_by_its_screen_is_refused_point_by_point():
                 pts = p0 + (np.arange(1, n + 1) / n)[:, None] * (T_to[:3, 3] - p0)
                 refused += strokes._stretch_screen(pts, T_to[:3, 2], margin) is None
     assert refused
+
+
+def test_entry_hand_check_at_its_foot_answers_for_the_way_down():
+    """_entries checks the hand at the entry's foot alone: hand_clear of the five poses on the
+    way down answers the same (the poses differ only in height; the box has no floor)."""
+    from rexarm_sim.control.slide.geometry import PUSHERS, Stroke, hand_clear
+    from rexarm_sim.control.slide.strokes import _linspace
+
+    rng = np.random.default_rng(7)
+    outcomes = set()
+    for _ in range(2000):
+        d = rng.normal(size=2)
+        d /= np.linalg.norm(d)
+        st = Stroke(PUSHERS[str(rng.choice(["cage", "heel"]))], rng.uniform(0.0, 0.6), rng.uniform(-0.02, 0.02), d,
+                    np.array([-d[1], d[0], 0.0]), np.zeros(2), np.zeros(6), high_m=float(rng.choice([0.0, 0.02])),
+                    off_m=(float(rng.choice([0.0, 0.03])), 0.0))
+        xy = rng.uniform([-0.1, 0.1], [0.1, 0.3])
+        Ts = st.approaches(xy, _linspace(0.0, float(rng.choice([0.04, 0.08, 0.13])), 5))
+        column, top = xy + rng.normal(0.0, 0.03, 2), float(rng.uniform(0.0, 0.15))
+        got = hand_clear(st.approaches(xy, np.zeros(1)), column, top)
+        assert got == hand_clear(Ts, column, top)
+        outcomes.add(got)
+    assert outcomes == {True, False}

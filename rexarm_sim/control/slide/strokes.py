@@ -98,6 +98,10 @@ def _solve_each_cached(T_b: bytes, q_refs_b: tuple[bytes, ...], link_clearance_m
     return tuple(out)
 
 
+_ZERO_UP = np.zeros(1)  # the lowest of _linspace(0.0, up, 5)
+_ZERO_UP.flags.writeable = False
+
+
 @lru_cache(maxsize=64)
 def _linspace(start: float, stop: float, n: int) -> np.ndarray:
     """np.linspace(start, stop, n), read only: planning asks the same few again and again."""
@@ -245,8 +249,10 @@ def _entries(st: Stroke, start_xy: np.ndarray, top_m: float, q_from: np.ndarray,
                 if off[0] > 0.0 and gap < sweep_gap_m - 1e-9:
                     continue
                 foot = start_xy - gap * st.d
-                if not hand_clear(entered.approaches(foot, _linspace(0.0, up, 5)), start_xy, top_m,
-                                  clear_m=p.hand_clear_m):
+                # the hand clear all the way down: its poses differ only in height, and the column's
+                # box has no floor, so the lowest (its points' heights the least, rounding being
+                # monotonic) answers for all
+                if not hand_clear(entered.approaches(foot, _ZERO_UP), start_xy, top_m, clear_m=p.hand_clear_m):
                     continue
                 for q_top in solve_each(entered.approach(foot, up), q_refs, p):
                     if q_top is None or transit(q_from, q_top, start_xy, top_m, p) is None:
