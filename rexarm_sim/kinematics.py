@@ -20,7 +20,7 @@ import numpy as np
 from .errors import KinematicsError, UnreachableError
 from .robot import ARM_JOINTS, DH, L0_M, L1_M, L2_M, L3_M, LOWER_RAD, UPPER_RAD
 
-__all__ = ["dh_matrix", "fk", "fk_frames", "frame_heights", "frame_heights_near", "tcp_height_row_near", "fk_many", "fk_many_near", "fk_frames_many", "ik", "wrap_angle", "pose_error"]
+__all__ = ["dh_matrix", "fk", "fk_frames", "frame_heights", "fk_many", "fk_frames_many", "ik", "wrap_angle", "pose_error"]
 
 _N = len(ARM_JOINTS)
 _LIMIT_TOL_RAD = 1e-9
@@ -90,30 +90,6 @@ def frame_heights(q_rad: np.ndarray, last: int = _N) -> list[float]:
     return z
 
 
-def frame_heights_near(q_rad: np.ndarray | list[float], last: int = _N) -> list[float]:
-    """frame_heights' values to within rounding (a few 1e-17 m: sums in another order, no
-    matrices), for checks that decide only where the number is not that close [m]."""
-    return [row[3] for row in _height_rows(q_rad, last)]
-
-
-def tcp_height_row_near(q_rad: np.ndarray) -> list[float]:
-    """The third row of fk(q_rad) (how high the tcp's axes reach, and its origin) to within
-    rounding, as frame_heights_near's."""
-    return _height_rows(q_rad, _N)[-1]
-
-
-def _height_rows(q_rad: np.ndarray | list[float], last: int) -> list[list[float]]:
-    """The third rows of T_world_i for i = 1..last, summed on floats (q_rad: an array, or its floats)."""
-    rows = []
-    r0, r1, r2, r3 = 0.0, 0.0, 1.0, 0.0  # frame 0's
-    for qi, (offset, d, a, ca, sa) in zip((q_rad if isinstance(q_rad, list) else q_rad.tolist())[:last], _DH_TRIG):
-        ct, st = math.cos(qi + offset), math.sin(qi + offset)
-        r0, r1, r2, r3 = (r0 * ct + r1 * st, (r1 * ct - r0 * st) * ca + r2 * sa, (r0 * st - r1 * ct) * sa + r2 * ca,
-                          (r0 * ct + r1 * st) * a + r2 * d + r3)
-        rows.append([r0, r1, r2, r3])
-    return rows
-
-
 def fk(q_rad: Sequence[float] | np.ndarray) -> np.ndarray:
     """T_world_tcp (4x4, metres) for the six arm joint angles [rad]."""
     return fk_frames(q_rad)[-1]
@@ -152,25 +128,6 @@ def fk_frames_many(q_rad: Sequence[Sequence[float]] | np.ndarray, last: int = _N
         T = T @ A[:, j]
         frames[:, j + 1] = T
     return frames
-
-
-def fk_many_near(q_rad: np.ndarray) -> np.ndarray:
-    """fk_many's poses to within rounding (~1e-15: numpy's cos and sin, the identity not
-    multiplied in) for an (N, 6) array of finite angles (unchecked), for checks that decide
-    only where the numbers are not that close."""
-    n = len(q_rad)
-    theta = q_rad + _DH_COLUMNS[0]
-    ct, st = np.cos(theta), np.sin(theta)
-    _, d, a, ca, sa = _DH_COLUMNS
-    A = np.zeros((n, _N, 4, 4))
-    A[..., 0, 0], A[..., 0, 1], A[..., 0, 2], A[..., 0, 3] = ct, -st * ca, st * sa, a * ct
-    A[..., 1, 0], A[..., 1, 1], A[..., 1, 2], A[..., 1, 3] = st, ct * ca, -ct * sa, a * st
-    A[..., 2, 1], A[..., 2, 2], A[..., 2, 3] = sa, ca, d
-    A[..., 3, 3] = 1.0
-    T = A[:, 0]
-    for j in range(1, _N):
-        T = T @ A[:, j]
-    return T
 
 
 def wrap_angle(x: np.ndarray | float) -> np.ndarray | float:

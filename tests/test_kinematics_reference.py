@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from rexarm_sim import fk_near
 from rexarm_sim import kinematics as K
 from rexarm_sim import planner_ik
 from rexarm_sim.errors import UnreachableError
@@ -286,9 +287,9 @@ def test_near_fk_and_heights_are_within_rounding():
     """fk_many_near and frame_heights_near, which only decide with a margin of 1e-12 m: far closer."""
     rng = np.random.default_rng(28)
     qs = rng.uniform(-4.0, 4.0, (2000, 6))
-    assert float(np.abs(K.fk_many_near(qs) - K.fk_many(qs)).max()) < 1e-14
+    assert float(np.abs(fk_near.fk_many_near(qs) - K.fk_many(qs)).max()) < 1e-14
     for q in qs[:500]:
-        near, exact = K.frame_heights_near(q, 4), K.frame_heights(q, 4)
+        near, exact = fk_near.frame_heights_near(q, 4), K.frame_heights(q, 4)
         assert max(abs(a - b) for a, b in zip(near, exact)) < 1e-15
 
 
@@ -299,6 +300,6 @@ def test_tool_below_answers_as_the_lowest_corner():
     rng = np.random.default_rng(29)
     for q in rng.uniform(LOWER_RAD[:6], UPPER_RAD[:6], (300, 6)):
         z = tool_lowest_z_m(q)
-        assert K.tcp_height_row_near(q)[3] == pytest.approx(K.fk(q)[2, 3], abs=1e-15)
+        assert fk_near.tcp_height_row_near(q)[3] == pytest.approx(K.fk(q)[2, 3], abs=1e-15)
         for floor in (0.0, z, float(np.nextafter(z, 1.0)), float(np.nextafter(z, -1.0)), z + 1e-12, z - 0.01):
             assert tool_below(q, floor) == (z < floor)

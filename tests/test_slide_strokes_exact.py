@@ -140,7 +140,8 @@ def test_transit_clear_answers_as_the_exact_poses():
     poses within rounding leave those undecided): the exact poses' answer every time."""
     from rexarm_sim.control.slide.geometry import TOOL_PTS, hand_clear, hand_clear_near
     from rexarm_sim.control.slide.strokes import transit_clear
-    from rexarm_sim.kinematics import fk_many, fk_many_near
+    from rexarm_sim.fk_near import fk_many_near
+    from rexarm_sim.kinematics import fk_many
 
     rng = np.random.default_rng(6)
     clear_m, n = DEFAULT_PARAMS.transit_clear_m, DEFAULT_PARAMS.transit_samples

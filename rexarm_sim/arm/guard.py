@@ -14,7 +14,8 @@ import functools
 import mujoco
 import numpy as np
 
-from ..kinematics import fk, fk_many, tcp_height_row_near
+from ..fk_near import tcp_height_row_near
+from ..kinematics import fk, fk_many
 from ..workcell import ROBOT_XML, SCENE_XML
 
 __all__ = ["BOARD_MARGIN_M", "board_top_z_m", "tool_corners_tcp_m", "tool_lowest_z_m", "tool_below", "offset_within_guard"]

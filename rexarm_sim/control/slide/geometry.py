@@ -26,7 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ...kinematics import frame_heights, frame_heights_near
+from ...fk_near import frame_heights_near
+from ...kinematics import frame_heights
 from ...planning.grasps import (
     BOARD_CLEARANCE_M,
     BOARD_HALF_M,
@@ -189,7 +190,7 @@ def hand_clear(T: np.ndarray, column_xy: np.ndarray, top_m: float, pts: np.ndarr
 def hand_clear_near(T: np.ndarray, column_xy: np.ndarray, top_m: float, pts: np.ndarray,
                     clear_m: float) -> bool | None:
     """hand_clear's answer for poses T (N, 4, 4) known only to within rounding (~1e-15 m;
-    kinematics.fk_many_near): None where a point is within _NEAR_M of the column's box on every
+    fk_near.fk_many_near): None where a point is within _NEAR_M of the column's box on every
     axis it is not surely outside of, there only the exact poses tell."""
     p = T @ pts.T
     reach = HALF_BLOCK_M + clear_m

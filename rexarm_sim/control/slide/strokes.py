@@ -18,7 +18,8 @@ from functools import lru_cache, partial
 import numpy as np
 
 from ...errors import UnreachableError
-from ...kinematics import fk, fk_many, fk_many_near, ik
+from ...fk_near import fk_many_near
+from ...kinematics import fk, fk_many, ik
 from ...kinematics import _as_pose
 from ...planner_ik import ik_nearest, nearest_each, nearest_row
 from ...planning.pick_place import HOME_Q, REACH_MARGIN_M, near_full_stretch
