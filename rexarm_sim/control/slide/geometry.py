@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ...fk_near import frame_heights_near
 from ...kinematics import frame_heights
 from ...planning.grasps import (
     BOARD_CLEARANCE_M,
@@ -158,10 +159,20 @@ class Stroke:
 
 def links_high(q: np.ndarray, clearance_m: float = DEFAULT_PARAMS.link_clearance_m) -> bool:
     """Are the elbow, the wrist centre and the middle of both links at q clearance_m above the board?"""
-    # the heights alone, as floats (the same sums and halves as on the points' arrays): stroke
-    # planning asks this of every configuration it solves
+    # stroke planning asks this of every configuration it solves: the heights summed as floats
+    # first, the exact ones (fk_frames' products) only for a point within _NEAR_M of the line
+    q = q if isinstance(q, list) else np.asarray(q, dtype=float)  # an array, or its floats
+    z1, z2, _, z4 = frame_heights_near(q, last=4)
+    pts = (z2, z4, 0.5 * (z1 + z2), 0.5 * (z2 + z4))
+    if all(abs(z - clearance_m) > _NEAR_M for z in pts):
+        return all(z > clearance_m for z in pts)
     z1, z2, _, z4 = frame_heights(np.asarray(q, dtype=float), last=4)
     return z2 > clearance_m and z4 > clearance_m and 0.5 * (z1 + z2) > clearance_m and 0.5 * (z2 + z4) > clearance_m
+
+
+#: How far from the clearance a height summed as floats decides links_high (its rounding is
+#: ~1e-17 m) [m].
+_NEAR_M = 1e-12
 
 
 def hand_clear(T: np.ndarray, column_xy: np.ndarray, top_m: float, pts: np.ndarray = HAND_PTS,
@@ -171,17 +182,42 @@ def hand_clear(T: np.ndarray, column_xy: np.ndarray, top_m: float, pts: np.ndarr
     of a column square to the board axes at column_xy, top_m high?"""
     p = T @ pts.T  # (..., 4, points)
     reach = HALF_BLOCK_M + clear_m
-    inside = ((np.abs(p[..., 0, :] - column_xy[0]) < reach) & (np.abs(p[..., 1, :] - column_xy[1]) < reach)
-              & (p[..., 2, :] < top_m + clear_m))
+    across = np.abs(p[..., :2, :] - np.asarray(column_xy, dtype=float)[:2, None]) < reach  # x and y at once
+    inside = across.all(axis=-2) & (p[..., 2, :] < top_m + clear_m)
     return not bool(inside.any())
+
+
+def hand_clear_near(T: np.ndarray, column_xy: np.ndarray, top_m: float, pts: np.ndarray,
+                    clear_m: float) -> bool | None:
+    """hand_clear's answer for poses T (N, 4, 4) known only to within rounding (~1e-15 m;
+    fk_near.fk_many_near): None where a point is within _NEAR_M of the column's box on every
+    axis it is not surely outside of, there only the exact poses tell."""
+    p = T @ pts.T
+    reach = HALF_BLOCK_M + clear_m
+    # how far inside the box along each axis (negative: outside), the least of the three
+    depth = np.minimum(np.minimum(reach - np.abs(p[..., 0, :] - column_xy[0]),
+                                  reach - np.abs(p[..., 1, :] - column_xy[1])), top_m + clear_m - p[..., 2, :])
+    if (depth > _NEAR_M).any():
+        return False
+    return None if (depth > -_NEAR_M).any() else True
 
 
 def _face_contact(st: Stroke, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Lateral offsets from the centre line (towards the lean) and heights of the stroke's
     board points on the plane of the trailing face of the block centred at xy [m]."""
-    T = st.pose(xy)
-    p = T[:3, 3] + _FACE_PTS @ T[:3, 1:3].T
-    return (p[:, :2] - xy) @ st.lean[:2], p[:, 2]
+    # the last answer kept: a column's strategy asks both of its checks of each stroke at one xy
+    key = (st.pusher, st.tilt_rad, st.lateral_m, st.high_m, np.asarray(st.d, dtype=float).tobytes(),
+           np.asarray(st.lean, dtype=float).tobytes(), np.asarray(xy, dtype=float).tobytes())
+    if _LAST_CONTACT[0] != key:
+        T = st.pose(xy)
+        p = T[:3, 3] + _FACE_PTS @ T[:3, 1:3].T
+        lateral, z = (p[:, :2] - xy) @ st.lean[:2], p[:, 2]
+        lateral.flags.writeable = z.flags.writeable = False
+        _LAST_CONTACT[:] = key, (lateral, z)
+    return _LAST_CONTACT[1]
+
+
+_LAST_CONTACT: list = [None, None]  # [key, (lateral, z)] of _face_contact's last stroke and xy
 
 
 def spans_face(st: Stroke, xy: np.ndarray, below_m: float = 2 * BLOCK_SIZE_M,

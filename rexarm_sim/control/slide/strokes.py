@@ -18,15 +18,19 @@ from functools import lru_cache, partial
 import numpy as np
 
 from ...errors import UnreachableError
+from ...fk_near import fk_many_near
 from ...kinematics import fk, fk_many, ik
-from ...planner_ik import ik_each, ik_nearest
-from ...planning.pick_place import HOME_Q, near_full_stretch
+from ...kinematics import _as_pose
+from ...planner_ik import ik_nearest, nearest_each, nearest_row
+from ...planning.pick_place import HOME_Q, REACH_MARGIN_M, near_full_stretch
+from ...robot import L0_M, L1_M, L2_M, L3_M
 from .geometry import (
     PUSHERS,
     TOOL_PTS,
     Stroke,
     cage_max_gap_m,
     hand_clear,
+    hand_clear_near,
     lean_away,
     links_high,
     push_height_m,
@@ -72,7 +76,7 @@ _TWO_PI = 2 * math.pi
 def solve_each(T: np.ndarray, q_refs: Sequence[np.ndarray], params: SlideParams = DEFAULT_PARAMS
                ) -> tuple[np.ndarray | None, ...]:
     """solve(T, q_ref, params, same_branch=False) for each of q_refs, the same values, the IK
-    solved once (planner_ik.ik_each) and sorted for each. (Read only, as solve's.)"""
+    solved once (planner_ik.nearest_each), the nearest of each. (Read only, as solve's.)"""
     T = np.asarray(T, dtype=float)
     return _solve_each_cached(T.tobytes(), tuple(np.asarray(q, dtype=float).tobytes() for q in q_refs),
                               params.link_clearance_m)
@@ -83,13 +87,20 @@ def _solve_each_cached(T_b: bytes, q_refs_b: tuple[bytes, ...], link_clearance_m
     T = np.frombuffer(T_b).reshape(4, 4)
     if near_full_stretch(T):
         return (None,) * len(q_refs_b)
-    out = []
-    for Q in ik_each(T, [np.frombuffer(b) for b in q_refs_b]):
-        q = None if Q is None or not links_high(Q[0], link_clearance_m) else Q[0]
-        if q is not None:
-            q.flags.writeable = False
-        out.append(q)
+    out, high = [], {}  # links_high of each row once: references often share their nearest
+    for found in nearest_each(T, [np.frombuffer(b) for b in q_refs_b]):
+        if found is None:
+            out.append(None)
+            continue
+        row, q = found
+        if row not in high:
+            high[row] = links_high(q, link_clearance_m)
+        out.append(q if high[row] else None)
     return tuple(out)
+
+
+_ZERO_UP = np.zeros(1)  # the lowest of _linspace(0.0, up, 5)
+_ZERO_UP.flags.writeable = False
 
 
 @lru_cache(maxsize=64)
@@ -104,7 +115,10 @@ def transit_clear(q_a: np.ndarray, q_b: np.ndarray, column_xy: np.ndarray, top_m
                   clear_m: float = DEFAULT_PARAMS.transit_clear_m, n: int = DEFAULT_PARAMS.transit_samples) -> bool:
     """Does the joint-space move q_a -> q_b (n samples) keep the hand and the boards clear_m off the column?"""
     s = _linspace(0.0, 1.0, n)
-    return hand_clear(fk_many(q_a + s[:, None] * (q_b - q_a)), column_xy, top_m, TOOL_PTS, clear_m)
+    samples = q_a + s[:, None] * (q_b - q_a)
+    # the poses within rounding first (a fifth of the work): the exact ones only where that is too close to call
+    clear = hand_clear_near(fk_many_near(samples), column_xy, top_m, TOOL_PTS, clear_m)
+    return hand_clear(fk_many(samples), column_xy, top_m, TOOL_PTS, clear_m) if clear is None else clear
 
 
 def _upright(q: np.ndarray) -> np.ndarray:
@@ -150,21 +164,66 @@ def raised(T: np.ndarray, up_m: float) -> np.ndarray:
 def walk(q: np.ndarray, T_to: np.ndarray, params: SlideParams = DEFAULT_PARAMS,
          margin: bool = True) -> np.ndarray | None:
     """The configuration at T_to reached from q along a straight tcp line (same orientation)
-    on one IK branch, checked every params.walk_step_m; None when some point of it is not."""
-    T = fk(q)
-    p0, p1 = T[:3, 3], T_to[:3, 3]
-    dp = p1 - p0
-    n = max(1, int(math.ceil(float(np.linalg.norm(dp)) / params.walk_step_m)))
-    # solve's cached IK asked directly (its keys are the arrays' bytes), one pose rewritten per point
-    T_k = np.array(T_to, dtype=float)
-    q = np.asarray(q, dtype=float)
-    jump_rad, link_clearance_m = params.branch_jump_rad, params.link_clearance_m
-    for k in range(1, n + 1):
-        T_k[:3, 3] = p0 + (k / n) * dp
-        q = _solve_cached(T_k.tobytes(), q.tobytes(), True, margin or k < n, jump_rad, link_clearance_m)
-        if q is None:
+    on one IK branch, checked every params.walk_step_m; None when some point of it is not.
+    (Read only: a stroke's planning walks the same lines again from the same configurations.)"""
+    return _walk_cached(np.asarray(q, dtype=float).tobytes(), np.asarray(T_to, dtype=float).tobytes(), margin,
+                        params.walk_step_m, params.branch_jump_rad, params.link_clearance_m)
+
+
+@lru_cache(maxsize=16384)
+def _walk_cached(q_b: bytes, T_to_b: bytes, margin: bool, step_m: float, jump_rad: float,
+                 link_clearance_m: float) -> np.ndarray | None:
+    q, T_to = np.frombuffer(q_b), np.frombuffer(T_to_b).reshape(4, 4)
+    _, (_, _, _, r02, r12, r22) = _as_pose(T_to)  # checked finite, as solve's IK checks each point
+    p0 = fk(q)[:3, 3]
+    dp = T_to[:3, 3] - p0
+    n = max(1, int(math.ceil(float(np.linalg.norm(dp)) / step_m)))
+    pts = p0 + (np.arange(1, n + 1) / n)[:, None] * dp  # the points' positions: the loop's k / n, the same bits
+    stretched = _stretch_screen(pts, T_to[:3, 2], margin)
+    if stretched is None:
+        return None  # some point cannot be solved on any branch: the walk fails there or before
+    # solve's steps (_solve_cached, same_branch) on floats: each point's pose is T_to's rotation at pts[k]
+    R, pi, two_pi = T_to[:3, :3], math.pi, _TWO_PI
+    q_l = q.tolist()
+    for k, (px, py, pz) in enumerate(pts.tolist()):
+        if stretched[k]:
+            T_k = np.array(T_to)
+            T_k[:3, 3] = pts[k]
+            if near_full_stretch(T_k):
+                return None
+        row = nearest_row(R, px, py, pz, r02, r12, r22, q_l)
+        if (row is None or any(abs((a - b + pi) % two_pi - pi) > jump_rad for a, b in zip(row, q_l))
+                or not links_high(row, link_clearance_m)):
             return None
+        q_l = row
+    q = np.array(q_l)
+    q.flags.writeable = False
     return q
+
+
+#: How far the screen's sums may be from near_full_stretch's and _wrist_reach's own (rounding
+#: alone, ~1e-16) before a point is left to them [m^2 and cosine].
+_SCREEN_TOL = 1e-9
+_STRETCH_M = L1_M + L2_M - REACH_MARGIN_M
+
+
+def _stretch_screen(pts: np.ndarray, z: np.ndarray, margin: bool) -> np.ndarray | None:
+    """For a walk's tcp points pts (n, 3) with approach z: None when some point is surely out
+    of reach (_wrist_reach) or, where the margin applies (every point but the last without
+    margin), surely near full stretch; else, per point, whether solve must still check the
+    stretch (False where it surely passes). Only the clear cases are decided here."""
+    w = pts - L3_M * z
+    w[:, 2] -= L0_M
+    d2 = (w * w).sum(axis=1)
+    c3 = (d2 - L1_M**2 - L2_M**2) / (2 * L1_M * L2_M)
+    if (c3 > 1.0 + 1e-12 + _SCREEN_TOL).any() or (c3 < -1.0 - 1e-12 - _SCREEN_TOL).any():
+        return None
+    check = np.full(len(pts), margin)
+    check[:-1] = True
+    far = d2 > _STRETCH_M**2 + _SCREEN_TOL
+    if (far & check).any():
+        return None
+    return check & (d2 >= _STRETCH_M**2 - _SCREEN_TOL)
 
 
 def _entries(st: Stroke, start_xy: np.ndarray, top_m: float, q_from: np.ndarray, strategy: Strategy,
@@ -191,8 +250,10 @@ def _entries(st: Stroke, start_xy: np.ndarray, top_m: float, q_from: np.ndarray,
                 if off[0] > 0.0 and gap < sweep_gap_m - 1e-9:
                     continue
                 foot = start_xy - gap * st.d
-                if not hand_clear(entered.approaches(foot, _linspace(0.0, up, 5)), start_xy, top_m,
-                                  clear_m=p.hand_clear_m):
+                # the hand clear all the way down: its poses differ only in height, and the column's
+                # box has no floor, so the lowest (its points' heights the least, rounding being
+                # monotonic) answers for all
+                if not hand_clear(entered.approaches(foot, _ZERO_UP), start_xy, top_m, clear_m=p.hand_clear_m):
                     continue
                 for q_top in solve_each(entered.approach(foot, up), q_refs, p):
                     if q_top is None or transit(q_from, q_top, start_xy, top_m, p) is None:
