@@ -128,11 +128,12 @@ class SimKinect(Camera):
     def grab(self) -> Frame:
         gl = self._renderer.rgb_gl(self.twin.data, RGB_CAMERA)
         rgb_start = self._noise_start(self._noise_pos, gl.size)  # the draws in render_rgb's order
-        # the RGB sensor model on the second core while this one renders and models the depth
-        # (the depth render leaves the colour buffer alone)
+        z = self.render_depth_m()
+        # the RGB sensor model on the second core while this one models the depth (after the
+        # depth render: the software renderer uses both cores)
         rgb = _worker().submit(self._sensor_rgb, gl, rgb_start)
         try:
-            raw = self._sensor_depth(self.render_depth_m())
+            raw = self._sensor_depth(z)
         finally:
             rgb_image = rgb.result()  # (also before an error leaves: the next render reuses the buffer)
         return Frame(rgb_image, raw, self.twin.time_s)
