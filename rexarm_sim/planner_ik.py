@@ -50,10 +50,10 @@ def ik_each(T_world_tcp: np.ndarray, q_refs: Sequence[Sequence[float] | np.ndarr
 
 
 def nearest_each(T_world_tcp: np.ndarray, q_refs: Sequence[Sequence[float] | np.ndarray]
-                 ) -> list[tuple[int, np.ndarray] | None]:
+                 ) -> list[tuple[tuple[int, int], np.ndarray] | None]:
     """ik(T_world_tcp, q_ref)[0] for each of q_refs (the default limits), None where ik raises
-    UnreachableError, as (which, row): ``which`` numbers the distinct rows (references whose
-    nearest is the same row share it, read only). The branches solved once for the references
+    UnreachableError, as (which, row): ``which`` names the distinct rows, (branch set, row in
+    it) (references whose nearest is the same row share it, read only). The branches solved once for the references
     that share them, as ik_each's, on floats; the nearest is the first row of the least joint
     travel, which ik's stable sort puts first."""
     T, (px, py, pz, r02, r12, r22) = K._as_pose(T_world_tcp)
@@ -90,7 +90,7 @@ def nearest_each(T_world_tcp: np.ndarray, q_refs: Sequence[Sequence[float] | np.
         if i not in arrays:
             arrays[i] = np.array(rows[i])
             arrays[i].flags.writeable = False
-        out.append((which * 8 + i, arrays[i]))
+        out.append(((which, i), arrays[i]))
     return out
 
 

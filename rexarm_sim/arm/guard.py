@@ -65,6 +65,10 @@ def tool_lowest_z_m(q_rad: np.ndarray) -> float:
     return float(np.min(tool_corners_tcp_m() @ T[2, :3]) + T[2, 3])
 
 
+#: How far from the floor the height on floats decides tool_below [m].
+_NEAR_M = 1e-12
+
+
 def tool_below(q_rad: np.ndarray, floor_z_m: float) -> bool:
     """tool_lowest_z_m(q_rad) < floor_z_m: from the tcp's height row summed on floats (within
     rounding, ~1e-16 m), the exact forward kinematics only within _NEAR_M of the floor."""
@@ -75,9 +79,6 @@ def tool_below(q_rad: np.ndarray, floor_z_m: float) -> bool:
         return z < floor_z_m
     return tool_lowest_z_m(q) < floor_z_m
 
-
-#: How far from the floor the height on floats decides tool_below [m].
-_NEAR_M = 1e-12
 
 
 def offset_within_guard(q_rad: np.ndarray, offset_rad: np.ndarray, slack_m: float = 0.001) -> np.ndarray:
