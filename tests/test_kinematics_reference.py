@@ -185,20 +185,22 @@ def test_ik_each_is_ik_for_each_reference_bit_for_bit():
             assert (None if isinstance(want, str) else want) == (None if got is None else [x.tobytes() for x in got])
 
 
+def _ties() -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+    """(T, one solution, another, the reference halfway between them: equidistant in joint
+    travel from both, up to rounding) for every pair of ik's solutions of one pose."""
+    T = K.fk(np.array([0.4, 0.2, 0.9, 0.5, 0.7, -0.3]))
+    rows = K.ik(T)
+    return [(T, rows[i], rows[j], 0.5 * (rows[i] + rows[j])) for i in range(len(rows)) for j in range(i + 1, len(rows))]
+
+
 def test_ik_each_keeps_ik_tie_breaks():
     """Two solutions as far from the reference (a wrist flip mirrored about it): ik's stable
     order, not the first reference's."""
-    q = np.array([0.4, 0.2, 0.9, 0.5, 0.7, -0.3])
-    T = K.fk(q)
-    rows = K.ik(T)
-    ties = 0
-    for i in range(len(rows)):
-        for j in range(i + 1, len(rows)):
-            mid = 0.5 * (rows[i] + rows[j])  # equidistant (in joint travel) from both, up to rounding
-            got = [x.tobytes() for x in planner_ik.ik_each(T, [rows[j], mid, rows[i]])[1]]
-            assert got == [x.tobytes() for x in K.ik(T, mid)]
-            ties += 1
+    ties = _ties()
     assert ties
+    for T, a, b, mid in ties:
+        got = [x.tobytes() for x in planner_ik.ik_each(T, [b, mid, a])[1]]
+        assert got == [x.tobytes() for x in K.ik(T, mid)]
 
 
 def test_ik_nearest_is_ik_first_bit_for_bit():
@@ -247,18 +249,12 @@ def test_ik_nearest_with_and_without_every_arm_branch_solved(monkeypatch):
 def test_ik_nearest_and_nearest_each_keep_ik_tie_breaks():
     """References equidistant (in joint travel) from two solutions: ik's first, as ik's stable
     sort has it, from ik_nearest's and nearest_each's own distances on floats."""
-    q = np.array([0.4, 0.2, 0.9, 0.5, 0.7, -0.3])
-    T = K.fk(q)
-    rows = K.ik(T)
-    ties = 0
-    for i in range(len(rows)):
-        for j in range(i + 1, len(rows)):
-            mid = 0.5 * (rows[i] + rows[j])
-            want = K.ik(T, mid)[0].tobytes()
-            assert planner_ik.ik_nearest(T, mid).tobytes() == want
-            assert planner_ik.nearest_each(T, [rows[j], mid])[1][1].tobytes() == want
-            ties += 1
+    ties = _ties()
     assert ties
+    for T, _, b, mid in ties:
+        want = K.ik(T, mid)[0].tobytes()
+        assert planner_ik.ik_nearest(T, mid).tobytes() == want
+        assert planner_ik.nearest_each(T, [b, mid])[1][1].tobytes() == want
 
 
 def test_nearest_each_is_ik_first_for_each_reference_bit_for_bit():
