@@ -8,6 +8,7 @@ import pytest
 
 from rexarm_sim.control.actions import PickPlace
 from rexarm_sim.control.executors import PickPlaceExecution
+from rexarm_sim.control.horn_offsets import HornOffsets
 from rexarm_sim.control.place_correction import PlaceCorrection
 from rexarm_sim.perception.detect import Detection
 from rexarm_sim.planning.pick_place import HOME_Q
@@ -86,19 +87,24 @@ def _executor(landing_correction: bool):
     correction = PlaceCorrection()
     for x in (0.14, 0.15, 0.16):  # a steady 3 mm bias learned from plain places
         correction.record([x, 0.05], [x + 0.003, 0.05])
-    machine = SimpleNamespace(correction=correction, arm=None,
+    machine = SimpleNamespace(correction=correction, horn_offsets=HornOffsets(), arm=None,
                               policy=SimpleNamespace(obstacles=lambda seen, block: [], regrasp_spots=lambda seen: []))
     block = Detection("red", np.array([0.12, -0.08, BLOCK_SIZE_M]), 0.0, 0, 1.0, (0.0, 0.0), 1.0)
     action = PickPlace(block, np.array([0.15, 0.05, 0.0]), 0.0, "red", landing_correction=landing_correction)
-    return PickPlaceExecution(machine, action, [block], HOME_Q.copy()), correction
+    ex = PickPlaceExecution(machine, action, [block], HOME_Q.copy())
+    for wp in ex.plan.waypoints:  # the servos at the grasp and the release, as the run would keep them
+        if wp.gripper in ("close", "open") and wp.gripper not in ex._servos and ("close" in ex._servos or wp.gripper == "close"):
+            ex._servos[wp.gripper] = wp.q_rad.copy()
+    return ex, machine
 
 
 def test_the_machines_landing_correction_moves_and_learns_only_from_places_that_allow_it():
-    ex, corr = _executor(True)
+    ex, m = _executor(True)
     assert ex.place_cmd[0] < 0.15 - 0.001  # sent against the bias
     ex.seen_after([Detection("red", np.array([0.15, 0.05, BLOCK_SIZE_M]), 0.0, 0, 1.0, (0.0, 0.0), 1.0)])
-    assert len(corr) == 4
-    ex, corr = _executor(False)  # a pocket: the policy aims it, the walls move the cube
+    assert len(m.horn_offsets) == 1  # learned from: the offsets, and what they leave unexplained
+    assert len(m.correction) == 1
+    ex, m = _executor(False)  # a pocket: the policy aims it, the walls move the cube
     assert ex.place_cmd == pytest.approx([0.15, 0.05, 0.0])
     ex.seen_after([Detection("red", np.array([0.15, 0.05, BLOCK_SIZE_M]), 0.0, 0, 1.0, (0.0, 0.0), 1.0)])
-    assert len(corr) == 3
+    assert len(m.horn_offsets) == 0 and len(m.correction) == 3

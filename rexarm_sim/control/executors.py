@@ -14,11 +14,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..arm.offset import OffsetArm
 from ..errors import PlanningError, RexarmError
 from ..perception.detect import Detection
-from ..planning.pick_place import plan_pick_place
+from ..planning.pick_place import Waypoint, plan_pick_place
 from ..workcell import BLOCK_SIZE_M
 from .actions import PickPlace
+from .horn_offsets import Landing
 from .skills import GraspMissed, go_home, retreat_up, run_waypoints, split_plan
 from .slide import Slide, Slider
 
@@ -86,11 +88,12 @@ class PickPlaceExecution(Execution):
                        f"place tilt {np.degrees(plan.place.tilt_rad):.0f} deg"
                        + (", via a re-grasp" if plan.regrasp_at is not None else "") + ")")
         self._first, self._rest = split_plan(plan)
+        self._servos: dict[str, np.ndarray] = {}  # the servos' angles at the grasp and the release
 
     def first(self, q_cmd: np.ndarray | None) -> tuple[np.ndarray, str]:
         m = self.machine
         try:
-            q_cmd = run_waypoints(m.arm, self._first, q_start=q_cmd, abort=m.stopping)
+            q_cmd = run_waypoints(m.arm, self._first, q_start=q_cmd, abort=m.stopping, on_waypoint=self._servos_at("close"))
         except GraspMissed as e:
             raise Retry(str(e)) from e
         m.observer.on_grasp(self.action)
@@ -99,7 +102,7 @@ class PickPlaceExecution(Execution):
     def second(self, q_cmd: np.ndarray) -> tuple[np.ndarray, str]:
         m = self.machine
         try:
-            q_cmd = run_waypoints(m.arm, self._rest, q_start=q_cmd, abort=m.stopping)
+            q_cmd = run_waypoints(m.arm, self._rest, q_start=q_cmd, abort=m.stopping, on_waypoint=self._servos_at("open"))
         except GraspMissed as e:  # a re-grasp that found nothing
             raise Retry(str(e)) from e
         q_cmd = retreat_up(m.arm, q_cmd, abort=m.stopping)
@@ -111,9 +114,26 @@ class PickPlaceExecution(Execution):
             return
         level = int(round(self.action.place_bottom_m[2] / BLOCK_SIZE_M))
         same = [d for d in seen if d.colour == self.action.block.colour and d.level == level and not d.occluded]
-        if same:
-            d = min(same, key=lambda d: float(np.hypot(*(d.xyz_m[:2] - self.place_cmd[:2]))))
-            self.machine.correction.record(self.place_cmd[:2], d.xyz_m[:2])
+        if not same:
+            return
+        d = min(same, key=lambda d: float(np.hypot(*(d.xyz_m[:2] - self.place_cmd[:2]))))
+        m = self.machine
+        if "close" not in self._servos or "open" not in self._servos or self.plan.regrasp_at is not None:
+            return  # a re-grasp's landing also holds where the block was let go between: unknown
+        landing = Landing(self._servos["close"], self.action.block.xyz_m - [0.0, 0.0, BLOCK_SIZE_M / 2],
+                          self._servos["open"], self.place_cmd[:2].copy(), d.xyz_m[:2].copy())
+        if m.horn_offsets.record(landing):
+            # What the offsets leave unexplained is the landing error the next places allow for.
+            m.correction.replace([l.commanded_xy_m for l in m.horn_offsets.landings], m.horn_offsets.residuals())
+
+    def _servos_at(self, gripper: str) -> Callable[[Waypoint], None]:
+        """An on_waypoint keeping the servos' own arm angles where the gripper first acts so."""
+        def at(wp: Waypoint) -> None:
+            if wp.gripper == gripper and gripper not in self._servos:
+                arm = self.machine.arm
+                fb = arm.servo_feedback() if isinstance(arm, OffsetArm) else arm.feedback()
+                self._servos[gripper] = fb.positions_rad[:6].copy()
+        return at
 
 
 class SlideExecution(Execution):

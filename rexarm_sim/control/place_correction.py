@@ -65,6 +65,13 @@ class PlaceCorrection:
         self._error.append(e)
         return True
 
+    def replace(self, commanded_xy: list[np.ndarray], errors_xy: list[np.ndarray]) -> None:
+        """Forget what was kept and keep these errors instead (each where it was commanded): the
+        landings' errors once a model (the horn offsets) has explained part of them."""
+        self._where, self._error = [], []
+        for c, e in zip(commanded_xy, errors_xy):
+            self.record(c, np.asarray(c, float)[:2] + e)
+
     def expected_error(self, target_xy: np.ndarray) -> np.ndarray:
         """The landing error expected at target (x, y) [m]; zero before any landing."""
         if not self._error:

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..arm.base import Arm
+from ..arm.offset import OffsetArm
 from ..camera.base import Camera
 from ..errors import PlanningError, RexarmError, TimeUp
 from ..perception.calibration import register_to_board
@@ -29,6 +30,7 @@ from ..planning.pick_place import HOME_Q, Obstacle, Waypoint
 from .actions import PickPlace
 from .executors import EXECUTORS, ActionFailed, Execution, Executor, Retry
 from .follow import Aborted
+from .horn_offsets import HornOffsets
 from .observer import Observer
 from .place_correction import PlaceCorrection
 from .skills import go_home, resync, retreat_up, run_waypoints
@@ -149,11 +151,16 @@ class StateMachine:
         observer: Observer | None = None,
         executors: Mapping[type, Executor] = EXECUTORS,
         correction: PlaceCorrection | None = None,
+        horn_offsets: HornOffsets | None = None,
     ) -> None:
         """``executors``: how each type of action the policy returns is carried out (default
         the pick-and-place and the slide); ``observer`` is told of every event of the run;
-        ``correction``: the landing errors learned so far (default none yet)."""
-        self.arm, self.camera, self.detector, self.policy = arm, camera, detector, policy
+        ``correction``: the landing errors learned so far (default none yet); ``horn_offsets``:
+        the joint offsets learned from them (default none yet), which every command and reading
+        of the machine's arm goes through."""
+        self.horn_offsets = horn_offsets if horn_offsets is not None else HornOffsets()
+        self.arm = OffsetArm(arm, lambda: self.horn_offsets.offsets_rad)
+        self.camera, self.detector, self.policy = camera, detector, policy
         self.time_limit_s = time_limit_s
         self.frames, self.max_retries = frames, max_retries
         self.observer = observer if observer is not None else Observer()
