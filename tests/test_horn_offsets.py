@@ -83,7 +83,7 @@ def test_a_knocked_block_is_not_taken_for_an_offset():
     assert len(model) == 0 and not model.offsets_rad.any()
 
 
-@pytest.mark.parametrize("bad", [{"prior_deg": 0.0}, {"landing_sigma_m": -1.0}, {"iterations": 0}, {"max_shift_m": 0.0}])
+@pytest.mark.parametrize("bad", [{"prior_deg": 0.0}, {"landing_sigma_m": -1.0}, {"iterations": 0}])
 def test_bad_params_are_refused(bad):
     with pytest.raises(ValueError, match="HornOffsetParams"):
         HornOffsetParams(**bad)
@@ -111,11 +111,3 @@ def test_a_place_is_sent_less_the_shift_the_offsets_predict_and_then_lands_on_it
     assert np.hypot(*(lands(plain) - target)) > 0.002  # unshifted, millimetres off
     assert np.hypot(*(lands(shifted) - target)) < 0.0005
     assert np.hypot(*(shifted.place_cmd[:2] - target)) > 0.002
-
-
-def test_no_shift_asked_of_a_place_exceeds_the_cap():
-    model = HornOffsets(HornOffsetParams(max_shift_m=0.003))
-    model.offsets_rad = np.radians([2.0, 2.0, 2.0, 2.0, 2.0, 2.0])
-    landing, _ = _move(np.random.default_rng(2), np.zeros(6), np.zeros(6))
-    assert np.hypot(*(predicted_xy(landing, model.offsets_rad) - predicted_xy(landing, np.zeros(6)))) > 0.003
-    assert np.hypot(*model.shift(landing)) == pytest.approx(0.003)

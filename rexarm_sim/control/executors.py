@@ -19,7 +19,7 @@ from ..perception.detect import Detection
 from ..planning.pick_place import PickPlacePlan, Waypoint, plan_pick_place
 from ..workcell import BLOCK_SIZE_M
 from .actions import PickPlace
-from .horn_offsets import Landing
+from .horn_offsets import Landing, predicted_xy
 from .skills import GraspMissed, go_home, retreat_up, run_waypoints, split_plan
 from .slide import Slide, Slider
 
@@ -111,8 +111,8 @@ class PickPlaceExecution(Execution):
         plan = self.plan
         if not offsets.any() or plan.regrasp_at is not None or plan.pick.q_rad is None or plan.place.q_rad is None:
             return None
-        return self.machine.horn_offsets.shift(Landing(plan.pick.q_rad, self._centre(), plan.place.q_rad,
-                                                       self.place_cmd[:2], np.zeros(2)))
+        planned = Landing(plan.pick.q_rad, self._centre(), plan.place.q_rad, self.place_cmd[:2], np.zeros(2))
+        return predicted_xy(planned, offsets) - predicted_xy(planned, np.zeros_like(offsets))
 
     def first(self, q_cmd: np.ndarray | None) -> tuple[np.ndarray, str]:
         m = self.machine
@@ -133,8 +133,7 @@ class PickPlaceExecution(Execution):
         return go_home(m.arm, q_cmd, abort=m.stopping), "placed"
 
     def seen_after(self, seen: list[Detection]) -> None:
-        """Where the block landed against where the servos' angles would have put it: the horn
-        offsets fitted again, and what they leave unexplained, for the next places."""
+        """Where the block landed against where it was sent, for the next places."""
         if not self.action.landing_correction:
             return
         level = int(round(self.action.place_bottom_m[2] / BLOCK_SIZE_M))

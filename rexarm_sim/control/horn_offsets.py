@@ -44,8 +44,6 @@ class HornOffsetParams:
     max_error_m: a landing further than this from where the nominal arm would have put it is a
         mishap (knocked, tipped, slid), not an offset: it is not kept [m].
     iterations: Gauss-Newton steps of each fit (the landing is nearly linear in the offsets).
-    max_shift_m: the largest shift of a place the offsets may ask for [m]: offsets of a degree
-        on every joint move the hand about 8 mm, so more is a fit gone wrong.
     """
 
     prior_deg: float = 0.6
@@ -53,10 +51,9 @@ class HornOffsetParams:
     max_offset_deg: float = 2.0
     max_error_m: float = 0.015
     iterations: int = 4
-    max_shift_m: float = 0.010
 
     def __post_init__(self) -> None:
-        for name in ("prior_deg", "landing_sigma_m", "max_offset_deg", "max_error_m", "max_shift_m"):
+        for name in ("prior_deg", "landing_sigma_m", "max_offset_deg", "max_error_m"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"HornOffsetParams.{name} must be > 0, got {getattr(self, name)!r}")
         if self.iterations < 1:
@@ -108,13 +105,6 @@ class HornOffsets:
         self.landings.append(landing)
         self.offsets_rad = self._fit()
         return True
-
-    def shift(self, planned: Landing) -> np.ndarray:
-        """How far from where the nominal arm would land it the offsets land the block of a
-        planned pick and place (x, y) [m], at most params.max_shift_m."""
-        e = predicted_xy(planned, self.offsets_rad) - predicted_xy(planned, np.zeros(_N))
-        n = float(np.hypot(*e))
-        return e * (self.params.max_shift_m / n) if n > self.params.max_shift_m else e
 
     def residuals(self) -> list[np.ndarray]:
         """Each kept landing's error that the current offsets do not explain (seen - predicted)."""
