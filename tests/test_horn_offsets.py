@@ -1,23 +1,22 @@
 """The horn offsets learned from landings: a few pick-and-places of an arm with offsets teach
-where its next places land, a mishap teaches nothing, and a place is sent less the shift the
-learned offsets predict for it."""
+where its next places land, a mishap teaches nothing, and the offset arm commands and reads the
+links' true angles while its servos keep their own limits."""
 
 from __future__ import annotations
 
 import math
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
-from rexarm_sim.control.actions import PickPlace
-from rexarm_sim.control.executors import PickPlaceExecution
+from rexarm_sim.arm.offset import OffsetArm
+from rexarm_sim.arm.sim import SimArm
 from rexarm_sim.control.horn_offsets import HornOffsetParams, HornOffsets, Landing, predicted_xy
-from rexarm_sim.control.place_correction import PlaceCorrection
 from rexarm_sim.kinematics import ik
-from rexarm_sim.perception.detect import Detection
 from rexarm_sim.planning.grasps import grasp_pose
 from rexarm_sim.planning.pick_place import HOME_Q
+from rexarm_sim.robot import LOWER_RAD
+from rexarm_sim.twin import Twin
 from rexarm_sim.workcell import BLOCK_SIZE_M
 
 
@@ -89,25 +88,33 @@ def test_bad_params_are_refused(bad):
         HornOffsetParams(**bad)
 
 
-def _execution(offsets_rad: np.ndarray) -> PickPlaceExecution:
-    machine = SimpleNamespace(correction=PlaceCorrection(), horn_offsets=HornOffsets(), arm=None,
-                              policy=SimpleNamespace(obstacles=lambda seen, block: [], regrasp_spots=lambda seen: []))
-    machine.horn_offsets.offsets_rad = offsets_rad
-    block = Detection("red", np.array([0.12, -0.08, BLOCK_SIZE_M]), 0.0, 0, 1.0, (0.0, 0.0), 1.0)
-    action = PickPlace(block, np.array([0.15, 0.05, 0.0]), 0.0, "red")
-    return PickPlaceExecution(machine, action, [block], HOME_Q.copy())
+def test_the_offset_arm_commands_true_angles_and_keeps_the_servos_limits():
+    arm = SimArm(Twin())
+    offsets = np.radians([0.5, -0.8, 0.3, 0.0, 0.2, -0.4])
+    oa = OffsetArm(arm, lambda: offsets)
+    q = np.array([0.2, 0.3, -0.4, 0.5, 0.1, -0.2])
+    sent = oa.set_positions(q)
+    assert np.allclose(arm.goals()[:6], q - offsets, atol=0.006)  # to a tick (0.29 deg on the AX-12)  # the servos get their own angles
+    assert np.allclose(sent[:6], q, atol=0.006)  # to a tick (0.29 deg on the AX-12) and np.allclose(oa.goals()[:6], q, atol=1e-3)
+    oa.wait(1.5)
+    assert np.allclose(oa.feedback().positions_rad[:6], arm.feedback().positions_rad[:6] + offsets)
+    assert np.array_equal(oa.servo_feedback().positions_rad, arm.feedback().positions_rad)
+    grip = oa.close_gripper()
+    assert grip == pytest.approx(arm.goals()[6])  # the gripper is not offset
+    # At a limit, the servo's own limit holds: the offset cannot carry a joint past it.
+    low = q.copy()
+    low[0] = LOWER_RAD[0]
+    sent = oa.set_positions(low)
+    assert arm.goals()[0] == pytest.approx(LOWER_RAD[0], abs=0.006)  # not 0.5 deg below it
+    assert sent[0] == pytest.approx(LOWER_RAD[0] + offsets[0], abs=0.006)  # what the link was really sent
+    arm.close()
 
 
-def test_a_place_is_sent_less_the_shift_the_offsets_predict_and_then_lands_on_its_target():
-    offsets = np.radians([0.8, -0.6, 0.7, 0.4, -0.8, 0.3])
-    plain, shifted = _execution(np.zeros(6)), _execution(offsets)
-    assert plain.place_cmd[:2] == pytest.approx([0.15, 0.05])  # nothing learned: sent as asked
-    centre = shifted.action.block.xyz_m - [0.0, 0.0, BLOCK_SIZE_M / 2]
-
-    def lands(ex: PickPlaceExecution) -> np.ndarray:  # under the offsets, with the plan's angles
-        return predicted_xy(Landing(ex.plan.pick.q_rad, centre, ex.plan.place.q_rad, ex.place_cmd[:2], np.zeros(2)), offsets)
-
-    target = np.array([0.15, 0.05])
-    assert np.hypot(*(lands(plain) - target)) > 0.002  # unshifted, millimetres off
-    assert np.hypot(*(lands(shifted) - target)) < 0.0005
-    assert np.hypot(*(shifted.place_cmd[:2] - target)) > 0.002
+def test_zero_offsets_pass_commands_and_readings_through_unchanged():
+    arm = SimArm(Twin())
+    oa = OffsetArm(arm, lambda: np.zeros(6))
+    q = np.array([0.2, 0.3, -0.4, 0.5, 0.1, -0.2])
+    assert np.array_equal(oa.set_positions(q), arm.goals()[:6])
+    oa.wait(0.2)
+    assert oa.feedback() is not None and np.array_equal(oa.feedback().positions_rad, arm.feedback().positions_rad)
+    arm.close()

@@ -14,12 +14,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..arm.offset import OffsetArm
 from ..errors import PlanningError, RexarmError
 from ..perception.detect import Detection
-from ..planning.pick_place import PickPlacePlan, Waypoint, plan_pick_place
+from ..planning.pick_place import Waypoint, plan_pick_place
 from ..workcell import BLOCK_SIZE_M
 from .actions import PickPlace
-from .horn_offsets import Landing, predicted_xy
+from .horn_offsets import Landing
 from .skills import GraspMissed, go_home, retreat_up, run_waypoints, split_plan
 from .slide import Slide, Slider
 
@@ -67,52 +68,27 @@ class PickPlaceExecution(Execution):
 
     def __init__(self, machine: StateMachine, action: PickPlace, seen: list[Detection], q_cmd: np.ndarray | None) -> None:
         self.machine, self.action = machine, action
-        # Sent where the block should land, less the landing error the machine has seen there:
-        # what the arm's horn offsets make of this pick and place, and what they leave nearby.
+        arm, policy = machine.arm, machine.policy
+        # Sent where the block should land, less the landing error the machine has seen there.
         place = np.asarray(action.place_bottom_m, float)
         self.place_cmd = (np.r_[machine.correction.command_for(place), place[2]] if action.landing_correction
                           else place.copy())
-        start = q_cmd if q_cmd is not None else machine.arm.feedback().positions_rad[:6]
         try:
-            self.plan = self._plan(seen, start)
+            self.plan = plan_pick_place(
+                action.block.xyz_m - [0.0, 0.0, BLOCK_SIZE_M / 2], action.block.yaw_rad, self.place_cmd,
+                q_cmd if q_cmd is not None else arm.feedback().positions_rad[:6],
+                place_yaw_rad=action.place_yaw_rad, obstacles=policy.obstacles(seen, action.block),
+                regrasp_spots=policy.regrasp_spots(seen), pick_closing_rad=action.pick_closing_rad,
+                grip_offset_m=action.grip_offset_m,
+            )
         except PlanningError as e:
             raise ActionFailed(f"{action.label}: {e}") from e
-        shift = self._offsets_shift() if action.landing_correction else None
-        if shift is not None:
-            unshifted = self.place_cmd.copy()
-            self.place_cmd[:2] -= shift
-            try:
-                self.plan = self._plan(seen, start)
-            except PlanningError:  # the shifted place has no plan: the unshifted one will do
-                self.place_cmd = unshifted
         plan = self.plan
         self.reason = (f"{action.label} (pick tilt {np.degrees(plan.pick.tilt_rad):.0f} deg, "
                        f"place tilt {np.degrees(plan.place.tilt_rad):.0f} deg"
                        + (", via a re-grasp" if plan.regrasp_at is not None else "") + ")")
         self._first, self._rest = split_plan(plan)
         self._servos: dict[str, np.ndarray] = {}  # the servos' angles at the grasp and the release
-
-    def _plan(self, seen: list[Detection], start: np.ndarray) -> PickPlacePlan:
-        action, policy = self.action, self.machine.policy
-        return plan_pick_place(
-            self._centre(), action.block.yaw_rad, self.place_cmd, start,
-            place_yaw_rad=action.place_yaw_rad, obstacles=policy.obstacles(seen, action.block),
-            regrasp_spots=policy.regrasp_spots(seen), pick_closing_rad=action.pick_closing_rad,
-            grip_offset_m=action.grip_offset_m,
-        )
-
-    def _centre(self) -> np.ndarray:
-        return self.action.block.xyz_m - [0.0, 0.0, BLOCK_SIZE_M / 2]
-
-    def _offsets_shift(self) -> np.ndarray | None:
-        """How far off the plan's place the horn offsets learned so far would land the block
-        (x, y) [m]; None when nothing is known, or the plan re-grasps on the way."""
-        offsets = self.machine.horn_offsets.offsets_rad
-        plan = self.plan
-        if not offsets.any() or plan.regrasp_at is not None or plan.pick.q_rad is None or plan.place.q_rad is None:
-            return None
-        planned = Landing(plan.pick.q_rad, self._centre(), plan.place.q_rad, self.place_cmd[:2], np.zeros(2))
-        return predicted_xy(planned, offsets) - predicted_xy(planned, np.zeros_like(offsets))
 
     def first(self, q_cmd: np.ndarray | None) -> tuple[np.ndarray, str]:
         m = self.machine
@@ -144,8 +120,8 @@ class PickPlaceExecution(Execution):
         m = self.machine
         if "close" not in self._servos or "open" not in self._servos or self.plan.regrasp_at is not None:
             return  # a re-grasp's landing also holds where the block was let go between: unknown
-        landing = Landing(self._servos["close"], self._centre(), self._servos["open"], self.place_cmd[:2].copy(),
-                          d.xyz_m[:2].copy())
+        landing = Landing(self._servos["close"], self.action.block.xyz_m - [0.0, 0.0, BLOCK_SIZE_M / 2],
+                          self._servos["open"], self.place_cmd[:2].copy(), d.xyz_m[:2].copy())
         if m.horn_offsets.record(landing):
             # What the offsets leave unexplained is the landing error the next places allow for.
             m.correction.replace([l.commanded_xy_m for l in m.horn_offsets.landings], m.horn_offsets.residuals())
@@ -154,7 +130,9 @@ class PickPlaceExecution(Execution):
         """An on_waypoint keeping the servos' own arm angles where the gripper first acts so."""
         def at(wp: Waypoint) -> None:
             if wp.gripper == gripper and gripper not in self._servos:
-                self._servos[gripper] = self.machine.arm.feedback().positions_rad[:6].copy()
+                arm = self.machine.arm
+                fb = arm.servo_feedback() if isinstance(arm, OffsetArm) else arm.feedback()
+                self._servos[gripper] = fb.positions_rad[:6].copy()
         return at
 
 

@@ -11,10 +11,8 @@ Carried rigidly from the one to the other (centred on the closing axis by the bo
 wherever it was along the boards and up the hand), the block lands where the forward
 kinematics of the true angles put it. The offsets that explain the landings best, with a prior
 that keeps them small while there are few landings, are a regularised least-squares fit
-(Gauss-Newton on six unknowns). A place is then sent where its pick and place, planned for the
-nominal arm, would land the block less the shift the offsets predict (control/executors.py).
-The joints are not commanded differently: landings on the board say little about the hand's
-height, and an offset fit from them alone can tilt or lower a hand that placed well before.
+(Gauss-Newton on six unknowns). The controller then commands every joint less its offset
+(arm/offset.py), so its planning stays in the links' true angles.
 """
 
 from __future__ import annotations

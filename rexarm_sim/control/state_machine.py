@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..arm.base import Arm
+from ..arm.offset import OffsetArm
 from ..camera.base import Camera
 from ..errors import PlanningError, RexarmError, TimeUp
 from ..perception.calibration import register_to_board
@@ -154,9 +155,12 @@ class StateMachine:
     ) -> None:
         """``executors``: how each type of action the policy returns is carried out (default
         the pick-and-place and the slide); ``observer`` is told of every event of the run;
-        ``correction`` and ``horn_offsets``: what the landings taught so far (default nothing
-        yet): the arm's horn offsets, and the landing errors they leave unexplained."""
-        self.arm, self.camera, self.detector, self.policy = arm, camera, detector, policy
+        ``correction``: the landing errors learned so far (default none yet); ``horn_offsets``:
+        the joint offsets learned from them (default none yet), which every command and reading
+        of the machine's arm goes through."""
+        self.horn_offsets = horn_offsets if horn_offsets is not None else HornOffsets()
+        self.arm = OffsetArm(arm, lambda: self.horn_offsets.offsets_rad)
+        self.camera, self.detector, self.policy = camera, detector, policy
         self.time_limit_s = time_limit_s
         self.frames, self.max_retries = frames, max_retries
         self.observer = observer if observer is not None else Observer()
@@ -167,7 +171,6 @@ class StateMachine:
         self._retries = 0
         self._pending: list | None = None  # frames grabbed and not yet detected
         self.correction = correction if correction is not None else PlaceCorrection()
-        self.horn_offsets = horn_offsets if horn_offsets is not None else HornOffsets()
         self._t0 = arm.now()
 
     # --- transitions ----------------------------------------------------------------------
