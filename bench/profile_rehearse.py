@@ -110,7 +110,7 @@ def _patch_method(clock: LayerClock, layer: str, cls, name: str) -> None:
 def instrument(clock: LayerClock) -> None:
     for name in ("update_scene", "render"):
         _patch_method(clock, "render", mujoco.Renderer, name)
-    for name in ("rgb_gl", "depth_m"):  # SimKinect's own renderer
+    for name in ("rgb_gl", "depth_gl", "linear_depth_m"):  # SimKinect's own renderer
         _patch_method(clock, "render", OffscreenRenderer, name)
     for name in ("grab", "render_rgb", "render_depth_m"):
         _patch_method(clock, "sensor", SimKinect, name)

@@ -240,7 +240,7 @@ def test_depth_noise_statistics_match_independent_draws_of_sigma_z(scene, monkey
     depths = np.array([0.6, 0.93, 1.5, 2.5], np.float32)
     z = np.repeat(np.repeat(depths, 160)[None, :], 480, axis=0)  # four bands of columns
     cam = SimKinect(twin, noise=True, shadows=False, seed=5)
-    monkeypatch.setattr(cam, "render_depth_m", lambda: z.copy())
+    monkeypatch.setattr(cam._renderer, "linear_depth_m", lambda depth_gl, out=None: z.copy())  # the ideal depth grab models
     n = 12
     bank = np.stack([raw_to_m(cam.grab().depth_raw) for _ in range(n)])
     cam.close()

@@ -71,14 +71,24 @@ class OffscreenRenderer:
         mujoco.mjr_readPixels(self._rgb_gl, None, self._rect, self._ctx)
         return self._rgb_gl
 
-    def depth_m(self, data: mujoco.MjData, camera: str, out: np.ndarray | None = None) -> np.ndarray:
-        """Metric z-depth [m], top row first: mujoco.Renderer's float64 linearisation, once."""
+    def depth_gl(self, data: mujoco.MjData, camera: str) -> np.ndarray:
+        """The depth buffer as OpenGL reads it (bottom row first, MuJoCo's reversed z), in a
+        buffer the next call reuses: linear_depth_m turns it into metres."""
         self._render(data, camera, self._depth_flags)
         mujoco.mjr_readPixels(None, self._depth_gl, self._rect, self._ctx)
+        return self._depth_gl
+
+    def linear_depth_m(self, depth_gl: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """Metric z-depth [m], top row first, of a depth_gl buffer: mujoco.Renderer's float64
+        linearisation, once."""
         z64 = self._depth_64
-        np.add(self._depth_gl, self._c64, out=z64)
-        out = np.empty(self._depth_gl.shape, np.float32) if out is None else out
+        np.add(depth_gl, self._c64, out=z64)
+        out = np.empty(depth_gl.shape, np.float32) if out is None else out
         return np.divide(self._d64, z64[::-1], out=out, casting="same_kind")
+
+    def depth_m(self, data: mujoco.MjData, camera: str, out: np.ndarray | None = None) -> np.ndarray:
+        """Metric z-depth [m], top row first (depth_gl, then linear_depth_m)."""
+        return self.linear_depth_m(self.depth_gl(data, camera), out)
 
     def close(self) -> None:
         """Free the GL resources (with the context current, as MuJoCo needs). Safe twice."""

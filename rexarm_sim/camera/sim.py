@@ -128,12 +128,12 @@ class SimKinect(Camera):
     def grab(self) -> Frame:
         gl = self._renderer.rgb_gl(self.twin.data, RGB_CAMERA)
         rgb_start = self._noise_start(self._noise_pos, gl.size)  # the draws in render_rgb's order
-        z = self.render_depth_m()
-        # the RGB sensor model on the second core while this one models the depth (after the
-        # depth render: the software renderer uses both cores)
+        depth_gl = self._renderer.depth_gl(self.twin.data, IR_CAMERA)
+        # the RGB sensor model on the second core while this one linearises and models the depth
+        # (after the depth render: the software renderer uses both cores)
         rgb = _worker().submit(self._sensor_rgb, gl, rgb_start)
         try:
-            raw = self._sensor_depth(z)
+            raw = self._sensor_depth(self._renderer.linear_depth_m(depth_gl))
         finally:
             rgb_image = rgb.result()  # (also before an error leaves: the next render reuses the buffer)
         return Frame(rgb_image, raw, self.twin.time_s)
