@@ -82,9 +82,9 @@ class OffscreenRenderer:
         """Metric z-depth [m], top row first, of a depth_gl buffer: mujoco.Renderer's float64
         linearisation, once."""
         z64 = self._depth_64
-        np.add(depth_gl, self._c64, out=z64)
+        np.add(depth_gl[::-1], self._c64, out=z64)  # (flipped here: the division then runs contiguous)
         out = np.empty(depth_gl.shape, np.float32) if out is None else out
-        return np.divide(self._d64, z64[::-1], out=out, casting="same_kind")
+        return np.divide(self._d64, z64, out=out, casting="same_kind")
 
     def depth_m(self, data: mujoco.MjData, camera: str, out: np.ndarray | None = None) -> np.ndarray:
         """Metric z-depth [m], top row first (depth_gl, then linear_depth_m)."""
