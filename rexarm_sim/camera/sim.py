@@ -9,6 +9,7 @@ registering it to RGB is calibration's job, as on the real device.
 
 from __future__ import annotations
 
+import collections
 import concurrent.futures
 import functools
 import os
@@ -34,6 +35,8 @@ RGB_NOISE_SIGMA = 2.0
 #: one-in-a-million offset repeat, of the other frames'.
 _RGB_NOISE_FRAMES = 2
 _DEPTH_NOISE_FRAMES = 4
+#: grab's RGB sensor model runs in this many row bands, shared between the worker and the caller.
+_RGB_BANDS = 4
 
 
 @functools.lru_cache(maxsize=1)
@@ -129,14 +132,29 @@ class SimKinect(Camera):
         gl = self._renderer.rgb_gl(self.twin.data, RGB_CAMERA)
         rgb_start = self._noise_start(self._noise_pos, gl.size)  # the draws in render_rgb's order
         depth_gl = self._renderer.depth_gl(self.twin.data, IR_CAMERA)
-        # the RGB sensor model on the second core while this one linearises and models the depth
-        # (after the depth render: the software renderer uses both cores)
-        rgb = _worker().submit(self._sensor_rgb, gl, rgb_start)
+        # The RGB sensor model on the second core while this one linearises and models the depth
+        # (after the depth render: the software renderer uses both cores), in row bands: this
+        # thread then does the bands the worker has not started (on a busy machine it may not
+        # have been scheduled yet). deque.popleft is atomic: each band is taken once.
+        rgb = np.empty(gl.shape, np.uint8)
+        edges = np.linspace(0, gl.shape[0], _RGB_BANDS + 1).astype(int).tolist()
+        bands = collections.deque(zip(edges[:-1], edges[1:]))
+
+        def model_bands() -> None:
+            while bands:
+                try:
+                    r0, r1 = bands.popleft()
+                except IndexError:  # the other thread took the last one
+                    return
+                self._sensor_rgb_rows(gl, rgb_start, rgb, r0, r1)
+
+        worker = _worker().submit(model_bands)
         try:
             raw = self._sensor_depth(self._renderer.linear_depth_m(depth_gl))
+            model_bands()
         finally:
-            rgb_image = rgb.result()  # (also before an error leaves: the next render reuses the buffer)
-        return Frame(rgb_image, raw, self.twin.time_s)
+            worker.result()  # (also before an error leaves: the next render reuses the buffer)
+        return Frame(rgb, raw, self.twin.time_s)
 
     def _sensor_depth(self, z: np.ndarray) -> np.ndarray:
         """The depth sensor model on an ideal z-depth image [m]: shadows, noise, quantisation."""
@@ -157,15 +175,23 @@ class SimKinect(Camera):
     def _sensor_rgb(self, gl: np.ndarray, noise_start: int | None) -> np.ndarray:
         """The RGB sensor model on an image read bottom row first: flip, distortion, noise."""
         rgb = np.empty(gl.shape, np.uint8)
-        if self._maps is not None:  # (the maps read the image bottom row first)
-            cv2.remap(gl, self._maps[0], self._maps[1], cv2.INTER_LINEAR, dst=rgb, borderMode=cv2.BORDER_REPLICATE)
-        else:
-            cv2.flip(gl, 0, dst=rgb)
-        if noise_start is not None:
-            window = slice(noise_start, noise_start + rgb.size)
-            cv2.add(rgb, self._noise_pos[window].reshape(rgb.shape), dst=rgb)
-            cv2.subtract(rgb, self._noise_neg[window].reshape(rgb.shape), dst=rgb)
+        self._sensor_rgb_rows(gl, noise_start, rgb, 0, gl.shape[0])
         return rgb
+
+    def _sensor_rgb_rows(self, gl: np.ndarray, noise_start: int | None, rgb: np.ndarray, r0: int, r1: int) -> None:
+        """_sensor_rgb's rows r0 to r1 of ``rgb`` (each output pixel is its own: bands give the
+        whole image's values)."""
+        out = rgb[r0:r1]
+        if self._maps is not None:  # (the maps read the image bottom row first)
+            cv2.remap(gl, self._maps[0][r0:r1], self._maps[1][r0:r1], cv2.INTER_LINEAR, dst=out,
+                      borderMode=cv2.BORDER_REPLICATE)
+        else:
+            h = gl.shape[0]
+            cv2.flip(gl[h - r1 : h - r0], 0, dst=out)
+        if noise_start is not None:
+            window = slice(noise_start + r0 * out[0].size, noise_start + r1 * out[0].size)
+            cv2.add(out, self._noise_pos[window].reshape(out.shape), dst=out)
+            cv2.subtract(out, self._noise_neg[window].reshape(out.shape), dst=out)
 
     def close(self) -> None:
         self._renderer.close()
