@@ -77,11 +77,14 @@ class ColourClassifier:
             return np.zeros(shape, bool)
         lab = cv2.cvtColor(cv2.LUT(np.reshape(rgb, (1, -1, 3)), _UNIT_RGB), cv2.COLOR_RGB2Lab)
         # squared distances to every reference, (R, N): L, a, b planes in turn, summed in channel
-        # order as np.sum of the squared differences does
-        d2 = None
+        # order as np.sum of the squared differences does (in two buffers: no temporaries per plane)
+        d2 = np.empty((len(self._lab), k.size), np.float32)
+        sq = np.empty_like(d2)
         for c, plane in enumerate(cv2.split(lab)):
-            sq = np.square(plane - self._lab[:, c, None])
-            d2 = sq if d2 is None else np.add(d2, sq, out=d2)
+            dst = sq if c else d2
+            np.square(np.subtract(plane, self._lab[:, c, None], out=dst), out=dst)
+            if c:
+                d2 += sq
         own = d2.ravel().take(k * d2.shape[1] + np.arange(d2.shape[1]))
         out = own < PIXEL_DISTANCE_LAB**2
         # only the references near its own can claim a pixel within reach of it: the references
@@ -142,12 +145,22 @@ def estimate_exposure(references: dict[str, tuple[int, int, int]], samples: np.n
     samples = np.asarray(samples, float).reshape(-1, 3)
     if len(samples) == 0:
         return 1.0
-    k, ref_lab = _reference_grid(tuple(tuple(int(c) for c in v) for v in references.values()))
+    k, flat, flat_sq, prior, one = _grid_terms(tuple(tuple(int(c) for c in v) for v in references.values()))
     seen = _lab(samples).astype(float)
-    flat = ref_lab.reshape(-1, 3)  # |r - s|^2 = |r|^2 + |s|^2 - 2 r.s, as one matrix product
-    d2 = (np.sum(flat**2, axis=1)[:, None] + np.sum(seen**2, axis=1)[None, :] - 2.0 * flat @ seen.T)
+    # |r - s|^2 = |r|^2 + |s|^2 - 2 r.s, as one matrix product
+    d2 = (flat_sq[:, None] + np.sum(seen**2, axis=1)[None, :] - 2.0 * flat @ seen.T)
     d2 = d2.reshape(len(k), -1, len(seen)).min(axis=1)
     cost = np.minimum(d2, MAX_DISTANCE_LAB**2).sum(axis=1) / (2.0 * _TOP_SIGMA_LAB**2)
-    cost += (np.log(k) / _EXPOSURE_PRIOR_SIGMA) ** 2 / 2.0
-    best, one = int(np.argmin(cost)), int(np.argmin(np.abs(k - 1.0)))
+    cost += prior
+    best = int(np.argmin(cost))
     return float(k[best]) if cost[one] - cost[best] > _EXPOSURE_EVIDENCE else 1.0
+
+
+@functools.lru_cache(maxsize=8)
+def _grid_terms(references: tuple[tuple[int, int, int], ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
+    """What estimate_exposure needs of the grid, once per palette: the exposures (K,), the
+    references' Lab (K * R, 3) and its squared norms, the prior's cost (K,), and the index of
+    exposure 1."""
+    k, ref_lab = _reference_grid(references)
+    flat = ref_lab.reshape(-1, 3)
+    return k, flat, np.sum(flat**2, axis=1), (np.log(k) / _EXPOSURE_PRIOR_SIGMA) ** 2 / 2.0, int(np.argmin(np.abs(k - 1.0)))

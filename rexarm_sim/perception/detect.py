@@ -166,8 +166,8 @@ class BlockDetector:
             usable &= ~hidden.depth[rows, cols]
             hid_depth_only = (hidden.depth[rows, cols] & ~hid_rgb).astype(np.uint8)
             hid_core = hidden.core[rows, cols]
-        height = np.maximum(h, np.float32(0.0)).astype(np.float32, copy=False)
-        height[~usable] = 0.0
+        height = np.maximum(h, np.float32(0.0), out=h).astype(np.float32, copy=False)
+        np.copyto(height, np.float32(0.0), where=~usable)
 
         # Scale-normalised LoG; a cube's top face is a bright blob of radius ~ sqrt(2) sigma.
         # At half resolution (sigma ~ 4 px there): the peaks only seed the full-resolution faces.
@@ -186,8 +186,7 @@ class BlockDetector:
         rgb_roi = rgb[rows, cols]
         taken = np.zeros(height.shape, bool)
         faces = []  # the top faces found in depth, with their mean RGB, before any colour
-        for k in order:
-            v0, u0 = int(vs[k]), int(us[k])
+        for v0, u0 in zip(vs[order].tolist(), us[order].tolist()):
             if taken[v0, u0]:
                 continue
             va, vb = max(0, v0 - win), min(height.shape[0], v0 + win + 1)
@@ -322,11 +321,12 @@ class BlockDetector:
     @staticmethod
     def _face(hw: np.ndarray, h_top: float, pv: int, pu: int) -> np.ndarray | None:
         """The top face: pixels connected to the peak and within tolerance of its height."""
-        near = (np.abs(hw - h_top) < _TOP_TOL_M).view(np.uint8)
+        # |hw - h_top| < tol in float32, as numpy computes it (255 where true)
+        near = cv2.compare(cv2.absdiff(hw, h_top), _TOP_TOL_M, cv2.CMP_LT)
         if not near[pv, pu]:
             return None
-        cv2.floodFill(near, None, (pu, pv), 2, flags=4)  # the peak's 4-connected component -> 2
-        return near == 2
+        cv2.floodFill(near, None, (pu, pv), 1, flags=4)  # the peak's 4-connected component -> 1
+        return near == 1
 
 
 def _mean32(a: np.ndarray) -> float:
