@@ -90,7 +90,7 @@ class ColourClassifier:
         # only the references near its own can claim a pixel within reach of it: the references
         # nearer than its own as bits (reference j: bit j), against the bits of its rivals
         rival_bits, shifts = self._rival_bits()
-        nearer = np.left_shift(np.less(d2, own).view(np.uint8).astype(shifts.dtype), shifts)
+        nearer = np.left_shift(np.less(d2, own).view(np.uint8), shifts, dtype=shifts.dtype)
         out &= (np.bitwise_or.reduce(nearer, axis=0) & rival_bits.take(k)) == 0
         return out.reshape(shape)
 
