@@ -39,7 +39,7 @@ def test_a_stack_is_slid_as_a_column_and_one_block_as_a_single_block():
 def test_only_a_column_widens_its_entries_past_a_corner_and_from_the_second_corner_on():
     p = SlideParams()
     single, column = SingleBlock(p), Column(p)
-    assert single.entry_plans(2, new_side=True) == [(None, 0.0)]
+    assert single.entry_plans(2, new_side=True) == [(None, 0.0, True), (None, 0.0)]  # clear of its edge first
     assert column.entry_plans(0, new_side=False) == [(None, 0.0)]
     assert column.entry_plans(1, new_side=True) == [(p.column_corner_entry_gaps_m, 0.0), (None, 0.0)]
     swept = column.entry_plans(2, new_side=False)
@@ -88,3 +88,36 @@ def test_a_block_where_no_stroke_has_the_full_look_aside_is_pushed_with_the_shor
     st = plan_stroke(xy, end, top, q_from, peek_m=p.block_short_peek_m)
     assert st is not None and st.peek_m == p.block_short_peek_m
     assert np.hypot(*(st.end_xy - end)) < 1e-6  # the whole way
+
+
+def _stroke(pusher: str):
+    from rexarm_sim.control.slide.geometry import PUSHERS, Stroke
+    d = np.array([1.0, 0.0])
+    return Stroke(PUSHERS[pusher], math.radians(70), 0.008, d, np.array([0.0, 1.0, 0.0]), np.array([0.1, 0.2]), np.zeros(6))
+
+
+def test_a_single_blocks_entry_slants_in_so_its_boards_pass_the_edge_clear_of_it():
+    from rexarm_sim.control.slide.geometry import cage_room_m
+    from rexarm_sim.planning.grasps import BOARD_CLEARANCE_M
+    p = SlideParams()
+    single, column = SingleBlock(p), Column(p)
+    up, top = 0.048, BLOCK_SIZE_M
+    across = (top - BOARD_CLEARANCE_M) / up  # how far up the descent the boards pass the block's top
+    for pusher in ("heel", "cage"):
+        st = _stroke(pusher)
+        want = p.block_entry_clear_m if pusher == "heel" else min(p.block_entry_clear_m, cage_room_m() / 2)
+        lead, straight = single.entry_leads_m(st, 0.004, up, top)
+        assert straight == 0.0 and math.isclose(0.004 + lead * across, want)  # the gap where they pass it
+        assert single.entry_leads_m(st, 0.004, up, top, clear_only=True) == (lead,)
+        assert single.entry_leads_m(st, 0.012, up, top, clear_only=True) == (0.0,)  # wide already
+    assert column.entry_leads_m(_stroke("heel"), 0.004, up, 3 * top) == (0.0,)  # a column comes straight down
+    assert single.entry_leads_m(_stroke("heel"), 0.004, 0.02, top, clear_only=True) == ()  # boards never above it
+
+
+def test_an_entrys_lead_moves_its_top_back_along_the_push():
+    st = _stroke("heel")
+    from dataclasses import replace as _r
+    led = _r(st, lead_m=0.006)
+    xy = np.array([0.1, 0.2])
+    assert np.allclose(led.approach(xy, 0.04)[:3, 3], st.approach(xy, 0.04)[:3, 3] - 0.006 * np.r_[st.d, 0.0])
+    assert np.array_equal(led.pose(xy), st.pose(xy))  # the foot is where it was

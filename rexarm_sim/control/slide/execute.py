@@ -178,11 +178,11 @@ class Slider:
         st, rise = None, None
         for lift in (0.0,) + p.rises_m:  # from where the last stroke left the tool, else from above it
             q_from = q if not lift else walk(q, raised(fk(q), lift), p)
-            for gaps, sweep in plans:
+            for gaps, sweep, *clear in plans:
                 if q_from is not None and st is None:
                     st = plan_stroke(self.xy, self.xy + float((b - self.xy) @ d) * d, top, q_from,
                                      outwards=strategy.planned_outwards(outwards), gaps=gaps, sweep_gap_m=sweep,
-                                     params=p)
+                                     params=p, clear_only=bool(clear and clear[0]))
                     rise = lift
             if st is not None:
                 break

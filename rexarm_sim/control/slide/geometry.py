@@ -40,7 +40,7 @@ from .params import DEFAULT_PARAMS, SlideParams
 
 __all__ = [
     "Pusher", "PUSHERS", "Stroke", "push_pose", "push_height_m", "lean_away", "hand_clear", "links_high",
-    "spans_face", "contact_low_m", "cage_max_gap_m", "HAND_PTS", "TOOL_PTS", "HALF_BLOCK_M",
+    "spans_face", "contact_low_m", "cage_room_m", "cage_max_gap_m", "HAND_PTS", "TOOL_PTS", "HALF_BLOCK_M",
 ]
 
 #: The boards' faces of the open gripper along the tcp x axis (rexarm.xml: board half-thickness
@@ -77,10 +77,15 @@ PUSHERS = {
 }
 
 
+def cage_room_m() -> float:
+    """How much longer along the push the open boards' inside is than a block [m]."""
+    return _OPEN_INNER_MINUS_M + _OPEN_INNER_PLUS_M - BLOCK_SIZE_M
+
+
 def cage_max_gap_m(params: SlideParams = DEFAULT_PARAMS) -> float:
     """The widest gap off the trailing face the cage can come down at, its leading board
     params.cage_lead_clear_m ahead of the block's leading face [m]."""
-    return _OPEN_INNER_MINUS_M + _OPEN_INNER_PLUS_M - BLOCK_SIZE_M - params.cage_lead_clear_m
+    return cage_room_m() - params.cage_lead_clear_m
 
 
 def lean_away(xy: np.ndarray, d: np.ndarray) -> np.ndarray:
@@ -137,15 +142,16 @@ class Stroke:
     off_m: tuple[float, float] = (0.0, 0.0)  # ... moved this far (towards the base, back along d)
     high_m: float = 0.0  # the push itself this high above push_height_m (a tall column only)
     peek_m: float | None = None  # its looks aside [m] (None: its strategy's)
+    lead_m: float = 0.0  # ... and the entry's top (and the exit's end) this much further back along d [m]
 
     def approach(self, xy: np.ndarray, up_m: float) -> np.ndarray:
-        """The entry's (and exit's) pose for the block at xy: up_m up and moved by off_m."""
-        return self.pose(xy - self.off_m[1] * self.d, up_m, self.off_m[0])
+        """The entry's (and exit's) pose for the block at xy: up_m up and moved by off_m and lead_m."""
+        return self.pose(xy - (self.off_m[1] + self.lead_m) * self.d, up_m, self.off_m[0])
 
     def approaches(self, xy: np.ndarray, ups_m: np.ndarray) -> np.ndarray:
         """approach(xy, up) for each of ups_m, as (N, 4, 4) (the same values)."""
-        T = push_pose(xy - self.off_m[1] * self.d, self.d, self.pusher, self.tilt_rad, self.lateral_m + self.off_m[0],
-                      self.lean)
+        T = push_pose(xy - (self.off_m[1] + self.lead_m) * self.d, self.d, self.pusher, self.tilt_rad,
+                      self.lateral_m + self.off_m[0], self.lean)
         Ts = np.repeat(T[None], len(ups_m), axis=0)
         Ts[:, 2, 3] += self.high_m + np.asarray(ups_m, dtype=float)
         return Ts

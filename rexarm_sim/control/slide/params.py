@@ -68,6 +68,12 @@ class SlideParams:
     #: It comes down this far off the face, the first that is reachable (then closes the gap
     #: in the first step) [m]: coming down, the tool lags its line by a few mm.
     entry_gaps_m: tuple[float, ...] = (0.012, 0.008, 0.004)
+    #: A single block's boards pass its top edge at least this far off its faces [m] (the
+    #: entry's top moved back along the push, its descent a slant, where the foot is nearer):
+    #: the servos' horn offsets (up to a degree each) leave the tool a few mm off its planned
+    #: pose, and a board that comes down on the block's edge, or sweeps into it moving in
+    #: sideways, tips it.
+    block_entry_clear_m: float = 0.008
     #: ... and off a tall column's, whose lower blocks may stand a few mm off its top's line
     #: (the camera sees only the top) [m].
     column_entry_gaps_m: tuple[float, ...] = (0.016, 0.012, 0.010, 0.008, 0.004)

@@ -33,14 +33,16 @@ from itertools import product
 
 import numpy as np
 
-from .geometry import Pusher, Stroke, contact_low_m, spans_face
+from ...planning.grasps import BOARD_CLEARANCE_M
+from .geometry import Pusher, Stroke, cage_room_m, contact_low_m, spans_face
 from .params import DEFAULT_PARAMS, SlideParams
 
 __all__ = ["Strategy", "SingleBlock", "Column", "strategy_for", "peek_m"]
 
 #: An entry plan: the gaps off the face to try (None: the strategy's entry_gaps_m) and the
-#: least gap of an entry that moves in sideways [m].
-EntryPlan = tuple[tuple[float, ...] | None, float]
+#: least gap of an entry that moves in sideways [m]; optionally, True: only entries whose boards
+#: pass the block's edge clear of it (Strategy.entry_leads_m).
+EntryPlan = tuple[tuple[float, ...] | None, float] | tuple[tuple[float, ...] | None, float, bool]
 
 
 class Strategy(ABC):
@@ -135,6 +137,13 @@ class Strategy(ABC):
         """The shorter look aside tried where no stroke has peek_m's [m]; None: no other."""
         return None
 
+    def entry_leads_m(self, st: Stroke, gap_m: float, up_m: float, top_m: float,
+                      clear_only: bool = False) -> tuple[float, ...]:
+        """How much further back along the push than its foot (gap_m off the face) a stroke's
+        entry may start, up_m above it, its descent a slant, in order [m]; 0: straight down.
+        clear_only: only those whose boards pass the block's edge clear of it."""
+        return (0.0,)
+
 
 class SingleBlock(Strategy):
     """One block: pushed from the pushers' own tilts and lateral offsets, straight along the
@@ -156,7 +165,8 @@ class SingleBlock(Strategy):
         return self.params.entry_gaps_m
 
     def entry_plans(self, side: int, new_side: bool) -> list[EntryPlan]:
-        return [(None, 0.0)]
+        """Entries whose boards pass the block's edge clear of it (entry_leads_m) first, then any."""
+        return [(None, 0.0, True), (None, 0.0)]
 
     def elbow_bases(self, facing_rad: float) -> tuple[float, ...]:
         """The arm facing the block (reaching over its back the wrist servos sag several degrees)."""
@@ -210,6 +220,23 @@ class SingleBlock(Strategy):
     @property
     def short_peek_m(self) -> float | None:
         return self.params.block_short_peek_m
+
+    def entry_leads_m(self, st: Stroke, gap_m: float, up_m: float, top_m: float,
+                      clear_only: bool = False) -> tuple[float, ...]:
+        """Enough that the boards pass the block's top edge block_entry_clear_m off its faces
+        (the cage's leading board too, where they have the room), wherever the foot's gap: the
+        tool stands a few mm off its planned pose, and a board that comes down on the block's
+        edge tips it (a sideways entry's board meets the face near its end: the same lead);
+        then (unless clear_only) straight down, where the slant is out of reach."""
+        p = self.params
+        want = p.block_entry_clear_m
+        if st.pusher.name == "cage":  # between the boards: the leading one as far off the other face
+            want = min(want, 0.5 * cage_room_m())
+        across = (top_m - BOARD_CLEARANCE_M - st.high_m) / up_m if up_m > 0.0 else 0.0  # where the boards pass the top
+        lead = max(0.0, want - gap_m) / across if 0.0 < across <= 1.0 and gap_m < want else 0.0
+        if not lead:
+            return () if clear_only and gap_m < want else (0.0,)
+        return (lead,) if clear_only else (lead, 0.0)
 
 
 class Column(Strategy):

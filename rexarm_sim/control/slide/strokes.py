@@ -227,8 +227,8 @@ def _stretch_screen(pts: np.ndarray, z: np.ndarray, margin: bool) -> np.ndarray 
 
 
 def _entries(st: Stroke, start_xy: np.ndarray, top_m: float, q_from: np.ndarray, strategy: Strategy,
-             gaps: Sequence[float] | None = None, sweep_gap_m: float = 0.0):
-    """(offset, up, gap, q at the top of the entry, q at its foot) of each way the tool can come
+             gaps: Sequence[float] | None = None, sweep_gap_m: float = 0.0, clear_only: bool = False):
+    """(offset, up, gap, lead, q at the top of the entry, q at its foot) of each way the tool can come
     down to push the block at start_xy, best first: from the transit's end (up over the push
     height, side further towards the base; highest first, straight down before sideways, a
     transit from q_from clear of the column) straight down, then in sideways, the hand clear
@@ -243,25 +243,32 @@ def _entries(st: Stroke, start_xy: np.ndarray, top_m: float, q_from: np.ndarray,
     cage_max_gap = cage_max_gap_m(p)
     for up in ups:
         for off in offs:
-            entered = replace(st, off_m=off)
             for gap in gaps or strategy.entry_gaps_m:
                 if st.pusher.name == "cage" and gap > cage_max_gap + 1e-9:
                     continue  # its leading board would come down on the block's leading edge
                 if off[0] > 0.0 and gap < sweep_gap_m - 1e-9:
                     continue
                 foot = start_xy - gap * st.d
-                # the hand clear all the way down: its poses differ only in height, and the column's
-                # box has no floor, so the lowest (its points' heights the least, rounding being
-                # monotonic) answers for all
-                if not hand_clear(entered.approaches(foot, _ZERO_UP), start_xy, top_m, clear_m=p.hand_clear_m):
-                    continue
-                for q_top in solve_each(entered.approach(foot, up), q_refs, p):
-                    if q_top is None or transit(q_from, q_top, start_xy, top_m, p) is None:
+                for lead in strategy.entry_leads_m(st, gap, up, top_m, clear_only):
+                    entered = replace(st, off_m=off, lead_m=lead)
+                    # the hand clear all the way down: its poses differ only in height, and the column's
+                    # box has no floor, so the lowest (its points' heights the least, rounding being
+                    # monotonic) answers for all; a lead-in's slant moves it only along the push, less
+                    # than the box is long, so its two lowest ends answer for it
+                    if not hand_clear(entered.approaches(foot, _ZERO_UP), start_xy, top_m, clear_m=p.hand_clear_m) or (
+                            lead and not hand_clear(entered.pose(foot), start_xy, top_m, clear_m=p.hand_clear_m)):
                         continue
-                    q_low = q_top if off == (0.0, 0.0) else walk(q_top, entered.approach(foot, 0.0), p)
-                    q_foot = None if q_low is None else walk(q_low, st.pose(foot), p, margin=False)
-                    if q_foot is not None:
-                        yield off, up, gap, q_top, q_foot
+                    found = None
+                    for q_top in solve_each(entered.approach(foot, up), q_refs, p):
+                        if q_top is None or transit(q_from, q_top, start_xy, top_m, p) is None:
+                            continue
+                        q_low = q_top if off == (0.0, 0.0) else walk(q_top, entered.approach(foot, 0.0), p)
+                        q_foot = None if q_low is None else walk(q_low, st.pose(foot), p, margin=False)
+                        if q_foot is not None:
+                            found = off, up, gap, lead, q_top, q_foot
+                            break
+                    if found is not None:
+                        yield found
                         break
 
 
@@ -284,7 +291,8 @@ def _could_push(st: Stroke, start_xy: np.ndarray, next_xy: np.ndarray, top_m: fl
 def plan_stroke(start_xy: np.ndarray, end_xy: np.ndarray, top_m: float, q_from: np.ndarray,
                 sample_m: float | None = None, outwards: Callable[[float], float] | None = None,
                 gaps: Sequence[float] | None = None, sweep_gap_m: float = 0.0,
-                params: SlideParams = DEFAULT_PARAMS, peek_m: float | None = None) -> Stroke | None:
+                params: SlideParams = DEFAULT_PARAMS, peek_m: float | None = None,
+                clear_only: bool = False) -> Stroke | None:
     """The stroke that pushes the block from start_xy furthest towards end_xy on one IK branch,
     over both pushers and every tilt and lateral offset the column's strategy allows: the
     entry (_entries), each sample of the stroke, the exit from it (the entry's way, reversed)
@@ -295,7 +303,8 @@ def plan_stroke(start_xy: np.ndarray, end_xy: np.ndarray, top_m: float, q_from: 
     is steered off the line from start_xy to end_xy, away from the base, when it is s along it
     [m] (default: not at all; the push stays along it); gaps: the entry gaps off the face to
     try (default: the strategy's); sweep_gap_m: the least gap of an entry that moves in sideways;
-    peek_m: the look aside after each step (default: the strategy's) [m]."""
+    peek_m: the look aside after each step (default: the strategy's) [m]; clear_only: only
+    entries whose boards pass the block's edge clear of it (Strategy.entry_leads_m)."""
     p = params
     strategy = strategy_for(top_m, p)
     span = float(np.linalg.norm(end_xy - start_xy))
@@ -324,15 +333,17 @@ def plan_stroke(start_xy: np.ndarray, end_xy: np.ndarray, top_m: float, q_from: 
                     if last < 1 or not strategy.contact_ok(st, start_xy) or not _could_push(
                             st, start_xy, along(1, out), top_m, p):
                         continue
-                    entries = _entries(st, start_xy, top_m, q_from, strategy, gaps, sweep_gap_m)
+                    entries = _entries(st, start_xy, top_m, q_from, strategy, gaps, sweep_gap_m, clear_only)
                     # a stroke cut short (last < n) that could not beat the best even to its end is
                     # followed only as far as the break below needs (does it move the block at all)
                     upto = last if best is None or last == n or last / n > float(
                         (best.end_xy - start_xy) @ d) / span + 1e-9 else 1
-                    for tries, (off, up, gap, q_top, q) in enumerate(entries, 1):
-                        k = _reach(st, replace(st, off_m=off), q, up, peek, top_m, upto, partial(along, out=out), p)
+                    for tries, (off, up, gap, lead, q_top, q) in enumerate(entries, 1):
+                        k = _reach(st, replace(st, off_m=off, lead_m=lead), q, up, peek, top_m, upto,
+                                   partial(along, out=out), p)
                         if k >= 1 and (best is None or k / n > float((best.end_xy - start_xy) @ d) / span + 1e-9):
-                            best = Stroke(pusher, tilt, lat, d, lean, along(k, out), q_top, gap, up, off, high, peek_m)
+                            best = Stroke(pusher, tilt, lat, d, lean, along(k, out), q_top, gap, up, off, high, peek_m,
+                                          lead)
                         if best is not None and k == n:
                             return best
                         if k >= 1 or tries == strategy.entries_per_pose:
