@@ -129,7 +129,7 @@ class Slider:
         """The look after a step left the block unseen beside the tool: home (the transit clear
         of the column) and look from there; PlanningError when it is not seen there either."""
         to, self._unseen = self._unseen, None
-        way = transit(q, HOME_Q, self.xy, self.top_m, self.params, self.strategy.transit_clear_m)
+        way = transit(q, HOME_Q, self.xy, self.top_m, self.params)
         if way is None:
             raise PlanningError(f"lost sight of the {self.action.block.colour} block while sliding it, and no "
                                 f"way out of view from ({self.xy[0] * 1e3:.0f}, {self.xy[1] * 1e3:.0f}) mm")
@@ -199,7 +199,7 @@ class Slider:
         if rise:
             q = self._line(q, raised(fk(q), rise), p.rise_m_s)
         foot = self.xy - st.gap_m * d
-        for q_next in transit(q, st.q_entry, self.xy, top, p, strategy.transit_clear_m):  # plan_stroke checked it
+        for q_next in transit(q, st.q_entry, self.xy, top, p):  # plan_stroke checked it exists
             follow(self.arm, plan_segment(q, q_next, scaled(p.transit_rad_s)), abort=self.abort)
             q = q_next
         self._bias = np.zeros(6)

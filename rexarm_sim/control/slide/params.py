@@ -204,12 +204,8 @@ class SlideParams:
     # --- clearances and checks -------------------------------------------------------------
     #: The hand keeps this clear of the column's sides and top [m] ...
     hand_clear_m: float = 0.005
-    #: ... and the whole tool in a transit between strokes [m] ...
+    #: ... and the whole tool in a transit between strokes [m].
     transit_clear_m: float = 0.012
-    #: ... a single block's [m]: its transits pass a few mm over its top and beside its faces,
-    #: where the servos' horn offsets and their unequal lag in a joint-space move put the tool
-    #: several mm off the checked path.
-    block_transit_clear_m: float = 0.020
     #: Points checked along a transit's joint-space move.
     transit_samples: int = 24
     #: In a push the elbow, the wrist centre and the middle of both arm links stay this high

@@ -137,11 +137,6 @@ class Strategy(ABC):
         """The shorter look aside tried where no stroke has peek_m's [m]; None: no other."""
         return None
 
-    @property
-    def transit_clear_m(self) -> float:
-        """How far the whole tool keeps off the column in a transit between strokes [m]."""
-        return self.params.transit_clear_m
-
     def entry_leads_m(self, st: Stroke, gap_m: float, up_m: float, top_m: float,
                       clear_only: bool = False) -> tuple[float, ...]:
         """How much further back along the push than its foot (gap_m off the face) a stroke's
@@ -225,10 +220,6 @@ class SingleBlock(Strategy):
     @property
     def short_peek_m(self) -> float | None:
         return self.params.block_short_peek_m
-
-    @property
-    def transit_clear_m(self) -> float:
-        return self.params.block_transit_clear_m
 
     def entry_leads_m(self, st: Stroke, gap_m: float, up_m: float, top_m: float,
                       clear_only: bool = False) -> tuple[float, ...]:

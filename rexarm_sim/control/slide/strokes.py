@@ -141,12 +141,10 @@ def _start_clear(q_a: bytes, column_xy: bytes, top_m: float, clear_m: float) -> 
 
 
 def transit(q_a: np.ndarray, q_b: np.ndarray, column_xy: np.ndarray, top_m: float,
-            params: SlideParams = DEFAULT_PARAMS, clear_m: float | None = None) -> list[np.ndarray] | None:
-    """Configurations of a transit clear_m (default params.transit_clear_m) clear of the column:
-    direct, else via home, else up out of q_a (shoulder and elbow straight), home, and down into
-    q_b the same way; None if none."""
-    col, n = np.asarray(column_xy, dtype=float).tobytes(), params.transit_samples
-    clear_m = params.transit_clear_m if clear_m is None else clear_m
+            params: SlideParams = DEFAULT_PARAMS) -> list[np.ndarray] | None:
+    """Configurations of a transit clear of the column: direct, else via home, else up out of
+    q_a (shoulder and elbow straight), home, and down into q_b the same way; None if none."""
+    col, clear_m, n = np.asarray(column_xy, dtype=float).tobytes(), params.transit_clear_m, params.transit_samples
     if not _start_clear(np.asarray(q_a, dtype=float).tobytes(), col, float(top_m), clear_m):
         return None  # every way's first leg starts at q_a: its first sample is not clear
     for via in ([], [HOME_Q.copy()], [_upright(q_a), HOME_Q.copy(), _upright(q_b)]):
@@ -262,7 +260,7 @@ def _entries(st: Stroke, start_xy: np.ndarray, top_m: float, q_from: np.ndarray,
                         continue
                     found = None
                     for q_top in solve_each(entered.approach(foot, up), q_refs, p):
-                        if q_top is None or transit(q_from, q_top, start_xy, top_m, p, strategy.transit_clear_m) is None:
+                        if q_top is None or transit(q_from, q_top, start_xy, top_m, p) is None:
                             continue
                         q_low = q_top if off == (0.0, 0.0) else walk(q_top, entered.approach(foot, 0.0), p)
                         q_foot = None if q_low is None else walk(q_low, st.pose(foot), p, margin=False)
