@@ -132,6 +132,10 @@ class SlideParams:
     #: Lateral offsets of the tcp towards the base from the block's centre line [m], in order
     #: of preference.
     laterals_m: tuple[float, ...] = (0.008, 0.014, 0.0)
+    #: A single block gets these wider ones where no narrower one reaches it [m]: left a few mm
+    #: outwards of its side at a corner, its pose for the next side's cage is within the
+    #: reach margin; such a board covers only the base side of the face and may turn it a little.
+    block_wide_laterals_m: tuple[float, ...] = (0.020,)
     #: A tall column also gets these wider ones (near the base its hand must stay clear of the
     #: column) [m] ...
     column_wide_laterals_m: tuple[float, ...] = (0.026,)

@@ -183,11 +183,13 @@ class SingleBlock(Strategy):
 
     @property
     def lateral_groups(self) -> list[list[tuple[float, float]]]:
-        return [list(product(self.params.laterals_m, (0.0,)))]
+        """The wide lateral offsets only where no other reaches the block at all."""
+        p = self.params
+        return [list(product(p.laterals_m, (0.0,))), list(product(p.block_wide_laterals_m, (0.0,)))]
 
     @property
     def narrow_first_m(self) -> float:
-        return 0.0  # one group: nothing to prefer
+        return 0.0  # any stroke of a narrower group
 
     @property
     def entries_per_pose(self) -> int:
