@@ -56,6 +56,16 @@ def test_a_column_gets_more_tool_poses_and_a_single_blocks_cage_stays_steep():
     assert len(column.elbow_bases(0.3)) == 2 and single.elbow_bases(0.3) == (0.3,)
     assert [lat for lat, _ in column.lateral_groups[1]] == [p.column_wide_laterals_m[0]] * len(p.column_raises_m)
     assert {high for _, high in single.lateral_groups[0]} == {0.0}
+    # a single block's wide offsets only where no narrower one reaches it at all
+    assert single.lateral_groups[1] == [(lat, 0.0) for lat in p.block_wide_laterals_m] and single.narrow_first_m == 0.0
+    assert min(p.block_wide_laterals_m) > max(p.laterals_m)
+
+
+def test_only_a_single_block_is_looked_at_again_from_its_entrys_top():
+    p = SlideParams()
+    assert SingleBlock(p).replans_before_entry == p.block_entry_replans > 0
+    assert SingleBlock(p).moved_before_entry_m == p.block_entry_moved_m
+    assert Column(p).replans_before_entry == 0  # its top stands over the hand: no look there
 
 
 def test_a_column_bows_out_mid_side_and_in_before_a_corner_but_the_last():

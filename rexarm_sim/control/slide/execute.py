@@ -158,9 +158,11 @@ class Slider:
         return float((self._side_end(self._side) - self.xy) @ self._stroke.d) <= arrive
 
     # --- one stroke ---------------------------------------------------------------------------
-    def _enter(self, q: np.ndarray) -> np.ndarray:
+    def _enter(self, q: np.ndarray, replans: int = 0) -> np.ndarray:
         """Plan the next stroke from where the block is, transit to above its sideways entry,
-        come down, then move in until the pusher's face is gap_m off the block's trailing face."""
+        come down, then move in until the pusher's face is gap_m off the block's trailing face.
+        Where the strategy looks again from the entry's top and sees the block moved since, the
+        stroke is planned again from there (up to replans_before_entry times)."""
         p, strategy = self.params, self.strategy
         a = np.asarray(self.action.path_m[self._side], dtype=float)
         b = self._side_end(self._side)
@@ -204,6 +206,10 @@ class Slider:
             q = q_next
         self._bias = np.zeros(6)
         self._hold(q)  # settle, and measure the sag, before coming down beside the block
+        if replans < strategy.replans_before_entry:
+            was = self.xy.copy()
+            if self._sample(whole=True) and float(np.hypot(*(self.xy - was))) > strategy.moved_before_entry_m:
+                return self._enter(q, replans + 1)  # knocked on the way here: a stroke for where it stands
         if strategy.descends_fast and st.up_m > p.above_m:  # down to above_m over the column's foot
             q = self._line(q, st.approach(foot, p.above_m), p.rise_m_s)
         if st.off_m != (0.0, 0.0):
@@ -337,11 +343,12 @@ class Slider:
         follow(self.arm, Trajectory(traj.t_s, traj.q_rad + bias, traj.qd_rad_s), abort=self.abort)
         return traj.q_rad[-1]
 
-    def _sample(self, expect: np.ndarray | None = None) -> bool:
-        """Look; when the block is seen near where it should be, record it and move on from it."""
+    def _sample(self, expect: np.ndarray | None = None, whole: bool = False) -> bool:
+        """Look; when the block is seen near where it should be (whole: and its top not cut by
+        the arm), record it and move on from it."""
         top = self.action.block
-        seen = track(self.look(), top.colour, top.level, self.xy if expect is None else expect,
-                     self.params.track_radius_m)
+        seen = [d for d in self.look() if not (whole and d.occluded)]
+        seen = track(seen, top.colour, top.level, self.xy if expect is None else expect, self.params.track_radius_m)
         if seen is None:
             return False
         self.xy = np.asarray(seen.xyz_m[:2], dtype=float).copy()

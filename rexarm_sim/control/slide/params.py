@@ -68,12 +68,6 @@ class SlideParams:
     #: It comes down this far off the face, the first that is reachable (then closes the gap
     #: in the first step) [m]: coming down, the tool lags its line by a few mm.
     entry_gaps_m: tuple[float, ...] = (0.012, 0.008, 0.004)
-    #: A single block's boards pass its top edge at least this far off its faces [m] (the
-    #: entry's top moved back along the push, its descent a slant, where the foot is nearer):
-    #: the servos' horn offsets (up to a degree each) leave the tool a few mm off its planned
-    #: pose, and a board that comes down on the block's edge, or sweeps into it moving in
-    #: sideways, tips it.
-    block_entry_clear_m: float = 0.008
     #: ... and off a tall column's, whose lower blocks may stand a few mm off its top's line
     #: (the camera sees only the top) [m].
     column_entry_gaps_m: tuple[float, ...] = (0.016, 0.012, 0.010, 0.008, 0.004)
@@ -94,6 +88,20 @@ class SlideParams:
     #: The cage's leading board comes down at least this far ahead of the block's leading
     #: face [m]: a stack's upper blocks may stand a few mm ahead of its bottom one.
     cage_lead_clear_m: float = 0.006
+    #: A single block's boards pass its top edge at least this far off its faces [m] (the
+    #: entry's top moved back along the push, its descent a slant, where the foot is nearer):
+    #: the servos' horn offsets (up to a degree each) leave the tool a few mm off its planned
+    #: pose, and a board that comes down on the block's edge, or sweeps into it moving in
+    #: sideways, tips it.
+    block_entry_clear_m: float = 0.008
+    #: Before coming down to a stroke a single block is looked at from the entry's top, and
+    #: seen this far from where the stroke was planned for it, planned for again [m]: the last
+    #: exit or the transit can knock it (the servos' horn offsets and their unequal lag put the
+    #: tool several mm off the path checked clear), and a board coming down where it stood
+    #: lands on it ...
+    block_entry_moved_m: float = 0.003
+    #: ... up to this many times a stroke.
+    block_entry_replans: int = 2
     #: The tool comes down to a stroke, and rises after it, from at least this high above its
     #: push height [m] ...
     above_m: float = 0.04

@@ -137,6 +137,17 @@ class Strategy(ABC):
         """The shorter look aside tried where no stroke has peek_m's [m]; None: no other."""
         return None
 
+    @property
+    def replans_before_entry(self) -> int:
+        """How many times a stroke is planned again when a look from its entry's top sees the
+        block moved (0: no look there)."""
+        return 0
+
+    @property
+    def moved_before_entry_m(self) -> float:
+        """... moved further than this from where its stroke was planned [m]."""
+        return math.inf
+
     def entry_leads_m(self, st: Stroke, gap_m: float, up_m: float, top_m: float,
                       clear_only: bool = False) -> tuple[float, ...]:
         """How much further back along the push than its foot (gap_m off the face) a stroke's
@@ -148,7 +159,10 @@ class Strategy(ABC):
 class SingleBlock(Strategy):
     """One block: pushed from the pushers' own tilts and lateral offsets, straight along the
     side, looked at from aside after each step (the hand's plate next to it would merge with
-    its top in the depth image)."""
+    its top in the depth image). A tool a few mm off its planned pose (the servos' horn
+    offsets) must not come down on it: its entries slant in where they can, so the boards pass
+    its top edge clear of it, and it is looked at again from each entry's top, in case the
+    last exit or the transit knocked it."""
 
     @property
     def corner_cut_m(self) -> float:
@@ -222,6 +236,14 @@ class SingleBlock(Strategy):
     @property
     def short_peek_m(self) -> float | None:
         return self.params.block_short_peek_m
+
+    @property
+    def replans_before_entry(self) -> int:
+        return self.params.block_entry_replans
+
+    @property
+    def moved_before_entry_m(self) -> float:
+        return self.params.block_entry_moved_m
 
     def entry_leads_m(self, st: Stroke, gap_m: float, up_m: float, top_m: float,
                       clear_only: bool = False) -> tuple[float, ...]:
