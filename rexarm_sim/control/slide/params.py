@@ -141,9 +141,11 @@ class SlideParams:
     #: of preference.
     laterals_m: tuple[float, ...] = (0.008, 0.014, 0.0)
     #: A single block gets these wider ones where no narrower one reaches it [m]: left a few mm
-    #: outwards of its side at a corner, its pose for the next side's cage is within the
-    #: reach margin; such a board covers only the base side of the face and may turn it a little.
-    block_wide_laterals_m: tuple[float, ...] = (0.020,)
+    #: outwards of its side or past its end at a corner (the tool pushes a few mm further than
+    #: planned), its pose for the next side's cage is within the reach margin; such a board
+    #: covers only the base side of the face and may turn it a little (a square push later
+    #: squares it again).
+    block_wide_laterals_m: tuple[float, ...] = (0.020, 0.026)
     #: A tall column also gets these wider ones (near the base its hand must stay clear of the
     #: column) [m] ...
     column_wide_laterals_m: tuple[float, ...] = (0.026,)
