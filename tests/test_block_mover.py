@@ -198,14 +198,19 @@ def test_past_the_last_corner_a_wide_entry_gap_is_reached_only_from_inside_it():
 
 
 def test_a_look_that_misses_the_block_sends_the_arm_out_of_view_to_look_again(monkeypatch):
-    """No blind push: the sixth look of the slide is made to miss the block; the stroke ends,
-    the arm looks from home, and the slide goes on from what it sees there to full points."""
+    """No blind push: the fifth look after a push step is made to miss the block; the stroke
+    ends, the arm looks from home, and the slide goes on from what it sees there to full points."""
     looks, clear = [0], []
-    real_track, real_clear = execute.track, Slider._look_clear
+    real_track, real_clear, real_sample = execute.track, Slider._look_clear, Slider._sample
+    step = [False]  # the look under way is a step's (not the first, nor one from an entry's top)
+
+    def sample(self, expect=None, whole=False):
+        step[0] = expect is not None and not whole
+        return real_sample(self, expect, whole)
 
     def track(*args, **kwargs):
-        looks[0] += 1
-        return None if looks[0] == 6 else real_track(*args, **kwargs)
+        looks[0] += step[0]
+        return None if step[0] and looks[0] == 5 else real_track(*args, **kwargs)
 
     def look_clear(self, q):
         q = real_clear(self, q)
@@ -214,6 +219,7 @@ def test_a_look_that_misses_the_block_sends_the_arm_out_of_view_to_look_again(mo
 
     monkeypatch.setattr(execute, "track", track)
     monkeypatch.setattr(Slider, "_look_clear", look_clear)
+    monkeypatch.setattr(Slider, "_sample", sample)
     spec = load_task(ROOT / "tasks" / "block_mover.toml")
     r = rehearse(spec, 0)
     assert len(clear) == 1 and np.allclose(clear[0], HOME_Q), clear

@@ -18,7 +18,7 @@ EVENTS = {
     "wacky_pick_n_place": ("wacky_pick_n_place.toml", 2),
     "line_em_up": ("line_em_up.toml", 1),
     "stack_em_high": ("stack_em_high.toml", 1),
-    "block_mover": ("block_mover.toml", 1),
+    "block_mover": ("block_mover.toml", 2),
 }
 
 
