@@ -88,6 +88,20 @@ class SlideParams:
     #: The cage's leading board comes down at least this far ahead of the block's leading
     #: face [m]: a stack's upper blocks may stand a few mm ahead of its bottom one.
     cage_lead_clear_m: float = 0.006
+    #: A single block's boards pass its top edge at least this far off its faces [m] (the
+    #: entry's top moved back along the push, its descent a slant, where the foot is nearer):
+    #: the servos' horn offsets (up to a degree each) leave the tool a few mm off its planned
+    #: pose, and a board that comes down on the block's edge, or sweeps into it moving in
+    #: sideways, tips it.
+    block_entry_clear_m: float = 0.008
+    #: Before coming down to a stroke a single block is looked at from the entry's top, and
+    #: seen this far from where the stroke was planned for it, planned for again [m]: the last
+    #: exit or the transit can knock it (the servos' horn offsets and their unequal lag put the
+    #: tool several mm off the path checked clear), and a board coming down where it stood
+    #: lands on it ...
+    block_entry_moved_m: float = 0.003
+    #: ... up to this many times a stroke.
+    block_entry_replans: int = 2
     #: The tool comes down to a stroke, and rises after it, from at least this high above its
     #: push height [m] ...
     above_m: float = 0.04
@@ -126,6 +140,12 @@ class SlideParams:
     #: Lateral offsets of the tcp towards the base from the block's centre line [m], in order
     #: of preference.
     laterals_m: tuple[float, ...] = (0.008, 0.014, 0.0)
+    #: A single block gets these wider ones where no narrower one reaches it [m]: left a few mm
+    #: outwards of its side or past its end at a corner (the tool pushes a few mm further than
+    #: planned), its pose for the next side's cage is within the reach margin; such a board
+    #: covers only the base side of the face and may turn it a little (a square push later
+    #: squares it again).
+    block_wide_laterals_m: tuple[float, ...] = (0.020, 0.026)
     #: A tall column also gets these wider ones (near the base its hand must stay clear of the
     #: column) [m] ...
     column_wide_laterals_m: tuple[float, ...] = (0.026,)
