@@ -14,9 +14,11 @@ from rexarm_sim.arm.sim import SimArm
 from rexarm_sim.control.horn_offsets import HornOffsetParams, HornOffsets, Landing, predicted_xy
 from rexarm_sim.kinematics import ik
 from rexarm_sim.planning.grasps import grasp_pose
-from rexarm_sim.planning.pick_place import HOME_Q
-from rexarm_sim.robot import LOWER_RAD
-from rexarm_sim.twin import Twin
+from rexarm_sim.control.skills import run_waypoints
+from rexarm_sim.plant import Plant
+from rexarm_sim.planning.pick_place import HOME_Q, plan_pick_place
+from rexarm_sim.robot import ARM_JOINTS, LOWER_RAD
+from rexarm_sim.twin import Block, Twin
 from rexarm_sim.workcell import BLOCK_SIZE_M
 
 
@@ -82,7 +84,24 @@ def test_a_knocked_block_is_not_taken_for_an_offset():
     assert len(model) == 0 and not model.offsets_rad.any()
 
 
-@pytest.mark.parametrize("bad", [{"prior_deg": 0.0}, {"landing_sigma_m": -1.0}, {"iterations": 0}])
+def test_once_the_fit_has_settled_a_block_knocked_less_than_the_mishap_line_is_not_kept():
+    rng = np.random.default_rng(9)
+    true_rad = np.radians([0.7, -0.5, 0.6, -0.4, 0.3, 0.0])
+    model = HornOffsets()
+    for _ in range(HornOffsetParams().settled):
+        assert model.record(_move(rng, true_rad, model.offsets_rad)[0])
+    fitted = model.offsets_rad.copy()
+    landing, _ = _move(rng, true_rad, model.offsets_rad)
+    knocked = Landing(landing.q_grasp_rad, landing.block_centre_m, landing.q_release_rad, landing.commanded_xy_m,
+                      landing.seen_xy_m + [0.010, 0.0])
+    nominal_off = np.hypot(*(knocked.seen_xy_m - predicted_xy(knocked, np.zeros(6))))
+    assert nominal_off < HornOffsetParams().max_error_m  # only the settled fit can tell it apart
+    assert not model.record(knocked) and np.array_equal(model.offsets_rad, fitted)
+    assert model.record(landing)  # the same place, not knocked, is kept
+
+
+@pytest.mark.parametrize("bad", [{"prior_deg": 0.0}, {"landing_sigma_m": -1.0}, {"iterations": 0}, {"settled": 0},
+                                 {"outlier_m": 0.0}])
 def test_bad_params_are_refused(bad):
     with pytest.raises(ValueError, match="HornOffsetParams"):
         HornOffsetParams(**bad)
@@ -93,11 +112,13 @@ def test_the_offset_arm_commands_true_angles_and_keeps_the_servos_limits():
     offsets = np.radians([0.5, -0.8, 0.3, 0.0, 0.2, -0.4])
     oa = OffsetArm(arm, lambda: offsets)
     q = np.array([0.2, 0.3, -0.4, 0.5, 0.1, -0.2])
+    tick = 0.006  # an AX-12 tick is 0.29 deg
     sent = oa.set_positions(q)
-    assert np.allclose(arm.goals()[:6], q - offsets, atol=0.006)  # to a tick (0.29 deg on the AX-12)  # the servos get their own angles
-    assert np.allclose(sent[:6], q, atol=0.006)  # to a tick (0.29 deg on the AX-12) and np.allclose(oa.goals()[:6], q, atol=1e-3)
+    assert np.allclose(arm.goals()[:6], q - offsets, atol=tick)  # the servos get their own angles
+    assert np.allclose(sent[:6], q, atol=tick) and np.allclose(oa.goals()[:6], q, atol=tick)
+    assert np.allclose(oa.to_servo(np.stack([q, q])), q - offsets) and np.array_equal(arm.to_servo(q), q)
     oa.wait(1.5)
-    assert np.allclose(oa.feedback().positions_rad[:6], arm.feedback().positions_rad[:6] + offsets)
+    assert np.allclose(oa.feedback().positions_rad[:6], q, atol=0.02)  # it got there, read in link angles
     assert np.array_equal(oa.servo_feedback().positions_rad, arm.feedback().positions_rad)
     grip = oa.close_gripper()
     assert grip == pytest.approx(arm.goals()[6])  # the gripper is not offset
@@ -105,8 +126,8 @@ def test_the_offset_arm_commands_true_angles_and_keeps_the_servos_limits():
     low = q.copy()
     low[0] = LOWER_RAD[0]
     sent = oa.set_positions(low)
-    assert arm.goals()[0] == pytest.approx(LOWER_RAD[0], abs=0.006)  # not 0.5 deg below it
-    assert sent[0] == pytest.approx(LOWER_RAD[0] + offsets[0], abs=0.006)  # what the link was really sent
+    assert arm.goals()[0] == pytest.approx(LOWER_RAD[0], abs=tick)  # not 0.5 deg below it
+    assert sent[0] == pytest.approx(LOWER_RAD[0] + offsets[0], abs=tick)  # what the link was really sent
     arm.close()
 
 
@@ -117,4 +138,32 @@ def test_zero_offsets_pass_commands_and_readings_through_unchanged():
     assert np.array_equal(oa.set_positions(q), arm.goals()[:6])
     oa.wait(0.2)
     assert oa.feedback() is not None and np.array_equal(oa.feedback().positions_rad, arm.feedback().positions_rad)
+    arm.close()
+
+
+def test_a_block_carried_by_an_arm_with_horn_offsets_lands_where_the_model_puts_it():
+    """The model against the twin: a pick and place planned for the nominal arm, run on a plant
+    with offsets; the landing it predicts from the servos' angles is where the block lands."""
+    offsets_deg = {"base": 0.8, "shoulder": -0.7, "elbow": 0.9, "wrist1": -0.6, "wrist2": 0.5, "wrist3": -0.4}
+    plant = Plant.nominal().with_values({"joints": {j: {"offset_deg": d} for j, d in offsets_deg.items()}})
+    twin = Twin(blocks=[Block("b", (0.15, 0.05, 0.0), 0.3)], plant=plant)
+    twin.step(200)
+    arm = SimArm(twin)
+    centre = twin.body_pose("b")[:3, 3]
+    plan = plan_pick_place(centre, 0.3, np.array([0.12, -0.10, 0.0]), HOME_Q)
+    servos = {}
+
+    def keep(wp):
+        if wp.gripper in ("close", "open") and wp.gripper not in servos and (wp.gripper == "close" or "close" in servos):
+            servos[wp.gripper] = arm.feedback().positions_rad[:6].copy()
+
+    run_waypoints(arm, plan.waypoints, on_waypoint=keep)
+    arm.wait(1.0)
+    landed = twin.body_pose("b")[:2, 3]
+    landing = Landing(servos["close"], centre, servos["open"], np.array([0.12, -0.10]), landed)
+    true_rad = np.array([math.radians(offsets_deg[j]) for j in ARM_JOINTS])
+    nominal_miss = np.hypot(*(predicted_xy(landing, np.zeros(6)) - landed))
+    model_miss = np.hypot(*(predicted_xy(landing, true_rad) - landed))
+    assert nominal_miss > 0.002  # the offsets matter (~3 mm here)
+    assert model_miss < 0.3 * nominal_miss and model_miss < 0.001  # (~0.4 mm)
     arm.close()

@@ -91,6 +91,16 @@ class Arm(ABC):
     def _wait(self, duration_s: float) -> None:
         """Let the arm run for duration_s > 0 of the backend's clock (validated by wait)."""
 
+    def servo_feedback(self) -> Feedback:
+        """The servos' own reading: feedback(), unless the arm reports its links' true angles
+        (arm/offset.py)."""
+        return self.feedback()
+
+    def to_servo(self, q_rad: np.ndarray) -> np.ndarray:
+        """The servos' own angles for arm-joint angles as commanded (six, or rows of six): the
+        same, unless the arm takes horn offsets off its commands (arm/offset.py)."""
+        return np.asarray(q_rad, float)
+
     def describe(self) -> str:
         """One line naming the backend, printed at start by every command."""
         return self.backend

@@ -2,7 +2,9 @@
 the servos get and report their own (true angle = reported angle + offset).
 
 Every command still goes through the inner arm's limits and board guard, in the servos' own
-angles, so no offset estimate can move a joint past its limit or the tool below the board.
+angles, so no offset estimate can move a joint past its limit. The guard judges the nominal
+arm at those angles, as it always has; a correction kept within the guard's floor is checked
+at ``to_servo`` of its configuration.
 """
 
 from __future__ import annotations
@@ -49,6 +51,9 @@ class OffsetArm(Arm):
     def servo_feedback(self) -> Feedback:
         """The servos' own reading, no offsets added."""
         return self.inner.feedback()
+
+    def to_servo(self, q_rad: np.ndarray) -> np.ndarray:
+        return np.asarray(q_rad, float) - self._offsets()
 
     def feedback(self) -> Feedback:
         fb = self.inner.feedback()

@@ -14,7 +14,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..arm.offset import OffsetArm
 from ..errors import PlanningError, RexarmError
 from ..perception.detect import Detection
 from ..planning.pick_place import Waypoint, plan_pick_place
@@ -130,9 +129,7 @@ class PickPlaceExecution(Execution):
         """An on_waypoint keeping the servos' own arm angles where the gripper first acts so."""
         def at(wp: Waypoint) -> None:
             if wp.gripper == gripper and gripper not in self._servos:
-                arm = self.machine.arm
-                fb = arm.servo_feedback() if isinstance(arm, OffsetArm) else arm.feedback()
-                self._servos[gripper] = fb.positions_rad[:6].copy()
+                self._servos[gripper] = self.machine.arm.servo_feedback().positions_rad[:6].copy()
         return at
 
 

@@ -13,6 +13,10 @@ kinematics of the true angles put it. The offsets that explain the landings best
 that keeps them small while there are few landings, are a regularised least-squares fit
 (Gauss-Newton on six unknowns). The controller then commands every joint less its offset
 (arm/offset.py), so its planning stays in the links' true angles.
+
+What the landings pin down are the combinations of offsets that move a block across the board;
+those that only raise or tilt the hand are left to the prior (at zero), so the hand's height is
+corrected less well than its place on the board.
 """
 
 from __future__ import annotations
@@ -38,9 +42,15 @@ class HornOffsetParams:
         a degree of their marks (models/rexarm/randomize.toml), a standard deviation of ~0.6.
     landing_sigma_m: spread of a landing about where the offsets put it [m]: the camera reads a
         centre to ~1 mm and a block settles ~1 mm off where it is let go.
-    max_offset_deg: the largest offset believed [deg]; a fit beyond it is clipped.
+    max_offset_deg: the largest offset believed [deg]; a fit beyond it is clipped: twice the
+        degree of a horn lined up by eye.
     max_error_m: a landing further than this from where the nominal arm would have put it is a
-        mishap (knocked, tipped, slid), not an offset: it is not kept [m].
+        mishap (knocked, tipped, slid), not an offset: it is not kept [m]. A degree on every
+        joint moves the hand about 8 mm.
+    outlier_m: once ``settled`` landings are kept, one further than this from where the fitted
+        offsets put it is a mishap too [m]: the fit explains offsets' landings to about
+        landing_sigma_m, and one knocked block kept would bias every move after it.
+    settled: landings kept before the fit is trusted to judge a new one.
     iterations: Gauss-Newton steps of each fit (the landing is nearly linear in the offsets).
     """
 
@@ -48,14 +58,17 @@ class HornOffsetParams:
     landing_sigma_m: float = 0.0015
     max_offset_deg: float = 2.0
     max_error_m: float = 0.015
+    outlier_m: float = 0.008
+    settled: int = 4
     iterations: int = 4
 
     def __post_init__(self) -> None:
-        for name in ("prior_deg", "landing_sigma_m", "max_offset_deg", "max_error_m"):
+        for name in ("prior_deg", "landing_sigma_m", "max_offset_deg", "max_error_m", "outlier_m"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"HornOffsetParams.{name} must be > 0, got {getattr(self, name)!r}")
-        if self.iterations < 1:
-            raise ValueError(f"HornOffsetParams.iterations must be >= 1, got {self.iterations!r}")
+        for name in ("iterations", "settled"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"HornOffsetParams.{name} must be >= 1, got {getattr(self, name)!r}")
 
 
 @dataclass(frozen=True)
@@ -96,9 +109,14 @@ class HornOffsets:
         return len(self.landings)
 
     def record(self, landing: Landing) -> bool:
-        """Keep one landing and fit again; False (not kept) when it is too far off to be offsets."""
-        e = np.asarray(landing.seen_xy_m, float)[:2] - predicted_xy(landing, np.zeros(_N))
-        if not np.all(np.isfinite(e)) or float(np.hypot(*e)) > self.params.max_error_m:
+        """Keep one landing and fit again; False (not kept) when it is too far off to be offsets:
+        from the nominal arm's landing, or (once the fit has settled) from the fit's."""
+        p = self.params
+        seen = np.asarray(landing.seen_xy_m, float)[:2]
+        e = seen - predicted_xy(landing, np.zeros(_N))
+        if not np.all(np.isfinite(e)) or float(np.hypot(*e)) > p.max_error_m:
+            return False
+        if len(self.landings) >= p.settled and float(np.hypot(*(seen - predicted_xy(landing, self.offsets_rad)))) > p.outlier_m:
             return False
         self.landings.append(landing)
         self.offsets_rad = self._fit()
@@ -109,6 +127,7 @@ class HornOffsets:
         return self.residuals_at(self.offsets_rad)
 
     def residuals_at(self, offsets_rad: np.ndarray) -> list[np.ndarray]:
+        """Each kept landing's error under the given offsets (seen - predicted)."""
         return [np.asarray(l.seen_xy_m, float)[:2] - predicted_xy(l, offsets_rad) for l in self.landings]
 
     def _fit(self) -> np.ndarray:

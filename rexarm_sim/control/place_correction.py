@@ -1,11 +1,14 @@
-"""Where the arm really puts a block, learned from the camera while a run goes on.
+"""Where the arm really puts a block, beyond what its horn offsets explain, learned from the
+camera while a run goes on.
 
-An arm that is not the model (horn offsets, sag, backlash) puts a block a few millimetres
-from where it was sent, by an amount that changes slowly over the board. After each place the
-camera sees where the block landed; the landing error (seen minus commanded, on the board)
-is kept with where it happened, and the next place is sent to the target minus the error
-expected there: a kernel-weighted mean of the errors seen near it, shrunk towards zero while
-there are few of them. Errors too large to be a bias (a block knocked or tipped) are not kept.
+An arm that is not the model (sag, backlash, a block that settles) puts a block a few
+millimetres from where it was sent, by an amount that changes slowly over the board. The
+state machine first fits the arm's horn offsets to the landings (horn_offsets.py) and hands
+this correction what they leave unexplained: each landing's residual (seen minus where the
+fitted offsets put it), kept with where it was commanded. The next place is sent to the target
+minus the residual expected there: a kernel-weighted mean of those seen near it, shrunk towards
+zero while there are few of them. Errors too large to be a bias (a block knocked or tipped) are
+not kept. ``record`` alone (seen minus commanded) serves a caller without the offsets' fit.
 """
 
 from __future__ import annotations

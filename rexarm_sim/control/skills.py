@@ -128,7 +128,7 @@ def hold_at(arm: Arm, q_rad: np.ndarray) -> np.ndarray:
         if np.max(np.abs(err)) < HOLD_TOL_RAD:
             break
         correction = np.clip(goal - q_rad + err, -HOLD_MAX_CORRECTION_RAD, HOLD_MAX_CORRECTION_RAD)
-        goal = np.asarray(q_rad) + offset_within_guard(q_rad, correction)  # never a goal the guard refuses
+        goal = np.asarray(q_rad) + offset_within_guard(arm.to_servo(q_rad), correction)  # never a goal the guard refuses
         arm.set_positions(goal)
     return goal
 

@@ -155,9 +155,10 @@ class StateMachine:
     ) -> None:
         """``executors``: how each type of action the policy returns is carried out (default
         the pick-and-place and the slide); ``observer`` is told of every event of the run;
-        ``correction``: the landing errors learned so far (default none yet); ``horn_offsets``:
-        the joint offsets learned from them (default none yet), which every command and reading
-        of the machine's arm goes through."""
+        ``horn_offsets``: the arm's horn offsets learned so far (default none yet), which every
+        command and reading of the machine's arm goes through; ``correction``: the landing
+        errors they leave unexplained (default none; replaced by the residuals of the offsets'
+        landings at the first landing kept)."""
         self.horn_offsets = horn_offsets if horn_offsets is not None else HornOffsets()
         self.arm = OffsetArm(arm, lambda: self.horn_offsets.offsets_rad)
         self.camera, self.detector, self.policy = camera, detector, policy
