@@ -20,11 +20,11 @@ import numpy as np
 from ...arm.base import Arm
 from ...arm.guard import offset_within_guard
 from ...errors import PlanningError, UnreachableError
-from ...kinematics import fk, ik
+from ...kinematics import fk, fk_many, ik
 from ...perception.detect import Detection
 from ...planning.pick_place import HOME_Q
 from ...trajectory import Trajectory, plan_line, plan_segment
-from ..follow import follow
+from ..follow import Aborted, follow
 from ..pace import scaled
 from ..skills import (
     HOLD_ITERATIONS,
@@ -33,7 +33,7 @@ from ..skills import (
     HOLD_TOL_RAD,
     HOLD_WAIT_S,
 )
-from .geometry import lean_away
+from .geometry import Stroke, lean_away
 from .params import DEFAULT_PARAMS, SlideParams
 from .strategies import strategy_for
 from .strokes import plan_stroke, raised, solve, transit, walk
@@ -71,6 +71,14 @@ def max_gap_m(samples: Sequence[np.ndarray]) -> float:
 
 def _ik_near(T: np.ndarray, q_ref: np.ndarray) -> np.ndarray:
     return ik(T, q_ref)[0]
+
+
+class _Met(Exception):
+    """A guarded line met something: q is a configuration on it, above where it did."""
+
+    def __init__(self, q: np.ndarray) -> None:
+        super().__init__("met something")
+        self.q = q
 
 
 class Slider:
@@ -160,7 +168,51 @@ class Slider:
     # --- one stroke ---------------------------------------------------------------------------
     def _enter(self, q: np.ndarray) -> np.ndarray:
         """Plan the next stroke from where the block is, transit to above its sideways entry,
-        come down, then move in until the pusher's face is gap_m off the block's trailing face."""
+        come down, then move in until the pusher's face is gap_m off the block's trailing face.
+        A guarded descent (strategy.guards_descent) that meets something rises back, looks, and
+        the stroke is planned again without that entry (strategy.met_entries)."""
+        p, strategy = self.params, self.strategy
+        plans = strategy.entry_plans(self._side, new_side=self._entered != self._side)
+        self._entered = self._side
+        avoid: frozenset[tuple[str, float]] = frozenset()
+        for _ in range(p.column_guard_tries + 1):
+            st, rise = self._plan(q, plans, avoid)
+            self._stroke = st
+            if rise:
+                q = self._line(q, raised(fk(q), rise), p.rise_m_s)
+            for q_next in transit(q, st.q_entry, self.xy, self.top_m, p):  # plan_stroke checked it exists
+                follow(self.arm, plan_segment(q, q_next, scaled(p.transit_rad_s)), abort=self.abort)
+                q = q_next
+            self._bias = np.zeros(6)
+            self._hold(q)  # settle, and measure the sag, before coming down beside the block
+            foot = self.xy - st.gap_m * st.d
+            try:
+                return self._descend(q, st, foot)
+            except _Met as met:
+                q = self._line(met.q, st.approach(foot, st.up_m), p.enter_m_s)  # back up the way it came
+            avoid |= strategy.met_entries(st.pusher.name, st.gap_m)
+            if not self._sample():
+                self._unseen = self.xy.copy()
+                q = self._look_clear(q)
+        raise PlanningError(f"every way down to the {self.action.block.colour} stack at ({self.xy[0] * 1e3:.0f}, "
+                            f"{self.xy[1] * 1e3:.0f}) mm met something above the board ({p.column_guard_tries + 1} tried)")
+
+    def _descend(self, q: np.ndarray, st: Stroke, foot: np.ndarray) -> np.ndarray:
+        """From the entry's top down beside the block (then in sideways) to the stroke's foot;
+        _Met where a guarded line meets something."""
+        p, guard = self.params, self.strategy.guards_descent
+        if self.strategy.descends_fast and st.up_m > p.above_m:  # down to above_m over the column's foot
+            q = self._line(q, st.approach(foot, p.above_m), p.rise_m_s, guard=guard)
+        if st.off_m != (0.0, 0.0):
+            q = self._line(q, st.approach(foot, 0.0), p.down_m_s, guard=guard)
+            self._hold(q)
+        q = self._line(q, st.pose(foot), p.down_m_s, guard=guard and st.off_m == (0.0, 0.0))
+        self._hold(q)
+        return q
+
+    def _plan(self, q: np.ndarray, plans: list, avoid: frozenset[tuple[str, float]]) -> tuple[Stroke, float]:
+        """The next stroke from where the block is, and how far the tool first rises from q [m];
+        PlanningError when none reaches it."""
         p, strategy = self.params, self.strategy
         a = np.asarray(self.action.path_m[self._side], dtype=float)
         b = self._side_end(self._side)
@@ -173,45 +225,27 @@ class Slider:
         def outwards(u: float) -> float:  # where _push steers the block, at most steer per step
             return -sign * float(np.clip(self._off_way_m(s0 + u, o0), -p.steer * u, p.steer * u))
 
-        plans = strategy.entry_plans(self._side, new_side=self._entered != self._side)
-        self._entered = self._side
-        st, rise = None, None
+        st, rise = None, 0.0
         for lift in (0.0,) + p.rises_m:  # from where the last stroke left the tool, else from above it
             q_from = q if not lift else walk(q, raised(fk(q), lift), p)
             for gaps, sweep in plans:
                 if q_from is not None and st is None:
                     st = plan_stroke(self.xy, self.xy + float((b - self.xy) @ d) * d, top, q_from,
                                      outwards=strategy.planned_outwards(outwards), gaps=gaps, sweep_gap_m=sweep,
-                                     params=p)
+                                     params=p, avoid=avoid)
                     rise = lift
             if st is not None:
                 break
         if st is None and strategy.short_peek_m:  # none with the full look aside: a shorter one
             st, rise = plan_stroke(self.xy, self.xy + float((b - self.xy) @ d) * d, top, q, params=p,
-                                   peek_m=strategy.short_peek_m), 0.0
+                                   peek_m=strategy.short_peek_m, avoid=avoid), 0.0
         if st is None:
             tilts = [math.degrees(t) for t in strategy.tilts_rad]
             raise PlanningError(
                 f"no push reaches the block at ({self.xy[0] * 1e3:.0f}, {self.xy[1] * 1e3:.0f}) mm "
                 f"towards ({b[0] * 1e3:.0f}, {b[1] * 1e3:.0f}) mm (tried the cage and the heel, "
                 f"tilts {min(tilts):.0f}-{max(tilts):.0f} deg)")
-        self._stroke = st
-        if rise:
-            q = self._line(q, raised(fk(q), rise), p.rise_m_s)
-        foot = self.xy - st.gap_m * d
-        for q_next in transit(q, st.q_entry, self.xy, top, p):  # plan_stroke checked it exists
-            follow(self.arm, plan_segment(q, q_next, scaled(p.transit_rad_s)), abort=self.abort)
-            q = q_next
-        self._bias = np.zeros(6)
-        self._hold(q)  # settle, and measure the sag, before coming down beside the block
-        if strategy.descends_fast and st.up_m > p.above_m:  # down to above_m over the column's foot
-            q = self._line(q, st.approach(foot, p.above_m), p.rise_m_s)
-        if st.off_m != (0.0, 0.0):
-            q = self._line(q, st.approach(foot, 0.0), p.down_m_s)
-            self._hold(q)
-        q = self._line(q, st.pose(foot), p.down_m_s)
-        self._hold(q)
-        return q
+        return st, rise
 
     def _push(self, q: np.ndarray) -> np.ndarray:
         """Push in steps, looking after each, until the block is at the stroke's end or the
@@ -324,18 +358,50 @@ class Slider:
                           "arm to another IK branch next to the block")
         return traj, ""
 
-    def _line(self, q: np.ndarray, T_to: np.ndarray, v_m_s: float, strict: bool = True) -> np.ndarray:
+    def _line(self, q: np.ndarray, T_to: np.ndarray, v_m_s: float, strict: bool = True,
+              guard: bool = False) -> np.ndarray:
         """A straight tcp line from q's pose (the sag last measured added to every sample);
         returns the nominal configuration reached. A line that leaves the workspace or q's IK
-        branch is not started: PlanningError, or (not strict) the arm stays at q."""
+        branch is not started: PlanningError, or (not strict) the arm stays at q. Guarded, it
+        stops where the tcp stands params.column_guard_m above where it is sent: _Met."""
         traj, why = self._plan_line(q, T_to, v_m_s)
         if traj is None:
             if strict:
                 raise PlanningError(why)
             return q
         bias = offset_within_guard(traj.q_rad, self._bias)
-        follow(self.arm, Trajectory(traj.t_s, traj.q_rad + bias, traj.qd_rad_s), abort=self.abort)
+        cmd = Trajectory(traj.t_s, traj.q_rad + bias, traj.qd_rad_s)
+        if not guard:
+            follow(self.arm, cmd, abort=self.abort)
+            return traj.q_rad[-1]
+        k = self._follow_guarded(cmd)
+        if k is not None:
+            back = max(0, k - 2)  # on the line, above where it met it
+            self.arm.set_positions(cmd.q_rad[back])  # stop pressing on it
+            raise _Met(traj.q_rad[back])
         return traj.q_rad[-1]
+
+    def _follow_guarded(self, cmd: Trajectory) -> int | None:
+        """follow() that also reads the tcp every params.column_guard_poll_s: the index of the
+        sample sent when the tcp stood column_guard_m above the goals' line, else None."""
+        arm, p = self.arm, self.params
+        z = fk_many(cmd.q_rad)[:, 2, 3]
+        t0 = arm.now()
+        for k in range(1, len(cmd)):
+            if self.abort is not None and self.abort():
+                raise Aborted("stopped")
+            dt = cmd.t_s[k] - cmd.t_s[k - 1]
+            arm.set_speeds(np.abs(cmd.q_rad[k] - cmd.q_rad[k - 1]) / dt if dt > 0 else np.zeros(6))
+            arm.set_positions(cmd.q_rad[k])
+            t_a, t_b = t0 + cmd.t_s[k - 1], t0 + cmd.t_s[k]
+            while (now := arm.now()) < t_b - 1e-9:
+                arm.wait_until(min(t_b, now + p.column_guard_poll_s))
+                f = min(1.0, (arm.now() - t_a) / dt) if dt > 0 else 1.0
+                if fk(arm.feedback().positions_rad[:6])[2, 3] - (z[k - 1] + f * (z[k] - z[k - 1])) > p.column_guard_m:
+                    return k
+        if fk(arm.feedback().positions_rad[:6])[2, 3] - z[-1] > p.column_guard_m:
+            return len(cmd) - 1
+        return None
 
     def _sample(self, expect: np.ndarray | None = None) -> bool:
         """Look; when the block is seen near where it should be, record it and move on from it."""

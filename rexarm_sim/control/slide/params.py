@@ -88,6 +88,17 @@ class SlideParams:
     #: The cage's leading board comes down at least this far ahead of the block's leading
     #: face [m]: a stack's upper blocks may stand a few mm ahead of its bottom one.
     cage_lead_clear_m: float = 0.006
+    #: A tall column's entry descents are guarded: the tool stops, rises back and the stroke
+    #: is planned again without that entry where the tcp stands this much higher than the
+    #: goal sent to the servos [m]. The camera sees only the top, and a board or the hand coming
+    #: down on a lower block that has drifted off the top's footprint stands on it; a free
+    #: descent lags its goals by less (the goals carry the sag measured before it).
+    column_guard_m: float = 0.005
+    #: ... read this often [s]: the goals go every 0.05 s, and at 0.2 m/s a board that has
+    #: come down on a block presses on it harder with each mm.
+    column_guard_poll_s: float = 0.01
+    #: ... at most this many times for one stroke (each costs a rise, a look and a plan).
+    column_guard_tries: int = 3
     #: The tool comes down to a stroke, and rises after it, from at least this high above its
     #: push height [m] ...
     above_m: float = 0.04
@@ -222,10 +233,11 @@ class SlideParams:
             if not all(isinstance(x, (int, float)) and math.isfinite(x) and x >= 0 for x in values):
                 raise ValueError(f"SlideParams.{f.name} must be finite and >= 0, got {v!r}")
         for name in ("step_m", "push_m_s", "min_step_m", "gap_m", "transit_rad_s", "enter_m_s", "down_m_s",
-                     "rise_m_s", "down_slow_m_s", "stroke_sample_m", "walk_step_m", "column_bow_ramp_m"):
+                     "rise_m_s", "down_slow_m_s", "stroke_sample_m", "walk_step_m", "column_bow_ramp_m",
+                     "column_guard_poll_s"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"SlideParams.{name} must be > 0, got {getattr(self, name)!r}")
-        for name in ("transit_samples", "column_entries_per_pose"):
+        for name in ("transit_samples", "column_entries_per_pose", "column_guard_tries"):
             if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
                 raise ValueError(f"SlideParams.{name} must be an integer >= 1, got {getattr(self, name)!r}")
         if not 0 < self.steer <= 1:

@@ -131,6 +131,16 @@ class Strategy(ABC):
         """How far the tool moves aside for a look [m]."""
 
     @property
+    def guards_descent(self) -> bool:
+        """Does an entry's descent stop where the tool meets something above its line?"""
+        return False
+
+    def met_entries(self, pusher: str, gap_m: float) -> frozenset[tuple[str, float]]:
+        """The (pusher, gap) entries not to try again after the one of pusher at gap_m met
+        something on its way down."""
+        return frozenset({(pusher, gap_m)})
+
+    @property
     def short_peek_m(self) -> float | None:
         """The shorter look aside tried where no stroke has peek_m's [m]; None: no other."""
         return None
@@ -300,6 +310,20 @@ class Column(Strategy):
     @property
     def peek_m(self) -> float:
         return 0.0
+
+    @property
+    def guards_descent(self) -> bool:
+        """Its lower blocks, which the camera does not see, may stand off the top's footprint."""
+        return True
+
+    def met_entries(self, pusher: str, gap_m: float) -> frozenset[tuple[str, float]]:
+        """A trailing board met at gap_m stood on a lower block behind the top, which every
+        trailing board at most gap_m off the face meets too: the heel's (its only board near
+        the block), and the cage's unless it was its leading board (then only its gap_m)."""
+        behind = frozenset(("heel", g) for g in self.entry_gaps_m if g <= gap_m + 1e-9)
+        if pusher != "heel":
+            return behind | {(pusher, gap_m)}
+        return behind | {("cage", g) for g in self.entry_gaps_m if g <= gap_m + 1e-9}
 
 
 def strategy_for(top_m: float, params: SlideParams = DEFAULT_PARAMS) -> Strategy:

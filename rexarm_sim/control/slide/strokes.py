@@ -227,12 +227,14 @@ def _stretch_screen(pts: np.ndarray, z: np.ndarray, margin: bool) -> np.ndarray 
 
 
 def _entries(st: Stroke, start_xy: np.ndarray, top_m: float, q_from: np.ndarray, strategy: Strategy,
-             gaps: Sequence[float] | None = None, sweep_gap_m: float = 0.0):
+             gaps: Sequence[float] | None = None, sweep_gap_m: float = 0.0,
+             avoid: frozenset[tuple[str, float]] = frozenset()):
     """(offset, up, gap, q at the top of the entry, q at its foot) of each way the tool can come
     down to push the block at start_xy, best first: from the transit's end (up over the push
     height, side further towards the base; highest first, straight down before sideways, a
     transit from q_from clear of the column) straight down, then in sideways, the hand clear
-    of the column all the way; the foot gap off the face, the widest reachable first."""
+    of the column all the way; the foot gap off the face, the widest reachable first, none of
+    avoid's (pusher name, gap)."""
     p = strategy.params
     clear_up = max(p.above_m, top_m + p.top_clear_m - push_height_m(st.tilt_rad) - st.high_m)
     facing = math.atan2(start_xy[1], start_xy[0])
@@ -247,7 +249,7 @@ def _entries(st: Stroke, start_xy: np.ndarray, top_m: float, q_from: np.ndarray,
             for gap in gaps or strategy.entry_gaps_m:
                 if st.pusher.name == "cage" and gap > cage_max_gap + 1e-9:
                     continue  # its leading board would come down on the block's leading edge
-                if off[0] > 0.0 and gap < sweep_gap_m - 1e-9:
+                if off[0] > 0.0 and gap < sweep_gap_m - 1e-9 or (st.pusher.name, gap) in avoid:
                     continue
                 foot = start_xy - gap * st.d
                 # the hand clear all the way down: its poses differ only in height, and the column's
@@ -284,7 +286,8 @@ def _could_push(st: Stroke, start_xy: np.ndarray, next_xy: np.ndarray, top_m: fl
 def plan_stroke(start_xy: np.ndarray, end_xy: np.ndarray, top_m: float, q_from: np.ndarray,
                 sample_m: float | None = None, outwards: Callable[[float], float] | None = None,
                 gaps: Sequence[float] | None = None, sweep_gap_m: float = 0.0,
-                params: SlideParams = DEFAULT_PARAMS, peek_m: float | None = None) -> Stroke | None:
+                params: SlideParams = DEFAULT_PARAMS, peek_m: float | None = None,
+                avoid: frozenset[tuple[str, float]] = frozenset()) -> Stroke | None:
     """The stroke that pushes the block from start_xy furthest towards end_xy on one IK branch,
     over both pushers and every tilt and lateral offset the column's strategy allows: the
     entry (_entries), each sample of the stroke, the exit from it (the entry's way, reversed)
@@ -295,7 +298,8 @@ def plan_stroke(start_xy: np.ndarray, end_xy: np.ndarray, top_m: float, q_from: 
     is steered off the line from start_xy to end_xy, away from the base, when it is s along it
     [m] (default: not at all; the push stays along it); gaps: the entry gaps off the face to
     try (default: the strategy's); sweep_gap_m: the least gap of an entry that moves in sideways;
-    peek_m: the look aside after each step (default: the strategy's) [m]."""
+    peek_m: the look aside after each step (default: the strategy's) [m]; avoid: (pusher name,
+    gap) entries not to use (ones that met something on the way down)."""
     p = params
     strategy = strategy_for(top_m, p)
     span = float(np.linalg.norm(end_xy - start_xy))
@@ -324,7 +328,7 @@ def plan_stroke(start_xy: np.ndarray, end_xy: np.ndarray, top_m: float, q_from: 
                     if last < 1 or not strategy.contact_ok(st, start_xy) or not _could_push(
                             st, start_xy, along(1, out), top_m, p):
                         continue
-                    entries = _entries(st, start_xy, top_m, q_from, strategy, gaps, sweep_gap_m)
+                    entries = _entries(st, start_xy, top_m, q_from, strategy, gaps, sweep_gap_m, avoid)
                     # a stroke cut short (last < n) that could not beat the best even to its end is
                     # followed only as far as the break below needs (does it move the block at all)
                     upto = last if best is None or last == n or last / n > float(
