@@ -88,3 +88,25 @@ def test_a_block_where_no_stroke_has_the_full_look_aside_is_pushed_with_the_shor
     st = plan_stroke(xy, end, top, q_from, peek_m=p.block_short_peek_m)
     assert st is not None and st.peek_m == p.block_short_peek_m
     assert np.hypot(*(st.end_xy - end)) < 1e-6  # the whole way
+
+
+def test_only_a_column_guards_its_descents_and_a_met_heel_rules_out_every_trailing_board_as_close():
+    p = SlideParams()
+    single, column = SingleBlock(p), Column(p)
+    assert column.guards_descent and not single.guards_descent
+    assert single.met_entries("heel", 0.008) == {("heel", 0.008)}
+    heel = column.met_entries("heel", 0.010)
+    assert heel == {(name, g) for name in ("cage", "heel") for g in p.column_entry_gaps_m if g <= 0.010}
+    cage = column.met_entries("cage", 0.012)  # its leading board, or its trailing one
+    assert ("cage", 0.012) in cage and ("cage", 0.010) not in cage and ("heel", 0.016) not in cage
+    assert {g for name, g in cage if name == "heel"} == {g for g in p.column_entry_gaps_m if g <= 0.012}
+
+
+def test_a_stroke_planned_again_avoids_the_entries_that_met_something():
+    xy, end, top = np.array([-0.2, 0.2]), np.array([0.19, 0.2]), 3 * BLOCK_SIZE_M
+    q_from = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    st = plan_stroke(xy, end, top, q_from)
+    assert st is not None
+    avoid = frozenset({(st.pusher.name, st.gap_m)})
+    again = plan_stroke(xy, end, top, q_from, avoid=avoid)
+    assert again is not None and (again.pusher.name, again.gap_m) not in avoid

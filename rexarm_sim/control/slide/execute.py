@@ -377,7 +377,8 @@ class Slider:
         k = self._follow_guarded(cmd)
         if k is not None:
             back = max(0, k - 2)  # on the line, above where it met it
-            self.arm.set_positions(cmd.q_rad[back])  # stop pressing on it
+            self.arm.set_speeds(np.full(6, scaled(self.params.transit_rad_s)))  # off it at once
+            self.arm.set_positions(cmd.q_rad[back])
             raise _Met(traj.q_rad[back])
         return traj.q_rad[-1]
 

@@ -1,0 +1,85 @@
+"""control/slide's guarded descent: a tall column's entry comes down until the tool stands on
+something the camera cannot see (a lower block drifted off the top's footprint), then stops."""
+
+import math
+
+import numpy as np
+import pytest
+
+from rexarm_sim.arm import Arm, Feedback
+from rexarm_sim.control.slide import PUSHERS, Slide, Slider, push_pose
+from rexarm_sim.control.slide import execute
+from rexarm_sim.control.slide.strokes import raised
+from rexarm_sim.kinematics import fk, ik
+from rexarm_sim.planning.pick_place import HOME_Q
+from rexarm_sim.perception.detect import Detection
+from rexarm_sim.robot import JOINTS
+from rexarm_sim.workcell import BLOCK_SIZE_M
+
+N = len(JOINTS)
+
+
+class StandsOn(Arm):
+    """An arm that goes where it is sent at once, except that its tcp stands on a floor floor_m
+    high (it stays at the last goal above it)."""
+
+    backend = "stands-on"
+
+    def __init__(self, q0: np.ndarray, floor_m: float) -> None:
+        self.q = np.r_[q0, 0.0]
+        self.floor_m, self.t, self.sent = floor_m, 0.0, []
+
+    def _write_goals(self, idx, q_rad):
+        q = self.q.copy()
+        q[np.asarray(idx)] = q_rad
+        self.sent.append(q[:6].copy())
+        if fk(q[:6])[2, 3] >= self.floor_m:
+            self.q = q
+
+    def _write_speeds(self, idx, speed_rad_s):
+        pass
+
+    def _write_torque_limits(self, idx, fraction):
+        pass
+
+    def _write_torque_enable(self, enabled):
+        pass
+
+    def feedback(self):
+        return Feedback(self.t, self.q.copy(), np.zeros(N), np.zeros(N))
+
+    def now(self):
+        return self.t
+
+    def _wait(self, duration_s):
+        self.t += duration_s
+
+
+def _slider(arm, top_levels=3):
+    det = Detection("blue", np.array([0.1, 0.2, top_levels * BLOCK_SIZE_M]), 0.0, top_levels - 1, 0.9, (0.0, 0.0), 1.0)
+    return Slider(arm, Slide(det, ((0.1, 0.2), (0.2, 0.2))), lambda: [])
+
+
+def _above_the_board():
+    """The cage over a push on a block at (100, 200) mm, 60 mm up."""
+    T = raised(push_pose(np.array([0.1, 0.2]), np.array([1.0, 0.0]), PUSHERS["cage"], math.radians(60), 0.008), 0.06)
+    return ik(T, HOME_Q)[0], T
+
+
+def test_a_guarded_descent_stops_where_the_tool_stands_on_something_and_a_free_one_goes_down():
+    q, T = _above_the_board()
+    floor = T[2, 3] - 0.02
+    arm = StandsOn(q, floor)
+    slider = _slider(arm)
+    slider._bias = np.zeros(6)
+    with pytest.raises(execute._Met) as met:
+        slider._line(q, raised(T, -0.05), 0.08, guard=True)
+    assert fk(met.value.q)[2, 3] > floor  # above where it met it, on the line
+    assert fk(arm.q[:6])[2, 3] > floor and np.allclose(arm.sent[-1], met.value.q, atol=0.005)  # sent back up (to servo ticks)
+    assert len(arm.sent) < 20  # it stopped well before the line's end
+
+    free = StandsOn(q, 0.0)
+    slider = _slider(free)
+    slider._bias = np.zeros(6)
+    q_end = slider._line(q, raised(T, -0.05), 0.08, guard=True)
+    assert fk(q_end)[2, 3] == pytest.approx(T[2, 3] - 0.05, abs=1e-6)
