@@ -169,8 +169,8 @@ class Slider:
     def _enter(self, q: np.ndarray) -> np.ndarray:
         """Plan the next stroke from where the block is, transit to above its sideways entry,
         come down, then move in until the pusher's face is gap_m off the block's trailing face.
-        A guarded descent (strategy.guards_descent) that meets something rises back, looks, and
-        the stroke is planned again without that entry (strategy.met_entries)."""
+        A guarded descent (strategy.guards_descent) that meets something rises back, and the
+        stroke is planned again without that entry (strategy.met_entries)."""
         p, strategy = self.params, self.strategy
         plans = strategy.entry_plans(self._side, new_side=self._entered != self._side)
         self._entered = self._side
@@ -191,7 +191,7 @@ class Slider:
             except _Met as met:
                 q = self._line(met.q, st.approach(foot, st.up_m), p.enter_m_s)  # back up the way it came
             avoid |= strategy.met_entries(st.pusher.name, st.gap_m)
-            if not self._sample():
+            if not self._sample(whole=True):  # over the column the hand may hide part of its top
                 self._unseen = self.xy.copy()
                 q = self._look_clear(q)
         raise PlanningError(f"every way down to the {self.action.block.colour} stack at ({self.xy[0] * 1e3:.0f}, "
@@ -384,7 +384,8 @@ class Slider:
 
     def _follow_guarded(self, cmd: Trajectory) -> int | None:
         """follow() that also reads the tcp every params.column_guard_poll_s: the index of the
-        sample sent when the tcp stood column_guard_m above the goals' line, else None."""
+        sample sent when the tcp stood column_guard_m (and column_guard_lag_s of the goals'
+        descent) above the goals' line, else None."""
         arm, p = self.arm, self.params
         z = fk_many(cmd.q_rad)[:, 2, 3]
         t0 = arm.now()
@@ -398,18 +399,20 @@ class Slider:
             while (now := arm.now()) < t_b - 1e-9:
                 arm.wait_until(min(t_b, now + p.column_guard_poll_s))
                 f = min(1.0, (arm.now() - t_a) / dt) if dt > 0 else 1.0
-                if fk(arm.feedback().positions_rad[:6])[2, 3] - (z[k - 1] + f * (z[k] - z[k - 1])) > p.column_guard_m:
+                allow = p.column_guard_m + p.column_guard_lag_s * (abs(z[k] - z[k - 1]) / dt if dt > 0 else 0.0)
+                if fk(arm.feedback().positions_rad[:6])[2, 3] - (z[k - 1] + f * (z[k] - z[k - 1])) > allow:
                     return k
         if fk(arm.feedback().positions_rad[:6])[2, 3] - z[-1] > p.column_guard_m:
             return len(cmd) - 1
         return None
 
-    def _sample(self, expect: np.ndarray | None = None) -> bool:
-        """Look; when the block is seen near where it should be, record it and move on from it."""
+    def _sample(self, expect: np.ndarray | None = None, whole: bool = False) -> bool:
+        """Look; when the block is seen near where it should be (whole: and none of its top
+        hidden by the arm), record it and move on from it."""
         top = self.action.block
         seen = track(self.look(), top.colour, top.level, self.xy if expect is None else expect,
                      self.params.track_radius_m)
-        if seen is None:
+        if seen is None or whole and seen.occluded:
             return False
         self.xy = np.asarray(seen.xyz_m[:2], dtype=float).copy()
         self.samples.append(self.xy.copy())

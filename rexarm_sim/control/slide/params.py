@@ -90,14 +90,17 @@ class SlideParams:
     cage_lead_clear_m: float = 0.006
     #: A tall column's entry descents are guarded: the tool stops, rises back and the stroke
     #: is planned again without that entry where the tcp stands this much higher than the
-    #: goal sent to the servos [m]. The camera sees only the top, and a board or the hand coming
-    #: down on a lower block that has drifted off the top's footprint stands on it; a free
-    #: descent lags its goals by less (the goals carry the sag measured before it).
-    column_guard_m: float = 0.005
-    #: ... read this often [s]: the goals go every 0.05 s, and at 0.2 m/s a board that has
-    #: come down on a block presses on it harder with each mm.
+    #: goals sent to the servos [m] ... The camera sees only the top, and a board or the hand
+    #: coming down on a lower block that has drifted off the top's footprint stands on it.
+    column_guard_m: float = 0.003
+    #: ... plus how far the goals go down in this long [s]: a free descent lags its goals (the
+    #: servos' lag and the bus's latency), more the faster it goes.
+    column_guard_lag_s: float = 0.03
+    #: The guard reads the tcp this often [s]: the goals go every 0.05 s, and at 0.2 m/s a
+    #: board that has come down on a block presses on it harder with each mm.
     column_guard_poll_s: float = 0.01
-    #: ... at most this many times for one stroke (each costs a rise, a look and a plan).
+    #: A stroke is planned again after a met descent at most this many times (each costs a rise
+    #: and a plan).
     column_guard_tries: int = 3
     #: The tool comes down to a stroke, and rises after it, from at least this high above its
     #: push height [m] ...
