@@ -8,7 +8,7 @@ import pytest
 
 from rexarm_sim.arm import Arm, Feedback
 from rexarm_sim.control.slide import PUSHERS, Slide, Slider, push_pose
-from rexarm_sim.control.slide import execute
+from rexarm_sim.control.slide.guard import Met
 from rexarm_sim.control.slide.strokes import raised
 from rexarm_sim.kinematics import fk, ik
 from rexarm_sim.planning.pick_place import HOME_Q
@@ -56,13 +56,15 @@ class StandsOn(Arm):
 
 
 def _slider(arm, top_levels=3):
-    det = Detection("blue", np.array([0.1, 0.2, top_levels * BLOCK_SIZE_M]), 0.0, top_levels - 1, 0.9, (0.0, 0.0), 1.0)
+    xyz = np.array([0.1, 0.2, top_levels * BLOCK_SIZE_M])
+    det = Detection("blue", xyz, 0.0, top_levels - 1, 0.9, (0.0, 0.0), 1.0)
     return Slider(arm, Slide(det, ((0.1, 0.2), (0.2, 0.2))), lambda: [])
 
 
 def _above_the_board():
     """The cage over a push on a block at (100, 200) mm, 60 mm up."""
-    T = raised(push_pose(np.array([0.1, 0.2]), np.array([1.0, 0.0]), PUSHERS["cage"], math.radians(60), 0.008), 0.06)
+    T = push_pose(np.array([0.1, 0.2]), np.array([1.0, 0.0]), PUSHERS["cage"], math.radians(60), 0.008)
+    T = raised(T, 0.06)
     return ik(T, HOME_Q)[0], T
 
 
@@ -72,10 +74,11 @@ def test_a_guarded_descent_stops_where_the_tool_stands_on_something_and_a_free_o
     arm = StandsOn(q, floor)
     slider = _slider(arm)
     slider._bias = np.zeros(6)
-    with pytest.raises(execute._Met) as met:
+    with pytest.raises(Met) as met:
         slider._line(q, raised(T, -0.05), 0.08, guard=True)
     assert fk(met.value.q)[2, 3] > floor  # above where it met it, on the line
-    assert fk(arm.q[:6])[2, 3] > floor and np.allclose(arm.sent[-1], met.value.q, atol=0.005)  # sent back up (to servo ticks)
+    assert fk(arm.q[:6])[2, 3] > floor
+    assert np.allclose(arm.sent[-1], met.value.q, atol=0.005)  # sent back up off it (to the servos' ticks)
     assert len(arm.sent) < 20  # it stopped well before the line's end
 
     free = StandsOn(q, 0.0)

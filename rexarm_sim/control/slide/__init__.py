@@ -10,8 +10,9 @@ from turning; a stack is pushed at its two lower blocks.
 
 A stroke goes as far as one tool pose reaches (strokes.py), then the next is planned from
 where the camera sees the block; the slide runs the strokes in steps with a look after each
-(execute.py). A single block and a tall column are two strategies (strategies.py), and every
-tunable is a field of SlideParams (params.py).
+(execute.py); a tall column's entries come down guarded (guard.py). A single block and a tall
+column are two strategies (strategies.py), and every tunable is a field of SlideParams
+(params.py).
 """
 
 from .execute import Slide, Slider, max_gap_m, track

@@ -20,11 +20,11 @@ import numpy as np
 from ...arm.base import Arm
 from ...arm.guard import offset_within_guard
 from ...errors import PlanningError, UnreachableError
-from ...kinematics import fk, fk_many, ik
+from ...kinematics import fk, ik
 from ...perception.detect import Detection
 from ...planning.pick_place import HOME_Q
 from ...trajectory import Trajectory, plan_line, plan_segment
-from ..follow import Aborted, follow
+from ..follow import follow
 from ..pace import scaled
 from ..skills import (
     HOLD_ITERATIONS,
@@ -34,6 +34,7 @@ from ..skills import (
     HOLD_WAIT_S,
 )
 from .geometry import Stroke, lean_away
+from .guard import Met, follow_guarded
 from .params import DEFAULT_PARAMS, SlideParams
 from .strategies import strategy_for
 from .strokes import plan_stroke, raised, solve, transit, walk
@@ -71,14 +72,6 @@ def max_gap_m(samples: Sequence[np.ndarray]) -> float:
 
 def _ik_near(T: np.ndarray, q_ref: np.ndarray) -> np.ndarray:
     return ik(T, q_ref)[0]
-
-
-class _Met(Exception):
-    """A guarded line met something: q is a configuration on it, above where it did."""
-
-    def __init__(self, q: np.ndarray) -> None:
-        super().__init__("met something")
-        self.q = q
 
 
 class Slider:
@@ -188,18 +181,20 @@ class Slider:
             foot = self.xy - st.gap_m * st.d
             try:
                 return self._descend(q, st, foot)
-            except _Met as met:
+            except Met as met:
                 q = self._line(met.q, st.approach(foot, st.up_m), p.enter_m_s)  # back up the way it came
             avoid |= strategy.met_entries(st.pusher.name, st.gap_m)
             if not self._sample(whole=True):  # over the column the hand may hide part of its top
                 self._unseen = self.xy.copy()
                 q = self._look_clear(q)
-        raise PlanningError(f"every way down to the {self.action.block.colour} stack at ({self.xy[0] * 1e3:.0f}, "
-                            f"{self.xy[1] * 1e3:.0f}) mm met something above the board ({p.column_guard_tries + 1} tried)")
+        x_mm, y_mm = self.xy * 1e3
+        raise PlanningError(f"every way down to the {self.action.block.colour} stack at "
+                            f"({x_mm:.0f}, {y_mm:.0f}) mm met something above the board "
+                            f"({p.column_guard_tries + 1} tried)")
 
     def _descend(self, q: np.ndarray, st: Stroke, foot: np.ndarray) -> np.ndarray:
         """From the entry's top down beside the block (then in sideways) to the stroke's foot;
-        _Met where a guarded line meets something."""
+        Met where a guarded line meets something."""
         p, guard = self.params, self.strategy.guards_descent
         if self.strategy.descends_fast and st.up_m > p.above_m:  # down to above_m over the column's foot
             q = self._line(q, st.approach(foot, p.above_m), p.rise_m_s, guard=guard)
@@ -363,7 +358,7 @@ class Slider:
         """A straight tcp line from q's pose (the sag last measured added to every sample);
         returns the nominal configuration reached. A line that leaves the workspace or q's IK
         branch is not started: PlanningError, or (not strict) the arm stays at q. Guarded, it
-        stops where the tcp stands params.column_guard_m above where it is sent: _Met."""
+        stops where the tcp stands params.column_guard_m above where it is sent: Met."""
         traj, why = self._plan_line(q, T_to, v_m_s)
         if traj is None:
             if strict:
@@ -374,37 +369,13 @@ class Slider:
         if not guard:
             follow(self.arm, cmd, abort=self.abort)
             return traj.q_rad[-1]
-        k = self._follow_guarded(cmd)
+        k = follow_guarded(self.arm, cmd, self.params, self.abort)
         if k is not None:
             back = max(0, k - 2)  # on the line, above where it met it
             self.arm.set_speeds(np.full(6, scaled(self.params.transit_rad_s)))  # off it at once
             self.arm.set_positions(cmd.q_rad[back])
-            raise _Met(traj.q_rad[back])
+            raise Met(traj.q_rad[back])
         return traj.q_rad[-1]
-
-    def _follow_guarded(self, cmd: Trajectory) -> int | None:
-        """follow() that also reads the tcp every params.column_guard_poll_s: the index of the
-        sample sent when the tcp stood column_guard_m (and column_guard_lag_s of the goals'
-        descent) above the goals' line, else None."""
-        arm, p = self.arm, self.params
-        z = fk_many(cmd.q_rad)[:, 2, 3]
-        t0 = arm.now()
-        for k in range(1, len(cmd)):
-            if self.abort is not None and self.abort():
-                raise Aborted("stopped")
-            dt = cmd.t_s[k] - cmd.t_s[k - 1]
-            arm.set_speeds(np.abs(cmd.q_rad[k] - cmd.q_rad[k - 1]) / dt if dt > 0 else np.zeros(6))
-            arm.set_positions(cmd.q_rad[k])
-            t_a, t_b = t0 + cmd.t_s[k - 1], t0 + cmd.t_s[k]
-            while (now := arm.now()) < t_b - 1e-9:
-                arm.wait_until(min(t_b, now + p.column_guard_poll_s))
-                f = min(1.0, (arm.now() - t_a) / dt) if dt > 0 else 1.0
-                allow = p.column_guard_m + p.column_guard_lag_s * (abs(z[k] - z[k - 1]) / dt if dt > 0 else 0.0)
-                if fk(arm.feedback().positions_rad[:6])[2, 3] - (z[k - 1] + f * (z[k] - z[k - 1])) > allow:
-                    return k
-        if fk(arm.feedback().positions_rad[:6])[2, 3] - z[-1] > p.column_guard_m:
-            return len(cmd) - 1
-        return None
 
     def _sample(self, expect: np.ndarray | None = None, whole: bool = False) -> bool:
         """Look; when the block is seen near where it should be (whole: and none of its top

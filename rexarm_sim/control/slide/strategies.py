@@ -15,7 +15,9 @@ each push (the column tips forward a little and the top slips back on the middle
 are dragged outwards by the bow, which is towards the next side's pusher. So every side but
 the last ends a little inside its corner, from where the next side's first stroke (the cage at
 the far corner) reaches a wide entry gap, clear of the lower blocks, where a narrow one would
-sweep them off the column as it moves in sideways.
+sweep them off the column as it moves in sideways. Where they have drifted further than an
+entry allows for, the tool comes down on them: its descents are guarded (guard.py), and one that
+meets something rises back and the stroke is planned without that entry (met_entries).
 
 Known limit: the drift itself is not removed, only allowed for. Pushed by a rigid board the
 same way the column keeps together (diagnostics.push_shear), so it comes from the
