@@ -178,7 +178,8 @@ class Slider:
                 q = q_next
             self._bias = np.zeros(6)
             self._hold(q)  # settle, and measure the sag, before coming down beside the block
-            foot = self.xy - st.gap_m * st.d
+            a, b = (np.asarray(c, dtype=float) for c in (self.action.path_m[self._side], self._side_end(self._side)))
+            foot = self.xy - st.gap_m * (b - a) / np.linalg.norm(b - a)  # the side's direction, as _push's
             try:
                 return self._descend(q, st, foot)
             except Met as met:

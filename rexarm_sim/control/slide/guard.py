@@ -31,9 +31,10 @@ class Met(Exception):
 
 def follow_guarded(arm: Arm, cmd: Trajectory, params: SlideParams = DEFAULT_PARAMS,
                    abort: Callable[[], bool] | None = None) -> int | None:
-    """follow() that also reads the tcp every params.column_guard_poll_s: the index of the
-    sample last sent when the tcp stood column_guard_m (and column_guard_lag_s of the goals'
-    descent) above the goals' line, else None. Aborted when ``abort`` says so."""
+    """follow(), the tcp read at each sample time: the index of the sample where it stood
+    column_guard_m (and column_guard_lag_s of the goals' descent) above the goals' line, else
+    None. Aborted when ``abort`` says so. It sends, waits and reads as follow() does, so an
+    unguarded line and a guarded one that meets nothing run the same."""
     p = params
     z = fk_many(cmd.q_rad)[:, 2, 3]
     t0 = arm.now()
@@ -43,14 +44,8 @@ def follow_guarded(arm: Arm, cmd: Trajectory, params: SlideParams = DEFAULT_PARA
         dt = cmd.t_s[k] - cmd.t_s[k - 1]
         arm.set_speeds(np.abs(cmd.q_rad[k] - cmd.q_rad[k - 1]) / dt if dt > 0 else np.zeros(cmd.q_rad.shape[1]))
         arm.set_positions(cmd.q_rad[k])
-        t_a, t_b = t0 + cmd.t_s[k - 1], t0 + cmd.t_s[k]
-        down_m_s = abs(z[k] - z[k - 1]) / dt if dt > 0 else 0.0
-        allow = p.column_guard_m + p.column_guard_lag_s * down_m_s
-        while (now := arm.now()) < t_b - 1e-9:
-            arm.wait_until(min(t_b, now + p.column_guard_poll_s))
-            f = min(1.0, (arm.now() - t_a) / dt) if dt > 0 else 1.0
-            if fk(arm.feedback().positions_rad[:6])[2, 3] - (z[k - 1] + f * (z[k] - z[k - 1])) > allow:
-                return k
-    if fk(arm.feedback().positions_rad[:6])[2, 3] - z[-1] > p.column_guard_m:
-        return len(cmd) - 1
+        arm.wait_until(t0 + cmd.t_s[k])
+        allow = p.column_guard_m + p.column_guard_lag_s * (abs(z[k] - z[k - 1]) / dt if dt > 0 else 0.0)
+        if fk(arm.feedback().positions_rad[:6])[2, 3] - z[k] > allow:
+            return k
     return None

@@ -96,9 +96,6 @@ class SlideParams:
     #: ... plus how far the goals go down in this long [s]: a free descent lags its goals (the
     #: servos' lag and the bus's latency), more the faster it goes.
     column_guard_lag_s: float = 0.03
-    #: The guard reads the tcp this often [s]: the goals go every 0.05 s, and at 0.2 m/s a
-    #: board that has come down on a block presses on it harder with each mm.
-    column_guard_poll_s: float = 0.01
     #: A stroke is planned again after a met descent at most this many times (each costs a rise
     #: and a plan).
     column_guard_tries: int = 3
@@ -236,8 +233,7 @@ class SlideParams:
             if not all(isinstance(x, (int, float)) and math.isfinite(x) and x >= 0 for x in values):
                 raise ValueError(f"SlideParams.{f.name} must be finite and >= 0, got {v!r}")
         for name in ("step_m", "push_m_s", "min_step_m", "gap_m", "transit_rad_s", "enter_m_s", "down_m_s",
-                     "rise_m_s", "down_slow_m_s", "stroke_sample_m", "walk_step_m", "column_bow_ramp_m",
-                     "column_guard_poll_s"):
+                     "rise_m_s", "down_slow_m_s", "stroke_sample_m", "walk_step_m", "column_bow_ramp_m"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"SlideParams.{name} must be > 0, got {getattr(self, name)!r}")
         for name in ("transit_samples", "column_entries_per_pose", "column_guard_tries"):
