@@ -178,8 +178,8 @@ class Slider:
                 q = q_next
             self._bias = np.zeros(6)
             self._hold(q)  # settle, and measure the sag, before coming down beside the block
-            a, b = (np.asarray(c, dtype=float) for c in (self.action.path_m[self._side], self._side_end(self._side)))
-            foot = self.xy - st.gap_m * (b - a) / np.linalg.norm(b - a)  # the side's direction, as _push's
+            a, b = np.asarray(self.action.path_m[self._side], dtype=float), self._side_end(self._side)
+            foot = self.xy - st.gap_m * (b - a) / np.linalg.norm(b - a)  # along the side, as _push goes
             try:
                 return self._descend(q, st, foot)
             except Met as met:
@@ -384,7 +384,7 @@ class Slider:
         top = self.action.block
         seen = track(self.look(), top.colour, top.level, self.xy if expect is None else expect,
                      self.params.track_radius_m)
-        if seen is None or whole and seen.occluded:
+        if seen is None or (whole and seen.occluded):
             return False
         self.xy = np.asarray(seen.xyz_m[:2], dtype=float).copy()
         self.samples.append(self.xy.copy())

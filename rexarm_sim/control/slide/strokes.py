@@ -249,7 +249,7 @@ def _entries(st: Stroke, start_xy: np.ndarray, top_m: float, q_from: np.ndarray,
             for gap in gaps or strategy.entry_gaps_m:
                 if st.pusher.name == "cage" and gap > cage_max_gap + 1e-9:
                     continue  # its leading board would come down on the block's leading edge
-                if off[0] > 0.0 and gap < sweep_gap_m - 1e-9 or (st.pusher.name, gap) in avoid:
+                if (off[0] > 0.0 and gap < sweep_gap_m - 1e-9) or (st.pusher.name, gap) in avoid:
                     continue
                 foot = start_xy - gap * st.d
                 # the hand clear all the way down: its poses differ only in height, and the column's
