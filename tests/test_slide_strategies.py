@@ -131,3 +131,25 @@ def test_an_entrys_lead_moves_its_top_back_along_the_push():
     xy = np.array([0.1, 0.2])
     assert np.allclose(led.approach(xy, 0.04)[:3, 3], st.approach(xy, 0.04)[:3, 3] - 0.006 * np.r_[st.d, 0.0])
     assert np.array_equal(led.pose(xy), st.pose(xy))  # the foot is where it was
+
+
+def test_only_a_column_guards_its_descents_and_a_met_heel_rules_out_every_trailing_board_as_close():
+    p = SlideParams()
+    single, column = SingleBlock(p), Column(p)
+    assert column.guards_descent and not single.guards_descent
+    assert single.met_entries("heel", 0.008) == {("heel", 0.008)}
+    heel = column.met_entries("heel", 0.010)
+    assert heel == {(name, g) for name in ("cage", "heel") for g in p.column_entry_gaps_m if g <= 0.010}
+    cage = column.met_entries("cage", 0.012)  # its leading board, or its trailing one
+    assert ("cage", 0.012) in cage and ("cage", 0.010) not in cage and ("heel", 0.016) not in cage
+    assert {g for name, g in cage if name == "heel"} == {g for g in p.column_entry_gaps_m if g <= 0.012}
+
+
+def test_a_stroke_planned_again_avoids_the_entries_that_met_something():
+    xy, end, top = np.array([-0.2, 0.2]), np.array([0.19, 0.2]), 3 * BLOCK_SIZE_M
+    q_from = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    st = plan_stroke(xy, end, top, q_from)
+    assert st is not None
+    avoid = frozenset({(st.pusher.name, st.gap_m)})
+    again = plan_stroke(xy, end, top, q_from, avoid=avoid)
+    assert again is not None and (again.pusher.name, again.gap_m) not in avoid

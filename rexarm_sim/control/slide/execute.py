@@ -33,7 +33,8 @@ from ..skills import (
     HOLD_TOL_RAD,
     HOLD_WAIT_S,
 )
-from .geometry import lean_away
+from .geometry import Stroke, lean_away
+from .guard import Met, follow_guarded
 from .params import DEFAULT_PARAMS, SlideParams
 from .strategies import strategy_for
 from .strokes import plan_stroke, raised, solve, transit, walk
@@ -162,7 +163,58 @@ class Slider:
         """Plan the next stroke from where the block is, transit to above its sideways entry,
         come down, then move in until the pusher's face is gap_m off the block's trailing face.
         Where the strategy looks again from the entry's top and sees the block moved since, the
-        stroke is planned again from there (up to replans_before_entry times)."""
+        stroke is planned again from there (up to replans_before_entry times). A guarded descent
+        (strategy.guards_descent) that meets something rises back, and the stroke is planned
+        again without that entry (strategy.met_entries)."""
+        p, strategy = self.params, self.strategy
+        plans = strategy.entry_plans(self._side, new_side=self._entered != self._side)
+        self._entered = self._side
+        avoid: frozenset[tuple[str, float]] = frozenset()
+        for _ in range(p.column_guard_tries + 1):
+            st, rise = self._plan(q, plans, avoid)
+            self._stroke = st
+            if rise:
+                q = self._line(q, raised(fk(q), rise), p.rise_m_s)
+            for q_next in transit(q, st.q_entry, self.xy, self.top_m, p):  # plan_stroke checked it exists
+                follow(self.arm, plan_segment(q, q_next, scaled(p.transit_rad_s)), abort=self.abort)
+                q = q_next
+            self._bias = np.zeros(6)
+            self._hold(q)  # settle, and measure the sag, before coming down beside the block
+            if replans < strategy.replans_before_entry:
+                was = self.xy.copy()
+                if self._sample(whole=True) and float(np.hypot(*(self.xy - was))) > strategy.moved_before_entry_m:
+                    return self._enter(q, replans + 1)  # knocked on the way here: a stroke for where it stands
+            a, b = np.asarray(self.action.path_m[self._side], dtype=float), self._side_end(self._side)
+            foot = self.xy - st.gap_m * (b - a) / np.linalg.norm(b - a)  # along the side, as _push goes
+            try:
+                return self._descend(q, st, foot)
+            except Met as met:
+                q = self._line(met.q, st.approach(foot, st.up_m), p.enter_m_s)  # back up the way it came
+            avoid |= strategy.met_entries(st.pusher.name, st.gap_m)
+            if not self._sample(whole=True):  # over the column the hand may hide part of its top
+                self._unseen = self.xy.copy()
+                q = self._look_clear(q)
+        x_mm, y_mm = self.xy * 1e3
+        raise PlanningError(f"every way down to the {self.action.block.colour} stack at "
+                            f"({x_mm:.0f}, {y_mm:.0f}) mm met something above the board "
+                            f"({p.column_guard_tries + 1} tried)")
+
+    def _descend(self, q: np.ndarray, st: Stroke, foot: np.ndarray) -> np.ndarray:
+        """From the entry's top down beside the block (then in sideways) to the stroke's foot;
+        Met where a guarded line meets something."""
+        p, guard = self.params, self.strategy.guards_descent
+        if self.strategy.descends_fast and st.up_m > p.above_m:  # down to above_m over the column's foot
+            q = self._line(q, st.approach(foot, p.above_m), p.rise_m_s, guard=guard)
+        if st.off_m != (0.0, 0.0):
+            q = self._line(q, st.approach(foot, 0.0), p.down_m_s, guard=guard)
+            self._hold(q)
+        q = self._line(q, st.pose(foot), p.down_m_s, guard=guard and st.off_m == (0.0, 0.0))
+        self._hold(q)
+        return q
+
+    def _plan(self, q: np.ndarray, plans: list, avoid: frozenset[tuple[str, float]]) -> tuple[Stroke, float]:
+        """The next stroke from where the block is, and how far the tool first rises from q [m];
+        PlanningError when none reaches it."""
         p, strategy = self.params, self.strategy
         a = np.asarray(self.action.path_m[self._side], dtype=float)
         b = self._side_end(self._side)
@@ -175,49 +227,27 @@ class Slider:
         def outwards(u: float) -> float:  # where _push steers the block, at most steer per step
             return -sign * float(np.clip(self._off_way_m(s0 + u, o0), -p.steer * u, p.steer * u))
 
-        plans = strategy.entry_plans(self._side, new_side=self._entered != self._side)
-        self._entered = self._side
-        st, rise = None, None
+        st, rise = None, 0.0
         for lift in (0.0,) + p.rises_m:  # from where the last stroke left the tool, else from above it
             q_from = q if not lift else walk(q, raised(fk(q), lift), p)
             for gaps, sweep, *clear in plans:
                 if q_from is not None and st is None:
                     st = plan_stroke(self.xy, self.xy + float((b - self.xy) @ d) * d, top, q_from,
                                      outwards=strategy.planned_outwards(outwards), gaps=gaps, sweep_gap_m=sweep,
-                                     params=p, clear_only=bool(clear and clear[0]))
+                                     params=p, clear_only=bool(clear and clear[0]), avoid=avoid)
                     rise = lift
             if st is not None:
                 break
         if st is None and strategy.short_peek_m:  # none with the full look aside: a shorter one
             st, rise = plan_stroke(self.xy, self.xy + float((b - self.xy) @ d) * d, top, q, params=p,
-                                   peek_m=strategy.short_peek_m), 0.0
+                                   peek_m=strategy.short_peek_m, avoid=avoid), 0.0
         if st is None:
             tilts = [math.degrees(t) for t in strategy.tilts_rad]
             raise PlanningError(
                 f"no push reaches the block at ({self.xy[0] * 1e3:.0f}, {self.xy[1] * 1e3:.0f}) mm "
                 f"towards ({b[0] * 1e3:.0f}, {b[1] * 1e3:.0f}) mm (tried the cage and the heel, "
                 f"tilts {min(tilts):.0f}-{max(tilts):.0f} deg)")
-        self._stroke = st
-        if rise:
-            q = self._line(q, raised(fk(q), rise), p.rise_m_s)
-        foot = self.xy - st.gap_m * d
-        for q_next in transit(q, st.q_entry, self.xy, top, p):  # plan_stroke checked it exists
-            follow(self.arm, plan_segment(q, q_next, scaled(p.transit_rad_s)), abort=self.abort)
-            q = q_next
-        self._bias = np.zeros(6)
-        self._hold(q)  # settle, and measure the sag, before coming down beside the block
-        if replans < strategy.replans_before_entry:
-            was = self.xy.copy()
-            if self._sample(whole=True) and float(np.hypot(*(self.xy - was))) > strategy.moved_before_entry_m:
-                return self._enter(q, replans + 1)  # knocked on the way here: a stroke for where it stands
-        if strategy.descends_fast and st.up_m > p.above_m:  # down to above_m over the column's foot
-            q = self._line(q, st.approach(foot, p.above_m), p.rise_m_s)
-        if st.off_m != (0.0, 0.0):
-            q = self._line(q, st.approach(foot, 0.0), p.down_m_s)
-            self._hold(q)
-        q = self._line(q, st.pose(foot), p.down_m_s)
-        self._hold(q)
-        return q
+        return st, rise
 
     def _push(self, q: np.ndarray) -> np.ndarray:
         """Push in steps, looking after each, until the block is at the stroke's end or the
@@ -330,17 +360,28 @@ class Slider:
                           "arm to another IK branch next to the block")
         return traj, ""
 
-    def _line(self, q: np.ndarray, T_to: np.ndarray, v_m_s: float, strict: bool = True) -> np.ndarray:
+    def _line(self, q: np.ndarray, T_to: np.ndarray, v_m_s: float, strict: bool = True,
+              guard: bool = False) -> np.ndarray:
         """A straight tcp line from q's pose (the sag last measured added to every sample);
         returns the nominal configuration reached. A line that leaves the workspace or q's IK
-        branch is not started: PlanningError, or (not strict) the arm stays at q."""
+        branch is not started: PlanningError, or (not strict) the arm stays at q. Guarded, it
+        stops where the tcp stands params.column_guard_m above where it is sent: Met."""
         traj, why = self._plan_line(q, T_to, v_m_s)
         if traj is None:
             if strict:
                 raise PlanningError(why)
             return q
         bias = offset_within_guard(traj.q_rad, self._bias)
-        follow(self.arm, Trajectory(traj.t_s, traj.q_rad + bias, traj.qd_rad_s), abort=self.abort)
+        cmd = Trajectory(traj.t_s, traj.q_rad + bias, traj.qd_rad_s)
+        if not guard:
+            follow(self.arm, cmd, abort=self.abort)
+            return traj.q_rad[-1]
+        k = follow_guarded(self.arm, cmd, self.params, self.abort)
+        if k is not None:
+            back = max(0, k - 2)  # on the line, above where it met it
+            self.arm.set_speeds(np.full(6, scaled(self.params.transit_rad_s)))  # off it at once
+            self.arm.set_positions(cmd.q_rad[back])
+            raise Met(traj.q_rad[back])
         return traj.q_rad[-1]
 
     def _sample(self, expect: np.ndarray | None = None, whole: bool = False) -> bool:

@@ -102,6 +102,17 @@ class SlideParams:
     block_entry_moved_m: float = 0.003
     #: ... up to this many times a stroke.
     block_entry_replans: int = 2
+    #: A tall column's entry descents are guarded: the tool stops, rises back and the stroke
+    #: is planned again without that entry where the tcp stands this much higher than the
+    #: goals sent to the servos [m] ... The camera sees only the top, and a board or the hand
+    #: coming down on a lower block that has drifted off the top's footprint stands on it.
+    column_guard_m: float = 0.003
+    #: ... plus how far the goals go down in this long [s]: a free descent lags its goals (the
+    #: servos' lag and the bus's latency), more the faster it goes.
+    column_guard_lag_s: float = 0.03
+    #: A stroke is planned again after a met descent at most this many times (each costs a rise
+    #: and a plan).
+    column_guard_tries: int = 3
     #: The tool comes down to a stroke, and rises after it, from at least this high above its
     #: push height [m] ...
     above_m: float = 0.04
@@ -245,7 +256,7 @@ class SlideParams:
                      "rise_m_s", "down_slow_m_s", "stroke_sample_m", "walk_step_m", "column_bow_ramp_m"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"SlideParams.{name} must be > 0, got {getattr(self, name)!r}")
-        for name in ("transit_samples", "column_entries_per_pose"):
+        for name in ("transit_samples", "column_entries_per_pose", "column_guard_tries"):
             if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
                 raise ValueError(f"SlideParams.{name} must be an integer >= 1, got {getattr(self, name)!r}")
         if not 0 < self.steer <= 1:

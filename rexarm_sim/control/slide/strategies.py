@@ -15,7 +15,9 @@ each push (the column tips forward a little and the top slips back on the middle
 are dragged outwards by the bow, which is towards the next side's pusher. So every side but
 the last ends a little inside its corner, from where the next side's first stroke (the cage at
 the far corner) reaches a wide entry gap, clear of the lower blocks, where a narrow one would
-sweep them off the column as it moves in sideways.
+sweep them off the column as it moves in sideways. Where they have drifted further than an
+entry allows for, the tool comes down on them: its descents are guarded (guard.py), and one that
+meets something rises back and the stroke is planned without that entry (met_entries).
 
 Known limit: the drift itself is not removed, only allowed for. Pushed by a rigid board the
 same way the column keeps together (diagnostics.push_shear), so it comes from the
@@ -131,6 +133,16 @@ class Strategy(ABC):
     @abstractmethod
     def peek_m(self) -> float:
         """How far the tool moves aside for a look [m]."""
+
+    @property
+    def guards_descent(self) -> bool:
+        """Does an entry's descent stop where the tool meets something above its line?"""
+        return False
+
+    def met_entries(self, pusher: str, gap_m: float) -> frozenset[tuple[str, float]]:
+        """The (pusher, gap) entries not to try again after the one of pusher at gap_m met
+        something on its way down."""
+        return frozenset({(pusher, gap_m)})
 
     @property
     def short_peek_m(self) -> float | None:
@@ -351,6 +363,20 @@ class Column(Strategy):
     @property
     def peek_m(self) -> float:
         return 0.0
+
+    @property
+    def guards_descent(self) -> bool:
+        """Its lower blocks, which the camera does not see, may stand off the top's footprint."""
+        return True
+
+    def met_entries(self, pusher: str, gap_m: float) -> frozenset[tuple[str, float]]:
+        """A trailing board met at gap_m stood on a lower block behind the top, which every
+        trailing board at most gap_m off the face meets too: the heel's (its only board near
+        the block), and the cage's unless it was its leading board (then only its gap_m)."""
+        behind = frozenset(("heel", g) for g in self.entry_gaps_m if g <= gap_m + 1e-9)
+        if pusher != "heel":
+            return behind | {(pusher, gap_m)}
+        return behind | {("cage", g) for g in self.entry_gaps_m if g <= gap_m + 1e-9}
 
 
 def strategy_for(top_m: float, params: SlideParams = DEFAULT_PARAMS) -> Strategy:

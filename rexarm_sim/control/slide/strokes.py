@@ -227,12 +227,14 @@ def _stretch_screen(pts: np.ndarray, z: np.ndarray, margin: bool) -> np.ndarray 
 
 
 def _entries(st: Stroke, start_xy: np.ndarray, top_m: float, q_from: np.ndarray, strategy: Strategy,
-             gaps: Sequence[float] | None = None, sweep_gap_m: float = 0.0, clear_only: bool = False):
+             gaps: Sequence[float] | None = None, sweep_gap_m: float = 0.0, clear_only: bool = False,
+             avoid: frozenset[tuple[str, float]] = frozenset()):
     """(offset, up, gap, lead, q at the top of the entry, q at its foot) of each way the tool can come
     down to push the block at start_xy, best first: from the transit's end (up over the push
     height, side further towards the base; highest first, straight down before sideways, a
     transit from q_from clear of the column) straight down, then in sideways, the hand clear
-    of the column all the way; the foot gap off the face, the widest reachable first."""
+    of the column all the way; the foot gap off the face, the widest reachable first, none of
+    avoid's (pusher name, gap)."""
     p = strategy.params
     clear_up = max(p.above_m, top_m + p.top_clear_m - push_height_m(st.tilt_rad) - st.high_m)
     facing = math.atan2(start_xy[1], start_xy[0])
@@ -246,7 +248,7 @@ def _entries(st: Stroke, start_xy: np.ndarray, top_m: float, q_from: np.ndarray,
             for gap in gaps or strategy.entry_gaps_m:
                 if st.pusher.name == "cage" and gap > cage_max_gap + 1e-9:
                     continue  # its leading board would come down on the block's leading edge
-                if off[0] > 0.0 and gap < sweep_gap_m - 1e-9:
+                if (off[0] > 0.0 and gap < sweep_gap_m - 1e-9) or (st.pusher.name, gap) in avoid:
                     continue
                 foot = start_xy - gap * st.d
                 for lead in strategy.entry_leads_m(st, gap, up, top_m, clear_only):
@@ -292,7 +294,7 @@ def plan_stroke(start_xy: np.ndarray, end_xy: np.ndarray, top_m: float, q_from: 
                 sample_m: float | None = None, outwards: Callable[[float], float] | None = None,
                 gaps: Sequence[float] | None = None, sweep_gap_m: float = 0.0,
                 params: SlideParams = DEFAULT_PARAMS, peek_m: float | None = None,
-                clear_only: bool = False) -> Stroke | None:
+                clear_only: bool = False, avoid: frozenset[tuple[str, float]] = frozenset()) -> Stroke | None:
     """The stroke that pushes the block from start_xy furthest towards end_xy on one IK branch,
     over both pushers and every tilt and lateral offset the column's strategy allows: the
     entry (_entries), each sample of the stroke, the exit from it (the entry's way, reversed)
@@ -304,7 +306,8 @@ def plan_stroke(start_xy: np.ndarray, end_xy: np.ndarray, top_m: float, q_from: 
     [m] (default: not at all; the push stays along it); gaps: the entry gaps off the face to
     try (default: the strategy's); sweep_gap_m: the least gap of an entry that moves in sideways;
     peek_m: the look aside after each step (default: the strategy's) [m]; clear_only: only
-    entries whose boards pass the block's edge clear of it (Strategy.entry_leads_m)."""
+    entries whose boards pass the block's edge clear of it (Strategy.entry_leads_m); avoid:
+    (pusher name, gap) entries not to use (ones that met something on the way down)."""
     p = params
     strategy = strategy_for(top_m, p)
     span = float(np.linalg.norm(end_xy - start_xy))
@@ -333,7 +336,7 @@ def plan_stroke(start_xy: np.ndarray, end_xy: np.ndarray, top_m: float, q_from: 
                     if last < 1 or not strategy.contact_ok(st, start_xy) or not _could_push(
                             st, start_xy, along(1, out), top_m, p):
                         continue
-                    entries = _entries(st, start_xy, top_m, q_from, strategy, gaps, sweep_gap_m, clear_only)
+                    entries = _entries(st, start_xy, top_m, q_from, strategy, gaps, sweep_gap_m, clear_only, avoid)
                     # a stroke cut short (last < n) that could not beat the best even to its end is
                     # followed only as far as the break below needs (does it move the block at all)
                     upto = last if best is None or last == n or last / n > float(
