@@ -343,7 +343,7 @@ class Slider:
             if np.max(np.abs(err)) < HOLD_TOL_RAD:
                 break
             bias = np.clip(self._bias + err, -HOLD_MAX_CORRECTION_RAD, HOLD_MAX_CORRECTION_RAD)
-            self._bias = offset_within_guard(q, bias)  # never a goal the board guard refuses
+            self._bias = offset_within_guard(self.arm.to_servo(q), bias)  # never a goal the board guard refuses
             self.arm.set_positions(q + self._bias)
 
     def _plan_line(self, q: np.ndarray, T_to: np.ndarray, v_m_s: float) -> tuple[Trajectory | None, str]:
@@ -371,7 +371,7 @@ class Slider:
             if strict:
                 raise PlanningError(why)
             return q
-        bias = offset_within_guard(traj.q_rad, self._bias)
+        bias = offset_within_guard(self.arm.to_servo(traj.q_rad), self._bias)
         cmd = Trajectory(traj.t_s, traj.q_rad + bias, traj.qd_rad_s)
         if not guard:
             follow(self.arm, cmd, abort=self.abort)
