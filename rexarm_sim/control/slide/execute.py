@@ -178,14 +178,14 @@ class Slider:
             for q_next in transit(q, st.q_entry, self.xy, self.top_m, p):  # plan_stroke checked it exists
                 follow(self.arm, plan_segment(q, q_next, scaled(p.transit_rad_s)), abort=self.abort)
                 q = q_next
+            a, b = np.asarray(self.action.path_m[self._side], dtype=float), self._side_end(self._side)
+            foot = self.xy - st.gap_m * (b - a) / np.linalg.norm(b - a)  # along the side, as _push goes
             self._bias = np.zeros(6)
             self._hold(q)  # settle, and measure the sag, before coming down beside the block
             if replans < strategy.replans_before_entry:
                 was = self.xy.copy()
                 if self._sample(whole=True) and float(np.hypot(*(self.xy - was))) > strategy.moved_before_entry_m:
                     return self._enter(q, replans + 1)  # knocked on the way here: a stroke for where it stands
-            a, b = np.asarray(self.action.path_m[self._side], dtype=float), self._side_end(self._side)
-            foot = self.xy - st.gap_m * (b - a) / np.linalg.norm(b - a)  # along the side, as _push goes
             try:
                 return self._descend(q, st, foot)
             except Met as met:
