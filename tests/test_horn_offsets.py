@@ -27,7 +27,8 @@ def _spot(rng: np.random.Generator) -> np.ndarray:
     return np.array([r * math.cos(a), r * math.sin(a), BLOCK_SIZE_M / 2])
 
 
-def _move(rng: np.random.Generator, true_rad: np.ndarray, offsets_rad: np.ndarray, noise_m: float = 0.0005) -> tuple[Landing, np.ndarray]:
+def _move(rng: np.random.Generator, true_rad: np.ndarray, offsets_rad: np.ndarray,
+          noise_m: float = 0.0005) -> tuple[Landing, np.ndarray]:
     """A pick and a place planned for the nominal arm, commanded less ``offsets_rad``, by an arm
     whose links sit ``true_rad`` off its readings, seen landing with ``noise_m`` of scatter;
     returns it and its target (x, y)."""

@@ -116,7 +116,8 @@ class HornOffsets:
         e = seen - predicted_xy(landing, np.zeros(_N))
         if not np.all(np.isfinite(e)) or float(np.hypot(*e)) > p.max_error_m:
             return False
-        if len(self.landings) >= p.settled and float(np.hypot(*(seen - predicted_xy(landing, self.offsets_rad)))) > p.outlier_m:
+        miss = float(np.hypot(*(seen - predicted_xy(landing, self.offsets_rad))))
+        if len(self.landings) >= p.settled and miss > p.outlier_m:
             return False
         self.landings.append(landing)
         self.offsets_rad = self._fit()
