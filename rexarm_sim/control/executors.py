@@ -108,7 +108,9 @@ class PickPlaceExecution(Execution):
         return go_home(m.arm, q_cmd, abort=m.stopping), "placed"
 
     def seen_after(self, seen: list[Detection]) -> None:
-        """Where the block landed against where it was sent, for the next places."""
+        """Where the block landed against where the servos' angles at the grasp and the release
+        would have put it: the horn offsets fitted again, and what they leave unexplained kept
+        for the next places."""
         if not self.action.landing_correction:
             return
         level = int(round(self.action.place_bottom_m[2] / BLOCK_SIZE_M))
