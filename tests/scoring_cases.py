@@ -51,6 +51,11 @@ def _tops(t: float, state: State) -> Observation:
     return Observation(t, blocks)
 
 
+def _stack_moves(colours, x, y, yaw=0.3):
+    """Each colour onto a stack at (x, y) in turn, as _run's moves."""
+    return [(c, (x, y, i, yaw)) for i, c in enumerate(colours)]
+
+
 def _run(spec, start, moves: list[tuple[str, tuple[float, float, int, float]]], t_end: float, **log_kw):
     """Apply moves one by one from the start; the camera observes after each (as the runner's
     verify step does). Returns (ground-truth result, camera result, final state)."""

@@ -138,7 +138,7 @@ def test_zero_offsets_pass_commands_and_readings_through_unchanged():
     q = np.array([0.2, 0.3, -0.4, 0.5, 0.1, -0.2])
     assert np.array_equal(oa.set_positions(q), arm.goals()[:6])
     oa.wait(0.2)
-    assert oa.feedback() is not None and np.array_equal(oa.feedback().positions_rad, arm.feedback().positions_rad)
+    assert np.array_equal(oa.feedback().positions_rad, arm.feedback().positions_rad)
     arm.close()
 
 

@@ -92,9 +92,10 @@ def _executor(landing_correction: bool):
     block = Detection("red", np.array([0.12, -0.08, BLOCK_SIZE_M]), 0.0, 0, 1.0, (0.0, 0.0), 1.0)
     action = PickPlace(block, np.array([0.15, 0.05, 0.0]), 0.0, "red", landing_correction=landing_correction)
     ex = PickPlaceExecution(machine, action, [block], HOME_Q.copy())
-    for wp in ex.plan.waypoints:  # the servos at the grasp and the release, as the run would keep them
-        if wp.gripper in ("close", "open") and wp.gripper not in ex._servos and ("close" in ex._servos or wp.gripper == "close"):
-            ex._servos[wp.gripper] = wp.q_rad.copy()
+    # the servos at the grasp and the release, as the run keeps them: the first close of the pick
+    # half, the first open of the rest
+    ex._servos["close"] = next(wp.q_rad for wp in ex._first if wp.gripper == "close").copy()
+    ex._servos["open"] = next(wp.q_rad for wp in ex._rest if wp.gripper == "open").copy()
     return ex, machine
 
 

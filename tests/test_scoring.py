@@ -21,7 +21,7 @@ from rexarm_sim.rehearsal.rules import COLUMN_RADIUS_M, SceneBlock, columns
 from rexarm_sim.rehearsal.types import RunLog
 from rexarm_sim.twin import Block, Twin
 from rexarm_sim.workcell import COLOUR_NAMES
-from scoring_cases import S, _agree, _run, _square_path, _state, _task, _tops, _twin
+from scoring_cases import S, _agree, _run, _square_path, _stack_moves, _state, _task, _tops, _twin
 
 # --- time bonus ---------------------------------------------------------------------------
 @pytest.mark.parametrize(
@@ -40,10 +40,6 @@ def test_stack_em_high_time_bonus(t, expected):
 
 
 # --- pick n' stack --------------------------------------------------------------------------
-def _stack_moves(colours, x, y, yaw=0.3):
-    return [(c, (x, y, i, yaw)) for i, c in enumerate(colours)]
-
-
 @pytest.mark.parametrize("t_end,bonus", [(5.0, 7.5), (25.0, 2.5), (60.0, 0.0)])
 def test_pick_n_stack_perfect(t_end, bonus):
     spec = _task("pick_n_stack")
@@ -111,8 +107,8 @@ def test_stack_em_high_unseen_level_counts_out_of_place():
     start = spec.start(1)
     state = _state(start)
     obs = [_tops(0.0, state)]
-    for i, c in enumerate(COLOUR_NAMES):
-        state = {**state, c: (0.0, -0.15, i, 0.0)}
+    for i, (c, pose) in enumerate(_stack_moves(COLOUR_NAMES, 0.0, -0.15, yaw=0.0)):
+        state = {**state, c: pose}
         if i != 3:  # the verify after yellow's place was missed
             obs.append(_tops(float(i), state))
     cam = score_camera(spec, start, RunLog(sim_time_s=60.0, observations=obs))

@@ -12,7 +12,7 @@ import pytest
 from rexarm_sim.rehearsal.scoring import scene_from_observations, score_camera, score_ground_truth
 from rexarm_sim.rehearsal.types import BlockPose, Observation, RunLog
 from rexarm_sim.workcell import COLOUR_NAMES
-from scoring_cases import S, _agree, _square_path, _state, _task, _tops, _twin
+from scoring_cases import S, _agree, _square_path, _stack_moves, _state, _task, _tops, _twin
 
 
 def test_duplicate_detections_of_one_top_are_one_block():
@@ -21,8 +21,8 @@ def test_duplicate_detections_of_one_top_are_one_block():
     start = spec.start(1)
     state = _state(start)
     obs = [_tops(0.0, state)]
-    for i, c in enumerate(COLOUR_NAMES):
-        state = {**state, c: (0.0, -0.15, i, 0.0)}
+    for i, (c, pose) in enumerate(_stack_moves(COLOUR_NAMES, 0.0, -0.15, yaw=0.0)):
+        state = {**state, c: pose}
         o = _tops(float(i), state)
         top = next(b for b in o.blocks if b.colour == c)
         dup = BlockPose(c, top.xyz_m + [0.006, 0.004, 0.0], top.yaw_rad, top.level)

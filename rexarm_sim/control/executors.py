@@ -74,7 +74,7 @@ class PickPlaceExecution(Execution):
                           else place.copy())
         try:
             self.plan = plan_pick_place(
-                action.block.xyz_m - [0.0, 0.0, BLOCK_SIZE_M / 2], action.block.yaw_rad, self.place_cmd,
+                self._centre(), action.block.yaw_rad, self.place_cmd,
                 q_cmd if q_cmd is not None else arm.feedback().positions_rad[:6],
                 place_yaw_rad=action.place_yaw_rad, obstacles=policy.obstacles(seen, action.block),
                 regrasp_spots=policy.regrasp_spots(seen), pick_closing_rad=action.pick_closing_rad,
@@ -121,11 +121,15 @@ class PickPlaceExecution(Execution):
         m = self.machine
         if "close" not in self._servos or "open" not in self._servos or self.plan.regrasp_at is not None:
             return  # a re-grasp's landing also holds where the block was let go between: unknown
-        landing = Landing(self._servos["close"], self.action.block.xyz_m - [0.0, 0.0, BLOCK_SIZE_M / 2],
-                          self._servos["open"], self.place_cmd[:2].copy(), d.xyz_m[:2].copy())
+        landing = Landing(self._servos["close"], self._centre(), self._servos["open"], self.place_cmd[:2].copy(),
+                          d.xyz_m[:2].copy())
         if m.horn_offsets.record(landing):
             # What the offsets leave unexplained is the landing error the next places allow for.
             m.correction.replace([l.commanded_xy_m for l in m.horn_offsets.landings], m.horn_offsets.residuals())
+
+    def _centre(self) -> np.ndarray:
+        """The block's centre before the pick, as seen [m]."""
+        return self.action.block.xyz_m - [0.0, 0.0, BLOCK_SIZE_M / 2]
 
     def _servos_at(self, gripper: str) -> Callable[[Waypoint], None]:
         """An on_waypoint keeping the servos' own arm angles where the gripper first acts so."""
