@@ -16,7 +16,8 @@ import numpy as np
 
 from ..errors import FileFormatError
 from ..files import read_toml
-from ..perception.calibration import calibrate_from_picks, save_calibration
+from ..perception.calibration import calibrate_from_picks
+from ..perception.calibration_file import save_calibration
 from ..workcell import TWIN_CALIBRATION
 from .common import write_json
 

@@ -72,7 +72,7 @@ def connect(bridge: Bridge) -> list[JointStatus]:
         bridge.clock = BusClock(bridge)
     bridge.set_torque(range(len(bridge.joints)), False)
     for i, st in enumerate(report):
-        j, t = bridge.joints[i], bridge.tables[i]
+        j = bridge.joints[i]
         st.status_return_level = bridge.read_reg(i, "status_return_level")
         bridge._srl[j.id] = st.status_return_level
         delay = 2 * bridge.read_reg(i, "return_delay_time")
