@@ -1,24 +1,20 @@
 """The bus layer: dynamixel-sdk transactions for the rexarm's mixed 1.0 / 2.0 bus.
 
 Above the SDK's PortHandler / PacketHandler: sync write of goal + moving speed per protocol,
-bulk read of the MX-28s (one instruction, three status packets; the SDK 4.1 GroupBulkRead
-passes a wrong argument count to the 1.0 handler, so the bridge calls the handler directly),
-plain reads of the AX-12As, sync read of the XL-320s; every transaction retried within a
-bounded wall-clock window; status and hardware-error bits decoded into named faults; the
-port and clocks are in transport.py, the connect sequence in connect.py. Values cross this module's
-interface in SI units; ticks are made and read back only through units.JointUnits.
+register reads and writes, torque and its release; every transaction retried within a
+bounded wall-clock window; status and hardware-error bits decoded into named faults. The
+cycle's state read is in reads.py, the port and clocks in transport.py, the connect sequence
+in connect.py. Values cross this module's interface in SI units; ticks are made and read back
+only through units.JointUnits.
 """
 
 from __future__ import annotations
 
-import math
 import threading
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from typing import TypeVar
 
-import numpy as np
 from dynamixel_sdk import COMM_RX_CORRUPT, COMM_SUCCESS, GroupSyncWrite, PacketHandler
 
 from ..errors import HardwareError
@@ -28,24 +24,13 @@ from .connect import JointStatus, connect
 from .tables import ControlTable, table_for
 from .transport import PORT_ERRORS, BusClock, Port, PortLost, WallClock, open_port, port_error_reason
 from .clock_device import CLOCK_ID, CLOCK_MODEL
+from .reads import State, present_fields, read_state
 
 __all__ = ["Bridge", "ServoFault", "State"]
 
 T = TypeVar("T")
 _P1_RETRY_BITS = 0x10  # checksum: our instruction arrived corrupted, send it again
 _P2_RETRY_ERRORS = {3}  # CRC
-
-
-@dataclass
-class State:
-    """One read of every servo, profile order; telemetry is NaN when not read this cycle."""
-
-    positions_rad: np.ndarray
-    speeds_rad_s: np.ndarray
-    loads: np.ndarray
-    voltages_v: np.ndarray
-    temperatures_c: np.ndarray
-    faults: dict[str, list[str]]
 
 
 class Bridge:
@@ -75,7 +60,7 @@ class Bridge:
         self._p1_plain = [i for i, (j, t) in enumerate(zip(self.joints, self.tables)) if t.protocol == 1.0 and not t.bulk_read]
         self._p2 = [i for i, t in enumerate(self.tables) if t.protocol == 2.0]
         # Where each present register sits in a block read from present_position, per servo.
-        self._fields = [_fields(t) for t in self.tables]
+        self._fields = [present_fields(t) for t in self.tables]
 
     # --- port -----------------------------------------------------------------------------
     def open(self) -> list[JointStatus]:
@@ -332,90 +317,10 @@ class Bridge:
         except HardwareError:
             pass
 
-    # --- reads (SI out) -------------------------------------------------------------------
+    # --- reads (SI out; the group reads are in reads.py) ----------------------------------
     def read_state(self, telemetry: bool = False) -> State:
         """Present position, speed, load (+ voltage, temperature) of every servo, and faults."""
-        n = len(self.joints)
-        raw: dict[int, tuple[bytes, int]] = {}
-        self._bulk_read_mx(telemetry, raw)
-        for i in self._p1_plain:
-            raw[i] = self._read_block(i, telemetry)
-        self._sync_read_p2(telemetry, raw)
-        pos, vel, load = np.zeros(n), np.zeros(n), np.zeros(n)
-        volt, temp = np.full(n, math.nan), np.full(n, math.nan)
-        faults: dict[str, list[str]] = {}
-        for i, (data, error) in raw.items():
-            u, f = self.joints[i].units, self._fields[i]
-            pos[i] = u.ticks_to_q(int.from_bytes(data[f["present_position"]], "little"))
-            vel[i] = u.present_speed(int.from_bytes(data[f["present_speed"]], "little"))
-            load[i] = u.present_load(int.from_bytes(data[f["present_load"]], "little"))
-            if telemetry:
-                volt[i] = u.voltage_v(int.from_bytes(data[f["present_voltage"]], "little"))
-                temp[i] = float(int.from_bytes(data[f["present_temperature"]], "little"))
-            names = self._decode(i, error) if error else []  # 0: no fault in either protocol
-            if names:
-                faults[self.joints[i].name] = names
-        return State(pos, vel, load, volt, temp, faults)
-
-    def _span(self, i: int, telemetry: bool) -> tuple[int, int]:
-        t = self.tables[i]
-        first = t.reg("present_position").address
-        last = t.reg("present_temperature" if telemetry else "present_load")
-        return first, last.address + last.size - first
-
-    def _read_block(self, i: int, telemetry: bool) -> tuple[bytes, int]:
-        j, (adr, n) = self.joints[i], self._span(i, telemetry)
-
-        def attempt() -> tuple[bool, tuple[bytes, int], str]:
-            data, result, error = self.ph1.readTxRx(self.port, j.id, adr, n)
-            ok, msg = self._status_ok(1.0, result, error, data, n)
-            return ok, (bytes(data), error), msg
-
-        return self._transact(f"read {j.label()}", attempt)
-
-    def _bulk_read_mx(self, telemetry: bool, out: dict[int, tuple[bytes, int]]) -> None:
-        if not self._mx:
-            return
-        param: list[int] = []
-        for i in self._mx:
-            adr, n = self._span(i, telemetry)
-            param += [n, self.joints[i].id, adr]
-
-        def attempt() -> tuple[bool, dict[int, tuple[bytes, int]], str]:
-            result = self.ph1.bulkReadTx(self.port, param, len(param))
-            if result != COMM_SUCCESS:
-                return False, {}, self.ph1.getTxRxResult(result)
-            got: dict[int, tuple[bytes, int]] = {}
-            for k, i in enumerate(self._mx):
-                data, result, error = self.ph1.readRx(self.port, self.joints[i].id, param[3 * k])
-                ok, msg = self._status_ok(1.0, result, error, data, param[3 * k])
-                if not ok:
-                    return False, {}, f"{self.joints[i].label()}: {msg}"
-                got[i] = (bytes(data), error)
-            return True, got, ""
-
-        out.update(self._transact("bulk read MX-28", attempt))
-
-    def _sync_read_p2(self, telemetry: bool, out: dict[int, tuple[bytes, int]]) -> None:
-        if not self._p2:
-            return
-        adr, n = self._span(self._p2[0], telemetry)
-        ids = [self.joints[i].id for i in self._p2]
-
-        def attempt() -> tuple[bool, dict[int, tuple[bytes, int]], str]:
-            result = self.ph2.syncReadTx(self.port, adr, n, ids, len(ids), False)
-            if result != COMM_SUCCESS:
-                return False, {}, self.ph2.getTxRxResult(result)
-            got: dict[int, tuple[bytes, int]] = {}
-            for i in self._p2:
-                data, result, error = self.ph2.readRx(self.port, self.joints[i].id, n)
-                ok, msg = self._status_ok(2.0, result, error, data, n)
-                if not ok:
-                    return False, {}, f"{self.joints[i].label()}: {msg}"
-                got[i] = (bytes(data), error)
-            return True, got, ""
-
-        out.update(self._transact("sync read XL-320", attempt))
+        return read_state(self, telemetry)
 
     # --- faults ---------------------------------------------------------------------------
     def _decode(self, i: int, error: int) -> list[str]:
@@ -454,10 +359,3 @@ class Bridge:
 
     def describe_faults(self, faults: dict[str, list[str]]) -> str:
         return "; ".join(f"{self.profile.joint(n).label()}: {', '.join(v)}" for n, v in faults.items())
-
-
-def _fields(t: ControlTable) -> dict[str, slice]:
-    """Byte slices of the present registers in a block read from present_position."""
-    base = t.reg("present_position").address
-    regs = (t.reg(n) for n in ("present_position", "present_speed", "present_load", "present_voltage", "present_temperature"))
-    return {r.name: slice(r.address - base, r.address - base + r.size) for r in regs}
