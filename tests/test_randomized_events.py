@@ -16,8 +16,8 @@ SEEDS = range(2)  # the first seeds of the 20-seed measurement
 EVENTS = {
     "pick_n_stack": ("pick_n_stack.toml", 2),
     "wacky_pick_n_place": ("wacky_pick_n_place.toml", 2),
-    "line_em_up": ("line_em_up.toml", 1),
-    "stack_em_high": ("stack_em_high.toml", 1),
+    "line_em_up": ("line_em_up.toml", 2),
+    "stack_em_high": ("stack_em_high.toml", 2),
     "block_mover": ("block_mover.toml", 2),
 }
 
