@@ -251,8 +251,11 @@ class BlockDetector:
         if outlines:
             px = np.concatenate([o[4] for o in outlines])
             counts = [len(o[0]) for o in outlines]
-            lit = np.maximum(np.maximum(px[:, 0], px[:, 1]), px[:, 2]) >= np.repeat([o[5] for o in outlines], counts)
-            lit[lit] = classifier.mask(px[lit], np.repeat([o[6] for o in outlines], counts)[lit])
+            # lit: the max channel (uint8) at least the threshold, i.e. at least its ceiling
+            brightest = cv2.max(cv2.max(px[:, 0], px[:, 1]), px[:, 2]).ravel()
+            lit = brightest >= np.repeat(np.ceil([o[5] for o in outlines]).astype(np.uint8), counts)
+            at = np.flatnonzero(lit)
+            lit[at] = classifier.mask(px.take(at, axis=0), np.repeat([o[6] for o in outlines], counts).take(at))
             ends = np.cumsum(counts)
         found = []  # per face: what the detection needs, and its outline's edge and pixels
         for i, ((va, vb, ua, ub, face, face_u8, n_face, h_top, area_ratio, cut, win_rgb, sample, _), (colour, _, margin)) in enumerate(

@@ -118,7 +118,7 @@ class WorldMapper:
             gather = (np.where(outside, 0, warped).astype(np.intp), outside if outside.any() else None)
             self._gathers[key] = gather
         flat, outside = gather
-        out = raw.ravel().take(flat)
+        out = raw.ravel().take(flat, mode="clip")  # (all in the frame: the default mode's values, faster)
         if outside is not None:
             out[outside] = DEPTH_INVALID
         return out
@@ -146,7 +146,13 @@ class WorldMapper:
 
     def height_map_window(self, z_window_m: np.ndarray, rows: slice, cols: slice) -> np.ndarray:
         """height_map of a window's depth (z_window_m holds only the pixels [rows, cols])."""
-        return self._gain[2, rows, cols] * z_window_m + self._offset[2]
+        key = (rows.start, rows.stop, cols.start, cols.stop)
+        gain = self.__dict__.setdefault("_gain_z_windows", {}).get(key)
+        if gain is None:  # the window's gain, contiguous (the products then run faster)
+            gain = self._gain_z_windows[key] = np.ascontiguousarray(self._gain[2, rows, cols])
+        h = np.multiply(gain, z_window_m)
+        h += self._offset[2]
+        return h
 
     def xy_on_plane(self, vs: np.ndarray, us: np.ndarray, z_world_m: float | np.ndarray) -> np.ndarray:
         """(N, 2) world x, y [m] where the rays of RGB pixels (vs, us) meet the plane z = z_world_m
