@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..errors import PlanningError, RexarmError
+from ..perception.column import height_window, lower_lead_m
 from ..perception.detect import Detection
 from ..planning.pick_place import Waypoint, plan_pick_place
 from ..workcell import BLOCK_SIZE_M
@@ -146,7 +147,8 @@ class SlideExecution(Execution):
     def __init__(self, machine: StateMachine, action: Slide, seen: list[Detection], q_cmd: np.ndarray | None) -> None:
         self.machine, self.action = machine, action
         self.slider = Slider(machine.arm, action, lambda: machine.perceive(at_home=False), machine.stopping,
-                             machine.observer.on_slide_sample)
+                             machine.observer.on_slide_sample, lower_lead=lambda top, d: lower_lead_m(
+                                 machine.detector, height_window(machine.detector, machine.last_frames), top, d))
         self.reason = f"{action.label} (pushed, a look every {self.slider.step_m * 1e3:.0f} mm)"
 
     def first(self, q_cmd: np.ndarray | None) -> tuple[np.ndarray, str]:

@@ -171,6 +171,7 @@ class StateMachine:
         self._estop_reason: str | None = None
         self._retries = 0
         self._pending: list | None = None  # frames grabbed and not yet detected
+        self.last_frames: list = []  # the frames of the last look
         self.correction = correction if correction is not None else PlaceCorrection()
         self._t0 = arm.now()
 
@@ -329,6 +330,7 @@ class StateMachine:
             if np.max(np.abs(q - HOME_Q)) > HOME_TOL_RAD:
                 raise PlanningError(f"the arm did not get home to look (stuck at {np.degrees(q).round(0).tolist()} deg)")
         frames, self._pending = (self._pending or self._grab()), None
+        self.last_frames = frames  # what the last look saw, for a closer look at part of it
         self.observer.on_frames(frames)
         self.policy.observe(frames, self.detector)
         seen = self.detector.detect(frames)

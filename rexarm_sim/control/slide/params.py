@@ -195,6 +195,22 @@ class SlideParams:
     #: way [m].
     column_lag_m: float = 0.008
 
+    #: Where the camera sees the block under a tall column's top this far ahead of it along
+    #: the push after a stroke (perception.column), the top alone is pushed that far [m]: its
+    #: lower blocks creep ahead of it on each push, and left so they turn the column at the
+    #: next corner (the lead becomes an outward offset the next side's board pushes off-centre).
+    column_realign_m: float = 0.005
+    #: The lead's growth per distance pushed is learned from a stroke at least this long [m]
+    #: (a shorter one's lead is mostly the camera's error); where the top's far side hides the
+    #: strip (the lower blocks' leading face looks away from the camera), the lead is taken to
+    #: grow at that rate.
+    column_creep_from_m: float = 0.03
+    #: ... with the board raised by these [m] ...
+    column_top_raises_m: tuple[float, ...] = (0.078, 0.084)
+    #: ... its lowest point on the face at least this above the block under the top [m]: the
+    #: board must meet the top alone (the blocks under it stand ahead of its face).
+    column_top_above_m: float = 0.003
+
     # --- looking -------------------------------------------------------------------------------
     #: Before each look the tool backs off gap_m and moves this much further towards the base
     #: [m]: next to the block, the hand's plate (taller than a block) merges with its top in the

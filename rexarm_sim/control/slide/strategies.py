@@ -36,10 +36,11 @@ from itertools import product
 import numpy as np
 
 from ...planning.grasps import BOARD_CLEARANCE_M
+from ...workcell import BLOCK_SIZE_M
 from .geometry import Pusher, Stroke, cage_room_m, contact_low_m, spans_face
 from .params import DEFAULT_PARAMS, SlideParams
 
-__all__ = ["Strategy", "SingleBlock", "Column", "strategy_for", "peek_m"]
+__all__ = ["Strategy", "SingleBlock", "Column", "ColumnTop", "strategy_for", "peek_m"]
 
 #: An entry plan: the gaps off the face to try (None: the strategy's entry_gaps_m) and the
 #: least gap of an entry that moves in sideways [m]; optionally, True: only entries whose boards
@@ -377,6 +378,38 @@ class Column(Strategy):
         if pusher != "heel":
             return behind | {(pusher, gap_m)}
         return behind | {("cage", g) for g in self.entry_gaps_m if g <= gap_m + 1e-9}
+
+
+class ColumnTop(Column):
+    """A tall column's top alone, pushed a short way to bring it back over the blocks under it
+    (they creep ahead of it): the board raised to meet only the top's face, along the push
+    without steering."""
+
+    def entry_plans(self, side: int, new_side: bool) -> list[EntryPlan]:
+        return [(None, 0.0)]
+
+    @property
+    def lateral_groups(self) -> list[list[tuple[float, float]]]:
+        p = self.params
+        return [list(product(p.laterals_m, p.column_top_raises_m))]
+
+    @property
+    def narrow_first_m(self) -> float:
+        return 0.0
+
+    def contact_ok(self, st: Stroke, xy: np.ndarray) -> bool:
+        """Above the block under the top, on the top's face."""
+        low = contact_low_m(st, xy)
+        return 2 * BLOCK_SIZE_M + self.params.column_top_above_m <= low < 3 * BLOCK_SIZE_M - self.params.column_top_above_m
+
+    def planned_outwards(self, outwards: Callable[[float], float]) -> Callable[[float], float] | None:
+        return None
+
+    def steer_error_m(self, e: float) -> float:
+        return 0.0
+
+    def stroke_arrive_m(self, short_of_side_m: float, steps: int) -> float:
+        return self.params.arrive_m
 
 
 def strategy_for(top_m: float, params: SlideParams = DEFAULT_PARAMS) -> Strategy:

@@ -294,7 +294,8 @@ def plan_stroke(start_xy: np.ndarray, end_xy: np.ndarray, top_m: float, q_from: 
                 sample_m: float | None = None, outwards: Callable[[float], float] | None = None,
                 gaps: Sequence[float] | None = None, sweep_gap_m: float = 0.0,
                 params: SlideParams = DEFAULT_PARAMS, peek_m: float | None = None,
-                clear_only: bool = False, avoid: frozenset[tuple[str, float]] = frozenset()) -> Stroke | None:
+                clear_only: bool = False, avoid: frozenset[tuple[str, float]] = frozenset(),
+                strategy: Strategy | None = None) -> Stroke | None:
     """The stroke that pushes the block from start_xy furthest towards end_xy on one IK branch,
     over both pushers and every tilt and lateral offset the column's strategy allows: the
     entry (_entries), each sample of the stroke, the exit from it (the entry's way, reversed)
@@ -307,9 +308,10 @@ def plan_stroke(start_xy: np.ndarray, end_xy: np.ndarray, top_m: float, q_from: 
     try (default: the strategy's); sweep_gap_m: the least gap of an entry that moves in sideways;
     peek_m: the look aside after each step (default: the strategy's) [m]; clear_only: only
     entries whose boards pass the block's edge clear of it (Strategy.entry_leads_m); avoid:
-    (pusher name, gap) entries not to use (ones that met something on the way down)."""
+    (pusher name, gap) entries not to use (ones that met something on the way down); strategy:
+    the column's (default: strategy_for's)."""
     p = params
-    strategy = strategy_for(top_m, p)
+    strategy = strategy_for(top_m, p) if strategy is None else strategy
     span = float(np.linalg.norm(end_xy - start_xy))
     d = (end_xy - start_xy) / span
     lean = lean_away((start_xy + end_xy) / 2, d)
