@@ -153,3 +153,16 @@ def test_a_stroke_planned_again_avoids_the_entries_that_met_something():
     avoid = frozenset({(st.pusher.name, st.gap_m)})
     again = plan_stroke(xy, end, top, q_from, avoid=avoid)
     assert again is not None and (again.pusher.name, again.gap_m) not in avoid
+
+
+def test_a_columns_top_is_pushed_alone_by_a_board_above_the_block_under_it():
+    """ColumnTop: a short push along the side, its board's lowest point on the face above the
+    block under the top and below the top's own top; the column's low pushes are not kept."""
+    from rexarm_sim.control.slide import ColumnTop, contact_low_m
+    p = SlideParams()
+    xy, top = np.array([-0.1, 0.2]), 3 * BLOCK_SIZE_M
+    st = plan_stroke(xy, xy + np.array([0.006, 0.0]), top, np.zeros(6), strategy=ColumnTop(p))
+    assert st is not None and st.high_m in p.column_top_raises_m
+    assert 2 * BLOCK_SIZE_M + p.column_top_above_m <= contact_low_m(st, xy) < top
+    low = plan_stroke(xy, xy + np.array([0.006, 0.0]), top, np.zeros(6))
+    assert low is not None and not ColumnTop(p).contact_ok(low, xy)

@@ -27,11 +27,11 @@ from .geometry import (
     spans_face,
 )
 from .params import DEFAULT_PARAMS, SlideParams
-from .strategies import Column, SingleBlock, Strategy, peek_m, strategy_for
+from .strategies import Column, ColumnTop, SingleBlock, Strategy, peek_m, strategy_for
 from .strokes import plan_stroke, transit
 
 __all__ = [
     "Slide", "Slider", "SlideParams", "DEFAULT_PARAMS", "Pusher", "PUSHERS", "Stroke", "push_pose", "push_height_m",
     "plan_stroke", "hand_clear", "spans_face", "contact_low_m", "transit", "track", "max_gap_m", "peek_m",
-    "Strategy", "SingleBlock", "Column", "strategy_for",
+    "Strategy", "SingleBlock", "Column", "ColumnTop", "strategy_for",
 ]

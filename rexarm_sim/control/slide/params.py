@@ -200,10 +200,14 @@ class SlideParams:
     #: lower blocks creep ahead of it on each push, and left so they turn the column at the
     #: next corner (the lead becomes an outward offset the next side's board pushes off-centre).
     column_realign_m: float = 0.005
-    #: The lead's growth per distance pushed is learned from a stroke at least this long [m]
-    #: (a shorter one's lead is mostly the camera's error); where the top's far side hides the
-    #: strip (the lower blocks' leading face looks away from the camera), the lead is taken to
-    #: grow at that rate.
+    #: ... less this [m]: the camera's error on the lead is up to about a pixel, and a top
+    #: pushed past the blocks under it leaves their trailing faces behind its own, where the
+    #: next stroke's board comes down.
+    column_realign_short_m: float = 0.0015
+    #: The lead's growth per distance pushed is learned from strokes at least this long [m]
+    #: (a shorter one's lead is mostly the camera's error), over all of them so far; where the
+    #: top's far side hides the strip (the lower blocks' leading face looks away from the
+    #: camera), the lead is taken to grow at that rate.
     column_creep_from_m: float = 0.03
     #: ... with the board raised by these [m] ...
     column_top_raises_m: tuple[float, ...] = (0.078, 0.084)

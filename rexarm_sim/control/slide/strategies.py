@@ -19,11 +19,17 @@ sweep them off the column as it moves in sideways. Where they have drifted furth
 entry allows for, the tool comes down on them: its descents are guarded (guard.py), and one that
 meets something rises back and the stroke is planned without that entry (met_entries).
 
-Known limit: the drift itself is not removed, only allowed for. Pushed by a rigid board the
-same way the column keeps together (diagnostics.push_shear), so it comes from the
+The lead of the lower blocks along the push is removed where it has grown: after a stroke the
+top alone is pushed forward by it (ColumnTop: the board raised above the block under the top,
+whose face stands ahead of the top's and so is not met). The camera sees the lead as a strip of
+the block under the top beside it (perception.column) where that face looks towards it; where
+the top's own far side hides it, the lead is taken to grow at the rate last seen. Pushed by a
+rigid board the column keeps together (diagnostics.push_shear), so the drift comes from the
 servo-driven board: the boards' friction dragging the face, the column's tipping and
-stick-slip on each push. The margin against the lower blocks is a few mm, and the drift grows
-as the blocks' friction falls.
+stick-slip on each push; it grows as the blocks' friction falls.
+
+Known limit: the lower blocks' drift outwards (the bow) is only allowed for: their outer faces
+look away from the camera, which sees no strip of them there.
 """
 
 from __future__ import annotations
