@@ -103,7 +103,7 @@ class Slider:
         self._seen: Detection | None = None  # the top as last seen
         self._stroke_start = self.xy.copy()  # where the top stood as the last stroke began
         self._lead_m = 0.0  # how far the blocks under a tall column's top lead it, as last seen or since grown [m]
-        self._creep = (0.0, 0.0)  # ... how much it grew, over how far it was pushed, as seen [m]
+        self._creep = 0.0  # ... its growth per metre pushed, over the last stroke it was seen after
 
     @property
     def step_m(self) -> float:
@@ -136,7 +136,7 @@ class Slider:
     def _realign(self, q: np.ndarray) -> np.ndarray:
         """Where the block under a tall column's top leads it params.column_realign_m or more
         along the last stroke (as the camera sees it after it, or where the top's far side hides
-        it, grown at the rate seen so far over the distance pushed since), push the top alone that
+        it, grown at the rate last seen over the distance pushed since), push the top alone that
         far, less params.column_realign_short_m (ColumnTop: the board
         raised to meet only the top's face) where a stroke reaches it; the next stroke's looks
         see where it went. Returns the last commanded configuration."""
@@ -146,10 +146,10 @@ class Slider:
         pushed = float((self.xy - self._stroke_start) @ st.d)
         lead = self.lower_lead(self._seen, st.d)
         if lead is None:  # its own far side hides the strip: the lead grown at the rate seen so far
-            self._lead_m += self._creep[0] / max(self._creep[1], 1e-9) * max(0.0, pushed)
+            self._lead_m += self._creep * max(0.0, pushed)
         else:
             if pushed >= p.column_creep_from_m:
-                self._creep = (self._creep[0] + max(0.0, lead - self._lead_m), self._creep[1] + pushed)
+                self._creep = max(0.0, lead - self._lead_m) / pushed
             self._lead_m = lead
         if self._lead_m < p.column_realign_m:
             return q

@@ -204,8 +204,8 @@ class SlideParams:
     #: pushed past the blocks under it leaves their trailing faces behind its own, where the
     #: next stroke's board comes down.
     column_realign_short_m: float = 0.0015
-    #: The lead's growth per distance pushed is learned from strokes at least this long [m]
-    #: (a shorter one's lead is mostly the camera's error), over all of them so far; where the
+    #: The lead's growth per distance pushed is learned from a stroke at least this long [m]
+    #: (a shorter one's lead is mostly the camera's error), the last one seen; where the
     #: top's far side hides the strip (the lower blocks' leading face looks away from the
     #: camera), the lead is taken to grow at that rate.
     column_creep_from_m: float = 0.03
