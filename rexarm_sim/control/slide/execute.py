@@ -36,7 +36,8 @@ from ..skills import (
 from .geometry import Stroke, lean_away
 from .guard import Met, follow_guarded
 from .params import DEFAULT_PARAMS, SlideParams
-from .strategies import Column, ColumnTop, strategy_for
+from .realign import LeadEstimate, realign
+from .strategies import strategy_for
 from .strokes import plan_stroke, raised, solve, transit, walk
 
 __all__ = ["Slide", "Slider", "track", "max_gap_m"]
@@ -102,8 +103,7 @@ class Slider:
         self._unseen: np.ndarray | None = None  # where the last step should have left a block it then did not see
         self._seen: Detection | None = None  # the top as last seen
         self._stroke_start = self.xy.copy()  # where the top stood as the last stroke began
-        self._lead_m = 0.0  # how far the blocks under a tall column's top lead it, as last seen or since grown [m]
-        self._creep = 0.0  # ... its growth per metre pushed, over the last stroke it was seen after
+        self._lead = LeadEstimate(p)  # how far the blocks under a tall column's top lead it
 
     @property
     def step_m(self) -> float:
@@ -126,65 +126,12 @@ class Slider:
             q = self._push(q)
             if self._unseen is not None:
                 q = self._look_clear(q)
-            q = self._realign(q)
+            q = realign(self, q)  # a tall column's top back over the blocks under it
             if self._side_done():
                 self._side += 1
             if self._side == len(self.action.path_m) - 1:
                 return q
             q = self._enter(q)
-
-    def _realign(self, q: np.ndarray) -> np.ndarray:
-        """Where the block under a tall column's top leads it params.column_realign_m or more
-        along the last stroke (as the camera sees it after it, or where the top's far side hides
-        it, grown at the rate last seen over the distance pushed since), push the top alone that
-        far, less params.column_realign_short_m (ColumnTop: the board
-        raised to meet only the top's face) where a stroke reaches it; the next stroke's looks
-        see where it went. Returns the last commanded configuration."""
-        p, st = self.params, self._stroke
-        if self.lower_lead is None or not isinstance(self.strategy, Column) or self._seen is None:
-            return q
-        pushed = float((self.xy - self._stroke_start) @ st.d)
-        lead = self.lower_lead(self._seen, st.d)
-        if lead is None:  # its own far side hides the strip: the lead grown at the rate seen so far
-            self._lead_m += self._creep * max(0.0, pushed)
-        else:
-            if pushed >= p.column_creep_from_m:
-                self._creep = max(0.0, lead - self._lead_m) / pushed
-            self._lead_m = lead
-        if self._lead_m < p.column_realign_m:
-            return q
-        lead = self._lead_m - p.column_realign_short_m
-        column, self.strategy = self.strategy, ColumnTop(p)
-        try:
-            top = plan_stroke(self.xy, self.xy + lead * st.d, self.top_m, q, params=p, strategy=self.strategy)
-            if top is None:
-                return q
-            to = self.xy + lead * top.d
-            foot = self.xy - top.gap_m * top.d
-            lines = [(top.pose(to), p.push_m_s), (top.pose(to - p.gap_m * top.d), p.enter_m_s)]
-            self._stroke = top
-            for q_next in transit(q, top.q_entry, self.xy, self.top_m, p):
-                follow(self.arm, plan_segment(q, q_next, scaled(p.transit_rad_s)), abort=self.abort)
-                q = q_next
-            self._bias = np.zeros(6)
-            self._hold(q)
-            try:
-                q = self._descend(q, top, foot)
-            except Met as met:  # something in the way: back up, and leave the top as it is
-                return self._line(met.q, top.approach(foot, top.up_m), p.enter_m_s)
-            at = foot
-            if self._lines_ok(q, lines + self._way_out(to - p.gap_m * top.d)):
-                q = self._line(q, top.pose(to), p.push_m_s)
-                self.arm.wait(p.push_settle_s)
-                at = to - p.gap_m * top.d
-                q = self._line(q, top.pose(at), p.enter_m_s)
-                self.xy = to  # no look here: the raised hand beside the top merges with it in depth
-                self._lead_m = 0.0
-            for T, v in self._way_out(at):
-                q = self._line(q, T, v)
-        finally:
-            self.strategy = column
-        return q
 
     def _look_clear(self, q: np.ndarray) -> np.ndarray:
         """The look after a step left the block unseen beside the tool: home (the transit clear

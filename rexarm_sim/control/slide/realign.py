@@ -1,0 +1,108 @@
+"""A tall column's top brought back over the blocks under it: they creep ahead of it on each
+push (strategies.py), and left so they turn the column at the next corner, where the lead
+becomes an outward offset that the next side's board pushes off-centre.
+
+The lead is what the camera sees of the block under the top (perception.column: a strip of its
+top face beside the top's), or, where the top's own far side hides that strip, the last one seen
+grown at the rate seen over the last stroke it was seen after. Where it reaches
+params.column_realign_m the top alone is pushed forward by it (strategies.ColumnTop: the board
+raised above the block under the top, whose trailing face stands ahead of the top's and is not
+met), less params.column_realign_short_m.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ...trajectory import plan_segment
+from ..follow import follow
+from ..pace import scaled
+from .guard import Met
+from .params import SlideParams
+from .strategies import Column, ColumnTop
+from .strokes import plan_stroke, transit
+
+if TYPE_CHECKING:
+    from .execute import Slider
+
+__all__ = ["LeadEstimate", "realign", "push_top"]
+
+
+class LeadEstimate:
+    """How far the blocks under a tall column's top lead it along the push [m], from what the
+    camera sees after each stroke, and how fast that grows per metre pushed."""
+
+    def __init__(self, params: SlideParams) -> None:
+        self.params = params
+        self.lead_m = 0.0
+        self.creep = 0.0  # growth per metre pushed, over the last stroke it was seen after
+
+    def update(self, seen_m: float | None, pushed_m: float) -> float | None:
+        """After a stroke that pushed the top pushed_m along: the lead seen then (None: hidden);
+        returns how far to push the top alone [m], None where it has not grown enough for that."""
+        p = self.params
+        if seen_m is None:  # its own far side hides the strip: the lead grown at the rate last seen
+            self.lead_m += self.creep * max(0.0, pushed_m)
+        else:
+            if pushed_m >= p.column_creep_from_m:
+                self.creep = max(0.0, seen_m - self.lead_m) / pushed_m
+            self.lead_m = seen_m
+        return self.lead_m - p.column_realign_short_m if self.lead_m >= p.column_realign_m else None
+
+    def realigned(self) -> None:
+        """The top was pushed back over the blocks under it."""
+        self.lead_m = 0.0
+
+
+def realign(slider: Slider, q: np.ndarray) -> np.ndarray:
+    """After a tall column's stroke: the lead of the blocks under its top, and the top pushed
+    alone back over them where it has grown; returns the last commanded configuration."""
+    st = slider._stroke
+    if slider.lower_lead is None or not isinstance(slider.strategy, Column) or slider._seen is None:
+        return q
+    lead = slider._lead.update(slider.lower_lead(slider._seen, st.d), float((slider.xy - slider._stroke_start) @ st.d))
+    if lead is None:
+        return q
+    column, slider.strategy = slider.strategy, ColumnTop(slider.params)
+    try:
+        q, pushed = push_top(slider, q, lead, st.d)
+    finally:
+        slider.strategy = column
+    if pushed:
+        slider._lead.realigned()
+    return q
+
+
+def push_top(slider: Slider, q: np.ndarray, lead_m: float, d: np.ndarray) -> tuple[np.ndarray, bool]:
+    """Push the top of the slider's column (its strategy a ColumnTop) lead_m along d, where a
+    stroke reaches it: transit, a guarded descent, one push, and out. No look beside it (the
+    raised hand merges with the top in depth): the next stroke's looks see where it went.
+    Returns the last commanded configuration, and whether it pushed."""
+    p, xy = slider.params, slider.xy
+    top = plan_stroke(xy, xy + lead_m * d, slider.top_m, q, params=p, strategy=slider.strategy)
+    if top is None:
+        return q, False
+    to, foot = xy + lead_m * top.d, xy - top.gap_m * top.d
+    back = to - p.gap_m * top.d
+    slider._stroke = top
+    for q_next in transit(q, top.q_entry, xy, slider.top_m, p):
+        follow(slider.arm, plan_segment(q, q_next, scaled(p.transit_rad_s)), abort=slider.abort)
+        q = q_next
+    slider._bias = np.zeros(6)
+    slider._hold(q)
+    try:
+        q = slider._descend(q, top, foot)
+    except Met as met:  # something in the way: back up, and leave the top as it is
+        return slider._line(met.q, top.approach(foot, top.up_m), p.enter_m_s), False
+    at, pushed = foot, False
+    if slider._lines_ok(q, [(top.pose(to), p.push_m_s), (top.pose(back), p.enter_m_s)] + slider._way_out(back)):
+        q = slider._line(q, top.pose(to), p.push_m_s)
+        slider.arm.wait(p.push_settle_s)
+        q = slider._line(q, top.pose(back), p.enter_m_s)
+        at, pushed = back, True
+        slider.xy = to
+    for T, v in slider._way_out(at):
+        q = slider._line(q, T, v)
+    return q, pushed
