@@ -36,6 +36,7 @@ from ..skills import (
 from .geometry import Stroke, lean_away
 from .guard import Met, follow_guarded
 from .params import DEFAULT_PARAMS, SlideParams
+from .realign import LeadEstimate, realign
 from .strategies import strategy_for
 from .strokes import plan_stroke, raised, solve, transit, walk
 
@@ -82,11 +83,13 @@ class Slider:
 
     def __init__(self, arm: Arm, action: Slide, look: Callable[[], list[Detection]],
                  abort: Callable[[], bool] | None = None,
-                 on_sample: Callable[[float, np.ndarray], None] | None = None) -> None:
+                 on_sample: Callable[[float, np.ndarray], None] | None = None,
+                 lower_lead: Callable[[Detection, np.ndarray], float | None] | None = None) -> None:
         if len(action.path_m) < 2:
             raise PlanningError(f"{action.label or 'slide'}: a path needs at least two points, "
                                 f"got {len(action.path_m)}")
         self.arm, self.action, self.look, self.abort, self.on_sample = arm, action, look, abort, on_sample
+        self.lower_lead = lower_lead  # (top, d): how far the block under the column's top leads it along d, as last seen
         self.params = p = action.params
         self.xy = np.asarray(action.block.xyz_m[:2], dtype=float).copy()
         self.top_m = float(action.block.xyz_m[2])
@@ -98,6 +101,9 @@ class Slider:
         self._entered = -1  # the side of the last stroke entered
         self._stuck = False  # the last stroke moved the block no further, on a corner on the way
         self._unseen: np.ndarray | None = None  # where the last step should have left a block it then did not see
+        self._seen: Detection | None = None  # the top as last seen
+        self._stroke_start = self.xy.copy()  # where the top stood as the last stroke began
+        self._lead = LeadEstimate(p)  # how far the blocks under a tall column's top lead it
 
     @property
     def step_m(self) -> float:
@@ -120,6 +126,7 @@ class Slider:
             q = self._push(q)
             if self._unseen is not None:
                 q = self._look_clear(q)
+            q = realign(self, q)  # a tall column's top back over the blocks under it
             if self._side_done():
                 self._side += 1
             if self._side == len(self.action.path_m) - 1:
@@ -258,7 +265,7 @@ class Slider:
         a = np.asarray(self.action.path_m[self._side], dtype=float)
         n = np.array([-st.d[1], st.d[0]])
         stalls = 0
-        start = self.xy.copy()
+        start = self._stroke_start = self.xy.copy()
         at = self.xy - st.gap_m * st.d  # where the tool is: on the block centred here
         peek = strategy.peek_m if st.peek_m is None else st.peek_m
         short_of_side_m = float((self._side_end(self._side) - st.end_xy) @ st.d)
@@ -393,6 +400,7 @@ class Slider:
         if seen is None:
             return False
         self.xy = np.asarray(seen.xyz_m[:2], dtype=float).copy()
+        self._seen = seen
         self.samples.append(self.xy.copy())
         if self.on_sample is not None:
             self.on_sample(self.arm.now(), self.xy.copy())

@@ -19,11 +19,17 @@ sweep them off the column as it moves in sideways. Where they have drifted furth
 entry allows for, the tool comes down on them: its descents are guarded (guard.py), and one that
 meets something rises back and the stroke is planned without that entry (met_entries).
 
-Known limit: the drift itself is not removed, only allowed for. Pushed by a rigid board the
-same way the column keeps together (diagnostics.push_shear), so it comes from the
+The lead of the lower blocks along the push is removed where it has grown: after a stroke the
+top alone is pushed forward by it (ColumnTop: the board raised above the block under the top,
+whose face stands ahead of the top's and so is not met). The camera sees the lead as a strip of
+the block under the top beside it (perception.column) where that face looks towards it; where
+the top's own far side hides it, the lead is taken to grow at the rate last seen. Pushed by a
+rigid board the column keeps together (diagnostics.push_shear), so the drift comes from the
 servo-driven board: the boards' friction dragging the face, the column's tipping and
-stick-slip on each push. The margin against the lower blocks is a few mm, and the drift grows
-as the blocks' friction falls.
+stick-slip on each push; it grows as the blocks' friction falls.
+
+Known limit: the lower blocks' drift outwards (the bow) is only allowed for: their outer faces
+look away from the camera, which sees no strip of them there.
 """
 
 from __future__ import annotations
@@ -36,10 +42,11 @@ from itertools import product
 import numpy as np
 
 from ...planning.grasps import BOARD_CLEARANCE_M
+from ...workcell import BLOCK_SIZE_M
 from .geometry import Pusher, Stroke, cage_room_m, contact_low_m, spans_face
 from .params import DEFAULT_PARAMS, SlideParams
 
-__all__ = ["Strategy", "SingleBlock", "Column", "strategy_for", "peek_m"]
+__all__ = ["Strategy", "SingleBlock", "Column", "ColumnTop", "strategy_for", "peek_m"]
 
 #: An entry plan: the gaps off the face to try (None: the strategy's entry_gaps_m) and the
 #: least gap of an entry that moves in sideways [m]; optionally, True: only entries whose boards
@@ -377,6 +384,38 @@ class Column(Strategy):
         if pusher != "heel":
             return behind | {(pusher, gap_m)}
         return behind | {("cage", g) for g in self.entry_gaps_m if g <= gap_m + 1e-9}
+
+
+class ColumnTop(Column):
+    """A tall column's top alone, pushed a short way to bring it back over the blocks under it
+    (they creep ahead of it): the board raised to meet only the top's face, along the push
+    without steering."""
+
+    def entry_plans(self, side: int, new_side: bool) -> list[EntryPlan]:
+        return [(None, 0.0)]
+
+    @property
+    def lateral_groups(self) -> list[list[tuple[float, float]]]:
+        p = self.params
+        return [list(product(p.laterals_m, p.column_top_raises_m))]
+
+    @property
+    def narrow_first_m(self) -> float:
+        return 0.0
+
+    def contact_ok(self, st: Stroke, xy: np.ndarray) -> bool:
+        """Above the block under the top, on the top's face."""
+        low = contact_low_m(st, xy)
+        return 2 * BLOCK_SIZE_M + self.params.column_top_above_m <= low < 3 * BLOCK_SIZE_M - self.params.column_top_above_m
+
+    def planned_outwards(self, outwards: Callable[[float], float]) -> Callable[[float], float] | None:
+        return None
+
+    def steer_error_m(self, e: float) -> float:
+        return 0.0
+
+    def stroke_arrive_m(self, short_of_side_m: float, steps: int) -> float:
+        return self.params.arrive_m
 
 
 def strategy_for(top_m: float, params: SlideParams = DEFAULT_PARAMS) -> Strategy:
