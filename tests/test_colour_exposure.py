@@ -7,7 +7,7 @@ import pytest
 from rexarm_sim.camera.sim import SimKinect
 from rexarm_sim.perception import BlockDetector, load_calibration
 from rexarm_sim.perception.colour import ColourClassifier, estimate_exposure
-from rexarm_sim.plant import LightingParams, Plant
+from rexarm_sim.plant import BlockParams, LightingParams, Plant
 from rexarm_sim.twin import Block, Twin
 from rexarm_sim.workcell import BLOCK_COLOURS, BLOCK_SIZE_M, COLOUR_NAMES, TWIN_CALIBRATION
 
@@ -77,3 +77,40 @@ def test_the_top_of_an_eight_high_stack_is_sampled_clear_of_the_parallax(scale):
     # low top's; a sample that takes in the board reads pink at a third of this or as violet)
     assert (top.colour, top.level) == ("pink", 7) and top.confidence > 0.4, top
     assert det.parallax_px(8 * BLOCK_SIZE_M) > 5.0 > det.parallax_px(BLOCK_SIZE_M) >= 0.0
+
+
+def _stack(offsets_mm: list[tuple[float, float]], plant: Plant) -> tuple[Twin, list]:
+    """A stack in the palette's order, block k at offsets_mm[k] (x, y) [mm]; three frames of it."""
+    blocks = [Block(f"b{k}", (x / 1e3, y / 1e3, k * BLOCK_SIZE_M), yaw_rad=0.0, colour=c)
+              for k, ((x, y), c) in enumerate(zip(offsets_mm, COLOUR_NAMES))]
+    twin = Twin(blocks=blocks, plant=plant)
+    twin.step(50)
+    return twin, [SimKinect(twin, seed=s).grab() for s in range(3)]
+
+
+def test_a_lone_leaning_eight_high_stack_keeps_its_top_pink_and_in_place_in_dim_light():
+    # All eight blocks in one stack that steps to and fro (a randomised stack 'em high run's):
+    # the camera sees only the top and a strip of a face below. The top's plain sample (from its
+    # depth face, off its RGB face by the parallax) took in the board and set the light level a
+    # quarter up, and pink read as red; its face was cut to a disc of a block at the board's
+    # scale (it is twice that 0.3 m up), and its centre came out 7 mm off.
+    cal = load_calibration(TWIN_CALIBRATION)
+    steps = [(-127.6, 22.4), (-126.5, 25.1), (-124.7, 27.9), (-117.3, 28.0), (-116.4, 28.1), (-117.5, 26.6),
+             (-123.6, 27.2), (-131.1, 29.0)]
+    twin, frames = _stack(steps, Plant(lighting=LightingParams(scale=0.89), blocks=BlockParams(tint_rgb=(-6.5, -5.0, -2.3))))
+    top = max(BlockDetector(cal).detect(frames), key=lambda d: d.xyz_m[2])
+    truth = twin.body_pose("b7")[:3, 3]
+    assert (top.colour, top.level) == ("pink", 7), top
+    assert np.hypot(*(top.xyz_m[:2] - truth[:2])) < 0.002, (top.xyz_m, truth)
+
+
+@pytest.mark.parametrize("n", [4, 6, 8])
+def test_the_top_of_a_straight_stack_is_found_where_it_stands(n):
+    # The face is sought at its own image scale and its RGB outline as far off its depth face
+    # as the parallax puts it: before, the centre came out 1.5 (4 high) to 7.4 mm (8 high) off.
+    cal = load_calibration(TWIN_CALIBRATION)
+    twin, frames = _stack([(-120.0, 30.0)] * n, Plant())
+    top = max(BlockDetector(cal).detect(frames), key=lambda d: d.xyz_m[2])
+    truth = twin.body_pose(f"b{n - 1}")[:3, 3]
+    assert (top.colour, top.level) == (COLOUR_NAMES[n - 1], n - 1), top
+    assert np.hypot(*(top.xyz_m[:2] - truth[:2])) < 0.0015, (top.xyz_m, truth)

@@ -10,8 +10,10 @@ import numpy as np
 from rexarm_sim.arm import make_arm
 from rexarm_sim.camera.base import FRAME_SHAPE, Frame
 from rexarm_sim.control.executors import EXECUTORS, Execution
-from rexarm_sim.control.state_machine import Observer, Policy, State, StateMachine
+from rexarm_sim.control.state_machine import Observer, Policy, State, StateMachine, lean_base, lean_pose
 from rexarm_sim.perception import load_calibration
+from rexarm_sim.planning.clearance import clearance
+from rexarm_sim.planning.transit import PARAMS, Obstacle
 from rexarm_sim.twin import Twin
 from rexarm_sim.workcell import TWIN_CALIBRATION
 
@@ -110,3 +112,17 @@ def test_an_action_with_no_executor_fails_the_run_naming_the_known_types():
     assert out.state is State.FAILED
     assert out.reason == "no executor for a Wave (known: PickPlace, Slide)"
     assert np.isfinite(out.transitions[-1].t_s)
+
+
+def test_a_leaning_look_turns_away_from_a_tall_stack_where_it_would_lean():
+    # A seven-high stack 125 mm out (a stack 'em high run's, waiting for its last block): the
+    # lean towards it put the forearm into the stack's top. Low blocks beside the base, which
+    # the arm at home is as near, leave the lean where it was wanted.
+    stack = Obstacle(0.110, -0.060, 0.262)
+    wanted = float(np.arctan2(stack.y_m, stack.x_m))
+    assert clearance().distance(lean_pose(wanted), [stack.column()]) < 0.0  # into it
+    base = lean_base(wanted, [stack])
+    assert base is not None and base != wanted
+    assert clearance().distance(lean_pose(base), [stack.column()]) >= PARAMS.look_margin_m
+    low = [Obstacle(0.085 * np.cos(a), 0.085 * np.sin(a), 0.038) for a in np.radians(np.arange(0, 360, 60))]
+    assert lean_base(0.4, low) == 0.4

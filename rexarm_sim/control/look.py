@@ -4,8 +4,9 @@ The arm goes to the state machine's look pose (home, straight up). Its hand stil
 of board near the base from the overhead camera; where that patch could hold a whole block, or a
 block is seen only in part, a second look follows with the arm leaning away (the state machine's
 second-look pose), in the base direction that leaves the least board hidden from both looks,
-and the arm comes home again. The views are merged; what stays hidden from every look is
-reported, so a block there is known to be possible rather than silently missed.
+and the arm comes home again (no lean that would come near a block or stack seen is tried).
+The views are merged; what stays hidden from every look is reported, so a block there is known
+to be possible rather than silently missed.
 """
 
 from __future__ import annotations
@@ -20,7 +21,8 @@ from ..arm.base import Arm
 from ..camera.base import Camera, Frame
 from ..perception.arm_mask import ArmSilhouette, Hidden
 from ..perception.detect import BlockDetector, BoardPatch, Detection
-from ..planning.pick_place import HOME_Q, Waypoint
+from ..planning.pick_place import HOME_Q, Obstacle, Waypoint
+from ..planning.transit import look_sweeps
 from ..robot import ARM_JOINTS, LOWER_RAD, UPPER_RAD
 from ..workcell import BLOCK_SIZE_M
 from .skills import go_home, run_waypoints
@@ -88,7 +90,9 @@ class Looker:
             blocked = self.detector.hidden_board(hidden_all)
             if not (view.occluded or blocked.could_hide_block):
                 break
-            base = self._lean_direction(first.q_rad, hidden_all, view.occluded)
+            base = self._lean_direction(first.q_rad, hidden_all, view.occluded, view.blocks + view.occluded)
+            if base is None:  # every lean would come near a block or stack seen
+                break
             n = len(view.occluded)
             why = f"{n} block{'s' if n != 1 else ''} seen in part" if n else f"the arm hid {blocked.describe()}"
             self.say(f"look {len(view.looks) + 1} ({why}): leaning {math.degrees(LEAN_SHOULDER_RAD):.0f} deg "
@@ -124,10 +128,13 @@ class Looker:
         q = arm.feedback().positions_rad.copy()
         return Look(q, frames, self.silhouette.mask(q))
 
-    def _lean_direction(self, q_rad: np.ndarray, hidden_all: np.ndarray, occluded: list[Detection]) -> float:
-        """The base angle whose leaning silhouette (the model's, at the commanded joints) covers
-        the least around the blocks seen in part, then leaves no spot a block could hide in
-        from every look, then the least board hidden from every look."""
+    def _lean_direction(self, q_rad: np.ndarray, hidden_all: np.ndarray, occluded: list[Detection],
+                        seen: list[Detection]) -> float | None:
+        """Of the base angles whose lean from home keeps clear of the blocks seen (None when
+        none does), the one whose leaning silhouette (the model's, at the commanded joints)
+        covers the least around the blocks seen in part, then leaves no spot a block could hide
+        in from every look, then the least board hidden from every look."""
+        columns = [Obstacle(float(d.xyz_m[0]), float(d.xyz_m[1]), float(d.xyz_m[2])) for d in seen]
         lo, hi = float(LOWER_RAD[0]), float(UPPER_RAD[0])
         n = max(1, int((hi - lo) / self.settings.base_step_rad))
         reach_px = BLOCK_SIZE_M * self.detector.px_per_m  # a block's side around its visible part
@@ -136,13 +143,15 @@ class Looker:
         near_parts = [(uu - d.pixel[0]) ** 2 + (vv - d.pixel[1]) ** 2 <= reach_px**2 for d in occluded]
         scored = []
         for base in np.linspace(lo, hi, n + 1):
+            if look_sweeps(lean_pose(float(base)), columns):
+                continue
             q = q_rad.copy()
             q[: len(ARM_JOINTS)] = lean_pose(float(base))
             lean = self.silhouette.mask(q).rgb
             covers = sum(int(np.count_nonzero(lean & part)) for part in near_parts)
             both = self.detector.hidden_board(hidden_all & lean)
             scored.append((covers, both.could_hide_block, both.area_m2, abs(float(base)), float(base)))
-        return min(scored)[-1]
+        return min(scored)[-1] if scored else None
 
     def _merge(self, view: View, more: list[Detection]) -> None:
         """Second-look detections into the view: a block new to it, or seen whole where the

@@ -27,6 +27,8 @@ from ..errors import PlanningError, RexarmError, TimeUp
 from ..perception.calibration import register_to_board
 from ..perception.detect import BlockDetector, Detection
 from ..planning.pick_place import HOME_Q, Obstacle, Waypoint
+from ..planning.transit import look_sweeps
+from ..robot import LOWER_RAD, UPPER_RAD
 from .actions import PickPlace
 from .executors import EXECUTORS, ActionFailed, Execution, Executor, Retry
 from .follow import Aborted
@@ -37,7 +39,7 @@ from .skills import go_home, resync, retreat_up, run_waypoints
 from .slide import Slide
 
 __all__ = ["State", "Transition", "PickPlace", "Slide", "Policy", "StateMachine", "Outcome", "NeedAnotherLook",
-           "Observer", "FRAME_PERIOD_S", "lean_pose", "grab_look"]
+           "Observer", "FRAME_PERIOD_S", "lean_pose", "lean_base", "grab_look"]
 
 #: Kinect v1 frame period [s] (30 Hz).
 FRAME_PERIOD_S = 1.0 / 30.0
@@ -80,6 +82,9 @@ class NeedAnotherLook(RexarmError):
 LEAN_SHOULDER_RAD = np.radians(40.0)
 #: During a leaning look, detections higher than this may be the arm itself [m].
 LEAN_MAX_TOP_M = 0.12
+#: Other lean directions are tried this far apart in base angle when the one wanted would come
+#: near a column (a block subtends ~15 deg of base angle at 150 mm) [rad].
+LEAN_BASE_STEP_RAD = np.radians(15.0)
 
 
 class Policy(ABC):
@@ -135,6 +140,18 @@ def lean_pose(base_rad: float) -> np.ndarray:
     q = HOME_Q.copy()
     q[0], q[1] = base_rad, LEAN_SHOULDER_RAD
     return q
+
+
+def lean_base(wanted_rad: float, obstacles: list[Obstacle]) -> float | None:
+    """The base angle for a leaning look: of ``wanted_rad`` and the angles LEAN_BASE_STEP_RAD
+    apart either side of it within the base's range, the nearest it whose lean from home keeps
+    clear of the obstacles (a tall stack stands where the forearm leans); None when none does."""
+    lo, hi = float(LOWER_RAD[0]), float(UPPER_RAD[0])
+    wanted = min(max(float(wanted_rad), lo), hi)
+    n = int((hi - lo) / LEAN_BASE_STEP_RAD) + 1
+    tries = sorted({min(max(wanted + k * LEAN_BASE_STEP_RAD, lo), hi) for k in range(-n, n + 1)},
+                   key=lambda b: abs(b - wanted))
+    return next((b for b in tries if not look_sweeps(lean_pose(b), obstacles)), None)
 
 
 class StateMachine:
@@ -306,10 +323,15 @@ class StateMachine:
         return grab_look(self.camera, self.frames, self.arm)
 
     def _second_look(self, seen: list[Detection]) -> list[Detection]:
-        """Look with the arm leaning over the blocks already seen; merge with the view from home."""
+        """Look with the arm leaning over the blocks already seen (or as near that as keeps it
+        clear of them; no second look when nothing does); merge with the view from home."""
         xy = np.array([d.xyz_m[:2] for d in seen]) if seen else np.array([[-1.0, 0.0]])
         c = xy.mean(axis=0)
-        q_lean = lean_pose(float(np.arctan2(c[1], c[0])))
+        columns = [Obstacle(float(d.xyz_m[0]), float(d.xyz_m[1]), float(d.xyz_m[2])) for d in seen]
+        base = lean_base(float(np.arctan2(c[1], c[0])), columns)
+        if base is None:
+            return list(seen)
+        q_lean = lean_pose(base)
         run_waypoints(self.arm, [Waypoint("look", q_lean)], q_start=HOME_Q, abort=self.stopping)
         more = self.perceive(at_home=False)
         go_home(self.arm, q_lean, abort=self.stopping)

@@ -16,7 +16,7 @@ import functools
 import cv2
 import numpy as np
 
-__all__ = ["ColourClassifier", "MAX_DISTANCE_LAB", "EXPOSURE_RANGE", "estimate_exposure"]
+__all__ = ["ColourClassifier", "MAX_DISTANCE_LAB", "EXPOSURE_RANGE", "estimate_exposure", "lab_distance"]
 
 #: Farther than this from every reference: not a block (an arm part, the board, a shadow).
 MAX_DISTANCE_LAB = 35.0
@@ -43,6 +43,12 @@ _UNIT_RGB = np.arange(256, dtype=np.float32) / np.float32(255.0)
 def _lab(rgb: np.ndarray) -> np.ndarray:
     rgb = np.asarray(rgb, np.float32).reshape(-1, 1, 3) / 255.0
     return cv2.cvtColor(rgb, cv2.COLOR_RGB2Lab).reshape(-1, 3)
+
+
+def lab_distance(a_rgb: np.ndarray, b_rgb: np.ndarray) -> float:
+    """The CIE Lab distance between two RGB values (0-255)."""
+    a, b = _lab(np.array([a_rgb, b_rgb], np.float32))
+    return float(np.linalg.norm(a - b))
 
 
 class ColourClassifier:

@@ -19,7 +19,7 @@ from ..layout import BASE_CLEARANCE_M
 from ..workcell import BLOCK_SIZE_M, BOARD_SIZE_M
 from .arm_mask import Hidden, kinect_baseline_m
 from .calibration import Calibration
-from .colour import ColourClassifier, estimate_exposure
+from .colour import ColourClassifier, estimate_exposure, lab_distance
 from .registration import WorldMapper, fuse_frames
 
 __all__ = ["MAX_LEVELS", "BlockDetector", "BoardPatch", "Detection"]
@@ -40,6 +40,10 @@ _MIN_OCCLUDED_AREA = 0.08
 #: (twin: 9 vs 31 for black, 43 vs 148 for blue). A dark block's sides otherwise pass its
 #: colour test and pull its centre ~2.6 mm towards the camera (the other colours' sides fail it).
 _SIDE_SHADE = 0.6
+#: A tall top's plain colour sample (its depth face, which the parallax puts partly off its RGB
+#: face) this far from the sample clear of the parallax has taken in the board or a face below:
+#: the light level takes the clear one. Twice the spread of one top's colour (camera noise, paint).
+_MIXED_SAMPLE_LAB = 12.0
 
 
 @dataclass(frozen=True)
@@ -50,7 +54,7 @@ class Detection:
     level: int  # 0 = on the board
     confidence: float  # [0, 1]
     pixel: tuple[float, float]  # RGB pixel of the top-face centre
-    area_ratio: float  # top-face pixels / expected
+    area_ratio: float  # top-face pixels / a block side squared, at the board's image scale
     occluded: bool = False  # the face touches what the arm hides: its centre is not to be trusted
 
     def as_dict(self) -> dict:
@@ -189,26 +193,30 @@ class BlockDetector:
         for v0, u0 in zip(vs[order].tolist(), us[order].tolist()):
             if taken[v0, u0]:
                 continue
-            va, vb = max(0, v0 - win), min(height.shape[0], v0 + win + 1)
-            ua, ub = max(0, u0 - win), min(height.shape[1], u0 + win + 1)
+            h_top = _mean32(height[max(0, v0 - 2) : v0 + 3, max(0, u0 - 2) : u0 + 3])
+            half = self._window_px(h_top, win)
+            va, vb = max(0, v0 - half), min(height.shape[0], v0 + half + 1)
+            ua, ub = max(0, u0 - half), min(height.shape[1], u0 + half + 1)
             hw = height[va:vb, ua:ub]
             pv, pu = v0 - va, u0 - ua
-            h_top = _mean32(hw[max(0, pv - 2) : pv + 3, max(0, pu - 2) : pu + 3])
             face = self._face(hw, h_top, pv, pu)
             if face is None:
                 continue
             face_u8 = face.view(np.uint8)  # the same pixels, as OpenCV's 0/1 mask
             n_face = cv2.countNonZero(face_u8)
-            if n_face > 1.3 * expected_area:  # touching a neighbour of the same height
+            side_here_px = side_px * self._scale_at(h_top)  # a tall top looks bigger: it is nearer
+            if n_face > 1.3 * side_here_px**2:  # touching a neighbour of the same height
                 yy, xx = np.ogrid[: hw.shape[0], : hw.shape[1]]
-                face &= (yy - pv) ** 2 + (xx - pu) ** 2 <= (0.72 * side_px) ** 2
+                face &= (yy - pv) ** 2 + (xx - pu) ** 2 <= (0.72 * side_here_px) ** 2
                 n_face = cv2.countNonZero(face_u8)
             h_top = cv2.mean(hw, face_u8)[0]
             area_ratio = n_face / expected_area
             # Hidden pixels are out of `height`, so a face the arm cuts ends next to them.
             cut = hid_depth_only is not None and bool(
                 (cv2.dilate(face_u8, _OPEN_KERNEL) & (hid_depth_only[va:vb, ua:ub] | hid_rgb[va:vb, ua:ub])).any())
-            if not (_MIN_OCCLUDED_AREA if cut else 0.35) < area_ratio < 2.2:
+            # (small faces judged at the board's scale, as the hidden-area handling expects;
+            # too large ones at the top's own, which is up to twice as large for an eight-stack)
+            if not (_MIN_OCCLUDED_AREA if cut else 0.35) < area_ratio < 2.2 * self._scale_at(h_top) ** 2:
                 continue
             taken[va:vb, ua:ub] |= face
             win_rgb = rgb_roi[va:vb, ua:ub]
@@ -218,12 +226,15 @@ class BlockDetector:
             if kernel is not _ERODE_KERNEL:  # a tall top: its colour from a sample clear of the parallax
                 core = cv2.erode(face_u8, kernel)
                 top_sample = cv2.mean(win_rgb, core if cv2.countNonZero(core) >= 9 else face_u8)[:3]
+                if lab_distance(sample, top_sample) > _MIXED_SAMPLE_LAB:
+                    sample = top_sample
             else:
                 top_sample = sample
             faces.append((va, vb, ua, ub, face, face_u8, n_face, h_top, area_ratio, cut, win_rgb, top_sample, sample))
 
-        # The light level from the plain samples: the arm's faces (high up, where the parallax
-        # trim would reach) take part in it, and it must not move for the blocks below.
+        # The light level from the plain samples (unless mixed with another surface): the arm's
+        # faces (high up, where the parallax trim would reach) take part in it, and it must not
+        # move for the blocks below.
         exposure = estimate_exposure(self.classifier.references, np.array([f[-1] for f in faces])) if faces else 1.0
         samples = np.array([f[-2] for f in faces])
         classifier = self.classifier.at_exposure(exposure)
@@ -237,7 +248,7 @@ class BlockDetector:
                 faces, classes):
             if colour is None:
                 continue
-            near_face = cv2.dilate(face_u8, _NEAR_KERNEL)
+            near_face = cv2.dilate(face_u8, self._near_kernel(h_top))
             if cut:  # where only the arm's depth covers it, the colour still shows the block
                 reach = cv2.dilate(face_u8, np.ones((win, win), np.uint8)).astype(bool)
                 near_face = (near_face.astype(bool) | (reach & hid_depth_only[va:vb, ua:ub].astype(bool))).astype(np.uint8)
@@ -291,7 +302,8 @@ class BlockDetector:
         for (colour, margin, h_top, area_ratio, occluded, (du, dv), (ua, va), *_), e0, e1, n, (s_u, s_v) in zip(
                 found, np.cumsum([0] + n_edge[:-1]), np.cumsum(n_edge), n_pts, sums.tolist()):
             (cx, cy), _, angle = cv2.minAreaRect(xy_mm[e0:e1])
-            conf = margin * min(1.0, area_ratio / 0.8) * min(1.0, 1.6 / max(area_ratio, 1e-9))
+            whole = area_ratio / self._scale_at(h_top) ** 2  # the face against a whole one at its height
+            conf = margin * min(1.0, whole / 0.8) * min(1.0, 1.6 / max(whole, 1e-9))
             out.append(
                 Detection(
                     colour=colour,
@@ -306,6 +318,10 @@ class BlockDetector:
             )
         return _merge_duplicates(out)
 
+    def _scale_at(self, height_m: float) -> float:
+        """How much larger the image of a length at this height is than on the board."""
+        return self._board_depth_m / max(self._board_depth_m - float(height_m), 1e-3)
+
     def parallax_px(self, height_m: float) -> float:
         """How far along image rows the registered depth of a face at this height lands from
         its RGB face, at most (the registration is fitted near the board) [px]."""
@@ -317,6 +333,20 @@ class BlockDetector:
         rows, off where the parallax of a tall stack's top could put the board or the face below."""
         extra = max(0, int(round(self.parallax_px(h_top))) - _ERODE_PX)
         return _ERODE_KERNEL if extra == 0 else np.ones((5, 5 + 2 * extra), np.uint8)
+
+    def _window_px(self, h_top: float, win: int) -> int:
+        """Half the window a face is sought in round its peak [px]: ``win`` (1.2 block sides at
+        the board's scale), or for a tall top (one whose colour sample needs the parallax trim)
+        1.2 sides at its own, nearer scale plus its parallax: a whole top and its RGB face."""
+        if self._sample_kernel(h_top) is _ERODE_KERNEL:
+            return win
+        return max(win, int(round(win * self._scale_at(h_top) + self.parallax_px(h_top))))
+
+    def _near_kernel(self, h_top: float) -> np.ndarray:
+        """The dilation of a depth face that takes in its RGB face: _NEAR_KERNEL's reach, and
+        along image rows as far as the parallax of a tall top can put the RGB face."""
+        extra = max(0, int(round(self.parallax_px(h_top))) - _NEAR_KERNEL.shape[1] // 2)
+        return _NEAR_KERNEL if extra == 0 else np.ones((_NEAR_KERNEL.shape[0], _NEAR_KERNEL.shape[1] + 2 * extra), np.uint8)
 
     @staticmethod
     def _face(hw: np.ndarray, h_top: float, pv: int, pu: int) -> np.ndarray | None:

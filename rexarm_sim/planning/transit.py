@@ -16,8 +16,8 @@ from ..planner_ik import ik_nearest
 from .clearance import Column, clearance
 from .grasps import CLAMP_CENTRE_X_M
 
-__all__ = ["HOME_Q", "PARAMS", "Obstacle", "PlanParams", "Waypoint", "links_clear", "links_hit", "raised", "sweeps",
-           "transit", "way_home"]
+__all__ = ["HOME_Q", "PARAMS", "Obstacle", "PlanParams", "Waypoint", "links_clear", "links_hit", "look_sweeps", "raised",
+           "sweeps", "transit", "way_home"]
 
 #: C0: all joints zero, the arm straight up, clear of everything on the board.
 HOME_Q = np.zeros(6)
@@ -45,6 +45,10 @@ class PlanParams:
     place_clearance_m: float = 0.002
     #: ... by releasing the block up to this much higher than PLACE_DROP_M [m].
     max_extra_drop_m: float = 0.005
+    #: Everything of the arm in a move to a look pose (a lean away from home), from every column
+    #: [m]: a look needs to come near nothing, and the true arm may stand a few mm lower than its
+    #: model (the horn offsets leave height unidentified), so more than a transit's margin.
+    look_margin_m: float = 0.02
 
 
 PARAMS = PlanParams()
@@ -104,6 +108,23 @@ def sweeps(q_a: np.ndarray, q_b: np.ndarray, obstacles: list[Obstacle], carrying
         min_samples=PARAMS.sweep_min_samples, board_margin_m=PARAMS.link_board_margin_m,
         held=(_HELD_NOMINAL if held is None else held) if carrying else None)
     return not ok
+
+
+def look_sweeps(q_look: np.ndarray, obstacles: list[Obstacle]) -> bool:
+    """Would the move from home to the look pose q_look (or back, the same line) bring the arm
+    within PARAMS.look_margin_m of an obstacle (nearer than home is, for one that close to the
+    arm's base), or its links within PARAMS.link_board_margin_m of the board?"""
+    c, margin = clearance(), PARAMS.look_margin_m
+    groups: dict[float, list[Column]] = {}
+    for col in _columns(obstacles):  # most keep the look margin; a block beside the base, its own
+        groups.setdefault(min(margin, c.distance(HOME_Q, [col], distmax=margin) - 1e-4), []).append(col)
+    groups.setdefault(margin, [])  # (the board is checked once)
+    for i, (keep_m, cols) in enumerate(sorted(groups.items(), reverse=True)):
+        ok, _ = c.swept(HOME_Q, q_look, cols, keep_m, step_rad=PARAMS.sweep_step_rad,
+                        min_samples=PARAMS.sweep_min_samples, board_margin_m=None if i else PARAMS.link_board_margin_m)
+        if not ok:
+            return True
+    return False
 
 
 def raised(q_ref: np.ndarray, T: np.ndarray, heights: tuple[float, ...]):
