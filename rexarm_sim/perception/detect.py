@@ -103,6 +103,10 @@ class BlockDetector:
         self._board_depth_m = float(-off[2] / g[2, cv, cu])
         self._parallax_fb = float(cal.K[0, 0]) * kinect_baseline_m()[0]
         self.sigma_px = r_px / math.sqrt(2.0)  # seed: r = sqrt(2) sigma
+        #: The light level relative to the calibration's, as the last look found it: a lab's
+        #: light holds through a run, so a look that sees one or two tops (a tall stack holding
+        #: the rest: a pink top in dim light fits red under the calibration's) starts from it.
+        self.light = 1.0
 
     def _board_roi(self) -> tuple[slice, slice, float]:
         """Image window holding the board, the image scale at the board [px/m], and (stored)
@@ -204,7 +208,7 @@ class BlockDetector:
                 continue
             face_u8 = face.view(np.uint8)  # the same pixels, as OpenCV's 0/1 mask
             n_face = cv2.countNonZero(face_u8)
-            side_here_px = side_px * self._scale_at(h_top)  # a tall top looks bigger: it is nearer
+            side_here_px = side_px * self._face_scale(h_top)  # a tall top looks bigger: it is nearer
             if n_face > 1.3 * side_here_px**2:  # touching a neighbour of the same height
                 yy, xx = np.ogrid[: hw.shape[0], : hw.shape[1]]
                 face &= (yy - pv) ** 2 + (xx - pu) ** 2 <= (0.72 * side_here_px) ** 2
@@ -215,8 +219,8 @@ class BlockDetector:
             cut = hid_depth_only is not None and bool(
                 (cv2.dilate(face_u8, _OPEN_KERNEL) & (hid_depth_only[va:vb, ua:ub] | hid_rgb[va:vb, ua:ub])).any())
             # (small faces judged at the board's scale, as the hidden-area handling expects;
-            # too large ones at the top's own, which is up to twice as large for an eight-stack)
-            if not (_MIN_OCCLUDED_AREA if cut else 0.35) < area_ratio < 2.2 * self._scale_at(h_top) ** 2:
+            # too large ones at a tall top's own, which is twice as large for an eight-stack)
+            if not (_MIN_OCCLUDED_AREA if cut else 0.35) < area_ratio < 2.2 * self._face_scale(h_top) ** 2:
                 continue
             taken[va:vb, ua:ub] |= face
             win_rgb = rgb_roi[va:vb, ua:ub]
@@ -232,10 +236,11 @@ class BlockDetector:
                 top_sample = sample
             faces.append((va, vb, ua, ub, face, face_u8, n_face, h_top, area_ratio, cut, win_rgb, top_sample, sample))
 
-        # The light level from the plain samples (unless mixed with another surface): the arm's
-        # faces (high up, where the parallax trim would reach) take part in it, and it must not
-        # move for the blocks below.
-        exposure = estimate_exposure(self.classifier.references, np.array([f[-1] for f in faces])) if faces else 1.0
+        # The light level from the plain samples (unless mixed with another surface), from the
+        # last look's: the arm's faces (high up, where the parallax trim would reach) take part
+        # in it, and it must not move for the blocks below.
+        exposure = estimate_exposure(self.classifier.references, np.array([f[-1] for f in faces]), self.light)
+        self.light = exposure
         samples = np.array([f[-2] for f in faces])
         classifier = self.classifier.at_exposure(exposure)
         classes = classifier.classify_all(samples) if faces else []
@@ -302,7 +307,7 @@ class BlockDetector:
         for (colour, margin, h_top, area_ratio, occluded, (du, dv), (ua, va), *_), e0, e1, n, (s_u, s_v) in zip(
                 found, np.cumsum([0] + n_edge[:-1]), np.cumsum(n_edge), n_pts, sums.tolist()):
             (cx, cy), _, angle = cv2.minAreaRect(xy_mm[e0:e1])
-            whole = area_ratio / self._scale_at(h_top) ** 2  # the face against a whole one at its height
+            whole = area_ratio / self._face_scale(h_top) ** 2  # against a whole face (a tall top's at its height)
             conf = margin * min(1.0, whole / 0.8) * min(1.0, 1.6 / max(whole, 1e-9))
             out.append(
                 Detection(
@@ -322,6 +327,11 @@ class BlockDetector:
         """How much larger the image of a length at this height is than on the board."""
         return self._board_depth_m / max(self._board_depth_m - float(height_m), 1e-3)
 
+    def _face_scale(self, h_top: float) -> float:
+        """The image scale a face is judged at: a tall top's own (one whose colour sample needs
+        the parallax trim), else the board's (a low top is within the thresholds' allowance)."""
+        return 1.0 if self._sample_kernel(h_top) is _ERODE_KERNEL else self._scale_at(h_top)
+
     def parallax_px(self, height_m: float) -> float:
         """How far along image rows the registered depth of a face at this height lands from
         its RGB face, at most (the registration is fitted near the board) [px]."""
@@ -340,7 +350,7 @@ class BlockDetector:
         1.2 sides at its own, nearer scale plus its parallax: a whole top and its RGB face."""
         if self._sample_kernel(h_top) is _ERODE_KERNEL:
             return win
-        return max(win, int(round(win * self._scale_at(h_top) + self.parallax_px(h_top))))
+        return max(win, int(round(win * self._face_scale(h_top) + self.parallax_px(h_top))))
 
     def _near_kernel(self, h_top: float) -> np.ndarray:
         """The dilation of a depth face that takes in its RGB face: _NEAR_KERNEL's reach, and
