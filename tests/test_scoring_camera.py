@@ -131,6 +131,25 @@ def test_a_column_the_arm_hides_is_not_seen_cleared():
     assert hid.hides(np.array([0.15, 0.0]), 0, 0.005) and not hid.hides(np.array([0.15, 0.0]), 2, 0.005)
 
 
+def test_a_slid_stack_the_pusher_hides_in_part_is_not_seen_cleared():
+    """A three-stack seen whole, then slid on and seen only in part (the pusher beside it), to
+    the end: the column moved there, as it was; a part of another colour or level does not
+    keep it, nor one at another column's spot."""
+    first = [_col_obs(0.0, [("blue", 0.20, 0.20, 2), ("red", -0.15, 0.0, 0)])]
+
+    def slid(colour: str, level: int, x: float) -> Observation:
+        return _col_obs(1.0, [("red", -0.15, 0.0, 0)], partial=(BlockPose(colour, np.array([x, 0.20, (level + 1) * S]), 0.0, level),))
+
+    scene = scene_from_observations(RunLog(observations=first + [slid("blue", 2, 0.10), slid("blue", 2, 0.05)]))
+    column = [b for b in scene if np.hypot(*(b.xy_m - [0.05, 0.20])) < 1e-9]
+    assert [(b.colour, b.level) for b in column] == [(None, 0), (None, 1), ("blue", 2)]
+    for other in (slid("green", 2, 0.10), slid("blue", 1, 0.10)):
+        scene = scene_from_observations(RunLog(observations=first + [other]))
+        assert sorted(b.colour for b in scene) == ["red"]
+    at_red = _col_obs(1.0, [("red", -0.15, 0.0, 0)], partial=(BlockPose("blue", np.array([-0.15, 0.0, 3 * S]), 0.0, 2),))
+    assert sorted(b.colour for b in scene_from_observations(RunLog(observations=first + [at_red]))) == ["red"]
+
+
 def test_the_referee_leaves_out_what_the_arm_hides_and_keeps_the_block_under_it():
     """A look with the arm over a block (its silhouette at the joints' readings covers it): the
     referee neither reports the block nor the arm, notes the spot hidden, and the camera scorer

@@ -72,7 +72,9 @@ def scene_from_observations(log: RunLog) -> list[SceneBlock]:
     it), or, when a column's spot is now empty and a top of the same colour and level appears
     elsewhere, that column moved (a slid stack); otherwise it starts a new column. A column with
     no top in an observation has been cleared, unless the arm may hide it there: a top seen
-    only in part stands at its spot, or the arm hid its top's centre; then it stays as it was.
+    only in part stands at its spot, or the arm hid its top's centre; then it stays as it was;
+    or a stack's top of its colour and level is seen only in part elsewhere, away from every
+    other top (a slid stack the pusher hides in part): it moved there, as it was.
     Two detections closer than half a side in one observation are one top (the higher is kept)."""
     cols: list[dict] = []  # {"xy": top (x, y), "levels": {level: (colour, yaw)}}
     for obs in log.observations:
@@ -101,7 +103,14 @@ def scene_from_observations(log: RunLog) -> list[SceneBlock]:
             levels = {lv: v for lv, v in cols[i]["levels"].items() if lv < bp.level} if i is not None else {}
             levels[bp.level] = (bp.colour, float(bp.yaw_rad))
             new.append({"xy": xy, "levels": levels})
-        new += [cols[i] for i in sorted(free) if _may_hide(obs, cols[i])]
+        for i in sorted(free):
+            col = cols[i]
+            if _in_part_at(obs, col):
+                new.append(col)
+            elif (xy := _moved_in_part(obs, col, [c["xy"] for c in new])) is not None:
+                new.append({"xy": xy, "levels": col["levels"]})
+            elif obs.hides(col["xy"], max(col["levels"]), _HIDDEN_CENTRE_M):
+                new.append(col)
         cols = new
     scene = []
     for col in cols:
@@ -111,11 +120,19 @@ def scene_from_observations(log: RunLog) -> list[SceneBlock]:
     return scene
 
 
-def _may_hide(obs: Observation, col: dict) -> bool:
-    """Might the column still stand, out of this observation's sight behind the arm?"""
+def _moved_in_part(obs: Observation, col: dict, others: list[np.ndarray]) -> np.ndarray | None:
+    """Where a stack's top of the column's top colour and level is seen only in part, nearest
+    the column and not at any of the other columns' spots (x, y) [m]; None where none is."""
     top = max(col["levels"])
-    near = any(np.hypot(*(np.asarray(bp.xyz_m, float)[:2] - col["xy"])) < COLUMN_RADIUS_M for bp in obs.partial)
-    return near or obs.hides(col["xy"], top, _HIDDEN_CENTRE_M)
+    colour = col["levels"][top][0]
+    xys = [np.asarray(bp.xyz_m, float)[:2] for bp in obs.partial if top > 0 and bp.level == top and bp.colour == colour]
+    xys = [xy for xy in xys if all(np.hypot(*(xy - o)) >= COLUMN_RADIUS_M for o in others)]
+    return min(xys, key=lambda xy: float(np.hypot(*(xy - col["xy"])))) if xys else None
+
+
+def _in_part_at(obs: Observation, col: dict) -> bool:
+    """Is a top seen only in part at the column's spot (it still stands, partly behind the arm)?"""
+    return any(np.hypot(*(np.asarray(bp.xyz_m, float)[:2] - col["xy"])) < COLUMN_RADIUS_M for bp in obs.partial)
 
 
 def max_points(rules: ScoringRules, start: StartState) -> float:
