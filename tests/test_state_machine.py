@@ -10,7 +10,14 @@ import numpy as np
 from rexarm_sim.arm import make_arm
 from rexarm_sim.camera.base import FRAME_SHAPE, Frame
 from rexarm_sim.control.executors import EXECUTORS, Execution
-from rexarm_sim.control.state_machine import Observer, Policy, State, StateMachine, lean_base, lean_pose
+from rexarm_sim.control.state_machine import (
+    Observer,
+    Policy,
+    State,
+    StateMachine,
+    lean_base,
+    lean_pose,
+)
 from rexarm_sim.perception import load_calibration
 from rexarm_sim.planning.clearance import clearance
 from rexarm_sim.planning.transit import PARAMS, Obstacle

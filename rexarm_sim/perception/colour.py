@@ -142,7 +142,8 @@ def _reference_grid(references: tuple[tuple[int, int, int], ...]) -> tuple[np.nd
     return k, lab.astype(float)
 
 
-def estimate_exposure(references: dict[str, tuple[int, int, int]], samples: np.ndarray, light: float = 1.0) -> float:
+def estimate_exposure(references: dict[str, tuple[int, int, int]], samples: np.ndarray,
+                      light: float = 1.0) -> float:
     """The light of a look relative to the calibration's, from the mean RGB of its blocks' top
     faces (N, 3): the scale of the references that minimises the tops' squared Lab distances
     to their nearest references (each capped at MAX_DISTANCE_LAB: a face that matches nothing

@@ -307,7 +307,7 @@ class BlockDetector:
         for (colour, margin, h_top, area_ratio, occluded, (du, dv), (ua, va), *_), e0, e1, n, (s_u, s_v) in zip(
                 found, np.cumsum([0] + n_edge[:-1]), np.cumsum(n_edge), n_pts, sums.tolist()):
             (cx, cy), _, angle = cv2.minAreaRect(xy_mm[e0:e1])
-            whole = area_ratio / self._face_scale(h_top) ** 2  # against a whole face (a tall top's at its height)
+            whole = area_ratio / self._face_scale(h_top) ** 2  # against a whole face (a tall top's: its own)
             conf = margin * min(1.0, whole / 0.8) * min(1.0, 1.6 / max(whole, 1e-9))
             out.append(
                 Detection(
@@ -350,13 +350,14 @@ class BlockDetector:
         1.2 sides at its own, nearer scale plus its parallax: a whole top and its RGB face."""
         if self._sample_kernel(h_top) is _ERODE_KERNEL:
             return win
-        return max(win, int(round(win * self._face_scale(h_top) + self.parallax_px(h_top))))
+        return max(win, round(win * self._face_scale(h_top) + self.parallax_px(h_top)))
 
     def _near_kernel(self, h_top: float) -> np.ndarray:
         """The dilation of a depth face that takes in its RGB face: _NEAR_KERNEL's reach, and
         along image rows as far as the parallax of a tall top can put the RGB face."""
-        extra = max(0, int(round(self.parallax_px(h_top))) - _NEAR_KERNEL.shape[1] // 2)
-        return _NEAR_KERNEL if extra == 0 else np.ones((_NEAR_KERNEL.shape[0], _NEAR_KERNEL.shape[1] + 2 * extra), np.uint8)
+        rows, cols = _NEAR_KERNEL.shape
+        extra = max(0, round(self.parallax_px(h_top)) - cols // 2)
+        return _NEAR_KERNEL if extra == 0 else np.ones((rows, cols + 2 * extra), np.uint8)
 
     @staticmethod
     def _face(hw: np.ndarray, h_top: float, pv: int, pu: int) -> np.ndarray | None:

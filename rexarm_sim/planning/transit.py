@@ -16,8 +16,8 @@ from ..planner_ik import ik_nearest
 from .clearance import Column, clearance
 from .grasps import CLAMP_CENTRE_X_M
 
-__all__ = ["HOME_Q", "PARAMS", "Obstacle", "PlanParams", "Waypoint", "links_clear", "links_hit", "look_sweeps", "raised",
-           "sweeps", "transit", "way_home"]
+__all__ = ["HOME_Q", "PARAMS", "Obstacle", "PlanParams", "Waypoint", "links_clear", "links_hit", "look_sweeps",
+           "raised", "sweeps", "transit", "way_home"]
 
 #: C0: all joints zero, the arm straight up, clear of everything on the board.
 HOME_Q = np.zeros(6)
@@ -118,10 +118,11 @@ def look_sweeps(q_look: np.ndarray, obstacles: list[Obstacle]) -> bool:
     groups: dict[float, list[Column]] = {}
     for col in _columns(obstacles):  # most keep the look margin; a block beside the base, its own
         groups.setdefault(min(margin, c.distance(HOME_Q, [col], distmax=margin) - 1e-4), []).append(col)
-    groups.setdefault(margin, [])  # (the board is checked once)
+    groups.setdefault(margin, [])
     for i, (keep_m, cols) in enumerate(sorted(groups.items(), reverse=True)):
+        board_m = None if i else PARAMS.link_board_margin_m  # (once)
         ok, _ = c.swept(HOME_Q, q_look, cols, keep_m, step_rad=PARAMS.sweep_step_rad,
-                        min_samples=PARAMS.sweep_min_samples, board_margin_m=None if i else PARAMS.link_board_margin_m)
+                        min_samples=PARAMS.sweep_min_samples, board_margin_m=board_m)
         if not ok:
             return True
     return False

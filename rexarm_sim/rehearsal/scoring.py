@@ -125,14 +125,16 @@ def _moved_in_part(obs: Observation, col: dict, others: list[np.ndarray]) -> np.
     the column and not at any of the other columns' spots (x, y) [m]; None where none is."""
     top = max(col["levels"])
     colour = col["levels"][top][0]
-    xys = [np.asarray(bp.xyz_m, float)[:2] for bp in obs.partial if top > 0 and bp.level == top and bp.colour == colour]
+    xys = [np.asarray(bp.xyz_m, float)[:2] for bp in obs.partial
+           if top > 0 and bp.level == top and bp.colour == colour]
     xys = [xy for xy in xys if all(np.hypot(*(xy - o)) >= COLUMN_RADIUS_M for o in others)]
     return min(xys, key=lambda xy: float(np.hypot(*(xy - col["xy"])))) if xys else None
 
 
 def _in_part_at(obs: Observation, col: dict) -> bool:
     """Is a top seen only in part at the column's spot (it still stands, partly behind the arm)?"""
-    return any(np.hypot(*(np.asarray(bp.xyz_m, float)[:2] - col["xy"])) < COLUMN_RADIUS_M for bp in obs.partial)
+    return any(float(np.hypot(*(np.asarray(bp.xyz_m, float)[:2] - col["xy"]))) < COLUMN_RADIUS_M
+               for bp in obs.partial)
 
 
 def max_points(rules: ScoringRules, start: StartState) -> float:
