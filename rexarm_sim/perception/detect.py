@@ -44,6 +44,9 @@ _SIDE_SHADE = 0.6
 #: face) this far from the sample clear of the parallax has taken in the board or a face below:
 #: the light level takes the clear one. Twice the spread of one top's colour (camera noise, paint).
 _MIXED_SAMPLE_LAB = 12.0
+#: A stack's top stands within this of a whole number of blocks [m]: the cubes' spread (+-0.3 mm
+#: each, eight high) and depth noise on a face's mean; the arm's faces stand anywhere.
+_LEVEL_TOL_M = 0.008
 
 
 @dataclass(frozen=True)
@@ -230,7 +233,7 @@ class BlockDetector:
             if kernel is not _ERODE_KERNEL:  # a tall top: its colour from a sample clear of the parallax
                 core = cv2.erode(face_u8, kernel)
                 top_sample = cv2.mean(win_rgb, core if cv2.countNonZero(core) >= 9 else face_u8)[:3]
-                if lab_distance(sample, top_sample) > _MIXED_SAMPLE_LAB:
+                if self._stack_top(h_top) and lab_distance(sample, top_sample) > _MIXED_SAMPLE_LAB:
                     sample = top_sample
             else:
                 top_sample = sample
@@ -327,10 +330,17 @@ class BlockDetector:
         """How much larger the image of a length at this height is than on the board."""
         return self._board_depth_m / max(self._board_depth_m - float(height_m), 1e-3)
 
+    def _stack_top(self, h_top: float) -> bool:
+        """Is a face at this height the top of a stack tall enough for the parallax to matter:
+        one whose colour sample needs the parallax trim, within _LEVEL_TOL_M of a whole number of
+        blocks? (The arm's faces, at other heights, keep the handling the slides were tuned on.)"""
+        off = abs(h_top / BLOCK_SIZE_M - round(h_top / BLOCK_SIZE_M)) * BLOCK_SIZE_M
+        return off < _LEVEL_TOL_M and self._sample_kernel(h_top) is not _ERODE_KERNEL
+
     def _face_scale(self, h_top: float) -> float:
-        """The image scale a face is judged at: a tall top's own (one whose colour sample needs
-        the parallax trim), else the board's (a low top is within the thresholds' allowance)."""
-        return 1.0 if self._sample_kernel(h_top) is _ERODE_KERNEL else self._scale_at(h_top)
+        """The image scale a face is judged at: a tall stack's top's own, else the board's (a low
+        top is within the thresholds' allowance)."""
+        return self._scale_at(h_top) if self._stack_top(h_top) else 1.0
 
     def parallax_px(self, height_m: float) -> float:
         """How far along image rows the registered depth of a face at this height lands from
@@ -346,15 +356,17 @@ class BlockDetector:
 
     def _window_px(self, h_top: float, win: int) -> int:
         """Half the window a face is sought in round its peak [px]: ``win`` (1.2 block sides at
-        the board's scale), or for a tall top (one whose colour sample needs the parallax trim)
-        1.2 sides at its own, nearer scale plus its parallax: a whole top and its RGB face."""
-        if self._sample_kernel(h_top) is _ERODE_KERNEL:
+        the board's scale), or for a tall stack's top 1.2 sides at its own, nearer scale plus its
+        parallax: a whole top and its RGB face."""
+        if not self._stack_top(h_top):
             return win
         return max(win, round(win * self._face_scale(h_top) + self.parallax_px(h_top)))
 
     def _near_kernel(self, h_top: float) -> np.ndarray:
         """The dilation of a depth face that takes in its RGB face: _NEAR_KERNEL's reach, and
-        along image rows as far as the parallax of a tall top can put the RGB face."""
+        along image rows as far as the parallax of a tall stack's top can put the RGB face."""
+        if not self._stack_top(h_top):
+            return _NEAR_KERNEL
         rows, cols = _NEAR_KERNEL.shape
         extra = max(0, round(self.parallax_px(h_top)) - cols // 2)
         return _NEAR_KERNEL if extra == 0 else np.ones((rows, cols + 2 * extra), np.uint8)
