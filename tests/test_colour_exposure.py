@@ -114,23 +114,3 @@ def test_the_top_of_a_straight_stack_is_found_where_it_stands(n):
     truth = twin.body_pose(f"b{n - 1}")[:3, 3]
     assert (top.colour, top.level) == (COLOUR_NAMES[n - 1], n - 1), top
     assert np.hypot(*(top.xyz_m[:2] - truth[:2])) < 0.0015, (top.xyz_m, truth)
-
-
-def test_a_lone_pink_top_in_dim_light_keeps_the_light_level_that_earlier_looks_found():
-    # A look that sees one top (a stack 'em high run once the stack holds the rest): pink under
-    # a quarter less light (and a warm tint) sits nearer red under the calibration's, and one
-    # top is too little evidence to move the light level; the detector starts from what its
-    # last look found.
-    cal = load_calibration(TWIN_CALIBRATION)
-    dim = Plant(lighting=LightingParams(scale=0.75), blocks=BlockParams(tint_rgb=(8.0, 4.0, -4.0)))
-    spots = [(0.17 * np.cos(np.radians(45 * i + 10)), 0.17 * np.sin(np.radians(45 * i + 10))) for i in range(8)]
-    palette = Twin(blocks=[Block(f"b{i}", (*xy, 0.0), yaw_rad=0.3, colour=c) for i, (xy, c) in enumerate(zip(spots, COLOUR_NAMES))],
-                   plant=dim)
-    lone = Twin(blocks=[Block("b0", (-0.12, 0.03, 0.0), yaw_rad=0.2, colour="pink")], plant=dim)
-    for twin in (palette, lone):
-        twin.step(50)
-    det = BlockDetector(cal)
-    assert [d.colour for d in BlockDetector(cal).detect([SimKinect(lone, seed=1).grab()])] == ["red"]  # a fresh look
-    det.detect([SimKinect(palette, seed=1).grab()])
-    assert det.light == pytest.approx(0.75, abs=0.04)
-    assert [d.colour for d in det.detect([SimKinect(lone, seed=1).grab()])] == ["pink"]

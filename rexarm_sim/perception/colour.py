@@ -142,20 +142,16 @@ def _reference_grid(references: tuple[tuple[int, int, int], ...]) -> tuple[np.nd
     return k, lab.astype(float)
 
 
-def estimate_exposure(references: dict[str, tuple[int, int, int]], samples: np.ndarray,
-                      light: float = 1.0) -> float:
+def estimate_exposure(references: dict[str, tuple[int, int, int]], samples: np.ndarray) -> float:
     """The light of a look relative to the calibration's, from the mean RGB of its blocks' top
     faces (N, 3): the scale of the references that minimises the tops' squared Lab distances
     to their nearest references (each capped at MAX_DISTANCE_LAB: a face that matches nothing
-    does not pull), plus a log-normal prior centred on ``light`` (1: the calibration's light;
-    or what earlier looks found); exactly ``light`` unless the best explains them clearly
-    better."""
+    does not pull), plus a log-normal prior centred on 1; exactly 1 unless the best explains
+    them clearly better."""
     samples = np.asarray(samples, float).reshape(-1, 3)
-    k, flat, flat_sq = _grid_terms(tuple(tuple(int(c) for c in v) for v in references.values()))
     if len(samples) == 0:
-        return float(light)
-    one = int(np.argmin(np.abs(k - light)))  # the grid point of the prior's centre
-    prior = (np.log(k / k[one]) / _EXPOSURE_PRIOR_SIGMA) ** 2 / 2.0
+        return 1.0
+    k, flat, flat_sq, prior, one = _grid_terms(tuple(tuple(int(c) for c in v) for v in references.values()))
     seen = _lab(samples).astype(float)
     # |r - s|^2 = |r|^2 + |s|^2 - 2 r.s, as one matrix product
     d2 = (flat_sq[:, None] + np.sum(seen**2, axis=1)[None, :] - 2.0 * flat @ seen.T)
@@ -163,13 +159,14 @@ def estimate_exposure(references: dict[str, tuple[int, int, int]], samples: np.n
     cost = np.minimum(d2, MAX_DISTANCE_LAB**2).sum(axis=1) / (2.0 * _TOP_SIGMA_LAB**2)
     cost += prior
     best = int(np.argmin(cost))
-    return float(k[best]) if cost[one] - cost[best] > _EXPOSURE_EVIDENCE else float(light)
+    return float(k[best]) if cost[one] - cost[best] > _EXPOSURE_EVIDENCE else 1.0
 
 
 @functools.lru_cache(maxsize=8)
-def _grid_terms(references: tuple[tuple[int, int, int], ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _grid_terms(references: tuple[tuple[int, int, int], ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
     """What estimate_exposure needs of the grid, once per palette: the exposures (K,), the
-    references' Lab (K * R, 3) and its squared norms."""
+    references' Lab (K * R, 3) and its squared norms, the prior's cost (K,), and the index of
+    exposure 1."""
     k, ref_lab = _reference_grid(references)
     flat = ref_lab.reshape(-1, 3)
-    return k, flat, np.sum(flat**2, axis=1)
+    return k, flat, np.sum(flat**2, axis=1), (np.log(k) / _EXPOSURE_PRIOR_SIGMA) ** 2 / 2.0, int(np.argmin(np.abs(k - 1.0)))

@@ -106,10 +106,6 @@ class BlockDetector:
         self._board_depth_m = float(-off[2] / g[2, cv, cu])
         self._parallax_fb = float(cal.K[0, 0]) * kinect_baseline_m()[0]
         self.sigma_px = r_px / math.sqrt(2.0)  # seed: r = sqrt(2) sigma
-        #: The light level relative to the calibration's, as the last look found it: a lab's
-        #: light holds through a run, so a look that sees one or two tops (a tall stack holding
-        #: the rest: a pink top in dim light fits red under the calibration's) starts from it.
-        self.light = 1.0
 
     def _board_roi(self) -> tuple[slice, slice, float]:
         """Image window holding the board, the image scale at the board [px/m], and (stored)
@@ -239,11 +235,10 @@ class BlockDetector:
                 top_sample = sample
             faces.append((va, vb, ua, ub, face, face_u8, n_face, h_top, area_ratio, cut, win_rgb, top_sample, sample))
 
-        # The light level from the plain samples (unless mixed with another surface), from the
-        # last look's: the arm's faces (high up, where the parallax trim would reach) take part
-        # in it, and it must not move for the blocks below.
-        exposure = estimate_exposure(self.classifier.references, np.array([f[-1] for f in faces]), self.light)
-        self.light = exposure
+        # The light level from the plain samples (unless mixed with another surface): the arm's
+        # faces (high up, where the parallax trim would reach) take part in it, and it must not
+        # move for the blocks below.
+        exposure = estimate_exposure(self.classifier.references, np.array([f[-1] for f in faces])) if faces else 1.0
         samples = np.array([f[-2] for f in faces])
         classifier = self.classifier.at_exposure(exposure)
         classes = classifier.classify_all(samples) if faces else []
