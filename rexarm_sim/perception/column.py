@@ -53,7 +53,7 @@ def height_window(detector: BlockDetector, frames: list[Frame] | Frame) -> np.nd
 def lower_lead_m(detector: BlockDetector, height_m: np.ndarray, top: Detection, d: np.ndarray) -> float | None:
     """How far the block under ``top`` reaches past the top's far face along the horizontal
     unit vector d [m] (0 where no strip of it shows there), from height_window's map; None
-    where the top's face is not in the map, or its own far side may hide the strip.""" 
+    where the top's face is not in the map, or its own far side may hide the strip."""
     d = np.asarray(d, dtype=float)[:2]
     n = np.array([-d[1], d[0]])
     half = 0.5 * BLOCK_SIZE_M
