@@ -203,11 +203,12 @@ class BlockDetector:
             ua, ub = max(0, u0 - half), min(height.shape[1], u0 + half + 1)
             hw = height[va:vb, ua:ub]
             pv, pu = v0 - va, u0 - ua
-            face = self._face(hw, h_top, pv, pu)
-            if face is None:
+            filled = self._face(hw, h_top, pv, pu)
+            if filled is None:
                 continue
+            n_face, (fx, fy, fw, fh) = filled[1:]
+            face = filled[0] == 1
             face_u8 = face.view(np.uint8)  # the same pixels, as OpenCV's 0/1 mask
-            n_face = cv2.countNonZero(face_u8)
             side_here_px = side_px * self._face_scale(h_top)  # a tall top looks bigger: it is nearer
             if n_face > 1.3 * side_here_px**2:  # touching a neighbour of the same height
                 yy, xx = np.ogrid[: hw.shape[0], : hw.shape[1]]
@@ -218,15 +219,24 @@ class BlockDetector:
             # Hidden pixels are out of `height`, so a face the arm cuts ends next to them.
             cut = hid_depth_only is not None and bool(
                 (cv2.dilate(face_u8, _OPEN_KERNEL) & (hid_depth_only[va:vb, ua:ub] | hid_rgb[va:vb, ua:ub])).any())
+            kernel = self._sample_kernel(h_top)
+            scale = 1.0 if kernel is _ERODE_KERNEL else self._scale_at(h_top)  # _face_scale(h_top)
             # (small faces judged at the board's scale, as the hidden-area handling expects;
             # too large ones at a tall top's own, which is twice as large for an eight-stack)
-            if not (_MIN_OCCLUDED_AREA if cut else 0.35) < area_ratio < 2.2 * self._face_scale(h_top) ** 2:
+            if not (_MIN_OCCLUDED_AREA if cut else 0.35) < area_ratio < 2.2 * scale**2:
                 continue
+            near_kernel = self._near_kernel(h_top)
+            org = (ua, va)  # the window's corner: positions are reckoned from it
+            if not cut:  # the rest needs only the face's box and what the near dilation and 2 px reach
+                ry, rx = near_kernel.shape[0] // 2 + 2, near_kernel.shape[1] // 2 + 2
+                ca, cc = max(0, fy - ry), max(0, fx - rx)
+                cb, cd = min(vb - va, fy + fh + ry), min(ub - ua, fx + fw + rx)
+                face, face_u8 = face[ca:cb, cc:cd], face_u8[ca:cb, cc:cd]
+                va, vb, ua, ub = va + ca, va + cb, ua + cc, ua + cd
             taken[va:vb, ua:ub] |= face
             win_rgb = rgb_roi[va:vb, ua:ub]
             core = cv2.erode(face_u8, _ERODE_KERNEL)
             sample = cv2.mean(win_rgb, core if cv2.countNonZero(core) >= 9 else face_u8)[:3]
-            kernel = self._sample_kernel(h_top)
             if kernel is not _ERODE_KERNEL:  # a tall top: its colour from a sample clear of the parallax
                 core = cv2.erode(face_u8, kernel)
                 top_sample = cv2.mean(win_rgb, core if cv2.countNonZero(core) >= 9 else face_u8)[:3]
@@ -234,14 +244,15 @@ class BlockDetector:
                     sample = top_sample
             else:
                 top_sample = sample
-            faces.append((va, vb, ua, ub, face, face_u8, n_face, h_top, area_ratio, cut, win_rgb, top_sample, sample))
+            faces.append((va, vb, ua, ub, face, face_u8, n_face, h_top, area_ratio, cut, win_rgb, top_sample, sample,
+                          org, scale, near_kernel))
 
         # The light level from the plain samples (unless mixed with another surface), from the
         # last look's: the arm's faces (high up, where the parallax trim would reach) take part
         # in it, and it must not move for the blocks below.
-        exposure = estimate_exposure(self.classifier.references, np.array([f[-1] for f in faces]), self.light)
+        exposure = estimate_exposure(self.classifier.references, np.array([f[11] for f in faces]), self.light)
         self.light = exposure
-        samples = np.array([f[-2] for f in faces])
+        samples = np.array([f[12] for f in faces])
         classifier = self.classifier.at_exposure(exposure)
         classes = classifier.classify_all(samples) if faces else []
         # The faces' outlines from RGB (sharp, no registration offset): pixels of the face's
@@ -249,11 +260,11 @@ class BlockDetector:
         # can hold them (2 px more keep the opening exact). The pixels of all faces are
         # classified in one pass.
         outlines = []
-        for (va, vb, ua, ub, face, face_u8, n_face, h_top, area_ratio, cut, win_rgb, sample, _), (colour, _, margin) in zip(
+        for (va, vb, ua, ub, face, face_u8, n_face, h_top, area_ratio, cut, win_rgb, sample, *_, near_kernel), (colour, _, _) in zip(
                 faces, classes):
             if colour is None:
                 continue
-            near_face = cv2.dilate(face_u8, self._near_kernel(h_top))
+            near_face = cv2.dilate(face_u8, near_kernel)
             if cut:  # where only the arm's depth covers it, the colour still shows the block
                 reach = cv2.dilate(face_u8, np.ones((win, win), np.uint8)).astype(bool)
                 near_face = (near_face.astype(bool) | (reach & hid_depth_only[va:vb, ua:ub].astype(bool))).astype(np.uint8)
@@ -274,7 +285,7 @@ class BlockDetector:
             lit[at] = classifier.mask(px.take(at, axis=0), np.repeat([o[6] for o in outlines], counts).take(at))
             ends = np.cumsum(counts)
         found = []  # per face: what the detection needs, and its outline's edge and pixels
-        for i, ((va, vb, ua, ub, face, face_u8, n_face, h_top, area_ratio, cut, win_rgb, sample, _), (colour, _, margin)) in enumerate(
+        for i, ((va, vb, ua, ub, face, face_u8, n_face, h_top, area_ratio, cut, win_rgb, _, _, org, scale, _), (colour, _, margin)) in enumerate(
                 (f, c) for f, c in zip(faces, classes) if c[0] is not None):
             cand, shape, ya, xa = outlines[i][:4]
             rgb_face = np.zeros(shape, np.uint8)
@@ -292,8 +303,9 @@ class BlockDetector:
             # the outline's rectangle from its edge pixels: the inner ones lie inside their hull
             edge = cv2.findNonZero(cv2.subtract(pts, cv2.erode(pts, _CROSS_KERNEL, borderType=cv2.BORDER_CONSTANT,
                                                                borderValue=0))).reshape(-1, 2)  # (u, v), row by row
-            found.append((colour, margin, h_top, area_ratio, occluded, (du, dv), (ua, va),
-                          edge, cv2.findNonZero(pts).reshape(-1, 2)))
+            # (offsets from the window's corner: the same integers, so the same positions, as on the window)
+            found.append((colour, margin, h_top, area_ratio, occluded, (du + ua - org[0], dv + va - org[1]), org,
+                          edge, cv2.findNonZero(pts).reshape(-1, 2), scale))
         if not found:
             return []
         # every face's edge on the plane of its top, in one pass
@@ -307,10 +319,10 @@ class BlockDetector:
         n_pts = [len(f[8]) for f in found]
         sums = np.add.reduceat(np.concatenate([f[8] for f in found]), np.cumsum([0] + n_pts[:-1]), axis=0, dtype=np.int64)
         out: list[Detection] = []
-        for (colour, margin, h_top, area_ratio, occluded, (du, dv), (ua, va), *_), e0, e1, n, (s_u, s_v) in zip(
+        for (colour, margin, h_top, area_ratio, occluded, (du, dv), (ua, va), _, _, scale), e0, e1, n, (s_u, s_v) in zip(
                 found, np.cumsum([0] + n_edge[:-1]), np.cumsum(n_edge), n_pts, sums.tolist()):
             (cx, cy), _, angle = cv2.minAreaRect(xy_mm[e0:e1])
-            whole = area_ratio / self._face_scale(h_top) ** 2  # against a whole face (a tall top's: its own)
+            whole = area_ratio / scale**2  # against a whole face (a tall top's: its own)
             conf = margin * min(1.0, whole / 0.8) * min(1.0, 1.6 / max(whole, 1e-9))
             out.append(
                 Detection(
@@ -363,14 +375,15 @@ class BlockDetector:
         return _NEAR_KERNEL if extra == 0 else np.ones((rows, cols + 2 * extra), np.uint8)
 
     @staticmethod
-    def _face(hw: np.ndarray, h_top: float, pv: int, pu: int) -> np.ndarray | None:
-        """The top face: pixels connected to the peak and within tolerance of its height."""
+    def _face(hw: np.ndarray, h_top: float, pv: int, pu: int) -> tuple[np.ndarray, int, tuple] | None:
+        """The top face: pixels connected to the peak and within tolerance of its height, as
+        (an image where they are 1, their count, their bounding box (x, y, w, h))."""
         # |hw - h_top| < tol in float32, as numpy computes it (255 where true)
         near = cv2.compare(cv2.absdiff(hw, h_top), _TOP_TOL_M, cv2.CMP_LT)
         if not near[pv, pu]:
             return None
-        cv2.floodFill(near, None, (pu, pv), 1, flags=4)  # the peak's 4-connected component -> 1
-        return near == 1
+        n, _, _, rect = cv2.floodFill(near, None, (pu, pv), 1, flags=4)  # the peak's 4-connected component -> 1
+        return near, n, rect
 
 
 def _mean32(a: np.ndarray) -> float:
