@@ -21,6 +21,7 @@ from .arm_mask import Hidden, kinect_baseline_m
 from .calibration import Calibration
 from .colour import ColourClassifier, estimate_exposure, lab_distance
 from .registration import WorldMapper, fuse_frames
+from .tiles import trace_outlines
 
 __all__ = ["MAX_LEVELS", "BlockDetector", "BoardPatch", "Detection"]
 
@@ -273,8 +274,9 @@ class BlockDetector:
             box = slice(ya, by + bh + 2), slice(xa, bx + bw + 2)
             near_box = near_face[box]
             cand = np.flatnonzero(near_box)
+            alone = cut or by - ya < 2 or bx - xa < 2 or near_box.shape != (by + bh + 2 - ya, bx + bw + 2 - xa)
             outlines.append((cand, near_box.shape, ya, xa, win_rgb[box].reshape(-1, 3).take(cand, axis=0),
-                             _SIDE_SHADE * max(sample), classifier.names.index(colour)))
+                             _SIDE_SHADE * max(sample), classifier.names.index(colour), not alone, box))
         if outlines:
             px = np.concatenate([o[4] for o in outlines])
             counts = [len(o[0]) for o in outlines]
@@ -284,10 +286,23 @@ class BlockDetector:
             at = np.flatnonzero(lit)
             lit[at] = classifier.mask(px.take(at, axis=0), np.repeat([o[6] for o in outlines], counts).take(at))
             ends = np.cumsum(counts)
-        found = []  # per face: what the detection needs, and its outline's edge and pixels
-        for i, ((va, vb, ua, ub, face, face_u8, n_face, h_top, area_ratio, cut, win_rgb, _, _, org, scale, _), (colour, _, margin)) in enumerate(
-                (f, c) for f, c in zip(faces, classes) if c[0] is not None):
+        # The outlines of faces whose box keeps 2 px round its near face (not cut by the arm) in
+        # one pass; the others one by one.
+        live = [(f, c) for f, c in zip(faces, classes) if c[0] is not None]
+        batch = [i for i, o in enumerate(outlines) if o[7]]
+        traced = dict(zip(batch, trace_outlines(
+            [outlines[i][1] for i in batch], np.concatenate([outlines[i][0] for i in batch]),
+            np.array([len(outlines[i][0]) for i in batch]), lit[np.repeat([o[7] for o in outlines], counts)],
+            [live[i][0][5][outlines[i][8]] for i in batch], [live[i][0][6] for i in batch]))) if batch else {}
+        found = []  # per face: what the detection needs, and its outline's edge and point sums
+        for i, ((va, vb, ua, ub, face, face_u8, n_face, h_top, area_ratio, cut, win_rgb, _, _, org, scale, _),
+                (colour, _, margin)) in enumerate(live):
             cand, shape, ya, xa = outlines[i][:4]
+            if i in traced:  # (the face's points within its box: the same as on its whole image)
+                outlined, edge, sums = traced[i]
+                found.append((colour, margin, h_top, area_ratio, False, (xa + ua - org[0], ya + va - org[1]), org, edge, sums,
+                              scale))
+                continue
             rgb_face = np.zeros(shape, np.uint8)
             rgb_face.ravel()[cand] = lit[ends[i] - len(cand) : ends[i]]
             rgb_face = cv2.morphologyEx(rgb_face, cv2.MORPH_OPEN, _OPEN_KERNEL)  # stray pixels
@@ -303,9 +318,11 @@ class BlockDetector:
             # the outline's rectangle from its edge pixels: the inner ones lie inside their hull
             edge = cv2.findNonZero(cv2.subtract(pts, cv2.erode(pts, _CROSS_KERNEL, borderType=cv2.BORDER_CONSTANT,
                                                                borderValue=0))).reshape(-1, 2)  # (u, v), row by row
+            every = cv2.findNonZero(pts).reshape(-1, 2)
+            s_u, s_v = every.sum(axis=0, dtype=np.int64).tolist()
             # (offsets from the window's corner: the same integers, so the same positions, as on the window)
             found.append((colour, margin, h_top, area_ratio, occluded, (du + ua - org[0], dv + va - org[1]), org,
-                          edge, cv2.findNonZero(pts).reshape(-1, 2), scale))
+                          edge, (len(every), s_u, s_v), scale))
         if not found:
             return []
         # every face's edge on the plane of its top, in one pass
@@ -315,12 +332,9 @@ class BlockDetector:
         edges = np.concatenate([f[7] for f in found]) + corner
         tops = np.repeat(np.array([f[2] for f in found], np.float32), n_edge)
         xy_mm = (self.mapper.xy_on_plane(edges[:, 1], edges[:, 0], tops) * 1e3).astype(np.float32)
-        # each outline's mean pixel, from integer sums
-        n_pts = [len(f[8]) for f in found]
-        sums = np.add.reduceat(np.concatenate([f[8] for f in found]), np.cumsum([0] + n_pts[:-1]), axis=0, dtype=np.int64)
-        out: list[Detection] = []
-        for (colour, margin, h_top, area_ratio, occluded, (du, dv), (ua, va), _, _, scale), e0, e1, n, (s_u, s_v) in zip(
-                found, np.cumsum([0] + n_edge[:-1]), np.cumsum(n_edge), n_pts, sums.tolist()):
+        out: list[Detection] = []  # (each outline's mean pixel from integer sums)
+        for (colour, margin, h_top, area_ratio, occluded, (du, dv), (ua, va), _, (n, s_u, s_v), scale), e0, e1 in zip(
+                found, np.cumsum([0] + n_edge[:-1]), np.cumsum(n_edge)):
             (cx, cy), _, angle = cv2.minAreaRect(xy_mm[e0:e1])
             whole = area_ratio / scale**2  # against a whole face (a tall top's: its own)
             conf = margin * min(1.0, whole / 0.8) * min(1.0, 1.6 / max(whole, 1e-9))

@@ -1,0 +1,49 @@
+"""The faces' RGB outlines traced in one pass: each face's small image stacked in the rows of one
+canvas, opened and edged there at once instead of one OpenCV call per face per step. A face's
+image whose pixels keep 2 px off its edges (its outline box) gives the same 3 x 3 opening, edge
+pixels and point sums in the canvas as alone: the morphology reaches no further than that.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+__all__ = ["trace_outlines"]
+
+_OPEN_KERNEL = np.ones((3, 3), np.uint8)
+_CROSS_KERNEL = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
+
+
+def trace_outlines(shapes: list[tuple[int, int]], cand: np.ndarray, counts: np.ndarray, lit: np.ndarray,
+                   faces: list[np.ndarray], n_faces: list[int]) -> list[tuple[bool, np.ndarray, tuple[int, int, int]]]:
+    """Per face: (outlined, edge pixels (K, 2) as (u, v) row by row, (count, sum of u, sum of v)
+    of its points), as the detector finds them on each face's box alone: the RGB outline is the
+    box's candidate pixels (``cand``: flat indices in the box, ``counts`` per face) that are
+    ``lit``, opened by 3 x 3; it is kept when it covers more than half the depth face (``n_faces``
+    pixels), else the depth face (``faces``: 0/1 images of the box's shape) stands for it."""
+    hs = np.array([s[0] for s in shapes])
+    ws = np.array([s[1] for s in shapes])
+    off = np.concatenate(([0], np.cumsum(hs)))  # each face's first canvas row
+    width = int(ws.max())
+    canvas = np.zeros((int(off[-1]), width), np.uint8)
+    w_rep = np.repeat(ws, counts)
+    r = cand // w_rep
+    canvas.ravel()[(r + np.repeat(off[:-1], counts)) * width + (cand - r * w_rep)] = lit
+    pts = cv2.morphologyEx(canvas, cv2.MORPH_OPEN, _OPEN_KERNEL)  # stray pixels
+    outlined = np.add.reduceat(np.count_nonzero(pts, axis=1), off[:-1]) > 0.5 * np.asarray(n_faces)
+    for i in np.flatnonzero(~outlined).tolist():
+        pts[off[i] : off[i + 1], : ws[i]] = faces[i]
+    # the outline's rectangle from its edge pixels: the inner ones lie inside their hull
+    edge = cv2.subtract(pts, cv2.erode(pts, _CROSS_KERNEL, borderType=cv2.BORDER_CONSTANT, borderValue=0))
+    ev, eu = np.nonzero(edge)
+    ends = np.searchsorted(ev, off[1:])  # (rows ascending: each face's points are one run)
+    starts = np.concatenate(([0], ends[:-1]))
+    ev = ev - np.repeat(off[:-1], ends - starts)
+    edges = np.split(np.stack([eu, ev], axis=1).astype(np.int32), ends[:-1])
+    # each face's point count and coordinate sums, from the rows' (integers: exact)
+    row_n = np.count_nonzero(pts, axis=1)
+    row_u = pts @ np.arange(width, dtype=np.int64)
+    row_v = row_n * (np.arange(len(row_n)) - np.repeat(off[:-1], hs))
+    n, su, sv = (np.add.reduceat(a, off[:-1]).tolist() for a in (row_n, row_u, row_v))
+    return [(bool(o), e, (a, b, c)) for o, e, a, b, c in zip(outlined.tolist(), edges, n, su, sv)]
