@@ -28,22 +28,23 @@ def trace_outlines(shapes: list[tuple[int, int]], cand: np.ndarray, counts: np.n
     width = int(ws.max())
     canvas = np.zeros((int(off[-1]), width), np.uint8)
     w_rep = np.repeat(ws, counts)
-    r = cand // w_rep
+    r = (cand / w_rep).astype(np.intp)  # cand // w_rep (exact: small integers), without integer division
     canvas.ravel()[(r + np.repeat(off[:-1], counts)) * width + (cand - r * w_rep)] = lit
     pts = cv2.morphologyEx(canvas, cv2.MORPH_OPEN, _OPEN_KERNEL)  # stray pixels
-    outlined = np.add.reduceat(np.count_nonzero(pts, axis=1), off[:-1]) > 0.5 * np.asarray(n_faces)
-    for i in np.flatnonzero(~outlined).tolist():
-        pts[off[i] : off[i + 1], : ws[i]] = faces[i]
+    row_n = cv2.reduce(pts, 1, cv2.REDUCE_SUM, dtype=cv2.CV_32S).ravel()  # (0/1 images: the counts)
+    outlined = np.add.reduceat(row_n, off[:-1]) > 0.5 * np.asarray(n_faces)
+    if not outlined.all():
+        for i in np.flatnonzero(~outlined).tolist():
+            pts[off[i] : off[i + 1], : ws[i]] = faces[i]
+        row_n = cv2.reduce(pts, 1, cv2.REDUCE_SUM, dtype=cv2.CV_32S).ravel()
     # the outline's rectangle from its edge pixels: the inner ones lie inside their hull
-    edge = cv2.subtract(pts, cv2.erode(pts, _CROSS_KERNEL, borderType=cv2.BORDER_CONSTANT, borderValue=0))
-    ev, eu = np.nonzero(edge)
-    ends = np.searchsorted(ev, off[1:])  # (rows ascending: each face's points are one run)
-    starts = np.concatenate(([0], ends[:-1]))
-    ev = ev - np.repeat(off[:-1], ends - starts)
-    edges = np.split(np.stack([eu, ev], axis=1).astype(np.int32), ends[:-1])
-    # each face's point count and coordinate sums, from the rows' (integers: exact)
-    row_n = np.count_nonzero(pts, axis=1)
-    row_u = pts @ np.arange(width, dtype=np.int64)
+    edge = cv2.findNonZero(cv2.subtract(pts, cv2.erode(pts, _CROSS_KERNEL, borderType=cv2.BORDER_CONSTANT,
+                                                       borderValue=0))).reshape(-1, 2)  # (u, v), row by row
+    ends = np.searchsorted(edge[:, 1], off[1:]).tolist()  # (rows ascending: each face's points are one run)
+    starts = [0] + ends[:-1]
+    edge[:, 1] -= np.repeat(off[:-1], np.subtract(ends, starts)).astype(np.int32)
+    # each face's point count and coordinate sums, from the rows' (integers, exact in float32 too)
+    row_u = (pts.astype(np.float32) @ np.arange(width, dtype=np.float32)).astype(np.int64)
     row_v = row_n * (np.arange(len(row_n)) - np.repeat(off[:-1], hs))
     n, su, sv = (np.add.reduceat(a, off[:-1]).tolist() for a in (row_n, row_u, row_v))
-    return [(bool(o), e, (a, b, c)) for o, e, a, b, c in zip(outlined.tolist(), edges, n, su, sv)]
+    return [(bool(o), edge[a:b], (c, d, e)) for o, a, b, c, d, e in zip(outlined.tolist(), starts, ends, n, su, sv)]
