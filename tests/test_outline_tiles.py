@@ -5,7 +5,7 @@ order and the point sums."""
 import cv2
 import numpy as np
 
-from rexarm_sim.perception.tiles import trace_outlines
+from rexarm_sim.perception.tiles import OutlineTiles
 
 _OPEN = np.ones((3, 3), np.uint8)
 _CROSS = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
@@ -25,7 +25,7 @@ def _alone(shape, cand, lit, face, n_face):
 
 def test_one_pass_traces_what_each_face_alone_does():
     rng = np.random.default_rng(5)
-    shapes, cands, lits, faces, n_faces = [], [], [], [], []
+    shapes, cands, lits, faces, n_faces, nears, rgbs = [], [], [], [], [], [], []
     for k in range(12):
         h, w = rng.integers(12, 40, size=2)
         near = np.zeros((h, w), np.uint8)
@@ -36,12 +36,16 @@ def test_one_pass_traces_what_each_face_alone_does():
         keep = 0.9 if k % 3 else 0.3  # every third shows little of its outline: the face stands in
         lit = (rng.random(cand.size) < keep).astype(np.uint8)
         shapes.append((int(h), int(w)))
+        nears.append(near)
+        rgbs.append(rng.integers(0, 256, (h, w, 3), dtype=np.uint8))
         cands.append(cand)
         lits.append(lit)
         faces.append(face)
         n_faces.append(int(face.sum()))
-    got = trace_outlines(shapes, np.concatenate(cands), np.array([len(c) for c in cands]), np.concatenate(lits),
-                         faces, n_faces)
+    tiles = OutlineTiles(nears, rgbs)
+    assert tiles.counts.tolist() == [len(c) for c in cands]
+    np.testing.assert_array_equal(tiles.px, np.concatenate([r.reshape(-1, 3)[c] for r, c in zip(rgbs, cands)]))
+    got = tiles.trace(np.concatenate(lits), faces, n_faces)
     want = [_alone(*a) for a in zip(shapes, cands, lits, faces, n_faces)]
     assert {o for o, _, _ in want} == {True, False}
     for (o, e, s), (wo, we, ws) in zip(got, want):

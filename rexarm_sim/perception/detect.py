@@ -21,7 +21,7 @@ from .arm_mask import Hidden, kinect_baseline_m
 from .calibration import Calibration
 from .colour import ColourClassifier, estimate_exposure, lab_distance
 from .registration import WorldMapper, fuse_frames
-from .tiles import trace_outlines
+from .tiles import OutlineTiles
 
 __all__ = ["MAX_LEVELS", "BlockDetector", "BoardPatch", "Detection"]
 
@@ -260,11 +260,12 @@ class BlockDetector:
         # colour near the depth face, lit as a top face is. Only the dilated face's bounding box
         # can hold them (2 px more keep the opening exact). The pixels of all faces are
         # classified in one pass.
-        outlines = []
-        for (va, vb, ua, ub, face, face_u8, n_face, h_top, area_ratio, cut, win_rgb, sample, *_, near_kernel), (colour, _, _) in zip(
-                faces, classes):
-            if colour is None:
-                continue
+        live = [(f, c) for f, c in zip(faces, classes) if c[0] is not None]
+        if not live:
+            return []
+        tiled, alone = [], []  # boxes keeping 2 px round their near face (none the arm cuts); the rest
+        for i, ((va, vb, ua, ub, face, face_u8, n_face, h_top, area_ratio, cut, win_rgb, sample, *_, near_kernel),
+                _) in enumerate(live):
             near_face = cv2.dilate(face_u8, near_kernel)
             if cut:  # where only the arm's depth covers it, the colour still shows the block
                 reach = cv2.dilate(face_u8, np.ones((win, win), np.uint8)).astype(bool)
@@ -273,38 +274,41 @@ class BlockDetector:
             ya, xa = max(0, by - 2), max(0, bx - 2)
             box = slice(ya, by + bh + 2), slice(xa, bx + bw + 2)
             near_box = near_face[box]
-            cand = np.flatnonzero(near_box)
-            alone = cut or by - ya < 2 or bx - xa < 2 or near_box.shape != (by + bh + 2 - ya, bx + bw + 2 - xa)
-            outlines.append((cand, near_box.shape, ya, xa, win_rgb[box].reshape(-1, 3).take(cand, axis=0),
-                             _SIDE_SHADE * max(sample), classifier.names.index(colour), not alone, box))
-        if outlines:
-            px = np.concatenate([o[4] for o in outlines])
-            counts = [len(o[0]) for o in outlines]
-            # lit: the max channel (uint8) at least the threshold, i.e. at least its ceiling
-            brightest = cv2.max(cv2.max(px[:, 0], px[:, 1]), px[:, 2]).ravel()
-            lit = brightest >= np.repeat(np.ceil([o[5] for o in outlines]).astype(np.uint8), counts)
-            at = np.flatnonzero(lit)
-            lit[at] = classifier.mask(px.take(at, axis=0), np.repeat([o[6] for o in outlines], counts).take(at))
-            ends = np.cumsum(counts)
-        # The outlines of faces whose box keeps 2 px round its near face (not cut by the arm) in
-        # one pass; the others one by one.
-        live = [(f, c) for f, c in zip(faces, classes) if c[0] is not None]
-        batch = [i for i, o in enumerate(outlines) if o[7]]
-        traced = dict(zip(batch, trace_outlines(
-            [outlines[i][1] for i in batch], np.concatenate([outlines[i][0] for i in batch]),
-            np.array([len(outlines[i][0]) for i in batch]), lit[np.repeat([o[7] for o in outlines], counts)],
-            [live[i][0][5][outlines[i][8]] for i in batch], [live[i][0][6] for i in batch]))) if batch else {}
+            if cut or by - ya < 2 or bx - xa < 2 or near_box.shape != (by + bh + 2 - ya, bx + bw + 2 - xa):
+                cand = np.flatnonzero(near_box)
+                alone.append((i, cand, near_box.shape, ya, xa, win_rgb[box].reshape(-1, 3).take(cand, axis=0)))
+            else:
+                tiled.append((i, near_box, win_rgb[box], ya, xa, box))
+        tiles = OutlineTiles([t[1] for t in tiled], [t[2] for t in tiled]) if tiled else None
+        # lit: the max channel (uint8) at least the threshold (_SIDE_SHADE of the sample's), i.e.
+        # at least its ceiling
+        who = [t[0] for t in tiled] + [o[0] for o in alone]
+        counts = (tiles.counts.tolist() if tiled else []) + [len(o[1]) for o in alone]
+        px = np.concatenate(([tiles.px] if tiled else []) + [o[5] for o in alone])
+        brightest = cv2.max(cv2.max(px[:, 0], px[:, 1]), px[:, 2]).ravel()
+        lit = brightest >= np.repeat(np.ceil([_SIDE_SHADE * max(live[i][0][11]) for i in who]).astype(np.uint8), counts)
+        at = np.flatnonzero(lit)
+        lit[at] = classifier.mask(px.take(at, axis=0), np.repeat([classifier.names.index(live[i][1][0]) for i in who],
+                                                                  counts).take(at))
+        n_tiled = len(tiles.cand) if tiled else 0
+        traced = dict(zip([t[0] for t in tiled], tiles.trace(lit[:n_tiled], [live[t[0]][0][5][t[5]] for t in tiled],
+                                           [live[t[0]][0][6] for t in tiled]))) if tiled else {}
+        ends = np.cumsum(counts[len(tiled):]) + n_tiled
+        one_by_one = {o[0]: (o[1:5], lit[e - len(o[1]) : e]) for o, e in zip(alone, ends.tolist())}
+        # (the tiled boxes' positions and those traced alone, by face)
+        boxes = {t[0]: (t[3], t[4]) for t in tiled}
         found = []  # per face: what the detection needs, and its outline's edge and point sums
         for i, ((va, vb, ua, ub, face, face_u8, n_face, h_top, area_ratio, cut, win_rgb, _, _, org, scale, _),
                 (colour, _, margin)) in enumerate(live):
-            cand, shape, ya, xa = outlines[i][:4]
             if i in traced:  # (the face's points within its box: the same as on its whole image)
+                ya, xa = boxes[i]
                 outlined, edge, sums = traced[i]
                 found.append((colour, margin, h_top, area_ratio, False, (xa + ua - org[0], ya + va - org[1]), org, edge, sums,
                               scale))
                 continue
+            (cand, shape, ya, xa), lit_here = one_by_one[i]
             rgb_face = np.zeros(shape, np.uint8)
-            rgb_face.ravel()[cand] = lit[ends[i] - len(cand) : ends[i]]
+            rgb_face.ravel()[cand] = lit_here
             rgb_face = cv2.morphologyEx(rgb_face, cv2.MORPH_OPEN, _OPEN_KERNEL)  # stray pixels
             outlined = cv2.countNonZero(rgb_face) > 0.5 * n_face
             pts, dv, du = (rgb_face, ya, xa) if outlined else (face_u8, 0, 0)
