@@ -199,7 +199,8 @@ class BlockDetector:
             if taken[v0, u0]:
                 continue
             h_top = _mean32(height[max(0, v0 - 2) : v0 + 3, max(0, u0 - 2) : u0 + 3])
-            half = self._window_px(h_top, win)
+            low = self._low(h_top)
+            half = win if low else self._window_px(h_top, win)
             va, vb = max(0, v0 - half), min(height.shape[0], v0 + half + 1)
             ua, ub = max(0, u0 - half), min(height.shape[1], u0 + half + 1)
             hw = height[va:vb, ua:ub]
@@ -210,7 +211,7 @@ class BlockDetector:
             n_face, (fx, fy, fw, fh) = filled[1:]
             face = filled[0] == 1
             face_u8 = face.view(np.uint8)  # the same pixels, as OpenCV's 0/1 mask
-            side_here_px = side_px * self._face_scale(h_top)  # a tall top looks bigger: it is nearer
+            side_here_px = side_px if low else side_px * self._scale_at(h_top)  # a tall top looks bigger: it is nearer
             if n_face > 1.3 * side_here_px**2:  # touching a neighbour of the same height
                 yy, xx = np.ogrid[: hw.shape[0], : hw.shape[1]]
                 face &= (yy - pv) ** 2 + (xx - pu) ** 2 <= (0.72 * side_here_px) ** 2
@@ -220,13 +221,14 @@ class BlockDetector:
             # Hidden pixels are out of `height`, so a face the arm cuts ends next to them.
             cut = hid_depth_only is not None and bool(
                 (cv2.dilate(face_u8, _OPEN_KERNEL) & (hid_depth_only[va:vb, ua:ub] | hid_rgb[va:vb, ua:ub])).any())
-            kernel = self._sample_kernel(h_top)
-            scale = 1.0 if kernel is _ERODE_KERNEL else self._scale_at(h_top)  # _face_scale(h_top)
+            low = self._low(h_top)
+            kernel = _ERODE_KERNEL if low else self._sample_kernel(h_top)
+            scale = 1.0 if low else self._scale_at(h_top)  # _face_scale(h_top)
             # (small faces judged at the board's scale, as the hidden-area handling expects;
             # too large ones at a tall top's own, which is twice as large for an eight-stack)
             if not (_MIN_OCCLUDED_AREA if cut else 0.35) < area_ratio < 2.2 * scale**2:
                 continue
-            near_kernel = self._near_kernel(h_top)
+            near_kernel = _NEAR_KERNEL if low else self._near_kernel(h_top)
             org = (ua, va)  # the window's corner: positions are reckoned from it
             if not cut:  # the rest needs only the face's box and what the near dilation and 2 px reach
                 ry, rx = near_kernel.shape[0] // 2 + 2, near_kernel.shape[1] // 2 + 2
@@ -370,6 +372,10 @@ class BlockDetector:
         its RGB face, at most (the registration is fitted near the board) [px]."""
         z = self._board_depth_m - float(height_m)
         return self._parallax_fb * max(0.0, 1.0 / max(z, 1e-3) - 1.0 / self._board_depth_m)
+
+    def _low(self, h_top: float) -> bool:
+        """Whether a top is low: its parallax needs no trim (its kernels and scale are the board's)."""
+        return round(self.parallax_px(h_top)) <= _ERODE_PX  # (_sample_kernel's and _near_kernel's test)
 
     def _sample_kernel(self, h_top: float) -> np.ndarray:
         """The erosion that keeps a face's colour sample _ERODE_PX off its edges and, along image
