@@ -253,9 +253,9 @@ class BlockDetector:
         # The light level from the plain samples (unless mixed with another surface), from the
         # last look's: the arm's faces (high up, where the parallax trim would reach) take part
         # in it, and it must not move for the blocks below.
-        exposure = estimate_exposure(self.classifier.references, np.array([f[11] for f in faces]), self.light)
+        exposure = estimate_exposure(self.classifier.references, np.array([f[12] for f in faces]), self.light)
         self.light = exposure
-        samples = np.array([f[12] for f in faces])
+        samples = np.array([f[11] for f in faces])
         classifier = self.classifier.at_exposure(exposure)
         classes = classifier.classify_all(samples) if faces else []
         # The faces' outlines from RGB (sharp, no registration offset): pixels of the face's
