@@ -175,7 +175,8 @@ class BlockDetector:
             usable &= ~hidden.depth[rows, cols]
             hid_depth_only = (hidden.depth[rows, cols] & ~hid_rgb).astype(np.uint8)
             hid_core = hidden.core[rows, cols]
-        height = np.maximum(h, np.float32(0.0), out=h).astype(np.float32, copy=False)
+        # (OpenCV's max: numpy's where usable, NaN-free there, at a fraction of the cost; the rest is zeroed)
+        height = cv2.max(h, 0.0, dst=h).astype(np.float32, copy=False)
         np.copyto(height, np.float32(0.0), where=~usable)
 
         # Scale-normalised LoG; a cube's top face is a bright blob of radius ~ sqrt(2) sigma.
@@ -185,7 +186,8 @@ class BlockDetector:
         log = -cv2.Laplacian(cv2.GaussianBlur(small, (0, 0), s), cv2.CV_32F, ksize=3) * (s * s)
         peak_win = max(3, int(round(1.2 * s)) | 1)
         is_peak = (log >= cv2.dilate(log, np.ones((peak_win, peak_win), np.uint8))) & (log > 0.15 * BLOCK_SIZE_M)
-        vs, us = np.nonzero(is_peak & (small > _MIN_HEIGHT_M))
+        peaks = np.flatnonzero(is_peak)  # (few: np.nonzero of the 2-D image costs more than all that follows)
+        vs, us = np.divmod(peaks[small.ravel().take(peaks) > _MIN_HEIGHT_M], small.shape[1])
         order = np.argsort(-log[vs, us])
         vs, us = np.minimum(2 * vs, height.shape[0] - 1), np.minimum(2 * us, height.shape[1] - 1)
 
