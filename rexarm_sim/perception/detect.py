@@ -210,9 +210,8 @@ class BlockDetector:
             filled = self._face(hw, h_top, pv, pu)
             if filled is None:
                 continue
-            n_face, (fx, fy, fw, fh) = filled[1:]
-            face = filled[0] == 1
-            face_u8 = face.view(np.uint8)  # the same pixels, as OpenCV's 0/1 mask
+            face_u8, n_face, (fx, fy, fw, fh) = filled  # (OpenCV's 0/1 mask)
+            face = face_u8.view(bool)  # the same pixels
             side_here_px = side_px if low else side_px * self._scale_at(h_top)  # a tall top looks bigger: it is nearer
             if n_face > 1.3 * side_here_px**2:  # touching a neighbour of the same height
                 yy, xx = np.ogrid[: hw.shape[0], : hw.shape[1]]
@@ -403,13 +402,14 @@ class BlockDetector:
     @staticmethod
     def _face(hw: np.ndarray, h_top: float, pv: int, pu: int) -> tuple[np.ndarray, int, tuple] | None:
         """The top face: pixels connected to the peak and within tolerance of its height, as
-        (an image where they are 1, their count, their bounding box (x, y, w, h))."""
+        (a 0/1 image of them, their count, their bounding box (x, y, w, h))."""
         # |hw - h_top| < tol in float32, as numpy computes it (255 where true)
         near = cv2.compare(cv2.absdiff(hw, h_top), _TOP_TOL_M, cv2.CMP_LT)
         if not near[pv, pu]:
             return None
-        n, _, _, rect = cv2.floodFill(near, None, (pu, pv), 1, flags=4)  # the peak's 4-connected component -> 1
-        return near, n, rect
+        mask = np.zeros((near.shape[0] + 2, near.shape[1] + 2), np.uint8)  # (floodFill's has a 1 px border)
+        n, _, _, rect = cv2.floodFill(near, mask, (pu, pv), 1, flags=4 | cv2.FLOODFILL_MASK_ONLY | (1 << 8))
+        return mask[1:-1, 1:-1], n, rect  # the peak's 4-connected component
 
 
 def _mean32(a: np.ndarray) -> float:
