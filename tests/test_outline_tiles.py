@@ -1,53 +1,58 @@
-"""The faces' outlines traced in one pass over a canvas are those traced face by face: the
-opening, the depth face standing in where little of the outline shows, the edge pixels in
-order and the point sums."""
+"""The faces' samples and outlines found in one pass over a canvas are those found face by face
+(the detector's steps on each face's image alone): the colour sample 2 px off the edges (the
+whole face's when little is left), the outline's candidates, the opening, the depth face
+standing in where little of the outline shows, the edge pixels in order and the point sums."""
 
 import cv2
 import numpy as np
 
-from rexarm_sim.perception.tiles import OutlineTiles
+from rexarm_sim.perception.tiles import FaceTiles
 
 _OPEN = np.ones((3, 3), np.uint8)
 _CROSS = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
 
 
-def _alone(shape, cand, lit, face, n_face):
-    """The detector's per-face steps on one box."""
-    rgb_face = np.zeros(shape, np.uint8)
+def _alone(face, rgb, lit_p, rng):
+    """The detector's per-face steps on one face's image: sample, candidates, outline."""
+    core = cv2.erode(face, np.ones((5, 5), np.uint8))
+    sample = cv2.mean(rgb, core if cv2.countNonZero(core) >= 9 else face)[:3]
+    near = cv2.dilate(face, np.ones((7, 7), np.uint8))
+    cand = np.flatnonzero(near)
+    lit = (rng.random(cand.size) < lit_p).astype(np.uint8)
+    rgb_face = np.zeros(face.shape, np.uint8)
     rgb_face.ravel()[cand] = lit
     rgb_face = cv2.morphologyEx(rgb_face, cv2.MORPH_OPEN, _OPEN)
-    outlined = cv2.countNonZero(rgb_face) > 0.5 * n_face
+    outlined = cv2.countNonZero(rgb_face) > 0.5 * cv2.countNonZero(face)
     pts = rgb_face if outlined else face
     edge = cv2.findNonZero(cv2.subtract(pts, cv2.erode(pts, _CROSS, borderType=cv2.BORDER_CONSTANT, borderValue=0)))
     every = cv2.findNonZero(pts).reshape(-1, 2)
-    return outlined, edge.reshape(-1, 2), (len(every), *every.sum(axis=0).tolist())
+    return sample, cand, rgb.reshape(-1, 3)[cand], lit, (outlined, edge.reshape(-1, 2), (len(every), *every.sum(axis=0).tolist()))
 
 
-def test_one_pass_traces_what_each_face_alone_does():
+def test_one_pass_finds_what_each_face_alone_does():
     rng = np.random.default_rng(5)
-    shapes, cands, lits, faces, n_faces, nears, rgbs = [], [], [], [], [], [], []
+    faces, rgbs, want = [], [], []
     for k in range(12):
-        h, w = rng.integers(12, 40, size=2)
-        near = np.zeros((h, w), np.uint8)
-        near[2 : h - 2, 2 : w - 2] = 1  # the near face keeps 2 px off the box's edges
-        face = np.zeros((h, w), np.uint8)
-        face[5 : h - 5, 4 : w - 4] = 1
-        cand = np.flatnonzero(near)
-        keep = 0.9 if k % 3 else 0.3  # every third shows little of its outline: the face stands in
-        lit = (rng.random(cand.size) < keep).astype(np.uint8)
-        shapes.append((int(h), int(w)))
-        nears.append(near)
-        rgbs.append(rng.integers(0, 256, (h, w, 3), dtype=np.uint8))
-        cands.append(cand)
-        lits.append(lit)
+        fh, fw = rng.integers(2, 30, size=2)  # the face's box; two are too small for the eroded sample
+        face = np.zeros((fh + 10, fw + 10), np.uint8)  # keeping 5 px round it
+        face[5 : 5 + fh, 5 : 5 + fw] = 1
+        face[5, 5] = 0 if k % 2 else 1  # not all rectangles
+        rgb = rng.integers(0, 256, (*face.shape, 3), dtype=np.uint8)
         faces.append(face)
-        n_faces.append(int(face.sum()))
-    tiles = OutlineTiles(nears, rgbs)
-    assert tiles.counts.tolist() == [len(c) for c in cands]
-    np.testing.assert_array_equal(tiles.px, np.concatenate([r.reshape(-1, 3)[c] for r, c in zip(rgbs, cands)]))
-    got = tiles.trace(np.concatenate(lits), faces, n_faces)
-    want = [_alone(*a) for a in zip(shapes, cands, lits, faces, n_faces)]
-    assert {o for o, _, _ in want} == {True, False}
-    for (o, e, s), (wo, we, ws) in zip(got, want):
-        assert o == wo and s == ws
-        np.testing.assert_array_equal(e, we)
+        rgbs.append(rgb)
+        want.append(_alone(face, rgb, 0.9 if k % 3 else 0.3, rng))  # every third: the face stands in
+    live = [k != 4 for k in range(12)]
+    tiles = FaceTiles(faces, rgbs, np.ones((5, 5), np.uint8), 9, np.ones((7, 7), np.uint8))
+    assert tiles.samples() == [w[0] for w in want]
+    # (both kinds of sample: the eroded face's, and the whole one's for the smallest)
+    assert {w[0] != cv2.mean(r, f)[:3] for w, r, f in zip(want, rgbs, faces)} == {True, False}
+    tiles.outline_candidates(live)
+    assert tiles.counts.tolist() == [len(w[1]) if a else 0 for w, a in zip(want, live)]
+    kept = [w for w, a in zip(want, live) if a]
+    np.testing.assert_array_equal(tiles.px, np.concatenate([w[2] for w in kept]))
+    got = tiles.trace(np.concatenate([w[3] for w in kept]), [int(f.sum()) for f in faces])
+    assert {w[4][0] for w in kept} == {True, False}
+    for (o, e, s), w, a in zip(got, want, live):
+        if a:
+            assert o == w[4][0] and s == w[4][2]
+            np.testing.assert_array_equal(e, w[4][1])

@@ -21,7 +21,7 @@ from .arm_mask import Hidden, kinect_baseline_m
 from .calibration import Calibration
 from .colour import ColourClassifier, estimate_exposure, lab_distance
 from .registration import WorldMapper, fuse_frames
-from .tiles import OutlineTiles
+from .tiles import FaceTiles
 
 __all__ = ["MAX_LEVELS", "BlockDetector", "BoardPatch", "Detection"]
 
@@ -31,6 +31,7 @@ _TOP_TOL_M = 0.010  # a pixel belongs to a top face within this of its height
 _MIN_HEIGHT_M = 0.5 * BLOCK_SIZE_M
 _ERODE_KERNEL = np.ones((5, 5), np.uint8)  # colour samples keep 2 px off the face's edges
 _ERODE_PX = 2  # (that kernel's reach)
+_MIN_CORE_PX = 9  # fewer left by the erosion: the sample is the whole face's
 _NEAR_KERNEL = np.ones((7, 7), np.uint8)  # the RGB outline may reach 3 px past the depth face
 _OPEN_KERNEL = np.ones((3, 3), np.uint8)
 _CROSS_KERNEL = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
@@ -197,6 +198,7 @@ class BlockDetector:
         rgb_roi = rgb[rows, cols]
         taken = np.zeros(height.shape, bool)
         faces = []  # the top faces found in depth, with their mean RGB, before any colour
+        tiled = []  # those whose later steps run on one canvas (FaceTiles): their indices in faces
         for v0, u0 in zip(vs[order].tolist(), us[order].tolist()):
             if taken[v0, u0]:
                 continue
@@ -231,19 +233,27 @@ class BlockDetector:
                 continue
             near_kernel = _NEAR_KERNEL if low else self._near_kernel(h_top)
             org = (ua, va)  # the window's corner: positions are reckoned from it
+            tile = False
             if not cut:  # the rest needs only the face's box and what the near dilation and 2 px reach
                 ry, rx = near_kernel.shape[0] // 2 + 2, near_kernel.shape[1] // 2 + 2
                 ca, cc = max(0, fy - ry), max(0, fx - rx)
                 cb, cd = min(vb - va, fy + fh + ry), min(ub - ua, fx + fw + rx)
                 face, face_u8 = face[ca:cb, cc:cd], face_u8[ca:cb, cc:cd]
+                # (a low top all of whose reach is in the window: its image keeps 5 px round it)
+                tile = low and (ca, cc, cb, cd) == (fy - ry, fx - rx, fy + fh + ry, fx + fw + rx)
                 va, vb, ua, ub = va + ca, va + cb, ua + cc, ua + cd
             taken[va:vb, ua:ub] |= face
             win_rgb = rgb_roi[va:vb, ua:ub]
+            if tile:  # its samples come from the canvas
+                tiled.append(len(faces))
+                faces.append((va, vb, ua, ub, face, face_u8, n_face, h_top, area_ratio, cut, win_rgb, None, None,
+                              org, scale, near_kernel))
+                continue
             core = cv2.erode(face_u8, _ERODE_KERNEL)
-            sample = cv2.mean(win_rgb, core if cv2.countNonZero(core) >= 9 else face_u8)[:3]
+            sample = cv2.mean(win_rgb, core if cv2.countNonZero(core) >= _MIN_CORE_PX else face_u8)[:3]
             if kernel is not _ERODE_KERNEL:  # a tall top: its colour from a sample clear of the parallax
                 core = cv2.erode(face_u8, kernel)
-                top_sample = cv2.mean(win_rgb, core if cv2.countNonZero(core) >= 9 else face_u8)[:3]
+                top_sample = cv2.mean(win_rgb, core if cv2.countNonZero(core) >= _MIN_CORE_PX else face_u8)[:3]
                 if lab_distance(sample, top_sample) > _MIXED_SAMPLE_LAB:
                     sample = top_sample
             else:
@@ -251,6 +261,10 @@ class BlockDetector:
             faces.append((va, vb, ua, ub, face, face_u8, n_face, h_top, area_ratio, cut, win_rgb, top_sample, sample,
                           org, scale, near_kernel))
 
+        tiles = FaceTiles([faces[i][5] for i in tiled], [faces[i][10] for i in tiled], _ERODE_KERNEL, _MIN_CORE_PX,
+                          _NEAR_KERNEL) if tiled else None
+        for i, sample in zip(tiled, tiles.samples() if tiled else []):
+            faces[i] = faces[i][:11] + (sample, sample) + faces[i][13:]
         # The light level from the plain samples (unless mixed with another surface), from the
         # last look's: the arm's faces (high up, where the parallax trim would reach) take part
         # in it, and it must not move for the blocks below.
@@ -261,14 +275,18 @@ class BlockDetector:
         classes = classifier.classify_all(samples) if faces else []
         # The faces' outlines from RGB (sharp, no registration offset): pixels of the face's
         # colour near the depth face, lit as a top face is. Only the dilated face's bounding box
-        # can hold them (2 px more keep the opening exact). The pixels of all faces are
-        # classified in one pass.
-        live = [(f, c) for f, c in zip(faces, classes) if c[0] is not None]
+        # can hold them (2 px more keep the opening exact): the tiled faces' images, the others'
+        # found one by one. The pixels of all faces are classified in one pass.
+        live_index = [i for i, c in enumerate(classes) if c[0] is not None]  # (in faces)
+        live = [(faces[i], classes[i]) for i in live_index]
         if not live:
             return []
-        tiled, alone = [], []  # boxes keeping 2 px round their near face (none the arm cuts); the rest
+        is_tiled = set(tiled)
+        alone = []  # the live faces not tiled, their outlines' candidates found one by one
         for i, ((va, vb, ua, ub, face, face_u8, n_face, h_top, area_ratio, cut, win_rgb, sample, *_, near_kernel),
                 _) in enumerate(live):
+            if live_index[i] in is_tiled:
+                continue
             near_face = cv2.dilate(face_u8, near_kernel)
             if cut:  # where only the arm's depth covers it, the colour still shows the block
                 reach = cv2.dilate(face_u8, np.ones((win, win), np.uint8)).astype(bool)
@@ -277,15 +295,16 @@ class BlockDetector:
             ya, xa = max(0, by - 2), max(0, bx - 2)
             box = slice(ya, by + bh + 2), slice(xa, bx + bw + 2)
             near_box = near_face[box]
-            if cut or by - ya < 2 or bx - xa < 2 or near_box.shape != (by + bh + 2 - ya, bx + bw + 2 - xa):
-                cand = np.flatnonzero(near_box)
-                alone.append((i, cand, near_box.shape, ya, xa, win_rgb[box].reshape(-1, 3).take(cand, axis=0)))
-            else:
-                tiled.append((i, near_box, win_rgb[box], ya, xa, box))
-        tiles = OutlineTiles([t[1] for t in tiled], [t[2] for t in tiled]) if tiled else None
+            cand = np.flatnonzero(near_box)
+            alone.append((i, cand, near_box.shape, ya, xa, win_rgb[box].reshape(-1, 3).take(cand, axis=0)))
+        # the tiles' live faces by index in live (-1: not live)
+        at_live = {f: i for i, f in enumerate(live_index)}
+        tile_live = [at_live.get(f, -1) for f in tiled]
+        if tiled:
+            tiles.outline_candidates([i >= 0 for i in tile_live])
         # lit: the max channel (uint8) at least the threshold (_SIDE_SHADE of the sample's), i.e.
         # at least its ceiling
-        who = [t[0] for t in tiled] + [o[0] for o in alone]
+        who = [max(i, 0) for i in tile_live] + [o[0] for o in alone]  # (a face not live has no pixels)
         counts = (tiles.counts.tolist() if tiled else []) + [len(o[1]) for o in alone]
         px = np.concatenate(([tiles.px] if tiled else []) + [o[5] for o in alone])
         brightest = cv2.max(cv2.max(px[:, 0], px[:, 1]), px[:, 2]).ravel()
@@ -294,20 +313,16 @@ class BlockDetector:
         lit[at] = classifier.mask(px.take(at, axis=0), np.repeat([classifier.names.index(live[i][1][0]) for i in who],
                                                                   counts).take(at))
         n_tiled = len(tiles.cand) if tiled else 0
-        traced = dict(zip([t[0] for t in tiled], tiles.trace(lit[:n_tiled], [live[t[0]][0][5][t[5]] for t in tiled],
-                                           [live[t[0]][0][6] for t in tiled]))) if tiled else {}
+        traced = {i: t for i, t in zip(tile_live, tiles.trace(lit[:n_tiled], [faces[f][6] for f in tiled]))
+                  if i >= 0} if tiled else {}
         ends = np.cumsum(counts[len(tiled):]) + n_tiled
         one_by_one = {o[0]: (o[1:5], lit[e - len(o[1]) : e]) for o, e in zip(alone, ends.tolist())}
-        # (the tiled boxes' positions and those traced alone, by face)
-        boxes = {t[0]: (t[3], t[4]) for t in tiled}
         found = []  # per face: what the detection needs, and its outline's edge and point sums
         for i, ((va, vb, ua, ub, face, face_u8, n_face, h_top, area_ratio, cut, win_rgb, _, _, org, scale, _),
                 (colour, _, margin)) in enumerate(live):
-            if i in traced:  # (the face's points within its box: the same as on its whole image)
-                ya, xa = boxes[i]
+            if i in traced:  # (the face's image is its outline's box)
                 outlined, edge, sums = traced[i]
-                found.append((colour, margin, h_top, area_ratio, False, (xa + ua - org[0], ya + va - org[1]), org, edge, sums,
-                              scale))
+                found.append((colour, margin, h_top, area_ratio, False, (ua - org[0], va - org[1]), org, edge, sums, scale))
                 continue
             (cand, shape, ya, xa), lit_here = one_by_one[i]
             rgb_face = np.zeros(shape, np.uint8)

@@ -1,7 +1,8 @@
-"""The faces' RGB outlines traced in one pass: each face's small image stacked in the rows of one
-canvas, opened and edged there at once instead of one OpenCV call per face per step. A face's
-image whose pixels keep 2 px off its edges (its outline box) gives the same 3 x 3 opening, edge
-pixels and point sums in the canvas as alone: the morphology reaches no further than that.
+"""The faces' colour samples and RGB outlines found in one pass: each face's small image (its
+window cut to what the steps reach) stacked in the rows of one canvas, eroded, dilated, opened
+and edged there at once instead of by one OpenCV call per face per step. A face keeping the
+near dilation's reach and 2 px more off its image's edges gives the same samples, candidate
+pixels, opening, edge pixels and point sums in the canvas as alone: no step reaches further.
 """
 
 from __future__ import annotations
@@ -9,51 +10,77 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-__all__ = ["OutlineTiles"]
+__all__ = ["FaceTiles"]
 
 _OPEN_KERNEL = np.ones((3, 3), np.uint8)
 _CROSS_KERNEL = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
 
 
-class OutlineTiles:
-    """Faces' outline boxes stacked in the rows of one canvas: their near faces (0/1 images, the
-    candidate pixels) and RGB boxes. ``cand``, ``px`` and ``counts``: the candidates' flat canvas
-    indices and RGB values, face by face and row by row in each, and how many each face has."""
+class FaceTiles:
+    """Faces (0/1 images, each with its RGB image of the same shape) stacked in the rows of one
+    canvas, with the detector's kernels for them: the colour sample's erosion (``min_core``
+    pixels left at least, else the whole face) and the near dilation."""
 
-    def __init__(self, near_boxes: list[np.ndarray], rgb_boxes: list[np.ndarray]) -> None:
-        self.hs = np.array([b.shape[0] for b in near_boxes])
-        self.ws = np.array([b.shape[1] for b in near_boxes])
+    def __init__(self, faces: list[np.ndarray], rgbs: list[np.ndarray], erode: np.ndarray, min_core: int,
+                 near: np.ndarray) -> None:
+        self.erode, self.min_core, self.near = erode, min_core, near
+        self.hs = np.array([f.shape[0] for f in faces])
+        self.ws = np.array([f.shape[1] for f in faces])
         self.off = np.concatenate(([0], np.cumsum(self.hs)))  # each face's first canvas row
         self.shape = (int(self.off[-1]), int(self.ws.max()))
-        near = np.zeros(self.shape, np.uint8)
-        rgb = np.zeros((*self.shape, 3), np.uint8)
-        for o, n, c in zip(self.off.tolist(), near_boxes, rgb_boxes):
-            near[o : o + n.shape[0], : n.shape[1]] = n
-            rgb[o : o + n.shape[0], : n.shape[1]] = c
+        self.faces = np.zeros(self.shape, np.uint8)
+        self.rgb = np.zeros((*self.shape, 3), np.uint8)
+        for o, f, c in zip(self.off.tolist(), faces, rgbs):
+            self.faces[o : o + f.shape[0], : f.shape[1]] = f
+            self.rgb[o : o + f.shape[0], : f.shape[1]] = c
+
+    def samples(self) -> list[tuple[float, float, float]]:
+        """Each face's mean RGB off its edges (the whole face's where too little is left), as
+        cv2.mean gives it: the integer sums times the reciprocal of the count."""
+        core = cv2.erode(self.faces, self.erode)
+        small = np.flatnonzero(self._per_face(self._row_counts(core)) < self.min_core).tolist()
+        for i in small:
+            rows = slice(self.off[i], self.off[i + 1])
+            core[rows] = self.faces[rows]
+        sums = self._per_face(cv2.reduce(cv2.multiply(self.rgb, cv2.merge([core] * 3)), 1, cv2.REDUCE_SUM,
+                                         dtype=cv2.CV_32S).reshape(-1, 3)).astype(np.float64)
+        n = self._per_face(self._row_counts(core))
+        return [tuple(s) for s in (sums * (1.0 / n)[:, None]).tolist()]
+
+    def outline_candidates(self, live: list[bool]) -> None:
+        """The candidate pixels of the ``live`` faces' outlines: the face dilated (none for the
+        others). ``cand``, ``px`` and ``counts``: their flat canvas indices and RGB
+        values, face by face and row by row in each, and how many each face has."""
+        near = cv2.dilate(self.faces, self.near)
+        for i in np.flatnonzero(~np.asarray(live)).tolist():
+            near[self.off[i] : self.off[i + 1]] = 0
         self.cand = np.flatnonzero(near)
-        self.px = rgb.reshape(-1, 3).take(self.cand, axis=0)
-        self.counts = self._per_face(cv2.reduce(near, 1, cv2.REDUCE_SUM, dtype=cv2.CV_32S).ravel())
+        self.px = self.rgb.reshape(-1, 3).take(self.cand, axis=0)
+        self.counts = self._per_face(self._row_counts(near))
+
+    @staticmethod
+    def _row_counts(img: np.ndarray) -> np.ndarray:
+        return cv2.reduce(img, 1, cv2.REDUCE_SUM, dtype=cv2.CV_32S).ravel()  # (0/1 images: the counts)
 
     def _per_face(self, rows: np.ndarray) -> np.ndarray:
         return np.add.reduceat(rows, self.off[:-1])
 
-    def trace(self, lit: np.ndarray, faces: list[np.ndarray],
-              n_faces: list[int]) -> list[tuple[bool, np.ndarray, tuple[int, int, int]]]:
-        """Per face: (outlined, edge pixels (K, 2) as (u, v) row by row, (count, sum of u, sum of
-        v) of its points), as the detector finds them on each box alone: the RGB outline is the
-        candidates that are ``lit``, opened by 3 x 3; it is kept when it covers more than half
-        the depth face (``n_faces`` pixels), else the depth face (``faces``: 0/1 images of the
-        boxes' shapes) stands for it."""
-        off, hs, ws = self.off, self.hs, self.ws
+    def trace(self, lit: np.ndarray, n_faces: list[int]) -> list[tuple[bool, np.ndarray, tuple[int, int, int]]]:
+        """Per face (after outline_candidates): (outlined, edge pixels (K, 2) as (u, v) row by
+        row, (count, sum of u, sum of v) of its points), as the detector finds them on each face
+        alone: the RGB outline is the candidates that are ``lit``, opened by 3 x 3; it is kept
+        when it covers more than half the depth face (``n_faces`` pixels), else the depth face
+        stands for it (a face with no candidates: not live, its results are not to be used)."""
+        off, hs = self.off, self.hs
         canvas = np.zeros(self.shape, np.uint8)
         canvas.ravel()[self.cand] = lit
         pts = cv2.morphologyEx(canvas, cv2.MORPH_OPEN, _OPEN_KERNEL)  # stray pixels
-        row_n = cv2.reduce(pts, 1, cv2.REDUCE_SUM, dtype=cv2.CV_32S).ravel()  # (0/1 images: the counts)
+        row_n = self._row_counts(pts)
         outlined = self._per_face(row_n) > 0.5 * np.asarray(n_faces)
         if not outlined.all():
             for i in np.flatnonzero(~outlined).tolist():
-                pts[off[i] : off[i + 1], : ws[i]] = faces[i]
-            row_n = cv2.reduce(pts, 1, cv2.REDUCE_SUM, dtype=cv2.CV_32S).ravel()
+                pts[off[i] : off[i + 1]] = self.faces[off[i] : off[i + 1]]
+            row_n = self._row_counts(pts)
         # the outline's rectangle from its edge pixels: the inner ones lie inside their hull
         edge = cv2.findNonZero(cv2.subtract(pts, cv2.erode(pts, _CROSS_KERNEL, borderType=cv2.BORDER_CONSTANT,
                                                            borderValue=0))).reshape(-1, 2)  # (u, v), row by row
