@@ -6,7 +6,7 @@ standing in where little of the outline shows, the edge pixels in order and the 
 import cv2
 import numpy as np
 
-from rexarm_sim.perception.tiles import FaceTiles
+from rexarm_sim.perception.tiles import FaceTiles, pack_rgb, unpack_rgb
 
 _OPEN = np.ones((3, 3), np.uint8)
 _CROSS = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
@@ -49,7 +49,8 @@ def test_one_pass_finds_what_each_face_alone_does():
     tiles.outline_candidates(live)
     assert tiles.counts.tolist() == [len(w[1]) if a else 0 for w, a in zip(want, live)]
     kept = [w for w, a in zip(want, live) if a]
-    np.testing.assert_array_equal(tiles.px, np.concatenate([w[2] for w in kept]))
+    np.testing.assert_array_equal(unpack_rgb(tiles.px), np.concatenate([w[2] for w in kept]))
+    np.testing.assert_array_equal(tiles.px, pack_rgb(np.concatenate([w[2] for w in kept])))
     got = tiles.trace(np.concatenate([w[3] for w in kept]), [int(f.sum()) for f in faces])
     assert {w[4][0] for w in kept} == {True, False}
     for (o, e, s), w, a in zip(got, want, live):

@@ -21,7 +21,7 @@ from .arm_mask import Hidden, kinect_baseline_m
 from .calibration import Calibration
 from .colour import ColourClassifier, estimate_exposure, lab_distance
 from .registration import WorldMapper, fuse_frames
-from .tiles import FaceTiles
+from .tiles import FaceTiles, pack_rgb, unpack_rgb
 
 __all__ = ["MAX_LEVELS", "BlockDetector", "BoardPatch", "Detection"]
 
@@ -306,11 +306,12 @@ class BlockDetector:
         # at least its ceiling
         who = [max(i, 0) for i in tile_live] + [o[0] for o in alone]  # (a face not live has no pixels)
         counts = (tiles.counts.tolist() if tiled else []) + [len(o[1]) for o in alone]
-        px = np.concatenate(([tiles.px] if tiled else []) + [o[5] for o in alone])
-        brightest = cv2.max(cv2.max(px[:, 0], px[:, 1]), px[:, 2]).ravel()
+        px = np.concatenate(([tiles.px] if tiled else []) + [pack_rgb(o[5]) for o in alone])
+        rgb_px = unpack_rgb(px)
+        brightest = cv2.max(cv2.max(rgb_px[:, 0], rgb_px[:, 1]), rgb_px[:, 2]).ravel()
         lit = brightest >= np.repeat(np.ceil([_SIDE_SHADE * max(live[i][0][11]) for i in who]).astype(np.uint8), counts)
         at = np.flatnonzero(lit)
-        lit[at] = classifier.mask(px.take(at, axis=0), np.repeat([classifier.names.index(live[i][1][0]) for i in who],
+        lit[at] = classifier.mask(unpack_rgb(px.take(at)), np.repeat([classifier.names.index(live[i][1][0]) for i in who],
                                                                   counts).take(at))
         n_tiled = len(tiles.cand) if tiled else 0
         traced = {i: t for i, t in zip(tile_live, tiles.trace(lit[:n_tiled], [faces[f][6] for f in tiled]))

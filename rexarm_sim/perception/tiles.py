@@ -10,7 +10,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-__all__ = ["FaceTiles"]
+__all__ = ["FaceTiles", "pack_rgb", "unpack_rgb"]
 
 _OPEN_KERNEL = np.ones((3, 3), np.uint8)
 _CROSS_KERNEL = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
@@ -29,33 +29,28 @@ class FaceTiles:
         self.off = np.concatenate(([0], np.cumsum(self.hs)))  # each face's first canvas row
         self.shape = (int(self.off[-1]), int(self.ws.max()))
         self.faces = np.zeros(self.shape, np.uint8)
-        self.rgb = np.zeros((*self.shape, 3), np.uint8)
+        self.rgbx = np.zeros((*self.shape, 4), np.uint8)  # RGB and a 0: a pixel is one uint32 to gather
         for o, f, c in zip(self.off.tolist(), faces, rgbs):
             self.faces[o : o + f.shape[0], : f.shape[1]] = f
-            self.rgb[o : o + f.shape[0], : f.shape[1]] = c
+            self.rgbx[o : o + f.shape[0], : f.shape[1], :3] = c
 
     def samples(self) -> list[tuple[float, float, float]]:
-        """Each face's mean RGB off its edges (the whole face's where too little is left), as
-        cv2.mean gives it: the integer sums times the reciprocal of the count."""
+        """Each face's mean RGB off its edges (the whole face's where too little is left): the
+        erosion on the canvas, the means (cv2.mean) face by face."""
         core = cv2.erode(self.faces, self.erode)
-        small = np.flatnonzero(self._per_face(self._row_counts(core)) < self.min_core).tolist()
-        for i in small:
-            rows = slice(self.off[i], self.off[i + 1])
-            core[rows] = self.faces[rows]
-        sums = self._per_face(cv2.reduce(cv2.multiply(self.rgb, cv2.merge([core] * 3)), 1, cv2.REDUCE_SUM,
-                                         dtype=cv2.CV_32S).reshape(-1, 3)).astype(np.float64)
-        n = self._per_face(self._row_counts(core))
-        return [tuple(s) for s in (sums * (1.0 / n)[:, None]).tolist()]
+        enough = (self._per_face(self._row_counts(core)) >= self.min_core).tolist()
+        off = self.off.tolist()
+        return [cv2.mean(self.rgbx[a:b], (core if ok else self.faces)[a:b])[:3] for a, b, ok in zip(off, off[1:], enough)]
 
     def outline_candidates(self, live: list[bool]) -> None:
         """The candidate pixels of the ``live`` faces' outlines: the face dilated (none for the
         others). ``cand``, ``px`` and ``counts``: their flat canvas indices and RGB
-        values, face by face and row by row in each, and how many each face has."""
+        values (packed), face by face and row by row in each, and how many each face has."""
         near = cv2.dilate(self.faces, self.near)
         for i in np.flatnonzero(~np.asarray(live)).tolist():
             near[self.off[i] : self.off[i + 1]] = 0
-        self.cand = np.flatnonzero(near)
-        self.px = self.rgb.reshape(-1, 3).take(self.cand, axis=0)
+        self.cand = np.flatnonzero(near.view(bool))  # (0/1: as bool, no comparison pass)
+        self.px = self.rgbx.reshape(-1).view(np.uint32).take(self.cand)  # (packed: see pack_rgb)
         self.counts = self._per_face(self._row_counts(near))
 
     @staticmethod
@@ -92,3 +87,16 @@ class FaceTiles:
         row_v = row_n * (np.arange(len(row_n)) - np.repeat(off[:-1], hs))
         n, su, sv = (self._per_face(a).tolist() for a in (row_n, row_u, row_v))
         return [(bool(o), edge[a:b], (c, d, e)) for o, a, b, c, d, e in zip(outlined.tolist(), starts, ends, n, su, sv)]
+
+
+def pack_rgb(px: np.ndarray) -> np.ndarray:
+    """(N, 3) uint8 RGB values as (N,) uint32 (the bytes R, G, B, 0): gathered by index at a
+    fraction of the cost of (N, 3) rows."""
+    out = np.zeros((len(px), 4), np.uint8)
+    out[:, :3] = px
+    return out.view(np.uint32).ravel()
+
+
+def unpack_rgb(px: np.ndarray) -> np.ndarray:
+    """The (N, 3) uint8 RGB values (a view) of pack_rgb's (N,) uint32."""
+    return px.view(np.uint8).reshape(-1, 4)[:, :3]
