@@ -29,10 +29,10 @@ class FaceTiles:
         self.off = np.concatenate(([0], np.cumsum(self.hs)))  # each face's first canvas row
         self.shape = (int(self.off[-1]), int(self.ws.max()))
         self.faces = np.zeros(self.shape, np.uint8)
-        self.rgbx = np.zeros((*self.shape, 4), np.uint8)  # RGB and a 0: a pixel is one uint32 to gather
+        self.rgb = np.zeros((*self.shape, 3), np.uint8)
         for o, f, c in zip(self.off.tolist(), faces, rgbs):
             self.faces[o : o + f.shape[0], : f.shape[1]] = f
-            self.rgbx[o : o + f.shape[0], : f.shape[1], :3] = c
+            self.rgb[o : o + f.shape[0], : f.shape[1]] = c
 
     def samples(self) -> list[tuple[float, float, float]]:
         """Each face's mean RGB off its edges (the whole face's where too little is left): the
@@ -40,7 +40,7 @@ class FaceTiles:
         core = cv2.erode(self.faces, self.erode)
         enough = (self._per_face(self._row_counts(core)) >= self.min_core).tolist()
         off = self.off.tolist()
-        return [cv2.mean(self.rgbx[a:b], (core if ok else self.faces)[a:b])[:3] for a, b, ok in zip(off, off[1:], enough)]
+        return [cv2.mean(self.rgb[a:b], (core if ok else self.faces)[a:b])[:3] for a, b, ok in zip(off, off[1:], enough)]
 
     def outline_candidates(self, live: list[bool]) -> None:
         """The candidate pixels of the ``live`` faces' outlines: the face dilated (none for the
@@ -50,7 +50,7 @@ class FaceTiles:
         for i in np.flatnonzero(~np.asarray(live)).tolist():
             near[self.off[i] : self.off[i + 1]] = 0
         self.cand = np.flatnonzero(near.view(bool))  # (0/1: as bool, no comparison pass)
-        self.px = self.rgbx.reshape(-1).view(np.uint32).take(self.cand)  # (packed: see pack_rgb)
+        self.px = pack_rgb(self.rgb).take(self.cand)
         self.counts = self._per_face(self._row_counts(near))
 
     @staticmethod
@@ -89,12 +89,10 @@ class FaceTiles:
         return [(bool(o), edge[a:b], (c, d, e)) for o, a, b, c, d, e in zip(outlined.tolist(), starts, ends, n, su, sv)]
 
 
-def pack_rgb(px: np.ndarray) -> np.ndarray:
-    """(N, 3) uint8 RGB values as (N,) uint32 (the bytes R, G, B, 0): gathered by index at a
+def pack_rgb(rgb: np.ndarray) -> np.ndarray:
+    """uint8 RGB values (..., 3) as uint32 (the bytes R, G, B, 255), flat: gathered by index at a
     fraction of the cost of (N, 3) rows."""
-    out = np.zeros((len(px), 4), np.uint8)
-    out[:, :3] = px
-    return out.view(np.uint32).ravel()
+    return cv2.cvtColor(np.reshape(rgb, (1, -1, 3)), cv2.COLOR_RGB2RGBA).view(np.uint32).ravel()
 
 
 def unpack_rgb(px: np.ndarray) -> np.ndarray:
