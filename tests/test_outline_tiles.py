@@ -24,9 +24,10 @@ def _alone(face, rgb, lit_p, rng):
     rgb_face = cv2.morphologyEx(rgb_face, cv2.MORPH_OPEN, _OPEN)
     outlined = cv2.countNonZero(rgb_face) > 0.5 * cv2.countNonZero(face)
     pts = rgb_face if outlined else face
-    edge = cv2.findNonZero(cv2.subtract(pts, cv2.erode(pts, _CROSS, borderType=cv2.BORDER_CONSTANT, borderValue=0)))
+    inner = cv2.erode(pts, _CROSS, borderType=cv2.BORDER_CONSTANT, borderValue=0)
+    edge = cv2.findNonZero(cv2.subtract(pts, inner)).reshape(-1, 2)
     every = cv2.findNonZero(pts).reshape(-1, 2)
-    return sample, cand, rgb.reshape(-1, 3)[cand], lit, (outlined, edge.reshape(-1, 2), (len(every), *every.sum(axis=0).tolist()))
+    return sample, cand, rgb.reshape(-1, 3)[cand], lit, (outlined, edge, (len(every), *every.sum(axis=0).tolist()))
 
 
 def test_one_pass_finds_what_each_face_alone_does():

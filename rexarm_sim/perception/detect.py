@@ -214,7 +214,8 @@ class BlockDetector:
                 continue
             face_u8, n_face, (fx, fy, fw, fh) = filled  # (OpenCV's 0/1 mask)
             face = face_u8.view(bool)  # the same pixels
-            side_here_px = side_px if low else side_px * self._scale_at(h_top)  # a tall top looks bigger: it is nearer
+            # a tall top looks bigger: it is nearer
+            side_here_px = side_px if low else side_px * self._scale_at(h_top)
             if n_face > 1.3 * side_here_px**2:  # touching a neighbour of the same height
                 yy, xx = np.ogrid[: hw.shape[0], : hw.shape[1]]
                 face &= (yy - pv) ** 2 + (xx - pu) ** 2 <= (0.72 * side_here_px) ** 2
@@ -261,8 +262,8 @@ class BlockDetector:
             faces.append((va, vb, ua, ub, face, face_u8, n_face, h_top, area_ratio, cut, win_rgb, top_sample, sample,
                           org, scale, near_kernel))
 
-        tiles = FaceTiles([faces[i][5] for i in tiled], [faces[i][10] for i in tiled], _ERODE_KERNEL, _MIN_CORE_PX,
-                          _NEAR_KERNEL) if tiled else None
+        tiles = FaceTiles([faces[i][5] for i in tiled], [faces[i][10] for i in tiled], _ERODE_KERNEL,
+                          _MIN_CORE_PX, _NEAR_KERNEL) if tiled else None
         for i, sample in zip(tiled, tiles.samples() if tiled else []):
             faces[i] = faces[i][:11] + (sample, sample) + faces[i][13:]
         # The light level from the plain samples (unless mixed with another surface), from the
@@ -309,10 +310,11 @@ class BlockDetector:
         px = np.concatenate(([tiles.px] if tiled else []) + [pack_rgb(o[5]) for o in alone])
         rgb_px = unpack_rgb(px)
         brightest = cv2.max(cv2.max(rgb_px[:, 0], rgb_px[:, 1]), rgb_px[:, 2]).ravel()
-        lit = brightest >= np.repeat(np.ceil([_SIDE_SHADE * max(live[i][0][11]) for i in who]).astype(np.uint8), counts)
+        ceiling = np.ceil([_SIDE_SHADE * max(live[i][0][11]) for i in who]).astype(np.uint8)
+        lit = brightest >= np.repeat(ceiling, counts)
         at = np.flatnonzero(lit)
-        lit[at] = classifier.mask(unpack_rgb(px.take(at)), np.repeat([classifier.names.index(live[i][1][0]) for i in who],
-                                                                  counts).take(at))
+        ref = np.repeat([classifier.names.index(live[i][1][0]) for i in who], counts)
+        lit[at] = classifier.mask(unpack_rgb(px.take(at)), ref.take(at))
         n_tiled = len(tiles.cand) if tiled else 0
         traced = {i: t for i, t in zip(tile_live, tiles.trace(lit[:n_tiled], [faces[f][6] for f in tiled]))
                   if i >= 0} if tiled else {}
@@ -323,7 +325,8 @@ class BlockDetector:
                 (colour, _, margin)) in enumerate(live):
             if i in traced:  # (the face's image is its outline's box)
                 outlined, edge, sums = traced[i]
-                found.append((colour, margin, h_top, area_ratio, False, (ua - org[0], va - org[1]), org, edge, sums, scale))
+                found.append((colour, margin, h_top, area_ratio, False, (ua - org[0], va - org[1]), org, edge, sums,
+                              scale))
                 continue
             (cand, shape, ya, xa), lit_here = one_by_one[i]
             rgb_face = np.zeros(shape, np.uint8)

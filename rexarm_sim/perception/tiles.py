@@ -40,7 +40,8 @@ class FaceTiles:
         core = cv2.erode(self.faces, self.erode)
         enough = (self._per_face(self._row_counts(core)) >= self.min_core).tolist()
         off = self.off.tolist()
-        return [cv2.mean(self.rgb[a:b], (core if ok else self.faces)[a:b])[:3] for a, b, ok in zip(off, off[1:], enough)]
+        return [cv2.mean(self.rgb[a:b], (core if ok else self.faces)[a:b])[:3]
+                for a, b, ok in zip(off, off[1:], enough)]
 
     def outline_candidates(self, live: list[bool]) -> None:
         """The candidate pixels of the ``live`` faces' outlines: the face dilated (none for the
@@ -55,7 +56,7 @@ class FaceTiles:
 
     @staticmethod
     def _row_counts(img: np.ndarray) -> np.ndarray:
-        return cv2.reduce(img, 1, cv2.REDUCE_SUM, dtype=cv2.CV_32S).ravel()  # (0/1 images: the counts)
+        return cv2.reduce(img, 1, cv2.REDUCE_SUM, dtype=cv2.CV_32S).ravel()  # (0/1 images: counts)
 
     def _per_face(self, rows: np.ndarray) -> np.ndarray:
         return np.add.reduceat(rows, self.off[:-1])
@@ -78,15 +79,17 @@ class FaceTiles:
             row_n = self._row_counts(pts)
         # the outline's rectangle from its edge pixels: the inner ones lie inside their hull
         edge = cv2.findNonZero(cv2.subtract(pts, cv2.erode(pts, _CROSS_KERNEL, borderType=cv2.BORDER_CONSTANT,
-                                                           borderValue=0))).reshape(-1, 2)  # (u, v), row by row
-        ends = np.searchsorted(edge[:, 1], off[1:]).tolist()  # (rows ascending: each face's points are one run)
+                                                           borderValue=0)))  # (u, v), row by row
+        edge = np.zeros((0, 2), np.int32) if edge is None else edge.reshape(-1, 2)
+        ends = np.searchsorted(edge[:, 1], off[1:]).tolist()  # (rows ascending: a face's points are a run)
         starts = [0] + ends[:-1]
         edge[:, 1] -= np.repeat(off[:-1], np.subtract(ends, starts)).astype(np.int32)
         # each face's point count and coordinate sums, from the rows' (integers, exact in float32 too)
         row_u = (pts.astype(np.float32) @ np.arange(self.shape[1], dtype=np.float32)).astype(np.int64)
         row_v = row_n * (np.arange(len(row_n)) - np.repeat(off[:-1], hs))
         n, su, sv = (self._per_face(a).tolist() for a in (row_n, row_u, row_v))
-        return [(bool(o), edge[a:b], (c, d, e)) for o, a, b, c, d, e in zip(outlined.tolist(), starts, ends, n, su, sv)]
+        return [(bool(o), edge[a:b], (c, d, e))
+                for o, a, b, c, d, e in zip(outlined.tolist(), starts, ends, n, su, sv)]
 
 
 def pack_rgb(rgb: np.ndarray) -> np.ndarray:
