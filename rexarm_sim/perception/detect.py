@@ -108,10 +108,6 @@ class BlockDetector:
         self._board_depth_m = float(-off[2] / g[2, cv, cu])
         self._parallax_fb = float(cal.K[0, 0]) * kinect_baseline_m()[0]
         self.sigma_px = r_px / math.sqrt(2.0)  # seed: r = sqrt(2) sigma
-        #: The light level relative to the calibration's, as the last look found it: a lab's
-        #: light holds through a run, so a look that sees one or two tops (a tall stack holding
-        #: the rest: a pink top in dim light fits red under the calibration's) starts from it.
-        self.light = 1.0
 
     def _board_roi(self) -> tuple[slice, slice, float]:
         """Image window holding the board, the image scale at the board [px/m], and (stored)
@@ -269,11 +265,10 @@ class BlockDetector:
                           _MIN_CORE_PX, _NEAR_KERNEL) if tiled else None
         for i, sample in zip(tiled, tiles.samples() if tiled else []):
             faces[i] = faces[i][:11] + (sample, sample) + faces[i][13:]
-        # The light level from the plain samples (unless mixed with another surface), from the
-        # last look's: the arm's faces (high up, where the parallax trim would reach) take part
-        # in it, and it must not move for the blocks below.
-        exposure = estimate_exposure(self.classifier.references, np.array([f[12] for f in faces]), self.light)
-        self.light = exposure
+        # The light level from the plain samples (unless mixed with another surface): the arm's
+        # faces (high up, where the parallax trim would reach) take part in it, and it must not
+        # move for the blocks below.
+        exposure = estimate_exposure(self.classifier.references, np.array([f[12] for f in faces])) if faces else 1.0
         samples = np.array([f[11] for f in faces])
         classifier = self.classifier.at_exposure(exposure)
         classes = classifier.classify_all(samples) if faces else []
