@@ -21,6 +21,7 @@ from .arm_mask import Hidden, kinect_baseline_m
 from .calibration import Calibration
 from .colour import ColourClassifier, estimate_exposure, lab_distance
 from .registration import WorldMapper, fuse_frames
+from .tiles import FaceTiles, pack_rgb, unpack_rgb
 
 __all__ = ["MAX_LEVELS", "BlockDetector", "BoardPatch", "Detection"]
 
@@ -30,6 +31,7 @@ _TOP_TOL_M = 0.010  # a pixel belongs to a top face within this of its height
 _MIN_HEIGHT_M = 0.5 * BLOCK_SIZE_M
 _ERODE_KERNEL = np.ones((5, 5), np.uint8)  # colour samples keep 2 px off the face's edges
 _ERODE_PX = 2  # (that kernel's reach)
+_MIN_CORE_PX = 9  # fewer left by the erosion: the sample is the whole face's
 _NEAR_KERNEL = np.ones((7, 7), np.uint8)  # the RGB outline may reach 3 px past the depth face
 _OPEN_KERNEL = np.ones((3, 3), np.uint8)
 _CROSS_KERNEL = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
@@ -173,7 +175,8 @@ class BlockDetector:
             usable &= ~hidden.depth[rows, cols]
             hid_depth_only = (hidden.depth[rows, cols] & ~hid_rgb).astype(np.uint8)
             hid_core = hidden.core[rows, cols]
-        height = np.maximum(h, np.float32(0.0), out=h).astype(np.float32, copy=False)
+        # (OpenCV's max: numpy's where usable, NaN-free there, at a fraction of the cost; the rest is zeroed)
+        height = cv2.max(h, 0.0, dst=h).astype(np.float32, copy=False)
         np.copyto(height, np.float32(0.0), where=~usable)
 
         # Scale-normalised LoG; a cube's top face is a bright blob of radius ~ sqrt(2) sigma.
@@ -183,7 +186,8 @@ class BlockDetector:
         log = -cv2.Laplacian(cv2.GaussianBlur(small, (0, 0), s), cv2.CV_32F, ksize=3) * (s * s)
         peak_win = max(3, int(round(1.2 * s)) | 1)
         is_peak = (log >= cv2.dilate(log, np.ones((peak_win, peak_win), np.uint8))) & (log > 0.15 * BLOCK_SIZE_M)
-        vs, us = np.nonzero(is_peak & (small > _MIN_HEIGHT_M))
+        peaks = np.flatnonzero(is_peak)  # (few: np.nonzero of the 2-D image costs more than all that follows)
+        vs, us = np.divmod(peaks[small.ravel().take(peaks) > _MIN_HEIGHT_M], small.shape[1])
         order = np.argsort(-log[vs, us])
         vs, us = np.minimum(2 * vs, height.shape[0] - 1), np.minimum(2 * us, height.shape[1] - 1)
 
@@ -193,21 +197,24 @@ class BlockDetector:
         rgb_roi = rgb[rows, cols]
         taken = np.zeros(height.shape, bool)
         faces = []  # the top faces found in depth, with their mean RGB, before any colour
+        tiled = []  # those whose later steps run on one canvas (FaceTiles): their indices in faces
         for v0, u0 in zip(vs[order].tolist(), us[order].tolist()):
             if taken[v0, u0]:
                 continue
             h_top = _mean32(height[max(0, v0 - 2) : v0 + 3, max(0, u0 - 2) : u0 + 3])
-            half = self._window_px(h_top, win)
+            low = self._low(h_top)
+            half = win if low else self._window_px(h_top, win)
             va, vb = max(0, v0 - half), min(height.shape[0], v0 + half + 1)
             ua, ub = max(0, u0 - half), min(height.shape[1], u0 + half + 1)
             hw = height[va:vb, ua:ub]
             pv, pu = v0 - va, u0 - ua
-            face = self._face(hw, h_top, pv, pu)
-            if face is None:
+            filled = self._face(hw, h_top, pv, pu)
+            if filled is None:
                 continue
-            face_u8 = face.view(np.uint8)  # the same pixels, as OpenCV's 0/1 mask
-            n_face = cv2.countNonZero(face_u8)
-            side_here_px = side_px * self._face_scale(h_top)  # a tall top looks bigger: it is nearer
+            face_u8, n_face, (fx, fy, fw, fh) = filled  # (OpenCV's 0/1 mask)
+            face = face_u8.view(bool)  # the same pixels
+            # a tall top looks bigger: it is nearer
+            side_here_px = side_px if low else side_px * self._face_scale(h_top)
             if n_face > 1.3 * side_here_px**2:  # touching a neighbour of the same height
                 yy, xx = np.ogrid[: hw.shape[0], : hw.shape[1]]
                 face &= (yy - pv) ** 2 + (xx - pu) ** 2 <= (0.72 * side_here_px) ** 2
@@ -217,41 +224,69 @@ class BlockDetector:
             # Hidden pixels are out of `height`, so a face the arm cuts ends next to them.
             cut = hid_depth_only is not None and bool(
                 (cv2.dilate(face_u8, _OPEN_KERNEL) & (hid_depth_only[va:vb, ua:ub] | hid_rgb[va:vb, ua:ub])).any())
+            low = self._low(h_top)
+            kernel = _ERODE_KERNEL if low else self._sample_kernel(h_top)
+            scale = 1.0 if low else self._face_scale(h_top)
             # (small faces judged at the board's scale, as the hidden-area handling expects;
             # too large ones at a tall top's own, which is twice as large for an eight-stack)
-            if not (_MIN_OCCLUDED_AREA if cut else 0.35) < area_ratio < 2.2 * self._face_scale(h_top) ** 2:
+            if not (_MIN_OCCLUDED_AREA if cut else 0.35) < area_ratio < 2.2 * scale**2:
                 continue
+            near_kernel = _NEAR_KERNEL if low else self._near_kernel(h_top)
+            org = (ua, va)  # the window's corner: positions are reckoned from it
+            tile = False
+            if not cut:  # the rest needs only the face's box and what the near dilation and 2 px reach
+                ry, rx = near_kernel.shape[0] // 2 + 2, near_kernel.shape[1] // 2 + 2
+                ca, cc = max(0, fy - ry), max(0, fx - rx)
+                cb, cd = min(vb - va, fy + fh + ry), min(ub - ua, fx + fw + rx)
+                face, face_u8 = face[ca:cb, cc:cd], face_u8[ca:cb, cc:cd]
+                # (a low top all of whose reach is in the window: its image keeps 5 px round it)
+                tile = low and (ca, cc, cb, cd) == (fy - ry, fx - rx, fy + fh + ry, fx + fw + rx)
+                va, vb, ua, ub = va + ca, va + cb, ua + cc, ua + cd
             taken[va:vb, ua:ub] |= face
             win_rgb = rgb_roi[va:vb, ua:ub]
+            if tile:  # its samples come from the canvas
+                tiled.append(len(faces))
+                faces.append((va, vb, ua, ub, face, face_u8, n_face, h_top, area_ratio, cut, win_rgb, None, None,
+                              org, scale, near_kernel))
+                continue
             core = cv2.erode(face_u8, _ERODE_KERNEL)
-            sample = cv2.mean(win_rgb, core if cv2.countNonZero(core) >= 9 else face_u8)[:3]
-            kernel = self._sample_kernel(h_top)
+            sample = cv2.mean(win_rgb, core if cv2.countNonZero(core) >= _MIN_CORE_PX else face_u8)[:3]
             if kernel is not _ERODE_KERNEL:  # a tall top: its colour from a sample clear of the parallax
                 core = cv2.erode(face_u8, kernel)
-                top_sample = cv2.mean(win_rgb, core if cv2.countNonZero(core) >= 9 else face_u8)[:3]
+                top_sample = cv2.mean(win_rgb, core if cv2.countNonZero(core) >= _MIN_CORE_PX else face_u8)[:3]
                 if self._stack_top(h_top) and lab_distance(sample, top_sample) > _MIXED_SAMPLE_LAB:
                     sample = top_sample
             else:
                 top_sample = sample
-            faces.append((va, vb, ua, ub, face, face_u8, n_face, h_top, area_ratio, cut, win_rgb, top_sample, sample))
+            faces.append((va, vb, ua, ub, face, face_u8, n_face, h_top, area_ratio, cut, win_rgb, top_sample, sample,
+                          org, scale, near_kernel))
 
+        tiles = FaceTiles([faces[i][5] for i in tiled], [faces[i][10] for i in tiled], _ERODE_KERNEL,
+                          _MIN_CORE_PX, _NEAR_KERNEL) if tiled else None
+        for i, sample in zip(tiled, tiles.samples() if tiled else []):
+            faces[i] = faces[i][:11] + (sample, sample) + faces[i][13:]
         # The light level from the plain samples (unless mixed with another surface): the arm's
         # faces (high up, where the parallax trim would reach) take part in it, and it must not
         # move for the blocks below.
-        exposure = estimate_exposure(self.classifier.references, np.array([f[-1] for f in faces])) if faces else 1.0
-        samples = np.array([f[-2] for f in faces])
+        exposure = estimate_exposure(self.classifier.references, np.array([f[12] for f in faces])) if faces else 1.0
+        samples = np.array([f[11] for f in faces])
         classifier = self.classifier.at_exposure(exposure)
         classes = classifier.classify_all(samples) if faces else []
         # The faces' outlines from RGB (sharp, no registration offset): pixels of the face's
         # colour near the depth face, lit as a top face is. Only the dilated face's bounding box
-        # can hold them (2 px more keep the opening exact). The pixels of all faces are
-        # classified in one pass.
-        outlines = []
-        for (va, vb, ua, ub, face, face_u8, n_face, h_top, area_ratio, cut, win_rgb, sample, _), (colour, _, margin) in zip(
-                faces, classes):
-            if colour is None:
+        # can hold them (2 px more keep the opening exact): the tiled faces' images, the others'
+        # found one by one. The pixels of all faces are classified in one pass.
+        live_index = [i for i, c in enumerate(classes) if c[0] is not None]  # (in faces)
+        live = [(faces[i], classes[i]) for i in live_index]
+        if not live:
+            return []
+        is_tiled = set(tiled)
+        alone = []  # the live faces not tiled, their outlines' candidates found one by one
+        for i, ((va, vb, ua, ub, face, face_u8, n_face, h_top, area_ratio, cut, win_rgb, sample, *_, near_kernel),
+                _) in enumerate(live):
+            if live_index[i] in is_tiled:
                 continue
-            near_face = cv2.dilate(face_u8, self._near_kernel(h_top))
+            near_face = cv2.dilate(face_u8, near_kernel)
             if cut:  # where only the arm's depth covers it, the colour still shows the block
                 reach = cv2.dilate(face_u8, np.ones((win, win), np.uint8)).astype(bool)
                 near_face = (near_face.astype(bool) | (reach & hid_depth_only[va:vb, ua:ub].astype(bool))).astype(np.uint8)
@@ -260,23 +295,40 @@ class BlockDetector:
             box = slice(ya, by + bh + 2), slice(xa, bx + bw + 2)
             near_box = near_face[box]
             cand = np.flatnonzero(near_box)
-            outlines.append((cand, near_box.shape, ya, xa, win_rgb[box].reshape(-1, 3).take(cand, axis=0),
-                             _SIDE_SHADE * max(sample), classifier.names.index(colour)))
-        if outlines:
-            px = np.concatenate([o[4] for o in outlines])
-            counts = [len(o[0]) for o in outlines]
-            # lit: the max channel (uint8) at least the threshold, i.e. at least its ceiling
-            brightest = cv2.max(cv2.max(px[:, 0], px[:, 1]), px[:, 2]).ravel()
-            lit = brightest >= np.repeat(np.ceil([o[5] for o in outlines]).astype(np.uint8), counts)
-            at = np.flatnonzero(lit)
-            lit[at] = classifier.mask(px.take(at, axis=0), np.repeat([o[6] for o in outlines], counts).take(at))
-            ends = np.cumsum(counts)
-        found = []  # per face: what the detection needs, and its outline's edge and pixels
-        for i, ((va, vb, ua, ub, face, face_u8, n_face, h_top, area_ratio, cut, win_rgb, sample, _), (colour, _, margin)) in enumerate(
-                (f, c) for f, c in zip(faces, classes) if c[0] is not None):
-            cand, shape, ya, xa = outlines[i][:4]
+            alone.append((i, cand, near_box.shape, ya, xa, win_rgb[box].reshape(-1, 3).take(cand, axis=0)))
+        # the tiles' live faces by index in live (-1: not live)
+        at_live = {f: i for i, f in enumerate(live_index)}
+        tile_live = [at_live.get(f, -1) for f in tiled]
+        if tiled:
+            tiles.outline_candidates([i >= 0 for i in tile_live])
+        # lit: the max channel (uint8) at least the threshold (_SIDE_SHADE of the sample's), i.e.
+        # at least its ceiling
+        who = [max(i, 0) for i in tile_live] + [o[0] for o in alone]  # (a face not live has no pixels)
+        counts = (tiles.counts.tolist() if tiled else []) + [len(o[1]) for o in alone]
+        px = np.concatenate(([tiles.px] if tiled else []) + [pack_rgb(o[5]) for o in alone])
+        rgb_px = unpack_rgb(px)
+        brightest = cv2.max(cv2.max(rgb_px[:, 0], rgb_px[:, 1]), rgb_px[:, 2]).ravel()
+        ceiling = np.ceil([_SIDE_SHADE * max(live[i][0][11]) for i in who]).astype(np.uint8)
+        lit = brightest >= np.repeat(ceiling, counts)
+        at = np.flatnonzero(lit)
+        ref = np.repeat([classifier.names.index(live[i][1][0]) for i in who], counts)
+        lit[at] = classifier.mask(unpack_rgb(px.take(at)), ref.take(at))
+        n_tiled = len(tiles.cand) if tiled else 0
+        traced = {i: t for i, t in zip(tile_live, tiles.trace(lit[:n_tiled], [faces[f][6] for f in tiled]))
+                  if i >= 0} if tiled else {}
+        ends = np.cumsum(counts[len(tiled):]) + n_tiled
+        one_by_one = {o[0]: (o[1:5], lit[e - len(o[1]) : e]) for o, e in zip(alone, ends.tolist())}
+        found = []  # per face: what the detection needs, and its outline's edge and point sums
+        for i, ((va, vb, ua, ub, face, face_u8, n_face, h_top, area_ratio, cut, win_rgb, _, _, org, scale, _),
+                (colour, _, margin)) in enumerate(live):
+            if i in traced:  # (the face's image is its outline's box)
+                outlined, edge, sums = traced[i]
+                found.append((colour, margin, h_top, area_ratio, False, (ua - org[0], va - org[1]), org, edge, sums,
+                              scale))
+                continue
+            (cand, shape, ya, xa), lit_here = one_by_one[i]
             rgb_face = np.zeros(shape, np.uint8)
-            rgb_face.ravel()[cand] = lit[ends[i] - len(cand) : ends[i]]
+            rgb_face.ravel()[cand] = lit_here
             rgb_face = cv2.morphologyEx(rgb_face, cv2.MORPH_OPEN, _OPEN_KERNEL)  # stray pixels
             outlined = cv2.countNonZero(rgb_face) > 0.5 * n_face
             pts, dv, du = (rgb_face, ya, xa) if outlined else (face_u8, 0, 0)
@@ -290,8 +342,11 @@ class BlockDetector:
             # the outline's rectangle from its edge pixels: the inner ones lie inside their hull
             edge = cv2.findNonZero(cv2.subtract(pts, cv2.erode(pts, _CROSS_KERNEL, borderType=cv2.BORDER_CONSTANT,
                                                                borderValue=0))).reshape(-1, 2)  # (u, v), row by row
-            found.append((colour, margin, h_top, area_ratio, occluded, (du, dv), (ua, va),
-                          edge, cv2.findNonZero(pts).reshape(-1, 2)))
+            every = cv2.findNonZero(pts).reshape(-1, 2)
+            s_u, s_v = every.sum(axis=0, dtype=np.int64).tolist()
+            # (offsets from the window's corner: the same integers, so the same positions, as on the window)
+            found.append((colour, margin, h_top, area_ratio, occluded, (du + ua - org[0], dv + va - org[1]), org,
+                          edge, (len(every), s_u, s_v), scale))
         if not found:
             return []
         # every face's edge on the plane of its top, in one pass
@@ -301,14 +356,11 @@ class BlockDetector:
         edges = np.concatenate([f[7] for f in found]) + corner
         tops = np.repeat(np.array([f[2] for f in found], np.float32), n_edge)
         xy_mm = (self.mapper.xy_on_plane(edges[:, 1], edges[:, 0], tops) * 1e3).astype(np.float32)
-        # each outline's mean pixel, from integer sums
-        n_pts = [len(f[8]) for f in found]
-        sums = np.add.reduceat(np.concatenate([f[8] for f in found]), np.cumsum([0] + n_pts[:-1]), axis=0, dtype=np.int64)
-        out: list[Detection] = []
-        for (colour, margin, h_top, area_ratio, occluded, (du, dv), (ua, va), *_), e0, e1, n, (s_u, s_v) in zip(
-                found, np.cumsum([0] + n_edge[:-1]), np.cumsum(n_edge), n_pts, sums.tolist()):
+        out: list[Detection] = []  # (each outline's mean pixel from integer sums)
+        for (colour, margin, h_top, area_ratio, occluded, (du, dv), (ua, va), _, (n, s_u, s_v), scale), e0, e1 in zip(
+                found, np.cumsum([0] + n_edge[:-1]), np.cumsum(n_edge)):
             (cx, cy), _, angle = cv2.minAreaRect(xy_mm[e0:e1])
-            whole = area_ratio / self._face_scale(h_top) ** 2  # against a whole face (a tall top's: its own)
+            whole = area_ratio / scale**2  # against a whole face (a tall top's: its own)
             conf = margin * min(1.0, whole / 0.8) * min(1.0, 1.6 / max(whole, 1e-9))
             out.append(
                 Detection(
@@ -346,6 +398,10 @@ class BlockDetector:
         z = self._board_depth_m - float(height_m)
         return self._parallax_fb * max(0.0, 1.0 / max(z, 1e-3) - 1.0 / self._board_depth_m)
 
+    def _low(self, h_top: float) -> bool:
+        """Whether a top is low: its parallax needs no trim (its kernels and scale are the board's)."""
+        return round(self.parallax_px(h_top)) <= _ERODE_PX  # (_sample_kernel's and _near_kernel's test)
+
     def _sample_kernel(self, h_top: float) -> np.ndarray:
         """The erosion that keeps a face's colour sample _ERODE_PX off its edges and, along image
         rows, off where the parallax of a tall stack's top could put the board or the face below."""
@@ -370,14 +426,16 @@ class BlockDetector:
         return _NEAR_KERNEL if extra == 0 else np.ones((rows, cols + 2 * extra), np.uint8)
 
     @staticmethod
-    def _face(hw: np.ndarray, h_top: float, pv: int, pu: int) -> np.ndarray | None:
-        """The top face: pixels connected to the peak and within tolerance of its height."""
+    def _face(hw: np.ndarray, h_top: float, pv: int, pu: int) -> tuple[np.ndarray, int, tuple] | None:
+        """The top face: pixels connected to the peak and within tolerance of its height, as
+        (a 0/1 image of them, their count, their bounding box (x, y, w, h))."""
         # |hw - h_top| < tol in float32, as numpy computes it (255 where true)
         near = cv2.compare(cv2.absdiff(hw, h_top), _TOP_TOL_M, cv2.CMP_LT)
         if not near[pv, pu]:
             return None
-        cv2.floodFill(near, None, (pu, pv), 1, flags=4)  # the peak's 4-connected component -> 1
-        return near == 1
+        mask = np.zeros((near.shape[0] + 2, near.shape[1] + 2), np.uint8)  # (floodFill's has a 1 px border)
+        n, _, _, rect = cv2.floodFill(near, mask, (pu, pv), 1, flags=4 | cv2.FLOODFILL_MASK_ONLY | (1 << 8))
+        return mask[1:-1, 1:-1], n, rect  # the peak's 4-connected component
 
 
 def _mean32(a: np.ndarray) -> float:
