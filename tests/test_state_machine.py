@@ -75,7 +75,7 @@ class _Detector:
     def __init__(self) -> None:
         self.cal = load_calibration(TWIN_CALIBRATION)
 
-    def detect(self, frames):
+    def detect(self, frames, stack_tops=True):
         return []
 
 

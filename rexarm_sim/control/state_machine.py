@@ -355,7 +355,7 @@ class StateMachine:
         self.last_frames = frames  # what the last look saw, for a closer look at part of it
         self.observer.on_frames(frames)
         self.policy.observe(frames, self.detector)
-        seen = self.detector.detect(frames)
+        seen = self.detector.detect(frames, stack_tops=at_home)  # away from home, the arm's faces are in view
         self.outcome.observations.append((self.arm.now(), seen))
         self.observer.on_detections(self.arm.now(), seen)
         return seen

@@ -108,6 +108,7 @@ class BlockDetector:
         self._board_depth_m = float(-off[2] / g[2, cv, cu])
         self._parallax_fb = float(cal.K[0, 0]) * kinect_baseline_m()[0]
         self.sigma_px = r_px / math.sqrt(2.0)  # seed: r = sqrt(2) sigma
+        self._stack_tops = True  # whether the detection under way may take a face for a tall top
 
     def _board_roi(self) -> tuple[slice, slice, float]:
         """Image window holding the board, the image scale at the board [px/m], and (stored)
@@ -146,26 +147,32 @@ class BlockDetector:
         centre = xy[np.argmin(np.linalg.norm(xy - xy.mean(axis=0), axis=1))]  # a point of it (a ring's mean is not)
         return BoardPatch(area, bool(fits.any()), centre)
 
-    def detect(self, frames: list[Frame] | Frame, hidden: Hidden | None = None) -> list[Detection]:
+    def detect(self, frames: list[Frame] | Frame, hidden: Hidden | None = None,
+               stack_tops: bool = True) -> list[Detection]:
         """Blocks seen in one frame, or in several frames of a still scene fused first.
         ``hidden``: what the arm may cover (ArmSilhouette.mask): left out of the height map; a
         block's outline may use the colour where only the arm's depth covers it; a block whose
-        outline reaches the arm in the RGB image is reported occluded."""
+        outline reaches the arm in the RGB image is reported occluded. ``stack_tops``: False
+        where the arm stands in the picture unmasked: a face at a whole number of blocks may be
+        the arm's, and is judged at the board's image scale, not as a tall stack's top."""
         frames = [frames] if isinstance(frames, Frame) else list(frames)
         if len(frames) == 1:  # warp the raw values, convert only the board's window
             if frames[0].depth_raw.min() == DEPTH_INVALID:
                 raise PerceptionError("the depth frame is invalid everywhere (2047): is the sensor covered?")
             z_window = self.cal.raw_to_m(self.mapper.registered_raw_window(frames[0].depth_raw, self.rows, self.cols))
-            return self._detect(frames[0].rgb, z_window, hidden)
+            return self._detect(frames[0].rgb, z_window, hidden, stack_tops)
         rgb, z_ir = fuse_frames(frames, self.cal)
-        return self.detect_fused(rgb, z_ir, hidden)
+        return self.detect_fused(rgb, z_ir, hidden, stack_tops)
 
-    def detect_fused(self, rgb: np.ndarray, z_ir_m: np.ndarray, hidden: Hidden | None = None) -> list[Detection]:
+    def detect_fused(self, rgb: np.ndarray, z_ir_m: np.ndarray, hidden: Hidden | None = None,
+                     stack_tops: bool = True) -> list[Detection]:
         """Blocks in an RGB image and a depth image [m] of the IR grid (e.g. fused frames)."""
-        return self._detect(rgb, self.mapper.registered_depth_m(z_ir_m)[self.rows, self.cols], hidden)
+        return self._detect(rgb, self.mapper.registered_depth_m(z_ir_m)[self.rows, self.cols], hidden, stack_tops)
 
-    def _detect(self, rgb: np.ndarray, z_window_m: np.ndarray, hidden: Hidden | None = None) -> list[Detection]:
+    def _detect(self, rgb: np.ndarray, z_window_m: np.ndarray, hidden: Hidden | None = None,
+                stack_tops: bool = True) -> list[Detection]:
         """Blocks in an RGB image and the registered depth [m] of the board's window."""
+        self._stack_tops = stack_tops  # for _stack_top, during this detection
         rows, cols = self.rows, self.cols
         h = self.mapper.height_map_window(z_window_m, rows, cols)
         usable = self._static_ok & (h < (MAX_LEVELS + 0.5) * BLOCK_SIZE_M)  # NaN compares False
@@ -383,7 +390,10 @@ class BlockDetector:
     def _stack_top(self, h_top: float) -> bool:
         """Is a face at this height the top of a stack tall enough for the parallax to matter:
         one whose colour sample needs the parallax trim, within _LEVEL_TOL_M of a whole number of
-        blocks? (The arm's faces, at other heights, keep the handling the slides were tuned on.)"""
+        blocks, in a detection that allows for stack tops? (The arm's faces, at other heights or
+        in a look with the arm in the picture, keep the handling the slides were tuned on.)"""
+        if not self._stack_tops:
+            return False
         off = abs(h_top / BLOCK_SIZE_M - round(h_top / BLOCK_SIZE_M)) * BLOCK_SIZE_M
         return off < _LEVEL_TOL_M and self._sample_kernel(h_top) is not _ERODE_KERNEL
 
