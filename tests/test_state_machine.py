@@ -70,12 +70,14 @@ class _Camera:
 
 
 class _Detector:
-    """Sees nothing."""
+    """Sees nothing; remembers whether each look allowed for tall stacks' tops."""
 
     def __init__(self) -> None:
         self.cal = load_calibration(TWIN_CALIBRATION)
+        self.stack_tops: list[bool] = []
 
     def detect(self, frames, stack_tops=True):
+        self.stack_tops.append(stack_tops)
         return []
 
 
@@ -133,3 +135,11 @@ def test_a_leaning_look_turns_away_from_a_tall_stack_where_it_would_lean():
     assert clearance().distance(lean_pose(base), [stack.column()]) >= PARAMS.look_margin_m
     low = [Obstacle(0.085 * np.cos(a), 0.085 * np.sin(a), 0.038) for a in np.radians(np.arange(0, 360, 60))]
     assert lean_base(0.4, low) == 0.4
+
+
+def test_a_look_away_from_home_takes_no_face_for_a_tall_stacks_top():
+    # the arm is in the picture there: its faces near whole block heights are not stack tops
+    machine = _machine({})
+    machine.perceive()
+    machine.perceive(at_home=False)
+    assert machine.detector.stack_tops == [True, False]
