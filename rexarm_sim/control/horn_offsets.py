@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..kinematics import fk
+from ..params_check import require_counts, require_positive
 from ..planning.grasps import CLAMP_CENTRE_X_M
 
 __all__ = ["HornOffsetParams", "Landing", "HornOffsets"]
@@ -63,12 +64,8 @@ class HornOffsetParams:
     iterations: int = 4
 
     def __post_init__(self) -> None:
-        for name in ("prior_deg", "landing_sigma_m", "max_offset_deg", "max_error_m", "outlier_m"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"HornOffsetParams.{name} must be > 0, got {getattr(self, name)!r}")
-        for name in ("iterations", "settled"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"HornOffsetParams.{name} must be >= 1, got {getattr(self, name)!r}")
+        require_positive(self, "prior_deg", "landing_sigma_m", "max_offset_deg", "max_error_m", "outlier_m")
+        require_counts(self, "iterations", "settled")
 
 
 @dataclass(frozen=True)

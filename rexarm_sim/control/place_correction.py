@@ -17,6 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..params_check import require_positive
+
 __all__ = ["PlaceCorrectionParams", "PlaceCorrection"]
 
 
@@ -40,9 +42,7 @@ class PlaceCorrectionParams:
     max_step_m: float = 0.010
 
     def __post_init__(self) -> None:
-        for name in ("bandwidth_m", "max_error_m", "max_step_m"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"PlaceCorrectionParams.{name} must be > 0, got {getattr(self, name)!r}")
+        require_positive(self, "bandwidth_m", "max_error_m", "max_step_m")
         if not self.prior_weight >= 0:
             raise ValueError(f"PlaceCorrectionParams.prior_weight must be >= 0, got {self.prior_weight!r}")
 

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..params_check import require_positive
 from ..workcell import BLOCK_SIZE_M, POCKET_HEIGHT_M
 
 __all__ = ["PocketAimParams", "PocketAim"]
@@ -52,9 +53,7 @@ class PocketAimParams:
     max_miss_m: float = 0.012
 
     def __post_init__(self) -> None:
-        for name in ("flat_tol_m", "max_flat_step_m", "first_step_m", "min_step_m", "max_m", "max_miss_m"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"PocketAimParams.{name} must be > 0, got {getattr(self, name)!r}")
+        require_positive(self, "flat_tol_m", "max_flat_step_m", "first_step_m", "min_step_m", "max_m", "max_miss_m")
         if not 0 < self.gain <= 1:
             raise ValueError(f"PocketAimParams.gain must be in (0, 1], got {self.gain!r}")
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
+from ...params_check import require_counts, require_positive
+
 __all__ = ["SlideParams", "DEFAULT_PARAMS"]
 
 
@@ -272,13 +274,9 @@ class SlideParams:
                 raise ValueError(f"SlideParams.{f.name} must not be empty")
             if not all(isinstance(x, (int, float)) and math.isfinite(x) and x >= 0 for x in values):
                 raise ValueError(f"SlideParams.{f.name} must be finite and >= 0, got {v!r}")
-        for name in ("step_m", "push_m_s", "min_step_m", "gap_m", "transit_rad_s", "enter_m_s", "down_m_s",
-                     "rise_m_s", "down_slow_m_s", "stroke_sample_m", "walk_step_m", "column_bow_ramp_m"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"SlideParams.{name} must be > 0, got {getattr(self, name)!r}")
-        for name in ("transit_samples", "column_entries_per_pose", "column_guard_tries"):
-            if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
-                raise ValueError(f"SlideParams.{name} must be an integer >= 1, got {getattr(self, name)!r}")
+        require_positive(self, "step_m", "push_m_s", "min_step_m", "gap_m", "transit_rad_s", "enter_m_s", "down_m_s",
+                         "rise_m_s", "down_slow_m_s", "stroke_sample_m", "walk_step_m", "column_bow_ramp_m")
+        require_counts(self, "transit_samples", "column_entries_per_pose", "column_guard_tries")
         if not 0 < self.steer <= 1:
             raise ValueError(f"SlideParams.steer must be in (0, 1], got {self.steer!r}")
 
