@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from .kinematics import _DH_COLUMNS, _DH_TRIG, _N
+from .fk import _DH_COLUMNS, _DH_TRIG, _N
 
 __all__ = ["frame_heights_near", "tcp_height_row_near", "fk_many_near"]
 
