@@ -3,12 +3,14 @@
 It renders what mujoco.Renderer renders, value for value (same framebuffer, flags and depth
 linearisation), without its per-frame temporaries: the vertical flip, the float64 copy of
 the depth buffer and the fresh arrays come once per frame each instead of three or four times.
+The depth pass writes no colour (only its depth buffer is read), which leaves its depth as it was.
 """
 
 from __future__ import annotations
 
 import mujoco
 import numpy as np
+from OpenGL import GL  # (MuJoCo's own GL binding dependency; imported after mujoco, which picks its platform)
 
 from ..errors import ModelError
 
@@ -58,12 +60,21 @@ class OffscreenRenderer:
             self._cameras[name] = cam
         return cam
 
-    def _render(self, data: mujoco.MjData, camera: str, flags: np.ndarray) -> None:
+    def _render(self, data: mujoco.MjData, camera: str, flags: np.ndarray, colour: bool = True) -> None:
         mujoco.mjv_updateScene(self._model, data, self._option, None, self._camera(camera),
                                mujoco.mjtCatBit.mjCAT_ALL.value, self._scene)
         np.copyto(self._scene.flags, flags)
         self._gl.make_current()
-        mujoco.mjr_render(self._rect, self._scene, self._ctx)
+        if colour:
+            mujoco.mjr_render(self._rect, self._scene, self._ctx)
+            return
+        # mjr_render's segmentation pass leaves the colour mask alone: masked, the software
+        # rasteriser skips the colour writes; depth testing and writes are unchanged
+        GL.glColorMask(False, False, False, False)
+        try:
+            mujoco.mjr_render(self._rect, self._scene, self._ctx)
+        finally:
+            GL.glColorMask(True, True, True, True)
 
     def rgb_gl(self, data: mujoco.MjData, camera: str) -> np.ndarray:
         """The colour image bottom row first (OpenGL's order), in a buffer the next call reuses."""
@@ -74,7 +85,7 @@ class OffscreenRenderer:
     def depth_gl(self, data: mujoco.MjData, camera: str) -> np.ndarray:
         """The depth buffer as OpenGL reads it (bottom row first, MuJoCo's reversed z), in a
         buffer the next call reuses: linear_depth_m turns it into metres."""
-        self._render(data, camera, self._depth_flags)
+        self._render(data, camera, self._depth_flags, colour=False)
         mujoco.mjr_readPixels(None, self._depth_gl, self._rect, self._ctx)
         return self._depth_gl
 
