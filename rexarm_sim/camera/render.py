@@ -3,11 +3,13 @@
 It renders what mujoco.Renderer renders, value for value (same framebuffer, flags and depth
 linearisation), without its per-frame temporaries: the vertical flip, the float64 copy of
 the depth buffer and the fresh arrays come once per frame each instead of three or four times.
-The depth pass writes no colour (only its depth buffer is read), which leaves its depth as it was.
+The depth pass writes no colour (only its depth buffer is read), which leaves its depth as it was;
+colour is read as RGBA, the framebuffer's own layout (the driver's fast path), and the alpha dropped.
 """
 
 from __future__ import annotations
 
+import cv2
 import mujoco
 import numpy as np
 from OpenGL import GL  # (MuJoCo's own GL binding dependency; imported after mujoco, which picks its platform)
@@ -37,7 +39,9 @@ class OffscreenRenderer:
         self._depth_flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = True
         self._depth_flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = True
         self._cameras: dict[str, mujoco.MjvCamera] = {}
-        self._rgb_gl = np.empty((height, width, 3), np.uint8)  # bottom row first, as GL reads
+        self._ctx.readPixelFormat = GL.GL_RGBA
+        self._rgba_gl = np.empty((height, width, 4), np.uint8)  # bottom row first, as GL reads
+        self._rgb_gl = np.empty((height, width, 3), np.uint8)
         self._depth_gl = np.empty((height, width), np.float32)
         self._depth_64 = np.empty((height, width), np.float64)
         # OpenGL's perspective coefficients in float32, as glFrustum computes them, turned for
@@ -79,8 +83,8 @@ class OffscreenRenderer:
     def rgb_gl(self, data: mujoco.MjData, camera: str) -> np.ndarray:
         """The colour image bottom row first (OpenGL's order), in a buffer the next call reuses."""
         self._render(data, camera, self._rgb_flags)
-        mujoco.mjr_readPixels(self._rgb_gl, None, self._rect, self._ctx)
-        return self._rgb_gl
+        mujoco.mjr_readPixels(self._rgba_gl, None, self._rect, self._ctx)
+        return cv2.cvtColor(self._rgba_gl, cv2.COLOR_RGBA2RGB, dst=self._rgb_gl)
 
     def depth_gl(self, data: mujoco.MjData, camera: str) -> np.ndarray:
         """The depth buffer as OpenGL reads it (bottom row first, MuJoCo's reversed z), in a
