@@ -131,11 +131,11 @@ class SimKinect(Camera):
     def grab(self) -> Frame:
         gl = self._renderer.rgb_gl(self.twin.data, RGB_CAMERA)
         rgb_start = self._noise_start(self._noise_pos, gl.size)  # the draws in render_rgb's order
-        depth_gl = self._renderer.depth_gl(self.twin.data, IR_CAMERA)
-        # The RGB sensor model on the second core while this one linearises and models the depth
-        # (after the depth render: the software renderer uses both cores), in row bands: this
-        # thread then does the bands the worker has not started (on a busy machine it may not
-        # have been scheduled yet). deque.popleft is atomic: each band is taken once.
+        # The RGB sensor model on the second core from here, while this one renders, linearises
+        # and models the depth (the depth pass writes no colour: its own submission and read-back
+        # leave that core idle), in row bands: this thread then does the bands the worker has not
+        # started (on a busy machine it may not have been scheduled yet). deque.popleft is
+        # atomic: each band is taken once. (The depth render does not touch ``gl``'s buffer.)
         rgb = np.empty(gl.shape, np.uint8)
         edges = np.linspace(0, gl.shape[0], _RGB_BANDS + 1).astype(int).tolist()
         bands = collections.deque(zip(edges[:-1], edges[1:]))
@@ -150,6 +150,7 @@ class SimKinect(Camera):
 
         worker = _worker().submit(model_bands)
         try:
+            depth_gl = self._renderer.depth_gl(self.twin.data, IR_CAMERA)
             raw = self._sensor_depth(self._renderer.linear_depth_m(depth_gl))
             model_bands()
         finally:
