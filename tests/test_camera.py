@@ -291,3 +291,19 @@ def test_offscreen_renderer_gives_mujoco_renderers_images(scene):
     assert np.array_equal(cam.render_rgb(), rgb)
     assert np.array_equal(cam.render_depth_m(), depth)
     cam.close()
+
+
+def test_grab_gives_the_rgb_and_depth_models_applied_one_after_the_other(scene):
+    """grab overlaps the two sensor models with the renders on two threads; its frames are the
+    plain path's (render_rgb, then the depth model on render_depth_m) value for value, for the
+    same seed and draws, with and without distortion."""
+    twin, _ = scene
+    for kw in ({"seed": 11}, {"seed": 12, "distortion": False}):
+        threaded, plain = SimKinect(twin, **kw), SimKinect(twin, **kw)
+        for _ in range(2):
+            f = threaded.grab()
+            rgb = plain.render_rgb()
+            raw = plain._sensor_depth(plain.render_depth_m())
+            assert np.array_equal(f.rgb, rgb) and np.array_equal(f.depth_raw, raw), kw
+        threaded.close()
+        plain.close()
