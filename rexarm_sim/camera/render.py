@@ -12,7 +12,6 @@ from __future__ import annotations
 import cv2
 import mujoco
 import numpy as np
-from OpenGL import GL  # (MuJoCo's own GL binding dependency; imported after mujoco, which picks its platform)
 
 from ..errors import ModelError
 
@@ -27,6 +26,11 @@ class OffscreenRenderer:
         self._model, self._option = model, option
         self._gl = mujoco.GLContext(width, height)
         self._gl.make_current()
+        # PyOpenGL (MuJoCo's own GL binding) once a context exists: its backend has chosen the
+        # platform, and a machine without OpenGL can still import this module
+        from OpenGL import GL
+
+        self._color_mask = GL.glColorMask
         self._ctx = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150.value)
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._ctx)
         self._ctx.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR
@@ -74,11 +78,11 @@ class OffscreenRenderer:
             return
         # mjr_render's segmentation pass leaves the colour mask alone: masked, the software
         # rasteriser skips the colour writes; depth testing and writes are unchanged
-        GL.glColorMask(False, False, False, False)
+        self._color_mask(False, False, False, False)
         try:
             mujoco.mjr_render(self._rect, self._scene, self._ctx)
         finally:
-            GL.glColorMask(True, True, True, True)
+            self._color_mask(True, True, True, True)
 
     def rgb_gl(self, data: mujoco.MjData, camera: str) -> np.ndarray:
         """The colour image bottom row first (OpenGL's order), in a buffer the next call reuses."""
