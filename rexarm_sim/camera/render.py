@@ -3,10 +3,13 @@
 It renders what mujoco.Renderer renders, value for value (same framebuffer, flags and depth
 linearisation), without its per-frame temporaries: the vertical flip, the float64 copy of
 the depth buffer and the fresh arrays come once per frame each instead of three or four times.
+The depth pass writes no colour (only its depth buffer is read), which leaves its depth as it was;
+colour is read as RGBA, the framebuffer's own layout (the driver's fast path), and the alpha dropped.
 """
 
 from __future__ import annotations
 
+import cv2
 import mujoco
 import numpy as np
 
@@ -23,6 +26,11 @@ class OffscreenRenderer:
         self._model, self._option = model, option
         self._gl = mujoco.GLContext(width, height)
         self._gl.make_current()
+        # PyOpenGL (MuJoCo's own GL binding) once a context exists: its backend has chosen the
+        # platform, and a machine without OpenGL can still import this module
+        from OpenGL import GL
+
+        self._color_mask = GL.glColorMask
         self._ctx = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150.value)
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._ctx)
         self._ctx.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR
@@ -35,7 +43,9 @@ class OffscreenRenderer:
         self._depth_flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = True
         self._depth_flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = True
         self._cameras: dict[str, mujoco.MjvCamera] = {}
-        self._rgb_gl = np.empty((height, width, 3), np.uint8)  # bottom row first, as GL reads
+        self._ctx.readPixelFormat = GL.GL_RGBA
+        self._rgba_gl = np.empty((height, width, 4), np.uint8)  # bottom row first, as GL reads
+        self._rgb_gl = np.empty((height, width, 3), np.uint8)
         self._depth_gl = np.empty((height, width), np.float32)
         self._depth_64 = np.empty((height, width), np.float64)
         # OpenGL's perspective coefficients in float32, as glFrustum computes them, turned for
@@ -58,23 +68,32 @@ class OffscreenRenderer:
             self._cameras[name] = cam
         return cam
 
-    def _render(self, data: mujoco.MjData, camera: str, flags: np.ndarray) -> None:
+    def _render(self, data: mujoco.MjData, camera: str, flags: np.ndarray, colour: bool = True) -> None:
         mujoco.mjv_updateScene(self._model, data, self._option, None, self._camera(camera),
                                mujoco.mjtCatBit.mjCAT_ALL.value, self._scene)
         np.copyto(self._scene.flags, flags)
         self._gl.make_current()
-        mujoco.mjr_render(self._rect, self._scene, self._ctx)
+        if colour:
+            mujoco.mjr_render(self._rect, self._scene, self._ctx)
+            return
+        # mjr_render's segmentation pass leaves the colour mask alone: masked, the software
+        # rasteriser skips the colour writes; depth testing and writes are unchanged
+        self._color_mask(False, False, False, False)
+        try:
+            mujoco.mjr_render(self._rect, self._scene, self._ctx)
+        finally:
+            self._color_mask(True, True, True, True)
 
     def rgb_gl(self, data: mujoco.MjData, camera: str) -> np.ndarray:
         """The colour image bottom row first (OpenGL's order), in a buffer the next call reuses."""
         self._render(data, camera, self._rgb_flags)
-        mujoco.mjr_readPixels(self._rgb_gl, None, self._rect, self._ctx)
-        return self._rgb_gl
+        mujoco.mjr_readPixels(self._rgba_gl, None, self._rect, self._ctx)
+        return cv2.cvtColor(self._rgba_gl, cv2.COLOR_RGBA2RGB, dst=self._rgb_gl)
 
     def depth_gl(self, data: mujoco.MjData, camera: str) -> np.ndarray:
         """The depth buffer as OpenGL reads it (bottom row first, MuJoCo's reversed z), in a
         buffer the next call reuses: linear_depth_m turns it into metres."""
-        self._render(data, camera, self._depth_flags)
+        self._render(data, camera, self._depth_flags, colour=False)
         mujoco.mjr_readPixels(None, self._depth_gl, self._rect, self._ctx)
         return self._depth_gl
 
