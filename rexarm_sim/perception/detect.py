@@ -19,9 +19,11 @@ from ..layout import BASE_CLEARANCE_M
 from ..workcell import BLOCK_SIZE_M, BOARD_SIZE_M
 from .arm_mask import Hidden, kinect_baseline_m
 from .calibration import Calibration
-from .colour import ColourClassifier, estimate_exposure, lab_distance
+from .colour import ColourClassifier, estimate_exposure
+from .lone_face import LoneFace
 from .registration import WorldMapper, fuse_frames
-from .tiles import FaceTiles, pack_rgb, unpack_rgb
+from .tall_tops import TallTops
+from .tiles import OPEN_KERNEL, FaceTiles, pack_rgb, unpack_rgb
 
 __all__ = ["MAX_LEVELS", "BlockDetector", "BoardPatch", "Detection"]
 
@@ -33,8 +35,6 @@ _ERODE_KERNEL = np.ones((5, 5), np.uint8)  # colour samples keep 2 px off the fa
 _ERODE_PX = 2  # (that kernel's reach)
 _MIN_CORE_PX = 9  # fewer left by the erosion: the sample is the whole face's
 _NEAR_KERNEL = np.ones((7, 7), np.uint8)  # the RGB outline may reach 3 px past the depth face
-_OPEN_KERNEL = np.ones((3, 3), np.uint8)
-_CROSS_KERNEL = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
 #: A face the arm cuts is still reported (as occluded) down to this fraction of a whole one.
 _MIN_OCCLUDED_AREA = 0.08
 #: The RGB outline keeps only pixels at least this bright (max channel) relative to the top
@@ -42,13 +42,6 @@ _MIN_OCCLUDED_AREA = 0.08
 #: (twin: 9 vs 31 for black, 43 vs 148 for blue). A dark block's sides otherwise pass its
 #: colour test and pull its centre ~2.6 mm towards the camera (the other colours' sides fail it).
 _SIDE_SHADE = 0.6
-#: A tall top's plain colour sample (its depth face, which the parallax puts partly off its RGB
-#: face) this far from the sample clear of the parallax has taken in the board or a face below:
-#: the light level takes the clear one. Twice the spread of one top's colour (camera noise, paint).
-_MIXED_SAMPLE_LAB = 12.0
-#: A stack's top stands within this of a whole number of blocks [m]: the cubes' spread (+-0.3 mm
-#: each, eight high) and depth noise on a face's mean; the arm's faces stand anywhere.
-_LEVEL_TOL_M = 0.008
 
 
 @dataclass(frozen=True)
@@ -105,10 +98,9 @@ class BlockDetector:
         # the camera lands off its RGB face along image rows by the IR-RGB parallax.
         g, off = self.mapper._gain, self.mapper._offset
         cv, cu = FRAME_SHAPE[0] // 2, FRAME_SHAPE[1] // 2
-        self._board_depth_m = float(-off[2] / g[2, cv, cu])
-        self._parallax_fb = float(cal.K[0, 0]) * kinect_baseline_m()[0]
+        self.tops = TallTops(float(-off[2] / g[2, cv, cu]), float(cal.K[0, 0]) * kinect_baseline_m()[0],
+                             _ERODE_KERNEL, _ERODE_PX, _NEAR_KERNEL)
         self.sigma_px = r_px / math.sqrt(2.0)  # seed: r = sqrt(2) sigma
-        self._stack_tops = True  # whether the detection under way may take a face for a tall top
 
     def _board_roi(self) -> tuple[slice, slice, float]:
         """Image window holding the board, the image scale at the board [px/m], and (stored)
@@ -172,7 +164,7 @@ class BlockDetector:
     def _detect(self, rgb: np.ndarray, z_window_m: np.ndarray, hidden: Hidden | None = None,
                 stack_tops: bool = True) -> list[Detection]:
         """Blocks in an RGB image and the registered depth [m] of the board's window."""
-        self._stack_tops = stack_tops  # for _stack_top, during this detection
+        self.tops.allowed = stack_tops  # for tops.stack_top, during this detection
         rows, cols = self.rows, self.cols
         h = self.mapper.height_map_window(z_window_m, rows, cols)
         usable = self._static_ok & (h < (MAX_LEVELS + 0.5) * BLOCK_SIZE_M)  # NaN compares False
@@ -209,8 +201,8 @@ class BlockDetector:
             if taken[v0, u0]:
                 continue
             h_top = _mean32(height[max(0, v0 - 2) : v0 + 3, max(0, u0 - 2) : u0 + 3])
-            low = self._low(h_top)
-            half = win if low else self._window_px(h_top, win)
+            low = self.tops.low(h_top)
+            half = win if low else self.tops.window_px(h_top, win)
             va, vb = max(0, v0 - half), min(height.shape[0], v0 + half + 1)
             ua, ub = max(0, u0 - half), min(height.shape[1], u0 + half + 1)
             hw = height[va:vb, ua:ub]
@@ -221,7 +213,7 @@ class BlockDetector:
             face_u8, n_face, (fx, fy, fw, fh) = filled  # (OpenCV's 0/1 mask)
             face = face_u8.view(bool)  # the same pixels
             # a tall top looks bigger: it is nearer
-            side_here_px = side_px if low else side_px * self._face_scale(h_top)
+            side_here_px = side_px if low else side_px * self.tops.face_scale(h_top)
             if n_face > 1.3 * side_here_px**2:  # touching a neighbour of the same height
                 yy, xx = np.ogrid[: hw.shape[0], : hw.shape[1]]
                 face &= (yy - pv) ** 2 + (xx - pu) ** 2 <= (0.72 * side_here_px) ** 2
@@ -230,15 +222,15 @@ class BlockDetector:
             area_ratio = n_face / expected_area
             # Hidden pixels are out of `height`, so a face the arm cuts ends next to them.
             cut = hid_depth_only is not None and bool(
-                (cv2.dilate(face_u8, _OPEN_KERNEL) & (hid_depth_only[va:vb, ua:ub] | hid_rgb[va:vb, ua:ub])).any())
-            low = self._low(h_top)
-            kernel = _ERODE_KERNEL if low else self._sample_kernel(h_top)
-            scale = 1.0 if low else self._face_scale(h_top)
+                (cv2.dilate(face_u8, OPEN_KERNEL) & (hid_depth_only[va:vb, ua:ub] | hid_rgb[va:vb, ua:ub])).any())
+            low = self.tops.low(h_top)
+            kernel = _ERODE_KERNEL if low else self.tops.sample_kernel(h_top)
+            scale = 1.0 if low else self.tops.face_scale(h_top)
             # (small faces judged at the board's scale, as the hidden-area handling expects;
             # too large ones at a tall top's own, which is twice as large for an eight-stack)
             if not (_MIN_OCCLUDED_AREA if cut else 0.35) < area_ratio < 2.2 * scale**2:
                 continue
-            near_kernel = _NEAR_KERNEL if low else self._near_kernel(h_top)
+            near_kernel = _NEAR_KERNEL if low else self.tops.near_kernel(h_top)
             org = (ua, va)  # the window's corner: positions are reckoned from it
             tile = False
             if not cut:  # the rest needs only the face's box and what the near dilation and 2 px reach
@@ -256,15 +248,9 @@ class BlockDetector:
                 faces.append((va, vb, ua, ub, face, face_u8, n_face, h_top, area_ratio, cut, win_rgb, None, None,
                               org, scale, near_kernel))
                 continue
-            core = cv2.erode(face_u8, _ERODE_KERNEL)
-            sample = cv2.mean(win_rgb, core if cv2.countNonZero(core) >= _MIN_CORE_PX else face_u8)[:3]
-            if kernel is not _ERODE_KERNEL:  # a tall top: its colour from a sample clear of the parallax
-                core = cv2.erode(face_u8, kernel)
-                top_sample = cv2.mean(win_rgb, core if cv2.countNonZero(core) >= _MIN_CORE_PX else face_u8)[:3]
-                if self._stack_top(h_top) and lab_distance(sample, top_sample) > _MIXED_SAMPLE_LAB:
-                    sample = top_sample
-            else:
-                top_sample = sample
+            # (a tall top: its colour from a sample clear of the parallax)
+            top_sample, sample = LoneFace(face_u8, win_rgb, _ERODE_KERNEL, _MIN_CORE_PX).samples(
+                kernel, kernel is not _ERODE_KERNEL and self.tops.stack_top(h_top))
             faces.append((va, vb, ua, ub, face, face_u8, n_face, h_top, area_ratio, cut, win_rgb, top_sample, sample,
                           org, scale, near_kernel))
 
@@ -293,16 +279,13 @@ class BlockDetector:
                 _) in enumerate(live):
             if live_index[i] in is_tiled:
                 continue
-            near_face = cv2.dilate(face_u8, near_kernel)
+            also = None
             if cut:  # where only the arm's depth covers it, the colour still shows the block
                 reach = cv2.dilate(face_u8, np.ones((win, win), np.uint8)).astype(bool)
-                near_face = (near_face.astype(bool) | (reach & hid_depth_only[va:vb, ua:ub].astype(bool))).astype(np.uint8)
-            bx, by, bw, bh = cv2.boundingRect(near_face)
-            ya, xa = max(0, by - 2), max(0, bx - 2)
-            box = slice(ya, by + bh + 2), slice(xa, bx + bw + 2)
-            near_box = near_face[box]
-            cand = np.flatnonzero(near_box)
-            alone.append((i, cand, near_box.shape, ya, xa, win_rgb[box].reshape(-1, 3).take(cand, axis=0)))
+                also = reach & hid_depth_only[va:vb, ua:ub].astype(bool)
+            lone = LoneFace(face_u8, win_rgb, _ERODE_KERNEL, _MIN_CORE_PX)
+            lone.outline_candidates(near_kernel, also)
+            alone.append((i, lone))
         # the tiles' live faces by index in live (-1: not live)
         at_live = {f: i for i, f in enumerate(live_index)}
         tile_live = [at_live.get(f, -1) for f in tiled]
@@ -311,8 +294,8 @@ class BlockDetector:
         # lit: the max channel (uint8) at least the threshold (_SIDE_SHADE of the sample's), i.e.
         # at least its ceiling
         who = [max(i, 0) for i in tile_live] + [o[0] for o in alone]  # (a face not live has no pixels)
-        counts = (tiles.counts.tolist() if tiled else []) + [len(o[1]) for o in alone]
-        px = np.concatenate(([tiles.px] if tiled else []) + [pack_rgb(o[5]) for o in alone])
+        counts = (tiles.counts.tolist() if tiled else []) + [len(o[1].cand) for o in alone]
+        px = np.concatenate(([tiles.px] if tiled else []) + [pack_rgb(o[1].px) for o in alone])
         rgb_px = unpack_rgb(px)
         brightest = cv2.max(cv2.max(rgb_px[:, 0], rgb_px[:, 1]), rgb_px[:, 2]).ravel()
         ceiling = np.ceil([_SIDE_SHADE * max(live[i][0][11]) for i in who]).astype(np.uint8)
@@ -324,7 +307,7 @@ class BlockDetector:
         traced = {i: t for i, t in zip(tile_live, tiles.trace(lit[:n_tiled], [faces[f][6] for f in tiled]))
                   if i >= 0} if tiled else {}
         ends = np.cumsum(counts[len(tiled):]) + n_tiled
-        one_by_one = {o[0]: (o[1:5], lit[e - len(o[1]) : e]) for o, e in zip(alone, ends.tolist())}
+        one_by_one = {i: (lone, lit[e - len(lone.cand) : e]) for (i, lone), e in zip(alone, ends.tolist())}
         found = []  # per face: what the detection needs, and its outline's edge and point sums
         for i, ((va, vb, ua, ub, face, face_u8, n_face, h_top, area_ratio, cut, win_rgb, _, _, org, scale, _),
                 (colour, _, margin)) in enumerate(live):
@@ -333,27 +316,13 @@ class BlockDetector:
                 found.append((colour, margin, h_top, area_ratio, False, (ua - org[0], va - org[1]), org, edge, sums,
                               scale))
                 continue
-            (cand, shape, ya, xa), lit_here = one_by_one[i]
-            rgb_face = np.zeros(shape, np.uint8)
-            rgb_face.ravel()[cand] = lit_here
-            rgb_face = cv2.morphologyEx(rgb_face, cv2.MORPH_OPEN, _OPEN_KERNEL)  # stray pixels
-            outlined = cv2.countNonZero(rgb_face) > 0.5 * n_face
-            pts, dv, du = (rgb_face, ya, xa) if outlined else (face_u8, 0, 0)
-            occluded = False
-            if cut:
-                # Occluded: the outline comes within 3 px of the arm's RGB silhouette (the arm's
-                # shadow darkens the pixels next to it), or little of the outline shows.
-                use = np.zeros(face.shape, np.uint8)
-                use[dv : dv + pts.shape[0], du : du + pts.shape[1]] = pts
-                occluded = not outlined or bool((cv2.dilate(use, _NEAR_KERNEL).astype(bool) & hid_core[va:vb, ua:ub]).any())
-            # the outline's rectangle from its edge pixels: the inner ones lie inside their hull
-            edge = cv2.findNonZero(cv2.subtract(pts, cv2.erode(pts, _CROSS_KERNEL, borderType=cv2.BORDER_CONSTANT,
-                                                               borderValue=0))).reshape(-1, 2)  # (u, v), row by row
-            every = cv2.findNonZero(pts).reshape(-1, 2)
-            s_u, s_v = every.sum(axis=0, dtype=np.int64).tolist()
+            lone, lit_here = one_by_one[i]
+            # occluded: the outline comes within 3 px of the arm's RGB silhouette, or little of it shows
+            occluded, (du, dv), edge, sums = lone.trace(lit_here, n_face, hid_core[va:vb, ua:ub] if cut else None,
+                                                        _NEAR_KERNEL)
             # (offsets from the window's corner: the same integers, so the same positions, as on the window)
             found.append((colour, margin, h_top, area_ratio, occluded, (du + ua - org[0], dv + va - org[1]), org,
-                          edge, (len(every), s_u, s_v), scale))
+                          edge, sums, scale))
         if not found:
             return []
         # every face's edge on the plane of its top, in one pass
@@ -383,57 +352,10 @@ class BlockDetector:
             )
         return _merge_duplicates(out)
 
-    def _scale_at(self, height_m: float) -> float:
-        """How much larger the image of a length at this height is than on the board."""
-        return self._board_depth_m / max(self._board_depth_m - float(height_m), 1e-3)
-
-    def _stack_top(self, h_top: float) -> bool:
-        """Is a face at this height the top of a stack tall enough for the parallax to matter:
-        one whose colour sample needs the parallax trim, within _LEVEL_TOL_M of a whole number of
-        blocks, in a detection that allows for stack tops? (The arm's faces, at other heights or
-        in a look with the arm in the picture, keep the handling the slides were tuned on.)"""
-        if not self._stack_tops:
-            return False
-        off = abs(h_top / BLOCK_SIZE_M - round(h_top / BLOCK_SIZE_M)) * BLOCK_SIZE_M
-        return off < _LEVEL_TOL_M and self._sample_kernel(h_top) is not _ERODE_KERNEL
-
-    def _face_scale(self, h_top: float) -> float:
-        """The image scale a face is judged at: a tall stack's top's own, else the board's (a low
-        top is within the thresholds' allowance)."""
-        return self._scale_at(h_top) if self._stack_top(h_top) else 1.0
-
     def parallax_px(self, height_m: float) -> float:
         """How far along image rows the registered depth of a face at this height lands from
         its RGB face, at most (the registration is fitted near the board) [px]."""
-        z = self._board_depth_m - float(height_m)
-        return self._parallax_fb * max(0.0, 1.0 / max(z, 1e-3) - 1.0 / self._board_depth_m)
-
-    def _low(self, h_top: float) -> bool:
-        """Whether a top is low: its parallax needs no trim (its kernels and scale are the board's)."""
-        return round(self.parallax_px(h_top)) <= _ERODE_PX  # (_sample_kernel's and _near_kernel's test)
-
-    def _sample_kernel(self, h_top: float) -> np.ndarray:
-        """The erosion that keeps a face's colour sample _ERODE_PX off its edges and, along image
-        rows, off where the parallax of a tall stack's top could put the board or the face below."""
-        extra = max(0, int(round(self.parallax_px(h_top))) - _ERODE_PX)
-        return _ERODE_KERNEL if extra == 0 else np.ones((5, 5 + 2 * extra), np.uint8)
-
-    def _window_px(self, h_top: float, win: int) -> int:
-        """Half the window a face is sought in round its peak [px]: ``win`` (1.2 block sides at
-        the board's scale), or for a tall stack's top 1.2 sides at its own, nearer scale plus its
-        parallax: a whole top and its RGB face."""
-        if not self._stack_top(h_top):
-            return win
-        return max(win, round(win * self._face_scale(h_top) + self.parallax_px(h_top)))
-
-    def _near_kernel(self, h_top: float) -> np.ndarray:
-        """The dilation of a depth face that takes in its RGB face: _NEAR_KERNEL's reach, and
-        along image rows as far as the parallax of a tall stack's top can put the RGB face."""
-        if not self._stack_top(h_top):
-            return _NEAR_KERNEL
-        rows, cols = _NEAR_KERNEL.shape
-        extra = max(0, round(self.parallax_px(h_top)) - cols // 2)
-        return _NEAR_KERNEL if extra == 0 else np.ones((rows, cols + 2 * extra), np.uint8)
+        return self.tops.parallax_px(height_m)
 
     @staticmethod
     def _face(hw: np.ndarray, h_top: float, pv: int, pu: int) -> tuple[np.ndarray, int, tuple] | None:

@@ -10,10 +10,10 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-__all__ = ["FaceTiles", "pack_rgb", "unpack_rgb"]
+__all__ = ["CROSS_KERNEL", "OPEN_KERNEL", "FaceTiles", "pack_rgb", "unpack_rgb"]
 
-_OPEN_KERNEL = np.ones((3, 3), np.uint8)
-_CROSS_KERNEL = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
+OPEN_KERNEL = np.ones((3, 3), np.uint8)  # the outline's opening (stray pixels)
+CROSS_KERNEL = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))  # its edge: what the erosion takes off
 
 
 class FaceTiles:
@@ -70,7 +70,7 @@ class FaceTiles:
         off, hs = self.off, self.hs
         canvas = np.zeros(self.shape, np.uint8)
         canvas.ravel()[self.cand] = lit
-        pts = cv2.morphologyEx(canvas, cv2.MORPH_OPEN, _OPEN_KERNEL)  # stray pixels
+        pts = cv2.morphologyEx(canvas, cv2.MORPH_OPEN, OPEN_KERNEL)  # stray pixels
         row_n = self._row_counts(pts)
         outlined = self._per_face(row_n) > 0.5 * np.asarray(n_faces)
         if not outlined.all():
@@ -78,7 +78,7 @@ class FaceTiles:
                 pts[off[i] : off[i + 1]] = self.faces[off[i] : off[i + 1]]
             row_n = self._row_counts(pts)
         # the outline's rectangle from its edge pixels: the inner ones lie inside their hull
-        edge = cv2.findNonZero(cv2.subtract(pts, cv2.erode(pts, _CROSS_KERNEL, borderType=cv2.BORDER_CONSTANT,
+        edge = cv2.findNonZero(cv2.subtract(pts, cv2.erode(pts, CROSS_KERNEL, borderType=cv2.BORDER_CONSTANT,
                                                            borderValue=0)))  # (u, v), row by row
         edge = np.zeros((0, 2), np.int32) if edge is None else edge.reshape(-1, 2)
         ends = np.searchsorted(edge[:, 1], off[1:]).tolist()  # (rows ascending: a face's points are a run)
