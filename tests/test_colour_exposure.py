@@ -8,6 +8,7 @@ from rexarm_sim.camera.sim import SimKinect
 from rexarm_sim.perception import BlockDetector, load_calibration
 from rexarm_sim.perception.colour import ColourClassifier, estimate_exposure
 from rexarm_sim.plant import BlockParams, LightingParams, Plant
+from rexarm_sim.randomize import DEFAULT_RANDOMIZE_TOML, load_randomization
 from rexarm_sim.twin import Block, Twin
 from rexarm_sim.workcell import BLOCK_COLOURS, BLOCK_SIZE_M, COLOUR_NAMES, TWIN_CALIBRATION
 
@@ -114,3 +115,48 @@ def test_the_top_of_a_straight_stack_is_found_where_it_stands(n):
     truth = twin.body_pose(f"b{n - 1}")[:3, 3]
     assert (top.colour, top.level) == (COLOUR_NAMES[n - 1], n - 1), top
     assert np.hypot(*(top.xyz_m[:2] - truth[:2])) < 0.0015, (top.xyz_m, truth)
+
+
+def _lab_ranges():
+    """The default randomisation's lighting scale and block tint ranges."""
+    ranges = load_randomization(DEFAULT_RANDOMIZE_TOML).ranges
+    return ranges["lighting.scale"], ranges["blocks.tint_rgb"]
+
+
+@pytest.mark.parametrize("colour", ["pink", "red"])
+def test_a_lone_pink_or_red_top_keeps_its_name_over_the_labs_lights_and_tints(colour):
+    # A lone top says little about the light: a dim pink is also a red at the calibration's
+    # exposure (11 Lab off), and the exposure was kept at 1 unless another explained the top
+    # clearly better, so a pink under a quarter less light read as red (6 % of the draws).
+    # Seen as the twin renders it: (reference + tint) * light, clipped.
+    light, tint = _lab_ranges()
+    rng = np.random.default_rng(14)
+    clf = ColourClassifier(BLOCK_COLOURS)
+    named = []  # (name, the tint's largest component)
+    for _ in range(400):
+        t = rng.uniform(tint.low, tint.high, 3)
+        seen = np.clip(np.clip(np.array(BLOCK_COLOURS[colour]) + t, 0, 255) * rng.uniform(light.low, light.high), 0, 255)
+        named.append((clf.at_exposure(estimate_exposure(BLOCK_COLOURS, seen[None])).classify(seen)[0], np.abs(t).max()))
+    # all with a tint within 70 % of the range; at its corners (green and blue tinted apart,
+    # towards the other's hue) a lone top is all but ambiguous
+    assert all(n == colour for n, t in named if t <= 0.7 * tint.high), named
+    assert sum(n != colour for n, _ in named) <= 0.02 * len(named)
+
+
+@pytest.mark.parametrize("n", [7, 8])
+def test_a_dim_warm_pink_beside_a_tall_stack_and_alone_on_it_reads_pink(n):
+    # A randomised stack 'em high run's last looks (light 0.77, tint +8/+4/-4): the pink block
+    # beside a seven-high stack, then alone on top of the eight. The stack top's plain sample
+    # (on its depth face, off its RGB face by the parallax) took in the board and set the light
+    # a sixth too bright, and pink read as red; alone, the calibration's exposure was kept (the
+    # plain sample, which takes in the board or the face below as the stack stands, decided).
+    cal = load_calibration(TWIN_CALIBRATION)
+    plant = Plant(lighting=LightingParams(scale=0.77), blocks=BlockParams(tint_rgb=(8.12, 3.69, -3.97)))
+    x, y = (-0.12, 0.03) if n == 7 else (0.1, 0.1)
+    blocks = [Block(f"b{k}", (x, y, k * BLOCK_SIZE_M), yaw_rad=0.2, colour=c) for k, c in enumerate(COLOUR_NAMES[:n])]
+    if n == 7:
+        blocks.append(Block("pink", (0.0, -0.17, 0.0), yaw_rad=0.4, colour="pink"))
+    twin = Twin(blocks=blocks, plant=plant)
+    twin.step(50)
+    dets = BlockDetector(cal).detect([SimKinect(twin, seed=s).grab() for s in range(2)])
+    assert sorted((d.colour, d.level) for d in dets) == ([("pink", 0), ("violet", 6)] if n == 7 else [("pink", 7)]), dets

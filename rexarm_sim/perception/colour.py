@@ -32,7 +32,8 @@ _EXPOSURE_STEP = 0.01
 _EXPOSURE_PRIOR_SIGMA = 0.25
 _TOP_SIGMA_LAB = 6.0
 #: The calibration's exposure is kept unless another explains the tops better by this much
-#: (a log-likelihood ratio): noise alone moves the best grid point by a percent or two.
+#: (a log-likelihood ratio), or names a top another colour: noise alone moves the best grid
+#: point by a percent or two, and names nothing differently.
 _EXPOSURE_EVIDENCE = 2.0
 
 
@@ -147,7 +148,9 @@ def estimate_exposure(references: dict[str, tuple[int, int, int]], samples: np.n
     faces (N, 3): the scale of the references that minimises the tops' squared Lab distances
     to their nearest references (each capped at MAX_DISTANCE_LAB: a face that matches nothing
     does not pull), plus a log-normal prior centred on 1; exactly 1 unless the best explains
-    them clearly better."""
+    them clearly better, or names one of them (within MAX_DISTANCE_LAB under both) another
+    colour: a lone top's choice between a dim pink and a red is one of colours, not of noise,
+    and the better explanation takes it."""
     samples = np.asarray(samples, float).reshape(-1, 3)
     if len(samples) == 0:
         return 1.0
@@ -155,11 +158,14 @@ def estimate_exposure(references: dict[str, tuple[int, int, int]], samples: np.n
     seen = _lab(samples).astype(float)
     # |r - s|^2 = |r|^2 + |s|^2 - 2 r.s, as one matrix product
     d2 = (flat_sq[:, None] + np.sum(seen**2, axis=1)[None, :] - 2.0 * flat @ seen.T)
-    d2 = d2.reshape(len(k), -1, len(seen)).min(axis=1)
+    d2 = d2.reshape(len(k), -1, len(seen))
+    nearest, d2 = d2.argmin(axis=1), d2.min(axis=1)  # (K, N) each
     cost = np.minimum(d2, MAX_DISTANCE_LAB**2).sum(axis=1) / (2.0 * _TOP_SIGMA_LAB**2)
     cost += prior
     best = int(np.argmin(cost))
-    return float(k[best]) if cost[one] - cost[best] > _EXPOSURE_EVIDENCE else 1.0
+    named = (d2[best] <= MAX_DISTANCE_LAB**2) & (d2[one] <= MAX_DISTANCE_LAB**2)
+    renamed = bool((nearest[best] != nearest[one])[named].any())
+    return float(k[best]) if renamed or cost[one] - cost[best] > _EXPOSURE_EVIDENCE else 1.0
 
 
 @functools.lru_cache(maxsize=8)

@@ -258,9 +258,9 @@ class BlockDetector:
                           _MIN_CORE_PX, _NEAR_KERNEL) if tiled else None
         for i, sample in zip(tiled, tiles.samples() if tiled else []):
             faces[i] = faces[i][:11] + (sample, sample) + faces[i][13:]
-        # The light level from the plain samples (unless mixed with another surface): the arm's
-        # faces (high up, where the parallax trim would reach) take part in it, and it must not
-        # move for the blocks below.
+        # The light level from the plain samples, a tall stack top's clear of the parallax: the
+        # arm's faces (high up, where the parallax trim would reach) take part in it with their
+        # plain ones, and it must not move for the blocks below.
         exposure = estimate_exposure(self.classifier.references, np.array([f[12] for f in faces])) if faces else 1.0
         samples = np.array([f[11] for f in faces])
         classifier = self.classifier.at_exposure(exposure)

@@ -1,7 +1,7 @@
 """One face's colour samples and RGB outline found on its own window: the path of the faces that
 FaceTiles does not take (a face the arm cuts, a tall stack's top, one at the window's edge).
 The steps are FaceTiles' (the same erosion, dilation, opening and edge), with what only these
-faces need: a tall top's sample clear of the parallax, the colour where only the arm's depth
+faces need: a tall top's samples clear of the parallax, the colour where only the arm's depth
 covers the face, and the test for an outline that reaches the arm.
 """
 
@@ -10,15 +10,9 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from .colour import lab_distance
 from .tiles import CROSS_KERNEL, OPEN_KERNEL
 
 __all__ = ["LoneFace"]
-
-#: A tall top's plain colour sample (its depth face, which the parallax puts partly off its RGB
-#: face) this far from the sample clear of the parallax has taken in the board or a face below:
-#: the light level takes the clear one. Twice the spread of one top's colour (camera noise, paint).
-MIXED_SAMPLE_LAB = 12.0
 
 
 class LoneFace:
@@ -35,15 +29,15 @@ class LoneFace:
     def samples(self, trim: np.ndarray, stack_top: bool) -> tuple[tuple, tuple]:
         """(the colour sample, the sample the light level takes): the mean RGB off the face's
         edges; for a ``trim`` erosion other than the plain one (a tall top's), the colour from
-        the mean off that, and the light level too where the two differ by MIXED_SAMPLE_LAB
-        and the face is a ``stack_top``."""
-        sample = self._mean(self.erode)
+        the mean off that, and for a ``stack_top`` the light level too: its plain sample, on the
+        depth face the parallax puts partly off its RGB face, takes in the bright board beside
+        it and would raise the look's exposure. Other faces trimmed (the arm's, high up) keep
+        the plain sample for the light."""
         if trim is self.erode:
+            sample = self._mean(self.erode)
             return sample, sample
         top_sample = self._mean(trim)
-        if stack_top and lab_distance(sample, top_sample) > MIXED_SAMPLE_LAB:
-            sample = top_sample
-        return top_sample, sample
+        return top_sample, top_sample if stack_top else self._mean(self.erode)
 
     def outline_candidates(self, near: np.ndarray, also: np.ndarray | None = None) -> None:
         """The candidate pixels of the face's outline: the face dilated by ``near``, and the
