@@ -143,6 +143,14 @@ def test_a_lone_pink_or_red_top_keeps_its_name_over_the_labs_lights_and_tints(co
     assert sum(n != colour for n, _ in named) <= 0.02 * len(named)
 
 
+def test_the_arms_grey_faces_between_black_and_green_do_not_move_the_exposure():
+    # A slide's look in a randomised block mover 3-stack run: one blue top and the arm's grey
+    # faces, each 20-24 Lab from black and green, nearer one or the other as the exposure
+    # moves. Renaming them is no reason to leave the calibration's exposure; a top renamed
+    # must match its new colour as a block's top does.
+    seen = [(36, 36, 39), (54, 54, 57), (77, 78, 81), (75, 79, 124), (44, 44, 47), (127, 127, 133), (131, 131, 136)]
+    assert estimate_exposure(BLOCK_COLOURS, np.array(seen, float)) == 1.0
+
 @pytest.mark.parametrize("n", [7, 8])
 def test_a_dim_warm_pink_beside_a_tall_stack_and_alone_on_it_reads_pink(n):
     # A randomised stack 'em high run's last looks (light 0.77, tint +8/+4/-4): the pink block

@@ -35,6 +35,9 @@ _TOP_SIGMA_LAB = 6.0
 #: (a log-likelihood ratio), or names a top another colour: noise alone moves the best grid
 #: point by a percent or two, and names nothing differently.
 _EXPOSURE_EVIDENCE = 2.0
+#: A top renamed so lies this near its new name's reference [Lab]: a block's top, within two of
+#: its spreads; the arm's grey faces, between black and green, are farther from either.
+_RENAMED_LAB = 2 * _TOP_SIGMA_LAB
 
 
 #: uint8 -> float32 / 255, the value float32 division gives (mask()'s input to cvtColor).
@@ -148,9 +151,9 @@ def estimate_exposure(references: dict[str, tuple[int, int, int]], samples: np.n
     faces (N, 3): the scale of the references that minimises the tops' squared Lab distances
     to their nearest references (each capped at MAX_DISTANCE_LAB: a face that matches nothing
     does not pull), plus a log-normal prior centred on 1; exactly 1 unless the best explains
-    them clearly better, or names one of them (within MAX_DISTANCE_LAB under both) another
-    colour: a lone top's choice between a dim pink and a red is one of colours, not of noise,
-    and the better explanation takes it."""
+    them clearly better, or names one of them another colour, which it matches as a block's top
+    does (within _RENAMED_LAB): a lone top's choice between a dim pink and a red is one of
+    colours, not of noise, and the better explanation takes it."""
     samples = np.asarray(samples, float).reshape(-1, 3)
     if len(samples) == 0:
         return 1.0
@@ -163,8 +166,7 @@ def estimate_exposure(references: dict[str, tuple[int, int, int]], samples: np.n
     cost = np.minimum(d2, MAX_DISTANCE_LAB**2).sum(axis=1) / (2.0 * _TOP_SIGMA_LAB**2)
     cost += prior
     best = int(np.argmin(cost))
-    named = (d2[best] <= MAX_DISTANCE_LAB**2) & (d2[one] <= MAX_DISTANCE_LAB**2)
-    renamed = bool((nearest[best] != nearest[one])[named].any())
+    renamed = bool(((nearest[best] != nearest[one]) & (d2[best] <= _RENAMED_LAB**2)).any())
     return float(k[best]) if renamed or cost[one] - cost[best] > _EXPOSURE_EVIDENCE else 1.0
 
 
