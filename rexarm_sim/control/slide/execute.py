@@ -35,6 +35,7 @@ from ..skills import (
 )
 from .geometry import Stroke, lean_away
 from .guard import Met, follow_guarded
+from .knot_line import knot_line
 from .params import DEFAULT_PARAMS, SlideParams
 from .realign import LeadEstimate, realign
 from .strategies import strategy_for
@@ -211,7 +212,10 @@ class Slider:
         Met where a guarded line meets something."""
         p, guard = self.params, self.strategy.guards_descent
         if self.strategy.descends_fast and st.up_m > p.above_m:  # down to above_m over the column's foot
-            q = self._line(q, st.approach(foot, p.above_m), p.rise_m_s, guard=guard)
+            try:
+                q = self._line(q, st.approach(foot, p.above_m), p.rise_m_s, guard=guard)
+            except PlanningError:  # not started (a joint at its limit between its points): the next
+                pass  # line comes down from the top, as the planner walked it
         if st.off_m != (0.0, 0.0):
             q = self._line(q, st.approach(foot, 0.0), p.down_m_s, guard=guard)
             self._hold(q)
@@ -371,9 +375,12 @@ class Slider:
               guard: bool = False) -> np.ndarray:
         """A straight tcp line from q's pose (the sag last measured added to every sample);
         returns the nominal configuration reached. A line that leaves the workspace or q's IK
-        branch is not started: PlanningError, or (not strict) the arm stays at q. Guarded, it
+        branch goes through the planner's checked points where it can (knot_line), else is not
+        started: PlanningError, or (not strict) the arm stays at q. Guarded, it
         stops where the tcp stands params.column_guard_m above where it is sent: Met."""
         traj, why = self._plan_line(q, T_to, v_m_s)
+        if traj is None and strict:  # a line not checked before: through the planner's points, if they hold
+            traj = knot_line(q, T_to, scaled(v_m_s), self.params)
         if traj is None:
             if strict:
                 raise PlanningError(why)

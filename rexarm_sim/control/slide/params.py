@@ -265,6 +265,11 @@ class SlideParams:
     stroke_sample_m: float = 0.01
     #: ... and a straight tcp line checked on one IK branch every this far [m].
     walk_step_m: float = 0.01
+    #: A line that would leave its IK branch between those checked points (a joint just past
+    #: its limit there) goes through them instead, in joint space between them, where the tcp
+    #: then strays at most this far off the line [m] (knot_line.py): well under the few mm the
+    #: servos' horn offsets leave the tool off its planned pose.
+    knot_line_dev_m: float = 0.001
 
     def __post_init__(self) -> None:
         for f in fields(self):

@@ -1,0 +1,72 @@
+"""control/slide where its usual way is out of reach: a line through the planner's own checked
+points where the finely sampled line leaves its IK branch (knot_line)."""
+
+import math
+
+import numpy as np
+
+from rexarm_sim.control.pace import scaled
+from rexarm_sim.control.slide import PUSHERS, SlideParams, Stroke
+from rexarm_sim.control.slide.geometry import lean_away
+from rexarm_sim.control.slide.knot_line import knot_line, line_knots
+from rexarm_sim.control.slide.strokes import solve_each, walk
+from rexarm_sim.errors import UnreachableError
+from rexarm_sim.kinematics import fk, fk_many, ik
+from rexarm_sim.trajectory import plan_line
+
+P = SlideParams()
+
+
+def _heel_descent(xy, d, tilt_deg=75.0, lateral_m=0.008, gap_m=0.016, up_m=0.126):
+    """A heel stroke's entry top (solved as the planner solves it) and its foot, for the block at xy."""
+    st = Stroke(PUSHERS["heel"], math.radians(tilt_deg), lateral_m, d, lean_away(xy, d), xy + 0.03 * d, np.zeros(6),
+                gap_m, up_m)
+    foot = xy - gap_m * d
+    (q_top,) = solve_each(st.approach(foot, up_m), [np.array([math.atan2(xy[1], xy[0]), 0, 0, 0, 0, 0.0])], P)
+    assert q_top is not None
+    return st, foot, np.array(q_top)
+
+
+def test_line_knots_are_the_points_the_stroke_planner_walks():
+    """Near the base, folded (the elbow near its limit): the knots of a descent end where walk
+    ends, on the same branch, so a line through them is one the planner checked."""
+    xy, d = np.array([-0.1678, -0.2039]), np.array([-1.0, 0.0])
+    st, foot, q_top = _heel_descent(xy, d)
+    q_walk = walk(q_top, st.pose(foot), P, margin=False)
+    knots = line_knots(q_top, st.pose(foot), P)
+    assert q_walk is not None and knots is not None
+    assert np.array_equal(knots[0], q_top) and np.allclose(knots[-1], q_walk, atol=1e-12)
+    assert len(knots) == math.ceil(np.linalg.norm(fk(q_top)[:3, 3] - st.pose(foot)[:3, 3]) / P.walk_step_m) + 1
+
+
+def test_a_line_that_skims_a_joint_limit_between_checked_points_goes_through_them():
+    """A descent whose elbow just reaches its limit on the way: the finely sampled line jumps to
+    another branch, the line through the checked points holds, close to the line and rest to rest."""
+    q0 = np.radians([-140.8, 10.0, 92.8, -98.7, -49.2, -4.5])
+    found = []
+    for e_deg in np.arange(-0.35, 0.05, 0.01):  # where the elbow's peak meets its limit
+        q = q0 + np.radians([0, 0, e_deg, 0, 0, 0])
+        T_to = fk(q)
+        T_to[2, 3] = 0.0715
+        try:
+            plan_line(fk(q), T_to, q, scaled(0.2), lambda T, r: ik(T, r)[0])
+        except UnreachableError:
+            traj = knot_line(q, T_to, scaled(0.2), P)
+            if traj is not None:
+                found.append((q, T_to, traj))
+    assert found, "no descent in the scan skims the elbow's limit between its checked points"
+    for q, T_to, traj in found:
+        tcp = fk_many(traj.q_rad)[:, :3, 3]
+        p0, p1 = fk(q)[:3, 3], T_to[:3, 3]
+        u = (p1 - p0) / np.linalg.norm(p1 - p0)
+        off = tcp - p0 - ((tcp - p0) @ u)[:, None] * u
+        assert np.max(np.linalg.norm(off, axis=1)) <= P.knot_line_dev_m + 1e-4
+        assert np.allclose(traj.q_rad[0], q) and np.linalg.norm(tcp[-1] - p1) < 1e-6
+        assert np.all(traj.qd_rad_s[[0, -1]] == 0.0) and np.all(np.diff(traj.t_s) > 0)
+
+
+def test_knot_line_refuses_a_line_whose_points_leave_the_branch():
+    """Straight down through the board: no points to go through."""
+    xy, d = np.array([0.0, -0.2]), np.array([-1.0, 0.0])
+    st, foot, q_top = _heel_descent(xy, d)
+    assert knot_line(q_top, st.pose(foot, -0.2), scaled(0.2), P) is None
