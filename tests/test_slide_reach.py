@@ -1,20 +1,26 @@
 """control/slide where its usual way is out of reach: a line through the planner's own checked
-points where the finely sampled line leaves its IK branch (knot_line)."""
+points where the finely sampled line leaves its IK branch (knot_line), and a column left inside
+its way mid-side pushed out onto it first (step_out)."""
 
 import math
 
 import numpy as np
+import pytest
 
 from rexarm_sim.control.pace import scaled
-from rexarm_sim.control.slide import PUSHERS, SlideParams, Stroke
+from rexarm_sim.control.slide import PUSHERS, Column, SlideParams, Stroke, plan_stroke
 from rexarm_sim.control.slide.geometry import lean_away
 from rexarm_sim.control.slide.knot_line import knot_line, line_knots
+from rexarm_sim.control.slide.step_out import across_side, plan_step_out, step_out_end
 from rexarm_sim.control.slide.strokes import solve_each, walk
 from rexarm_sim.errors import UnreachableError
 from rexarm_sim.kinematics import fk, fk_many, ik
+from rexarm_sim.planning.pick_place import HOME_Q
 from rexarm_sim.trajectory import plan_line
+from rexarm_sim.workcell import BLOCK_SIZE_M
 
 P = SlideParams()
+TOP_M = 3 * BLOCK_SIZE_M  # a 3-stack's top [m]
 
 
 def _heel_descent(xy, d, tilt_deg=75.0, lateral_m=0.008, gap_m=0.016, up_m=0.126):
@@ -70,3 +76,30 @@ def test_knot_line_refuses_a_line_whose_points_leave_the_branch():
     xy, d = np.array([0.0, -0.2]), np.array([-1.0, 0.0])
     st, foot, q_top = _heel_descent(xy, d)
     assert knot_line(q_top, st.pose(foot, -0.2), scaled(0.2), P) is None
+
+
+@pytest.mark.parametrize("xy, move", [((0.0289, -0.1952), 0.0270), ((0.0289, -0.2300), None), ((0.0289, -0.220), None)])
+def test_a_column_inside_its_way_steps_out_square_to_the_side_only_away_from_the_base(xy, move):
+    """On the side (0.2, -0.2) -> (-0.2, -0.2) with its way 22 mm out: 5 mm inside the line it
+    steps 27 mm straight out; further out than its way (inwards, towards the base) or within
+    min_step_m of it, not at all."""
+    a, b = np.array([0.2, -0.2]), np.array([-0.2, -0.2])
+    end = step_out_end(np.array(xy), a, b, 0.0222, 0.008)
+    if move is None:
+        assert end is None
+    else:
+        assert end is not None and np.allclose(end, np.array(xy) + [0.0, -move], atol=1e-9)
+
+
+def test_a_column_no_stroke_along_its_side_reaches_is_pushed_out_onto_its_way():
+    """Mid-side, 196 mm from the base, the column 5 mm inside the side's line: no stroke pushes it
+    along the side, one pushes it square to the side onto its way (where a later one reaches it)."""
+    a, b, xy = np.array([0.2, -0.2]), np.array([-0.2, -0.2]), np.array([0.0289, -0.1952])
+    col = Column(P)
+    assert plan_stroke(xy, np.array([-0.2, xy[1]]), TOP_M, HOME_Q, params=P, strategy=col) is None
+    way = col.bow_m(float(a[0] - xy[0]), 0.4, True)
+    st = plan_step_out(xy, a, b, way, TOP_M, HOME_Q, col, P)
+    assert st is not None and across_side(st, a, b) and np.allclose(st.d, [0.0, -1.0])
+    assert float(st.end_xy[1]) < -0.215  # most of the way out
+    along = Stroke(st.pusher, st.tilt_rad, st.lateral_m, np.array([-1.0, 0.0]), st.lean, b, np.zeros(6))
+    assert not across_side(along, a, b)

@@ -39,6 +39,7 @@ from .knot_line import knot_line
 from .params import DEFAULT_PARAMS, SlideParams
 from .realign import LeadEstimate, realign
 from .strategies import strategy_for
+from .step_out import across_side, plan_step_out
 from .strokes import plan_stroke, raised, solve, transit, walk
 
 __all__ = ["Slide", "Slider", "track", "max_gap_m"]
@@ -164,7 +165,9 @@ class Slider:
             self._stuck = False
             return True
         arrive = self.strategy.side_arrive_m(self._last_side(self._side))
-        return float((self._side_end(self._side) - self.xy) @ self._stroke.d) <= arrive
+        a, b = np.asarray(self.action.path_m[self._side], dtype=float), self._side_end(self._side)
+        d = self._stroke.d if not across_side(self._stroke, a, b) else (b - a) / np.linalg.norm(b - a)
+        return float((b - self.xy) @ d) <= arrive
 
     # --- one stroke ---------------------------------------------------------------------------
     def _enter(self, q: np.ndarray, replans: int = 0) -> np.ndarray:
@@ -252,6 +255,8 @@ class Slider:
         if st is None and strategy.short_peek_m:  # none with the full look aside: a shorter one
             st, rise = plan_stroke(self.xy, self.xy + float((b - self.xy) @ d) * d, top, q, params=p,
                                    peek_m=strategy.short_peek_m, avoid=avoid), 0.0
+        if st is None:  # none along the side: out onto its way first, where a stroke reaches that
+            st, rise = plan_step_out(self.xy, a, b, self._bow_m(s0), top, q, strategy, p, avoid), 0.0
         if st is None:
             tilts = [math.degrees(t) for t in strategy.tilts_rad]
             raise PlanningError(
@@ -282,6 +287,8 @@ class Slider:
             off = self._off_way_m(float((self.xy - a) @ st.d), float((self.xy - a) @ n))
             if off * float(n @ st.lean[:2]) > 0.0 and not strategy.steers_in(st, self.xy):
                 off = 0.0  # not in, by a board that may not drag it in (plan_stroke)
+            if across_side(st, a, self._side_end(self._side)):
+                off = 0.0  # a step out, square to the side: straight onto its way
             to = self.xy + step * st.d - float(np.clip(off, -p.steer * step, p.steer * step)) * n
             if any(solve(T, q, p) is None for T in (st.pose(to), st.pose(to - p.gap_m * st.d, 0.0, peek))):
                 to = self.xy + step * st.d  # no room to steer here
