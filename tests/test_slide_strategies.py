@@ -145,20 +145,6 @@ def test_only_a_column_guards_its_descents_and_a_met_heel_rules_out_every_traili
     assert {g for name, g in cage if name == "heel"} == {g for g in p.column_entry_gaps_m if g <= 0.012}
 
 
-def test_a_columns_cage_comes_down_clear_of_the_block_leading_its_top_first():
-    """Where the block under the top leads it, the cage's entries whose leading board would come
-    down within cage_lead_clear_m of that block's face go last; a single block has none."""
-    from rexarm_sim.control.slide.geometry import cage_max_gap_m
-    p = SlideParams()
-    column = Column(p)
-    assert SingleBlock(p).lead_entries(0.005) == frozenset()
-    for lead in (0.0, 0.0027, 0.006):
-        last = column.lead_entries(lead)
-        assert {name for name, _ in last} <= {"cage"}
-        assert {g for _, g in last} == {g for g in p.column_entry_gaps_m if g > cage_max_gap_m(p) - lead + 1e-9}
-    assert column.lead_entries(0.0027) > column.lead_entries(0.0)  # a lead rules out more
-
-
 def test_a_stroke_planned_again_avoids_the_entries_that_met_something():
     xy, end, top = np.array([-0.2, 0.2]), np.array([0.19, 0.2]), 3 * BLOCK_SIZE_M
     q_from = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0])

@@ -176,20 +176,13 @@ class Slider:
         Where the strategy looks again from the entry's top and sees the block moved since, the
         stroke is planned again from there (up to replans_before_entry times). A guarded descent
         (strategy.guards_descent) that meets something rises back, and the stroke is planned
-        again without that entry (strategy.met_entries). Entries that would come down on the
-        blocks under a tall column's top where they lead it (strategy.lead_entries) go last."""
+        again without that entry (strategy.met_entries)."""
         p, strategy = self.params, self.strategy
         plans = strategy.entry_plans(self._side, new_side=self._entered != self._side)
         self._entered = self._side
         avoid: frozenset[tuple[str, float]] = frozenset()
         for _ in range(p.column_guard_tries + 1):
-            first = avoid | strategy.lead_entries(self._lead.lead_m)  # ... and, first, none of these
-            try:
-                st, rise = self._plan(q, plans, first)
-            except PlanningError:
-                if first == avoid:
-                    raise
-                st, rise = self._plan(q, plans, avoid)
+            st, rise = self._plan(q, plans, avoid)
             self._stroke = st
             if rise:
                 q = self._line(q, raised(fk(q), rise), p.rise_m_s)

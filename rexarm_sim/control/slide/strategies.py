@@ -43,7 +43,7 @@ import numpy as np
 
 from ...planning.grasps import BOARD_CLEARANCE_M
 from ...workcell import BLOCK_SIZE_M
-from .geometry import Pusher, Stroke, cage_max_gap_m, cage_room_m, contact_low_m, spans_face
+from .geometry import Pusher, Stroke, cage_room_m, contact_low_m, spans_face
 from .params import DEFAULT_PARAMS, SlideParams
 
 __all__ = ["Strategy", "SingleBlock", "Column", "ColumnTop", "strategy_for", "peek_m"]
@@ -150,11 +150,6 @@ class Strategy(ABC):
         """The (pusher, gap) entries not to try again after the one of pusher at gap_m met
         something on its way down."""
         return frozenset({(pusher, gap_m)})
-
-    def lead_entries(self, lead_m: float) -> frozenset[tuple[str, float]]:
-        """The (pusher, gap) entries not to try first where the block under the top leads it by
-        lead_m along the push [m] (tried only where no other reaches)."""
-        return frozenset()
 
     @property
     def short_peek_m(self) -> float | None:
@@ -389,12 +384,6 @@ class Column(Strategy):
         if pusher != "heel":
             return behind | {(pusher, gap_m)}
         return behind | {("cage", g) for g in self.entry_gaps_m if g <= gap_m + 1e-9}
-
-    def lead_entries(self, lead_m: float) -> frozenset[tuple[str, float]]:
-        """The cage's entries whose leading board would come down less than cage_lead_clear_m
-        ahead of the block under the top, which leads the top's face by lead_m."""
-        widest = cage_max_gap_m(self.params) - max(0.0, lead_m)
-        return frozenset(("cage", g) for g in self.entry_gaps_m if g > widest + 1e-9)
 
 
 class ColumnTop(Column):
