@@ -35,9 +35,11 @@ from ..skills import (
 )
 from .geometry import Stroke, lean_away
 from .guard import Met, follow_guarded
+from .knot_line import knot_line
 from .params import DEFAULT_PARAMS, SlideParams
 from .realign import LeadEstimate, realign
 from .strategies import strategy_for
+from .step_out import across_side, plan_step_out
 from .strokes import plan_stroke, raised, solve, transit, walk
 
 __all__ = ["Slide", "Slider", "track", "max_gap_m"]
@@ -163,7 +165,9 @@ class Slider:
             self._stuck = False
             return True
         arrive = self.strategy.side_arrive_m(self._last_side(self._side))
-        return float((self._side_end(self._side) - self.xy) @ self._stroke.d) <= arrive
+        a, b = np.asarray(self.action.path_m[self._side], dtype=float), self._side_end(self._side)
+        d = self._stroke.d if not across_side(self._stroke, a, b) else (b - a) / np.linalg.norm(b - a)
+        return float((b - self.xy) @ d) <= arrive
 
     # --- one stroke ---------------------------------------------------------------------------
     def _enter(self, q: np.ndarray, replans: int = 0) -> np.ndarray:
@@ -211,7 +215,10 @@ class Slider:
         Met where a guarded line meets something."""
         p, guard = self.params, self.strategy.guards_descent
         if self.strategy.descends_fast and st.up_m > p.above_m:  # down to above_m over the column's foot
-            q = self._line(q, st.approach(foot, p.above_m), p.rise_m_s, guard=guard)
+            try:
+                q = self._line(q, st.approach(foot, p.above_m), p.rise_m_s, guard=guard)
+            except PlanningError:  # not started (a joint at its limit between its points): the next
+                pass  # line comes down from the top, as the planner walked it
         if st.off_m != (0.0, 0.0):
             q = self._line(q, st.approach(foot, 0.0), p.down_m_s, guard=guard)
             self._hold(q)
@@ -248,6 +255,8 @@ class Slider:
         if st is None and strategy.short_peek_m:  # none with the full look aside: a shorter one
             st, rise = plan_stroke(self.xy, self.xy + float((b - self.xy) @ d) * d, top, q, params=p,
                                    peek_m=strategy.short_peek_m, avoid=avoid), 0.0
+        if st is None:  # none along the side: out onto its way first, where a stroke reaches that
+            st, rise = plan_step_out(self.xy, a, b, self._bow_m(s0), top, q, strategy, p, avoid), 0.0
         if st is None:
             tilts = [math.degrees(t) for t in strategy.tilts_rad]
             raise PlanningError(
@@ -278,6 +287,8 @@ class Slider:
             off = self._off_way_m(float((self.xy - a) @ st.d), float((self.xy - a) @ n))
             if off * float(n @ st.lean[:2]) > 0.0 and not strategy.steers_in(st, self.xy):
                 off = 0.0  # not in, by a board that may not drag it in (plan_stroke)
+            if across_side(st, a, self._side_end(self._side)):
+                off = 0.0  # a step out, square to the side: straight onto its way
             to = self.xy + step * st.d - float(np.clip(off, -p.steer * step, p.steer * step)) * n
             if any(solve(T, q, p) is None for T in (st.pose(to), st.pose(to - p.gap_m * st.d, 0.0, peek))):
                 to = self.xy + step * st.d  # no room to steer here
@@ -371,9 +382,12 @@ class Slider:
               guard: bool = False) -> np.ndarray:
         """A straight tcp line from q's pose (the sag last measured added to every sample);
         returns the nominal configuration reached. A line that leaves the workspace or q's IK
-        branch is not started: PlanningError, or (not strict) the arm stays at q. Guarded, it
+        branch goes through the planner's checked points where it can (knot_line), else is not
+        started: PlanningError, or (not strict) the arm stays at q. Guarded, it
         stops where the tcp stands params.column_guard_m above where it is sent: Met."""
         traj, why = self._plan_line(q, T_to, v_m_s)
+        if traj is None and strict:  # a line not checked before: through the planner's points, if they hold
+            traj = knot_line(q, T_to, scaled(v_m_s), self.params)
         if traj is None:
             if strict:
                 raise PlanningError(why)
