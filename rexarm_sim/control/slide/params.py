@@ -216,6 +216,22 @@ class SlideParams:
     #: ... its lowest point on the face at least this above the block under the top [m]: the
     #: board must meet the top alone (the blocks under it stand ahead of its face).
     column_top_above_m: float = 0.003
+    #: Before the lead has been seen to grow, it is taken to grow this much per metre pushed,
+    #: as if seen over column_creep_prior_m [-]: one stroke's rate is mostly the camera's error
+    #: on the lead (about a pixel), so every stroke seen after is pooled with it, and the pooled
+    #: rate grows the lead where the strip is hidden.
+    column_creep_prior: float = 0.02
+    #: ... [m].
+    column_creep_prior_m: float = 0.2
+    #: At the end corner of a side (not the last) the top is realigned from this lead on [m]:
+    #: past the corner the lead is an outward offset of the lower blocks, which the next side's
+    #: board (centred on the top, towards the base) pushes off-centre, and which no stroke of
+    #: that side takes back ...
+    column_corner_realign_m: float = 0.002
+    #: ... and pushed this much past it [m]: the lower blocks then start the next side inwards
+    #: of the top, against the outward drift they gather over a side (unseen: their outer faces
+    #: look away from the camera).
+    column_corner_over_m: float = 0.002
 
     # --- looking -------------------------------------------------------------------------------
     #: Before each look the tool backs off gap_m and moves this much further towards the base

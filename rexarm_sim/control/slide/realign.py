@@ -4,10 +4,11 @@ becomes an outward offset that the next side's board pushes off-centre.
 
 The lead is what the camera sees of the block under the top (perception.column: a strip of its
 top face beside the top's), or, where the top's own far side hides that strip, the last one seen
-grown at the rate seen over the last stroke it was seen after. Where it reaches
-params.column_realign_m the top alone is pushed forward by it (strategies.ColumnTop: the board
-raised above the block under the top, whose trailing face stands ahead of the top's and is not
-met), less params.column_realign_short_m.
+grown at the rate seen so far (every stroke it was seen after, pooled with a prior rate). Where
+it reaches params.column_realign_m the top alone is pushed forward by it (strategies.ColumnTop:
+the board raised above the block under the top, whose trailing face stands ahead of the top's
+and is not met), less params.column_realign_short_m; at a side's end corner, from
+params.column_corner_realign_m on, and params.column_corner_over_m past it.
 """
 
 from __future__ import annotations
@@ -37,18 +38,32 @@ class LeadEstimate:
     def __init__(self, params: SlideParams) -> None:
         self.params = params
         self.lead_m = 0.0
-        self.creep = 0.0  # growth per metre pushed, over the last stroke it was seen after
+        self._grown_m = 0.0  # the lead's growth over the strokes it was seen after ...
+        self._over_m = 0.0  # ... and how far they pushed [m]
 
-    def update(self, seen_m: float | None, pushed_m: float) -> float | None:
-        """After a stroke that pushed the top pushed_m along: the lead seen then (None: hidden);
-        returns how far to push the top alone [m], None where it has not grown enough for that."""
+    @property
+    def creep(self) -> float:
+        """The lead's growth per metre pushed: every stroke seen so far pooled with the prior."""
         p = self.params
-        if seen_m is None:  # its own far side hides the strip: the lead grown at the rate last seen
+        over = p.column_creep_prior_m + self._over_m
+        grown = p.column_creep_prior * p.column_creep_prior_m + self._grown_m
+        return max(0.0, grown / over) if over > 0.0 else p.column_creep_prior
+
+    def update(self, seen_m: float | None, pushed_m: float, at_corner: bool = False) -> float | None:
+        """After a stroke that pushed the top pushed_m along (at_corner: to its side's end
+        corner, not the last one): the lead seen then (None: hidden; negative: the lower blocks
+        behind the top); returns how far to push the top alone [m], None where it has not grown
+        enough for that."""
+        p = self.params
+        if seen_m is None:  # its own far side hides the strip: the lead grown at the rate seen
             self.lead_m += self.creep * max(0.0, pushed_m)
         else:
             if pushed_m >= p.column_creep_from_m:
-                self.creep = max(0.0, seen_m - self.lead_m) / pushed_m
+                self._grown_m += seen_m - self.lead_m
+                self._over_m += pushed_m
             self.lead_m = seen_m
+        if at_corner and self.lead_m >= p.column_corner_realign_m:
+            return self.lead_m + p.column_corner_over_m
         return self.lead_m - p.column_realign_short_m if self.lead_m >= p.column_realign_m else None
 
     def realigned(self) -> None:
@@ -62,7 +77,8 @@ def realign(slider: Slider, q: np.ndarray) -> np.ndarray:
     st = slider._stroke
     if slider.lower_lead is None or not isinstance(slider.strategy, Column) or slider._seen is None:
         return q
-    lead = slider._lead.update(slider.lower_lead(slider._seen, st.d), float((slider.xy - slider._stroke_start) @ st.d))
+    lead = slider._lead.update(_lead_seen(slider), float((slider.xy - slider._stroke_start) @ st.d),
+                               at_corner=_at_corner(slider))
     if lead is None:
         return q
     column, slider.strategy = slider.strategy, ColumnTop(slider.params)
@@ -73,6 +89,26 @@ def realign(slider: Slider, q: np.ndarray) -> np.ndarray:
     if pushed:
         slider._lead.realigned()
     return q
+
+
+def _lead_seen(slider: Slider) -> float | None:
+    """The lead the camera sees [m] (None: hidden): where no strip shows ahead of the top, the
+    strip behind it (the lower blocks behind the top: a negative lead), where that shows."""
+    d = slider._stroke.d
+    lead = slider.lower_lead(slider._seen, d)
+    if lead:
+        return lead
+    behind = slider.lower_lead(slider._seen, -d)
+    return -behind if behind else lead
+
+
+def _at_corner(slider: Slider) -> bool:
+    """Does the side the slider's last stroke pushed along end here, at a corner (not the path's end)?"""
+    k = slider._side
+    if slider._last_side(k):
+        return False
+    arrive = slider.strategy.side_arrive_m(False)
+    return slider._stuck or float((slider._side_end(k) - slider.xy) @ slider._stroke.d) <= arrive
 
 
 def push_top(slider: Slider, q: np.ndarray, lead_m: float, d: np.ndarray) -> tuple[np.ndarray, bool]:
