@@ -45,13 +45,24 @@ def test_mid_side_only_a_lead_of_column_realign_m_is_pushed_and_short_of_it():
         P.column_realign_m + 0.001 - P.column_realign_short_m)
 
 
-def test_at_a_corner_a_smaller_lead_is_pushed_and_past_its_blocks():
+def test_at_a_corner_any_lead_is_pushed_at_least_column_corner_realign_m_and_past_its_blocks():
     est = LeadEstimate(P)
     lead = P.column_corner_realign_m + 0.001
     assert lead < P.column_realign_m
     assert est.update(lead, 0.05, at_corner=True) == pytest.approx(lead + P.column_corner_over_m)
+    est.realigned(at_corner=True)
+    assert est.lead_m == 0.0
+    assert est.update(0.0, 0.02, at_corner=True) == pytest.approx(P.column_corner_realign_m + P.column_corner_over_m)
+
+
+def test_mid_side_a_realigned_top_is_left_short_of_its_blocks_and_a_new_side_starts_at_none():
+    est = LeadEstimate(P)
+    est.update(P.column_realign_m + 0.001, 0.05)
     est.realigned()
-    assert est.update(P.column_corner_realign_m / 2, 0.02, at_corner=True) is None
+    assert est.lead_m == pytest.approx(P.column_realign_short_m)
+    est.update(None, 0.1)
+    est.new_side(1)
+    assert est.side == 1 and est.lead_m == 0.0
 
 
 
@@ -59,4 +70,4 @@ def test_lower_blocks_seen_behind_the_top_slow_the_rate_and_are_not_realigned():
     est = LeadEstimate(P)
     assert est.update(-0.004, 0.1) is None
     assert est.creep < P.column_creep_prior
-    assert est.update(None, 0.05, at_corner=True) is None
+    assert est.update(None, 0.05, at_corner=True) is None  # still behind: no push at the corner either

@@ -223,10 +223,11 @@ class SlideParams:
     column_creep_prior: float = 0.02
     #: ... [m].
     column_creep_prior_m: float = 0.2
-    #: At the end corner of a side (not the last) the top is realigned from this lead on [m]:
-    #: past the corner the lead is an outward offset of the lower blocks, which the next side's
-    #: board (centred on the top, towards the base) pushes off-centre, and which no stroke of
-    #: that side takes back ...
+    #: At the end corner of a side (not the last) the top is realigned by at least this [m],
+    #: unless the lower blocks were last seen behind it: past the corner the lead is an outward
+    #: offset of the lower blocks, which the next side's board (centred on the top, towards the
+    #: base) pushes off-centre and no stroke of that side takes back, and the camera reads a
+    #: lead of a few mm as none about as often as not ...
     column_corner_realign_m: float = 0.002
     #: ... and pushed this much past it [m]: the lower blocks then start the next side inwards
     #: of the top, against the outward drift they gather over a side (unseen: their outer faces

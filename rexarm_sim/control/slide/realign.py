@@ -7,8 +7,9 @@ top face beside the top's), or, where the top's own far side hides that strip, t
 grown at the rate seen so far (every stroke it was seen after, pooled with a prior rate). Where
 it reaches params.column_realign_m the top alone is pushed forward by it (strategies.ColumnTop:
 the board raised above the block under the top, whose trailing face stands ahead of the top's
-and is not met), less params.column_realign_short_m; at a side's end corner, from
-params.column_corner_realign_m on, and params.column_corner_over_m past it.
+and is not met), less params.column_realign_short_m; at a side's end corner by at least
+params.column_corner_realign_m (unless the lower blocks are seen behind the top), and
+params.column_corner_over_m past them.
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ class LeadEstimate:
         self.lead_m = 0.0
         self._grown_m = 0.0  # the lead's growth over the strokes it was seen after ...
         self._over_m = 0.0  # ... and how far they pushed [m]
+        self.side = 0  # the side it is along
 
     @property
     def creep(self) -> float:
@@ -62,13 +64,19 @@ class LeadEstimate:
                 self._grown_m += seen_m - self.lead_m
                 self._over_m += pushed_m
             self.lead_m = seen_m
-        if at_corner and self.lead_m >= p.column_corner_realign_m:
-            return self.lead_m + p.column_corner_over_m
+        if at_corner and self.lead_m >= 0.0:  # unless the lower blocks were seen behind the top
+            return max(self.lead_m, p.column_corner_realign_m) + p.column_corner_over_m
         return self.lead_m - p.column_realign_short_m if self.lead_m >= p.column_realign_m else None
 
-    def realigned(self) -> None:
-        """The top was pushed back over the blocks under it."""
-        self.lead_m = 0.0
+    def realigned(self, at_corner: bool = False) -> None:
+        """The top was pushed back over the blocks under it (at_corner: past them, at its side's
+        end corner); mid-side it was pushed short of them by params.column_realign_short_m."""
+        self.lead_m = 0.0 if at_corner else self.params.column_realign_short_m
+
+    def new_side(self, side: int) -> None:
+        """The column turned a corner onto side ``side``: the lead along the side before is an
+        offset across this one, and none along it is known yet."""
+        self.side, self.lead_m = side, 0.0
 
 
 def realign(slider: Slider, q: np.ndarray) -> np.ndarray:
@@ -77,8 +85,10 @@ def realign(slider: Slider, q: np.ndarray) -> np.ndarray:
     st = slider._stroke
     if slider.lower_lead is None or not isinstance(slider.strategy, Column) or slider._seen is None:
         return q
-    lead = slider._lead.update(_lead_seen(slider), float((slider.xy - slider._stroke_start) @ st.d),
-                               at_corner=_at_corner(slider))
+    if slider._lead.side != slider._side:
+        slider._lead.new_side(slider._side)
+    corner = _at_corner(slider)
+    lead = slider._lead.update(_lead_seen(slider), float((slider.xy - slider._stroke_start) @ st.d), at_corner=corner)
     if lead is None:
         return q
     column, slider.strategy = slider.strategy, ColumnTop(slider.params)
@@ -87,7 +97,7 @@ def realign(slider: Slider, q: np.ndarray) -> np.ndarray:
     finally:
         slider.strategy = column
     if pushed:
-        slider._lead.realigned()
+        slider._lead.realigned(corner)
     return q
 
 
