@@ -50,17 +50,15 @@ def test_at_a_corner_any_lead_is_pushed_at_least_column_corner_realign_m_and_pas
     lead = P.column_corner_realign_m + 0.001
     assert lead < P.column_realign_m
     assert est.update(lead, 0.05, at_corner=True) == pytest.approx(lead + P.column_corner_over_m)
-    est.realigned(at_corner=True)
+    est.realigned()
     assert est.lead_m == 0.0
     assert est.update(0.0, 0.02, at_corner=True) == pytest.approx(P.column_corner_realign_m + P.column_corner_over_m)
 
 
-def test_mid_side_a_realigned_top_is_left_short_of_its_blocks_and_a_new_side_starts_at_none():
+def test_a_new_side_starts_at_no_lead():
     est = LeadEstimate(P)
-    est.update(P.column_realign_m + 0.001, 0.05)
-    est.realigned()
-    assert est.lead_m == pytest.approx(P.column_realign_short_m)
     est.update(None, 0.1)
+    assert est.lead_m > 0.0
     est.new_side(1)
     assert est.side == 1 and est.lead_m == 0.0
 

@@ -68,10 +68,9 @@ class LeadEstimate:
             return max(self.lead_m, p.column_corner_realign_m) + p.column_corner_over_m
         return self.lead_m - p.column_realign_short_m if self.lead_m >= p.column_realign_m else None
 
-    def realigned(self, at_corner: bool = False) -> None:
-        """The top was pushed back over the blocks under it (at_corner: past them, at its side's
-        end corner); mid-side it was pushed short of them by params.column_realign_short_m."""
-        self.lead_m = 0.0 if at_corner else self.params.column_realign_short_m
+    def realigned(self) -> None:
+        """The top was pushed back over the blocks under it."""
+        self.lead_m = 0.0
 
     def new_side(self, side: int) -> None:
         """The column turned a corner onto side ``side``: the lead along the side before is an
@@ -97,7 +96,7 @@ def realign(slider: Slider, q: np.ndarray) -> np.ndarray:
     finally:
         slider.strategy = column
     if pushed:
-        slider._lead.realigned(corner)
+        slider._lead.realigned()
     return q
 
 
