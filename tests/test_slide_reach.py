@@ -103,3 +103,29 @@ def test_a_column_no_stroke_along_its_side_reaches_is_pushed_out_onto_its_way():
     assert float(st.end_xy[1]) < -0.215  # most of the way out
     along = Stroke(st.pusher, st.tilt_rad, st.lateral_m, np.array([-1.0, 0.0]), st.lean, b, np.zeros(6))
     assert not across_side(along, a, b)
+
+
+def test_a_tool_parked_over_the_column_backs_off_towards_the_base_and_plans_again():
+    """The last side, 31 mm short of its end (a randomised plant's state, where the last stroke
+    left the tool): no stroke plans from there, rising included; backed off towards the base and
+    up as params.back_off_m / back_off_up_m say, one does."""
+    from rexarm_sim.control.slide import Slide, Slider
+    from rexarm_sim.perception.detect import Detection
+
+    q = np.array([0.43176988077178535, -0.9279008081948201, -0.6618820411283899, 1.2920258016712616,
+                  -1.1493720734488824, 0.09873745516713628])
+    xy, top_m = np.array([-0.1689836730957031, -0.20428863525390625]), 0.11323500640930668
+    top = Detection("blue", np.array([*xy, top_m]), 0.0, 2, 1.0, (0.0, 0.0), 1.0)
+    path = ((-0.2, 0.2), (0.2, 0.2), (0.2, -0.2), (-0.2, -0.2))
+    slider = Slider(None, Slide(top, path, params=P), look=lambda: [])
+    slider._side = slider._entered = 2
+    plans = slider.strategy.entry_plans(2, new_side=False)
+    assert slider._plan(q, plans, frozenset()) is None
+    assert "no push reaches" in str(slider._no_push())
+    T = fk(q).copy()
+    T[:2, 3] -= P.back_off_m * T[:2, 3] / np.linalg.norm(T[:2, 3])
+    T[2, 3] += P.back_off_up_m
+    q_back = walk(q, T, P)
+    assert q_back is not None
+    st, rise = slider._plan(q_back, plans, frozenset())
+    assert st.end_xy[0] <= -0.199 and rise >= 0.0

@@ -170,7 +170,13 @@ class Slider(Lines):
         self._entered = self._side
         avoid: frozenset[tuple[str, float]] = frozenset()
         for _ in range(p.column_guard_tries + 1):
-            st, rise = self._plan(q, plans, avoid)
+            planned = self._plan(q, plans, avoid)
+            if planned is None:  # parked over the column: back and up, look, and plan again
+                q = self._back_off(q)
+                planned = self._plan(q, plans, avoid)
+            if planned is None:
+                raise self._no_push()
+            st, rise = planned
             self._stroke = st
             if rise:
                 q = self._line(q, raised(fk(q), rise), p.rise_m_s)
@@ -214,9 +220,9 @@ class Slider(Lines):
         self._hold(q)
         return q
 
-    def _plan(self, q: np.ndarray, plans: list, avoid: frozenset[tuple[str, float]]) -> tuple[Stroke, float]:
+    def _plan(self, q: np.ndarray, plans: list, avoid: frozenset[tuple[str, float]]) -> tuple[Stroke, float] | None:
         """The next stroke from where the block is, and how far the tool first rises from q [m];
-        PlanningError when none reaches it."""
+        None when none reaches it."""
         p, strategy = self.params, self.strategy
         a = np.asarray(self.action.path_m[self._side], dtype=float)
         b = self._side_end(self._side)
@@ -245,13 +251,26 @@ class Slider(Lines):
                                    peek_m=strategy.short_peek_m, avoid=avoid), 0.0
         if st is None:  # none along the side: out onto its way first, where a stroke reaches that
             st, rise = plan_step_out(self.xy, a, b, self._bow_m(s0), top, q, strategy, p, avoid), 0.0
-        if st is None:
-            tilts = [math.degrees(t) for t in strategy.tilts_rad]
-            raise PlanningError(
-                f"no push reaches the block at ({self.xy[0] * 1e3:.0f}, {self.xy[1] * 1e3:.0f}) mm "
-                f"towards ({b[0] * 1e3:.0f}, {b[1] * 1e3:.0f}) mm (tried the cage and the heel, "
-                f"tilts {min(tilts):.0f}-{max(tilts):.0f} deg)")
-        return st, rise
+        return None if st is None else (st, rise)
+
+    def _no_push(self) -> PlanningError:
+        b, tilts = self._side_end(self._side), [math.degrees(t) for t in self.strategy.tilts_rad]
+        return PlanningError(
+            f"no push reaches the block at ({self.xy[0] * 1e3:.0f}, {self.xy[1] * 1e3:.0f}) mm "
+            f"towards ({b[0] * 1e3:.0f}, {b[1] * 1e3:.0f}) mm (tried the cage and the heel, "
+            f"tilts {min(tilts):.0f}-{max(tilts):.0f} deg, and backed off)")
+
+    def _back_off(self, q: np.ndarray) -> np.ndarray:
+        """The tool moved params.back_off_m towards the base and params.back_off_up_m up, then a
+        look; PlanningError where that line does not start."""
+        T = fk(q).copy()
+        T[:2, 3] -= self.params.back_off_m * T[:2, 3] / np.linalg.norm(T[:2, 3])
+        T[2, 3] += self.params.back_off_up_m
+        q_back = self._line(q, T, self.params.rise_m_s, strict=False)
+        if q_back is q:
+            raise self._no_push()
+        self._sample(whole=True)
+        return q_back
 
     def _push(self, q: np.ndarray) -> np.ndarray:
         """Push in steps, looking after each, until the block is at the stroke's end or the

@@ -135,6 +135,12 @@ class SlideParams:
     #: tool (its exit, beside the column), the tool first rises by the first of these that has
     #: one [m].
     rises_m: tuple[float, ...] = (0.04, 0.07)
+    #: Where no stroke reaches the block from there either (the last stroke left the tool over
+    #: the column, where it can neither rise clear nor transit), the tool backs this far towards
+    #: the base [m] ...
+    back_off_m: float = 0.02
+    #: ... and this far up, looks, and plans again [m]: less folded, its strokes reach again.
+    back_off_up_m: float = 0.03
 
     # --- which tool poses a stroke may use --------------------------------------------------
     #: Tool tilts from straight down either pusher may use [rad], in order of preference: steep
@@ -297,7 +303,7 @@ class SlideParams:
             if not all(isinstance(x, (int, float)) and math.isfinite(x) and x >= 0 for x in values):
                 raise ValueError(f"SlideParams.{f.name} must be finite and >= 0, got {v!r}")
         require_positive(self, "step_m", "push_m_s", "min_step_m", "gap_m", "transit_rad_s", "enter_m_s", "down_m_s",
-                         "rise_m_s", "down_slow_m_s", "stroke_sample_m", "walk_step_m", "column_bow_ramp_m")
+                         "rise_m_s", "down_slow_m_s", "back_off_m", "back_off_up_m", "stroke_sample_m", "walk_step_m", "column_bow_ramp_m")
         require_counts(self, "transit_samples", "column_entries_per_pose", "column_guard_tries")
         if not 0 < self.steer <= 1:
             raise ValueError(f"SlideParams.steer must be in (0, 1], got {self.steer!r}")
