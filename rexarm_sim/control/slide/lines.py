@@ -4,6 +4,8 @@ Slider (execute.py) runs every line of a stroke through these."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from ...arm.base import Arm
@@ -37,6 +39,7 @@ class Lines:
 
     arm: Arm
     params: SlideParams
+    abort: Callable[[], bool] | None
     _bias: np.ndarray
     _slower_m_s: dict[float, float]
 
