@@ -110,6 +110,7 @@ def test_a_tool_parked_over_the_column_backs_off_towards_the_base_and_plans_agai
     left the tool): no stroke plans from there, rising included; backed off towards the base and
     up as params.back_off_m / back_off_up_m say, one does."""
     from rexarm_sim.control.slide import Slide, Slider
+    from rexarm_sim.control.slide.execute import back_off_pose
     from rexarm_sim.perception.detect import Detection
 
     q = np.array([0.43176988077178535, -0.9279008081948201, -0.6618820411283899, 1.2920258016712616,
@@ -122,9 +123,9 @@ def test_a_tool_parked_over_the_column_backs_off_towards_the_base_and_plans_agai
     plans = slider.strategy.entry_plans(2, new_side=False)
     assert slider._plan(q, plans, frozenset()) is None
     assert "no push reaches" in str(slider._no_push())
-    T = fk(q).copy()
-    T[:2, 3] -= P.back_off_m * T[:2, 3] / np.linalg.norm(T[:2, 3])
-    T[2, 3] += P.back_off_up_m
+    T = back_off_pose(fk(q), P)
+    assert np.allclose(T[:3, :3], fk(q)[:3, :3]) and np.isclose(T[2, 3] - fk(q)[2, 3], P.back_off_up_m)
+    assert np.isclose(np.hypot(*fk(q)[:2, 3]) - np.hypot(*T[:2, 3]), P.back_off_m)
     q_back = walk(q, T, P)
     assert q_back is not None
     st, rise = slider._plan(q_back, plans, frozenset())

@@ -59,6 +59,14 @@ def track(seen: Sequence[Detection], colour: str, level: int, expect_xy: np.ndar
     return best if float(np.hypot(*(best.xyz_m[:2] - expect_xy))) <= radius_m else None
 
 
+def back_off_pose(T: np.ndarray, params: SlideParams = DEFAULT_PARAMS) -> np.ndarray:
+    """The tool pose T moved params.back_off_m towards the base and params.back_off_up_m up."""
+    T = np.array(T, dtype=float)
+    T[:2, 3] -= params.back_off_m * T[:2, 3] / np.linalg.norm(T[:2, 3])
+    T[2, 3] += params.back_off_up_m
+    return T
+
+
 def max_gap_m(samples: Sequence[np.ndarray]) -> float:
     """Largest distance between consecutive (x, y) samples [m] (0 for fewer than two)."""
     xy = np.asarray(samples, dtype=float).reshape(-1, 2)
@@ -263,10 +271,7 @@ class Slider(Lines):
     def _back_off(self, q: np.ndarray) -> np.ndarray:
         """The tool moved params.back_off_m towards the base and params.back_off_up_m up, then a
         look; PlanningError where that line does not start."""
-        T = fk(q).copy()
-        T[:2, 3] -= self.params.back_off_m * T[:2, 3] / np.linalg.norm(T[:2, 3])
-        T[2, 3] += self.params.back_off_up_m
-        q_back = self._line(q, T, self.params.rise_m_s, strict=False)
+        q_back = self._line(q, back_off_pose(fk(q), self.params), self.params.rise_m_s, strict=False)
         if q_back is q:
             raise self._no_push()
         self._sample(whole=True)
