@@ -161,8 +161,23 @@ def test_a_columns_top_is_pushed_alone_by_a_board_above_the_block_under_it():
     from rexarm_sim.control.slide import ColumnTop, contact_low_m
     p = SlideParams()
     xy, top = np.array([-0.1, 0.2]), 3 * BLOCK_SIZE_M
-    st = plan_stroke(xy, xy + np.array([0.006, 0.0]), top, np.zeros(6), strategy=ColumnTop(p))
-    assert st is not None and st.high_m in p.column_top_raises_m
+    st = plan_stroke(xy, xy + np.array([0.006, 0.0]), top, np.zeros(6), strategy=ColumnTop(p, top))
+    assert st is not None and st.high_m in [2 * BLOCK_SIZE_M + r for r in p.column_top_raises_m]
     assert 2 * BLOCK_SIZE_M + p.column_top_above_m <= contact_low_m(st, xy) < top
     low = plan_stroke(xy, xy + np.array([0.006, 0.0]), top, np.zeros(6))
-    assert low is not None and not ColumnTop(p).contact_ok(low, xy)
+    assert low is not None and not ColumnTop(p, top).contact_ok(low, xy)
+
+
+def test_a_taller_columns_top_is_met_above_the_block_under_it_not_at_a_three_block_height():
+    """ColumnTop takes its heights from the column: on a 4-block column the board meets the
+    fourth block's face, never the third's."""
+    from rexarm_sim.control.slide import ColumnTop, contact_low_m
+    p = SlideParams()
+    xy, top = np.array([-0.1, 0.2]), 4 * BLOCK_SIZE_M
+    four = ColumnTop(p, top)
+    assert four.under_m == pytest.approx(3 * BLOCK_SIZE_M)
+    st = plan_stroke(xy, xy + np.array([0.006, 0.0]), top, np.zeros(6), strategy=four)
+    assert st is not None and 3 * BLOCK_SIZE_M + p.column_top_above_m <= contact_low_m(st, xy) < top
+    three = plan_stroke(xy, xy + np.array([0.006, 0.0]), 3 * BLOCK_SIZE_M, np.zeros(6),
+                        strategy=ColumnTop(p, 3 * BLOCK_SIZE_M))
+    assert three is not None and not four.contact_ok(three, xy)  # a 3-block top's board is too low

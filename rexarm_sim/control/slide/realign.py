@@ -90,7 +90,7 @@ def realign(slider: Slider, q: np.ndarray) -> np.ndarray:
     lead = slider._lead.update(_lead_seen(slider), float((slider.xy - slider._stroke_start) @ st.d), at_corner=corner)
     if lead is None:
         return q
-    column, slider.strategy = slider.strategy, ColumnTop(slider.params)
+    column, slider.strategy = slider.strategy, ColumnTop(slider.params, slider.top_m)
     try:
         q, pushed = push_top(slider, q, lead, st.d)
     finally:

@@ -260,9 +260,14 @@ class Column(Strategy):
 
 
 class ColumnTop(Column):
-    """A tall column's top alone, pushed a short way to bring it back over the blocks under it
-    (they creep ahead of it): the board raised to meet only the top's face, along the push
-    without steering."""
+    """A tall column's top alone (the column top_m high), pushed a short way to bring it back
+    over the blocks under it (they creep ahead of it): the board raised to meet only the top's
+    face, along the push without steering."""
+
+    def __init__(self, params: SlideParams, top_m: float) -> None:
+        super().__init__(params)
+        #: The top face of the block under the top [m]: the column's blocks stand one on another.
+        self.under_m = (max(2, round(top_m / BLOCK_SIZE_M)) - 1) * BLOCK_SIZE_M
 
     def entry_plans(self, side: int, new_side: bool) -> list[EntryPlan]:
         return [(None, 0.0)]
@@ -270,7 +275,7 @@ class ColumnTop(Column):
     @property
     def lateral_groups(self) -> list[list[tuple[float, float]]]:
         p = self.params
-        return [list(product(p.laterals_m, p.column_top_raises_m))]
+        return [list(product(p.laterals_m, (self.under_m + r for r in p.column_top_raises_m)))]
 
     @property
     def narrow_first_m(self) -> float:
@@ -278,8 +283,8 @@ class ColumnTop(Column):
 
     def contact_ok(self, st: Stroke, xy: np.ndarray) -> bool:
         """Above the block under the top, on the top's face."""
-        low = contact_low_m(st, xy)
-        return 2 * BLOCK_SIZE_M + self.params.column_top_above_m <= low < 3 * BLOCK_SIZE_M - self.params.column_top_above_m
+        low, above = contact_low_m(st, xy), self.params.column_top_above_m
+        return self.under_m + above <= low < self.under_m + BLOCK_SIZE_M - above
 
     def planned_outwards(self, outwards: Callable[[float], float]) -> Callable[[float], float] | None:
         return None
