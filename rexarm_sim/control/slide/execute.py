@@ -314,7 +314,7 @@ class Slider(Lines):
             at = back
             if peek:  # aside to look, unless that line would leave the IK branch here
                 q = self._line(q, st.pose(back, 0.0, peek), p.enter_m_s, strict=False)
-            self._hold(q)
+            self._hold(q, p.step_hold_iterations)
             seen = self._sample(expect=to)
             onto = self.xy - p.gap_m * st.d
             if not self._lines_ok(q, [(st.pose(onto), p.enter_m_s)] + self._way_out(onto)):

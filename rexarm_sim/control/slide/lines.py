@@ -43,11 +43,12 @@ class Lines:
     _bias: np.ndarray
     _slower_m_s: dict[float, float]
 
-    def _hold(self, q: np.ndarray) -> None:
-        """Settle on q as skills.hold_at does, keeping the correction: the servos' sag there
-        biases every sample of the next lines (it changes little over a stroke)."""
+    def _hold(self, q: np.ndarray, iterations: int = HOLD_ITERATIONS) -> None:
+        """Settle on q as skills.hold_at does (up to ``iterations`` waits and corrections),
+        keeping the correction: the servos' sag there biases every sample of the next lines (it
+        changes little over a stroke)."""
         self.arm.set_speeds(np.full(6, HOLD_SPEED_RAD_S))
-        for _ in range(HOLD_ITERATIONS):
+        for _ in range(iterations):
             self.arm.wait(HOLD_WAIT_S)
             err = q - self.arm.feedback().positions_rad[:6]
             if np.max(np.abs(err)) < HOLD_TOL_RAD:

@@ -38,6 +38,10 @@ class SlideParams:
     stall_step_m: float = 0.005
     #: Wait after each push line, the tool finishing its last mm [s].
     push_settle_s: float = 0.15
+    #: Corrections of the servos' sag at the hold between two steps of a stroke (the entry's
+    #: hold makes up to skills.HOLD_ITERATIONS): along one stroke the sag changes little, so one
+    #: wait and one correction keep the bias current, and each further one costs a wait.
+    step_hold_iterations: int = 1
     #: Sideways correction per step, as a fraction of the step: the board's friction carries
     #: the block with it, which brings a block drifting off the side's line back.
     steer: float = 0.4
@@ -217,8 +221,8 @@ class SlideParams:
     #: top's far side hides the strip (the lower blocks' leading face looks away from the
     #: camera), the lead is taken to grow at that rate.
     column_creep_from_m: float = 0.03
-    #: ... with the board raised by these [m] ...
-    column_top_raises_m: tuple[float, ...] = (0.078, 0.084)
+    #: ... with the board raised by these above the block under the top (its top face) [m] ...
+    column_top_raises_m: tuple[float, ...] = (0.0028, 0.0088)
     #: ... its lowest point on the face at least this above the block under the top [m]: the
     #: board must meet the top alone (the blocks under it stand ahead of its face).
     column_top_above_m: float = 0.003
@@ -304,7 +308,7 @@ class SlideParams:
                 raise ValueError(f"SlideParams.{f.name} must be finite and >= 0, got {v!r}")
         require_positive(self, "step_m", "push_m_s", "min_step_m", "gap_m", "transit_rad_s", "enter_m_s", "down_m_s",
                          "rise_m_s", "down_slow_m_s", "back_off_m", "back_off_up_m", "stroke_sample_m", "walk_step_m", "column_bow_ramp_m")
-        require_counts(self, "transit_samples", "column_entries_per_pose", "column_guard_tries")
+        require_counts(self, "transit_samples", "step_hold_iterations", "column_entries_per_pose", "column_guard_tries")
         if not 0 < self.steer <= 1:
             raise ValueError(f"SlideParams.steer must be in (0, 1], got {self.steer!r}")
 
