@@ -1,12 +1,14 @@
 """control/slide where its usual way is out of reach: a line through the planner's own checked
 points where the finely sampled line leaves its IK branch (knot_line), and a column left inside
-its way mid-side pushed out onto it first (step_out)."""
+its way mid-side pushed out onto it first (step_out), and a column lost beside a tool with no
+way home looked for after a rise."""
 
 import math
 
 import numpy as np
 import pytest
 
+from rexarm_sim.arm import Arm, Feedback
 from rexarm_sim.control.pace import scaled
 from rexarm_sim.control.slide import PUSHERS, Column, SlideParams, Stroke, plan_stroke
 from rexarm_sim.control.slide.geometry import lean_away
@@ -130,3 +132,66 @@ def test_a_tool_parked_over_the_column_backs_off_towards_the_base_and_plans_agai
     assert q_back is not None
     st, rise = slider._plan(q_back, plans, frozenset())
     assert st.end_xy[0] <= -0.199 and rise >= 0.0
+
+
+class _Goes(Arm):
+    """An arm that stands wherever it is sent at once (kinematics only), on a clock."""
+
+    backend = "goes"
+
+    def __init__(self, q0):
+        self.q, self.t, self.sent = np.r_[q0, 0.0], 0.0, []
+
+    def _write_goals(self, idx, q_rad):
+        self.q[np.asarray(idx)] = q_rad
+        self.sent.append(self.q[:6].copy())
+
+    def _write_speeds(self, idx, speed_rad_s):
+        pass
+
+    def _write_torque_limits(self, idx, fraction):
+        pass
+
+    def _write_torque_enable(self, enabled):
+        pass
+
+    def feedback(self):
+        return Feedback(self.t, self.q.copy(), np.zeros(7), np.zeros(7))
+
+    def now(self):
+        return self.t
+
+    def _wait(self, duration_s):
+        self.t += duration_s
+
+
+def test_a_column_lost_beside_a_tool_with_no_way_home_is_looked_for_after_a_rise_and_found_pushed_aside():
+    """A step left the column unseen (a randomised plant's state: the tool low beside it at the
+    second side's start, where no transit home starts clear of it): the tool rises by the
+    first of params.rises_m that has one, goes home and finds the column where it was pushed,
+    20 mm across its side, further than the track radius from where the step should have left it."""
+    from rexarm_sim.control.slide import Slide, Slider
+    from rexarm_sim.control.slide.strokes import raised, transit
+    from rexarm_sim.perception.detect import Detection
+
+    q = np.array([-1.8806882860281942, -0.8326724820536349, -0.9890123643287128, 2.040625402129119,
+                  1.1810395623415868, 0.07282039681142516])
+    xy, top_m = np.array([0.2154154510498047, 0.18274569702148438]), 0.11199693513953168
+    to = xy + np.array([0.0, -0.025])  # where the step should have left it
+    pushed = xy + np.array([0.020, 0.0])  # where it went instead
+    assert transit(q, HOME_Q, xy, top_m, P) is None
+    assert np.hypot(*(pushed - to)) > P.track_radius_m
+    arm = _Goes(q)
+    top = Detection("blue", np.array([*pushed, top_m]), 0.0, 2, 1.0, (0.0, 0.0), 1.0)
+    path = ((-0.2, 0.2), (0.2, 0.2), (0.2, -0.2), (-0.2, -0.2))
+    slider = Slider(arm, Slide(Detection("blue", np.array([*xy, top_m]), 0.0, 2, 1.0, (0.0, 0.0), 1.0), path,
+                               params=P), look=lambda: [top])
+    slider._side, slider._unseen, slider._bias = 1, to, np.zeros(6)
+    q_end = slider._look_clear(q)
+    np.testing.assert_allclose(q_end, HOME_Q)
+    np.testing.assert_allclose(slider.xy, pushed)
+    rose = [float(fk(s)[2, 3] - fk(q)[2, 3]) for s in arm.sent]
+    lift = next(r for r in P.rises_m if transit(walk(q, raised(fk(q), r), P), HOME_Q, xy, top_m, P) is not None)
+    k = next(i for i, r in enumerate(rose) if r >= lift - 1e-5)  # the goal the rise ends on
+    assert rose[k] == pytest.approx(lift, abs=1e-5)
+    assert all(np.hypot(*(fk(s)[:2, 3] - fk(q)[:2, 3])) < 5e-4 for s in arm.sent[: k + 1])  # straight up (the line's IK to ~0.1 mm)

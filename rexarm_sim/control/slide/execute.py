@@ -133,16 +133,25 @@ class Slider(Lines):
 
     def _look_clear(self, q: np.ndarray) -> np.ndarray:
         """The look after a step left the block unseen beside the tool: home (the transit clear
-        of the column) and look from there; PlanningError when it is not seen there either."""
+        of the column; where none starts from the tool, after a rise by the first of
+        params.rises_m that has one) and look there, for the block near where the step should
+        have left it or, pushed off its line, near where it was last seen; PlanningError when
+        it is not seen there either."""
         to, self._unseen = self._unseen, None
         way = transit(q, HOME_Q, self.xy, self.top_m, self.params)
+        for lift in self.params.rises_m if way is None else ():
+            q_up = self._line(q, raised(fk(q), lift), self.params.rise_m_s, strict=False)
+            way = transit(q_up, HOME_Q, self.xy, self.top_m, self.params) if q_up is not q else None
+            if way is not None:
+                q = q_up
+                break
         if way is None:
             raise PlanningError(f"lost sight of the {self.action.block.colour} block while sliding it, and no "
                                 f"way out of view from ({self.xy[0] * 1e3:.0f}, {self.xy[1] * 1e3:.0f}) mm")
         for q_next in way:
             follow(self.arm, plan_segment(q, q_next, scaled(self.params.transit_rad_s)), abort=self.abort)
             q = q_next
-        if not self._sample(expect=to):
+        if not (self._sample(expect=to) or self._sample()):
             raise PlanningError(f"lost sight of the {self.action.block.colour} block while sliding it "
                                 f"(last seen at ({self.xy[0] * 1e3:.0f}, {self.xy[1] * 1e3:.0f}) mm)")
         return q
