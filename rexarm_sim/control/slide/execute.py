@@ -140,10 +140,10 @@ class Slider(Lines):
         to, self._unseen = self._unseen, None
         way = transit(q, HOME_Q, self.xy, self.top_m, self.params)
         for lift in self.params.rises_m if way is None else ():
-            q_up = self._line(q, raised(fk(q), lift), self.params.rise_m_s, strict=False)
-            way = transit(q_up, HOME_Q, self.xy, self.top_m, self.params) if q_up is not q else None
-            if way is not None:
-                q = q_up
+            q_up = walk(q, raised(fk(q), lift), self.params)
+            if q_up is not None and transit(q_up, HOME_Q, self.xy, self.top_m, self.params) is not None:
+                q = self._line(q, raised(fk(q), lift), self.params.rise_m_s)
+                way = transit(q, HOME_Q, self.xy, self.top_m, self.params)
                 break
         if way is None:
             raise PlanningError(f"lost sight of the {self.action.block.colour} block while sliding it, and no "
