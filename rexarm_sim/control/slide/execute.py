@@ -250,7 +250,8 @@ class Slider(Lines):
                 if q_from is not None and st is None:
                     st = plan_stroke(self.xy, self.xy + float((b - self.xy) @ d) * d, top, q_from,
                                      outwards=strategy.planned_outwards(outwards), gaps=gaps, sweep_gap_m=sweep,
-                                     params=p, clear_only=bool(clear and clear[0]), avoid=avoid)
+                                     params=p, clear_only=bool(clear and clear[0]), avoid=avoid,
+                                     lower_lead_m=self._lead.ahead_m(self._side))
                     rise = lift
             if st is not None:
                 break

@@ -39,6 +39,7 @@ class LeadEstimate:
     def __init__(self, params: SlideParams) -> None:
         self.params = params
         self.lead_m = 0.0
+        self._unseen_m = 0.0  # the lead before a realign push the camera has not seen since, grown [m]
         self._grown_m = 0.0  # the lead's growth over the strokes it was seen after ...
         self._over_m = 0.0  # ... and how far they pushed [m]
         self.side = 0  # the side it is along
@@ -59,7 +60,9 @@ class LeadEstimate:
         p = self.params
         if seen_m is None:  # its own far side hides the strip: the lead grown at the rate seen
             self.lead_m += self.creep * max(0.0, pushed_m)
+            self._unseen_m += self.creep * max(0.0, pushed_m) if self._unseen_m else 0.0
         else:
+            self._unseen_m = 0.0
             if pushed_m >= p.column_creep_from_m:
                 self._grown_m += seen_m - self.lead_m
                 self._over_m += pushed_m
@@ -69,13 +72,21 @@ class LeadEstimate:
         return self.lead_m - p.column_realign_short_m if self.lead_m >= p.column_realign_m else None
 
     def realigned(self) -> None:
-        """The top was pushed back over the blocks under it."""
-        self.lead_m = 0.0
+        """The top was pushed back over the blocks under it (unseen: they may still lead it by
+        as much as before, until a look sees the strip)."""
+        self._unseen_m, self.lead_m = max(self.lead_m, self._unseen_m), 0.0
+
+    def ahead_m(self, side: int) -> float:
+        """How far the blocks under the top may stand ahead of it along side ``side`` [m]: the
+        lead, or the lead before a realign push not yet seen to have moved the top, grown since
+        (a short push of the top alone is often lost in the tool's lag); none along a side the
+        column has not been pushed along yet."""
+        return max(self.lead_m, self._unseen_m) if side == self.side else 0.0
 
     def new_side(self, side: int) -> None:
         """The column turned a corner onto side ``side``: the lead along the side before is an
         offset across this one, and none along it is known yet."""
-        self.side, self.lead_m = side, 0.0
+        self.side, self.lead_m, self._unseen_m = side, 0.0, 0.0
 
 
 def realign(slider: Slider, q: np.ndarray) -> np.ndarray:

@@ -228,13 +228,14 @@ def _stretch_screen(pts: np.ndarray, z: np.ndarray, margin: bool) -> np.ndarray 
 
 def _entries(st: Stroke, start_xy: np.ndarray, top_m: float, q_from: np.ndarray, strategy: Strategy,
              gaps: Sequence[float] | None = None, sweep_gap_m: float = 0.0, clear_only: bool = False,
-             avoid: frozenset[tuple[str, float]] = frozenset()):
+             avoid: frozenset[tuple[str, float]] = frozenset(), lower_lead_m: float = 0.0):
     """(offset, up, gap, lead, q at the top of the entry, q at its foot) of each way the tool can come
     down to push the block at start_xy, best first: from the transit's end (up over the push
     height, side further towards the base; highest first, straight down before sideways, a
     transit from q_from clear of the column) straight down, then in sideways, the hand clear
     of the column all the way; the foot gap off the face, the widest reachable first, none of
-    avoid's (pusher name, gap)."""
+    avoid's (pusher name, gap), the cage's leading board clear of blocks under the top that
+    stand lower_lead_m ahead of its leading face too."""
     p = strategy.params
     clear_up = max(p.above_m, top_m + p.top_clear_m - push_height_m(st.tilt_rad) - st.high_m)
     facing = math.atan2(start_xy[1], start_xy[0])
@@ -242,7 +243,7 @@ def _entries(st: Stroke, start_xy: np.ndarray, top_m: float, q_from: np.ndarray,
     ups = [clear_up] + [u for u in (*p.entry_ups_m, p.above_m) if u < clear_up]
     offs = [(side, 0.0) for side in p.entry_sides_m] + (
         [(0.0, b) for b in p.heel_backs_m] if st.pusher.name == "heel" else [])
-    cage_max_gap = cage_max_gap_m(p)
+    cage_max_gap = cage_max_gap_m(p) - max(0.0, lower_lead_m)
     for up in ups:
         for off in offs:
             for gap in gaps or strategy.entry_gaps_m:
@@ -295,7 +296,7 @@ def plan_stroke(start_xy: np.ndarray, end_xy: np.ndarray, top_m: float, q_from: 
                 gaps: Sequence[float] | None = None, sweep_gap_m: float = 0.0,
                 params: SlideParams = DEFAULT_PARAMS, peek_m: float | None = None,
                 clear_only: bool = False, avoid: frozenset[tuple[str, float]] = frozenset(),
-                strategy: Strategy | None = None) -> Stroke | None:
+                strategy: Strategy | None = None, lower_lead_m: float = 0.0) -> Stroke | None:
     """The stroke that pushes the block from start_xy furthest towards end_xy on one IK branch,
     over both pushers and every tilt and lateral offset the column's strategy allows: the
     entry (_entries), each sample of the stroke, the exit from it (the entry's way, reversed)
@@ -309,7 +310,8 @@ def plan_stroke(start_xy: np.ndarray, end_xy: np.ndarray, top_m: float, q_from: 
     peek_m: the look aside after each step (default: the strategy's) [m]; clear_only: only
     entries whose boards pass the block's edge clear of it (Strategy.entry_leads_m); avoid:
     (pusher name, gap) entries not to use (ones that met something on the way down); strategy:
-    the column's (default: strategy_for's)."""
+    the column's (default: strategy_for's); lower_lead_m: how far the blocks under a column's
+    top stand ahead of it along the push (the cage's leading board comes down clear of them) [m]."""
     p = params
     strategy = strategy_for(top_m, p) if strategy is None else strategy
     span = float(np.linalg.norm(end_xy - start_xy))
@@ -338,7 +340,8 @@ def plan_stroke(start_xy: np.ndarray, end_xy: np.ndarray, top_m: float, q_from: 
                     if last < 1 or not strategy.contact_ok(st, start_xy) or not _could_push(
                             st, start_xy, along(1, out), top_m, p):
                         continue
-                    entries = _entries(st, start_xy, top_m, q_from, strategy, gaps, sweep_gap_m, clear_only, avoid)
+                    entries = _entries(st, start_xy, top_m, q_from, strategy, gaps, sweep_gap_m, clear_only, avoid,
+                                       lower_lead_m)
                     # a stroke cut short (last < n) that could not beat the best even to its end is
                     # followed only as far as the break below needs (does it move the block at all)
                     upto = last if best is None or last == n or last / n > float(
