@@ -243,7 +243,9 @@ def _entries(st: Stroke, start_xy: np.ndarray, top_m: float, q_from: np.ndarray,
     ups = [clear_up] + [u for u in (*p.entry_ups_m, p.above_m) if u < clear_up]
     offs = [(side, 0.0) for side in p.entry_sides_m] + (
         [(0.0, b) for b in p.heel_backs_m] if st.pusher.name == "heel" else [])
-    cage_max_gap = cage_max_gap_m(p) - max(0.0, lower_lead_m)
+    # clear of lower blocks ahead of the top too, but never below the narrowest gap (its guarded
+    # descent stops where it meets them)
+    cage_max_gap = max(cage_max_gap_m(p) - max(0.0, lower_lead_m), p.gap_m)
     for up in ups:
         for off in offs:
             for gap in gaps or strategy.entry_gaps_m:
