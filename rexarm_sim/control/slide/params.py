@@ -88,7 +88,8 @@ class SlideParams:
     #: bottom block's edge.
     column_swept_side_gaps_m: tuple[float, ...] = (0.016, 0.012, 0.010)
     #: The cage's leading board comes down at least this far ahead of the block's leading
-    #: face [m]: a stack's upper blocks may stand a few mm ahead of its bottom one.
+    #: face [m]: a stack's upper blocks may stand a few mm ahead of its bottom one (and a tall
+    #: column's lower blocks, where they lead its top, this far ahead of theirs: realign.py).
     cage_lead_clear_m: float = 0.006
     #: A single block's boards pass its top edge at least this far off its faces [m] (the
     #: entry's top moved back along the push, its descent a slant, where the foot is nearer):

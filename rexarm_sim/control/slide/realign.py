@@ -9,7 +9,10 @@ it reaches params.column_realign_m the top alone is pushed forward by it (strate
 the board raised above the block under the top, whose trailing face stands ahead of the top's
 and is not met), less params.column_realign_short_m; at a side's end corner by at least
 params.column_corner_realign_m (unless the lower blocks are seen behind the top), and
-params.column_corner_over_m past them.
+params.column_corner_over_m past them. That push is not looked at (the raised hand merges with
+the top in depth), and a push of a few mm is often lost in the tool's lag: until a look sees the
+strip again, the lower blocks may still lead the top as far as before (LeadEstimate.ahead_m),
+which the next stroke's cage leaves room for under its leading board (strokes.plan_stroke).
 """
 
 from __future__ import annotations
