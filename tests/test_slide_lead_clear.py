@@ -85,6 +85,6 @@ def test_a_column_whose_lower_blocks_lead_its_top_is_entered_without_landing_on_
     st, poses, met = _column_entered(LEAD_M)
     assert not met  # nothing of the tool touched the blocks under the top on its way down
     if st.pusher is PUSHERS["cage"]:  # its leading board's inner face ahead of the lower blocks' leading face
-        assert (cage_room_m() - st.gap_m) - LEAD_M >= P.cage_lead_clear_m - 1e-9
+        assert (cage_room_m() - st.gap_m) - LEAD_M >= P.column_lead_board_clear_m - 1e-9
     assert all(_tipped_deg(T) < 1.0 for T in poses.values())
     assert np.hypot(*(poses["b1"][:2, 3] - (TOP_XY + [LEAD_M, 0.0]))) < 0.001  # the middle block where it stood

@@ -244,15 +244,20 @@ class Slider(Lines):
             return -sign * float(np.clip(self._off_way_m(s0 + u, o0), -p.steer * u, p.steer * u))
 
         st, rise = None, 0.0
-        for lift in (0.0,) + p.rises_m:  # from where the last stroke left the tool, else from above it
-            q_from = q if not lift else walk(q, raised(fk(q), lift), p)
-            for gaps, sweep, *clear in plans:
-                if q_from is not None and st is None:
-                    st = plan_stroke(self.xy, self.xy + float((b - self.xy) @ d) * d, top, q_from,
-                                     outwards=strategy.planned_outwards(outwards), gaps=gaps, sweep_gap_m=sweep,
-                                     params=p, clear_only=bool(clear and clear[0]), avoid=avoid,
-                                     lower_lead_m=self._lead.ahead_m(self._side))
-                    rise = lift
+        # the cage's leading board clear of lower blocks that may lead the top; only where no
+        # stroke has that room, as close as off the top's face alone
+        for ahead in dict.fromkeys((self._lead.ahead_m(self._side), 0.0)):
+            for lift in (0.0,) + p.rises_m:  # from where the last stroke left the tool, else from above it
+                q_from = q if not lift else walk(q, raised(fk(q), lift), p)
+                for gaps, sweep, *clear in plans:
+                    if q_from is not None and st is None:
+                        st = plan_stroke(self.xy, self.xy + float((b - self.xy) @ d) * d, top, q_from,
+                                         outwards=strategy.planned_outwards(outwards), gaps=gaps, sweep_gap_m=sweep,
+                                         params=p, clear_only=bool(clear and clear[0]), avoid=avoid,
+                                         lower_lead_m=ahead)
+                        rise = lift
+                if st is not None:
+                    break
             if st is not None:
                 break
         if st is None and strategy.short_peek_m:  # none with the full look aside: a shorter one

@@ -91,6 +91,11 @@ class SlideParams:
     #: face [m]: a stack's upper blocks may stand a few mm ahead of its bottom one (and a tall
     #: column's lower blocks, where they lead its top, this far ahead of theirs: realign.py).
     cage_lead_clear_m: float = 0.006
+    #: ... and at least this far ahead of a tall column's lower blocks where they lead its top
+    #: (realign.LeadEstimate.ahead_m) [m]: the tool stands a few mm off its planned pose (the
+    #: servos' horn offsets), and a leading board that comes down on the middle block's edge
+    #: tips the column.
+    column_lead_board_clear_m: float = 0.003
     #: A single block's boards pass its top edge at least this far off its faces [m] (the
     #: entry's top moved back along the push, its descent a slant, where the foot is nearer):
     #: the servos' horn offsets (up to a degree each) leave the tool a few mm off its planned

@@ -29,6 +29,7 @@ from .geometry import (
     TOOL_PTS,
     Stroke,
     cage_max_gap_m,
+    cage_room_m,
     hand_clear,
     hand_clear_near,
     lean_away,
@@ -245,7 +246,9 @@ def _entries(st: Stroke, start_xy: np.ndarray, top_m: float, q_from: np.ndarray,
         [(0.0, b) for b in p.heel_backs_m] if st.pusher.name == "heel" else [])
     # clear of lower blocks ahead of the top too, but never below the narrowest gap (its guarded
     # descent stops where it meets them)
-    cage_max_gap = max(cage_max_gap_m(p) - max(0.0, lower_lead_m), p.gap_m)
+    cage_max_gap = cage_max_gap_m(p)
+    if strategy.guards_descent and lower_lead_m > 0.0:
+        cage_max_gap = max(min(cage_max_gap, cage_room_m() - lower_lead_m - p.column_lead_board_clear_m), p.gap_m)
     for up in ups:
         for off in offs:
             for gap in gaps or strategy.entry_gaps_m:
