@@ -5,54 +5,27 @@ import math
 
 import numpy as np
 import pytest
+from kinematic_arm import KinematicArm
 
-from rexarm_sim.arm import Arm, Feedback
 from rexarm_sim.control.slide import PUSHERS, Slide, Slider, push_pose
 from rexarm_sim.control.slide.guard import Met
 from rexarm_sim.control.slide.strokes import raised
 from rexarm_sim.kinematics import fk, ik
 from rexarm_sim.planning.pick_place import HOME_Q
 from rexarm_sim.perception.detect import Detection
-from rexarm_sim.robot import JOINTS
 from rexarm_sim.workcell import BLOCK_SIZE_M
 
-N = len(JOINTS)
 
-
-class StandsOn(Arm):
+class StandsOn(KinematicArm):
     """An arm that goes where it is sent at once, except that its tcp stands on a floor floor_m
     high (it stays at the last goal above it)."""
 
-    backend = "stands-on"
-
     def __init__(self, q0: np.ndarray, floor_m: float) -> None:
-        self.q = np.r_[q0, 0.0]
-        self.floor_m, self.t, self.sent = floor_m, 0.0, []
+        super().__init__(q0)
+        self.floor_m = floor_m
 
-    def _write_goals(self, idx, q_rad):
-        q = self.q.copy()
-        q[np.asarray(idx)] = q_rad
-        self.sent.append(q[:6].copy())
-        if fk(q[:6])[2, 3] >= self.floor_m:
-            self.q = q
-
-    def _write_speeds(self, idx, speed_rad_s):
-        pass
-
-    def _write_torque_limits(self, idx, fraction):
-        pass
-
-    def _write_torque_enable(self, enabled):
-        pass
-
-    def feedback(self):
-        return Feedback(self.t, self.q.copy(), np.zeros(N), np.zeros(N))
-
-    def now(self):
-        return self.t
-
-    def _wait(self, duration_s):
-        self.t += duration_s
+    def reached(self, q, idx):
+        return q if fk(q[:6])[2, 3] >= self.floor_m else self.q
 
 
 def _slider(arm, top_levels=3):

@@ -6,50 +6,27 @@ import math
 
 import numpy as np
 import pytest
+from kinematic_arm import KinematicArm
 
-from rexarm_sim.arm import Arm, Feedback
+from rexarm_sim.arm import Arm
 from rexarm_sim.control.skills import HOLD_ITERATIONS, HOLD_WAIT_S
 from rexarm_sim.control.slide import SlideParams
 from rexarm_sim.control.slide.lines import Lines
 from rexarm_sim.planning.pick_place import HOME_Q
-from rexarm_sim.robot import JOINTS
 
-N = len(JOINTS)
 SAG = np.radians([0.0, 0.6, -0.4, 0.3, 0.0, 0.0])  # what gravity leaves each joint short of its goal
 
 
-class Sags(Arm):
+class Sags(KinematicArm):
     """An arm that settles each goal short by a fixed sag, and counts its waits."""
 
-    backend = "sags"
-
     def __init__(self, q0: np.ndarray) -> None:
-        self.q = np.r_[q0 - SAG, 0.0]
-        self.t, self.waits = 0.0, 0
+        super().__init__(np.asarray(q0, dtype=float) - SAG)
 
-    def _write_goals(self, idx, q_rad):
-        q = self.q.copy()
-        q[np.asarray(idx)] = np.asarray(q_rad) - np.r_[SAG, 0.0][np.asarray(idx)]
-        self.q = q
-
-    def _write_speeds(self, idx, speed_rad_s):
-        pass
-
-    def _write_torque_limits(self, idx, fraction):
-        pass
-
-    def _write_torque_enable(self, enabled):
-        pass
-
-    def feedback(self):
-        return Feedback(self.t, self.q.copy(), np.zeros(N), np.zeros(N))
-
-    def now(self):
-        return self.t
-
-    def _wait(self, duration_s):
-        self.t += duration_s
-        self.waits += 1
+    def reached(self, q, idx):
+        q = q.copy()
+        q[idx] -= np.r_[SAG, 0.0][idx]
+        return q
 
 
 def _lines(arm: Arm) -> Lines:

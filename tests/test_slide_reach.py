@@ -7,8 +7,8 @@ import math
 
 import numpy as np
 import pytest
+from kinematic_arm import KinematicArm
 
-from rexarm_sim.arm import Arm, Feedback
 from rexarm_sim.control.pace import scaled
 from rexarm_sim.control.slide import PUSHERS, Column, SlideParams, Stroke, plan_stroke
 from rexarm_sim.control.slide.geometry import lean_away
@@ -134,37 +134,6 @@ def test_a_tool_parked_over_the_column_backs_off_towards_the_base_and_plans_agai
     assert st.end_xy[0] <= -0.199 and rise >= 0.0
 
 
-class _Goes(Arm):
-    """An arm that stands wherever it is sent at once (kinematics only), on a clock."""
-
-    backend = "goes"
-
-    def __init__(self, q0):
-        self.q, self.t, self.sent = np.r_[q0, 0.0], 0.0, []
-
-    def _write_goals(self, idx, q_rad):
-        self.q[np.asarray(idx)] = q_rad
-        self.sent.append(self.q[:6].copy())
-
-    def _write_speeds(self, idx, speed_rad_s):
-        pass
-
-    def _write_torque_limits(self, idx, fraction):
-        pass
-
-    def _write_torque_enable(self, enabled):
-        pass
-
-    def feedback(self):
-        return Feedback(self.t, self.q.copy(), np.zeros(7), np.zeros(7))
-
-    def now(self):
-        return self.t
-
-    def _wait(self, duration_s):
-        self.t += duration_s
-
-
 def test_a_column_lost_beside_a_tool_with_no_way_home_is_looked_for_after_a_rise_and_found_pushed_aside():
     """A step left the column unseen (a randomised plant's state: the tool low beside it at the
     second side's start, where no transit home starts clear of it): the tool rises by the
@@ -181,7 +150,7 @@ def test_a_column_lost_beside_a_tool_with_no_way_home_is_looked_for_after_a_rise
     pushed = xy + np.array([0.020, 0.0])  # where it went instead
     assert transit(q, HOME_Q, xy, top_m, P) is None
     assert np.hypot(*(pushed - to)) > P.track_radius_m
-    arm = _Goes(q)
+    arm = KinematicArm(q)
     top = Detection("blue", np.array([*pushed, top_m]), 0.0, 2, 1.0, (0.0, 0.0), 1.0)
     path = ((-0.2, 0.2), (0.2, 0.2), (0.2, -0.2), (-0.2, -0.2))
     slider = Slider(arm, Slide(Detection("blue", np.array([*xy, top_m]), 0.0, 2, 1.0, (0.0, 0.0), 1.0), path,
