@@ -2,8 +2,6 @@
 the correction for the next lines; between two steps of a stroke it makes one correction only
 (SlideParams.step_hold_iterations)."""
 
-import math
-
 import numpy as np
 import pytest
 from kinematic_arm import KinematicArm
@@ -57,4 +55,4 @@ def test_the_entrys_hold_stops_waiting_once_the_arm_stands_on_its_goal():
 def test_step_hold_iterations_must_be_a_count():
     with pytest.raises(ValueError, match="step_hold_iterations must be an integer >= 1, got 0"):
         SlideParams(step_hold_iterations=0)
-    assert math.isclose(SlideParams().step_hold_iterations, 1)
+    assert SlideParams().step_hold_iterations == 1

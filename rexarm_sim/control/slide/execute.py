@@ -252,26 +252,22 @@ class Slider(Lines):
         def outwards(u: float) -> float:  # where _push steers the block, at most steer per step
             return -sign * float(np.clip(self._off_way_m(s0 + u, o0), -p.steer * u, p.steer * u))
 
-        st, rise = None, 0.0
-        # the cage's leading board clear of lower blocks that may lead the top; only where no
-        # stroke has that room, as close as off the top's face alone
-        for ahead in dict.fromkeys((self._lead.ahead_m(self._side), 0.0)):
-            for lift in (0.0,) + p.rises_m:  # from where the last stroke left the tool, else from above it
-                q_from = q if not lift else walk(q, raised(fk(q), lift), p)
-                for gaps, sweep, *clear in plans:
-                    if q_from is not None and st is None:
-                        st = plan_stroke(self.xy, self.xy + float((b - self.xy) @ d) * d, top, q_from,
-                                         outwards=strategy.planned_outwards(outwards), gaps=gaps, sweep_gap_m=sweep,
-                                         params=p, clear_only=bool(clear and clear[0]), avoid=avoid,
-                                         lower_lead_m=ahead)
-                        rise = lift
-                if st is not None:
-                    break
-            if st is not None:
-                break
+        end = self.xy + float((b - self.xy) @ d) * d
+
+        def tries():  # (rise, stroke or None) in order: the cage's leading board clear of lower blocks
+            # that may lead the top, only then as close as off the top's face alone; from where the
+            # last stroke left the tool, else from above it
+            for ahead in dict.fromkeys((self._lead.ahead_m(self._side), 0.0)):
+                for lift in (0.0,) + p.rises_m:
+                    q_from = q if not lift else walk(q, raised(fk(q), lift), p)
+                    for gaps, sweep, *clear in plans if q_from is not None else ():
+                        yield lift, plan_stroke(self.xy, end, top, q_from, outwards=strategy.planned_outwards(outwards),
+                                                gaps=gaps, sweep_gap_m=sweep, params=p, avoid=avoid,
+                                                clear_only=bool(clear and clear[0]), lower_lead_m=ahead)
+
+        st, rise = next(((st, lift) for lift, st in tries() if st is not None), (None, 0.0))
         if st is None and strategy.short_peek_m:  # none with the full look aside: a shorter one
-            st, rise = plan_stroke(self.xy, self.xy + float((b - self.xy) @ d) * d, top, q, params=p,
-                                   peek_m=strategy.short_peek_m, avoid=avoid), 0.0
+            st, rise = plan_stroke(self.xy, end, top, q, params=p, peek_m=strategy.short_peek_m, avoid=avoid), 0.0
         if st is None:  # none along the side: out onto its way first, where a stroke reaches that
             st, rise = plan_step_out(self.xy, a, b, self._bow_m(s0), top, q, strategy, p, avoid), 0.0
         return None if st is None else (st, rise)
