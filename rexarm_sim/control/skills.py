@@ -25,7 +25,8 @@ from ..trajectory import plan_line, plan_segment
 from .follow import follow
 from .pace import scaled
 
-__all__ = ["GraspMissed", "run_waypoints", "go_home", "hold_at", "retreat_up", "resync", "TRANSIT_RAD_S", "APPROACH_RAD_S", "EMPTY_GRIP_RAD"]
+__all__ = ["GraspMissed", "run_waypoints", "go_home", "hold_at", "retreat_up", "resync", "TRANSIT_RAD_S", "APPROACH_RAD_S", "EMPTY_GRIP_RAD",
+           "GRIPPER_RAD_S", "GRIPPER_DONE_RAD", "GRIPPER_STILL_RAD", "GRIPPER_POLL_S"]
 
 #: Peak joint speed of transit moves [rad/s] (the MX-28's no-load speed is 5.8 rad/s; the
 #: course's speed fraction 0.25 of the register is about 3 rad/s) [infer: fast but tracked].

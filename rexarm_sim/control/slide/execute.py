@@ -6,7 +6,8 @@ The hand stays beside the block, so the camera sees its top: the slide goes in s
 most params.step_m with a look after each (for a single block with the tool moved aside: the
 hand's plate would merge with the block's top in the depth image). A step whose line, or the
 way back onto the block or out from it, would leave the IK branch where the camera sees the
-block ends the stroke; the next one goes on from there.
+block ends the stroke; the next one goes on from there. A stroke the strategy grips carries
+the column instead (carry.py), in the same steps.
 """
 
 from __future__ import annotations
@@ -25,9 +26,10 @@ from ...planning.pick_place import HOME_Q
 from ...trajectory import plan_segment
 from ..follow import follow
 from ..pace import scaled
+from .carry import carry
 from .geometry import Stroke, lean_away
 from .guard import Met
-from .lines import Lines
+from .lines import Lines, shorter_steps
 from .params import DEFAULT_PARAMS, SlideParams
 from .realign import LeadEstimate, realign
 from .strategies import strategy_for
@@ -294,6 +296,8 @@ class Slider(Lines):
         move back onto it, or the way out from there would leave the IK branch: the next stroke
         goes on); then leave sideways and rise."""
         p, strategy, st = self.params, self.strategy, self._stroke
+        if strategy.grips(st):
+            return carry(self, q)
         a = np.asarray(self.action.path_m[self._side], dtype=float)
         n = np.array([-st.d[1], st.d[0]])
         stalls = 0
@@ -312,12 +316,14 @@ class Slider(Lines):
                 off = 0.0  # not in, by a board that may not drag it in (plan_stroke)
             if across_side(st, a, self._side_end(self._side)):
                 off = 0.0  # a step out, square to the side: straight onto its way
-            to = self.xy + step * st.d - float(np.clip(off, -p.steer * step, p.steer * step)) * n
-            if any(solve(T, q, p) is None for T in (st.pose(to), st.pose(to - p.gap_m * st.d, 0.0, peek))):
-                to = self.xy + step * st.d  # no room to steer here
-            back = to - p.gap_m * st.d
-            lines = [(st.pose(to), p.push_m_s), (st.pose(back), p.enter_m_s)] + self._way_out(back)
-            if not self._lines_ok(q, lines):
+            for step in shorter_steps(step, p.min_step_m):  # the whole step, else less where that leaves the branch
+                to = self.xy + step * st.d - float(np.clip(off, -p.steer * step, p.steer * step)) * n
+                if any(solve(T, q, p) is None for T in (st.pose(to), st.pose(to - p.gap_m * st.d, 0.0, peek))):
+                    to = self.xy + step * st.d  # no room to steer here
+                back = to - p.gap_m * st.d
+                if self._lines_ok(q, [(st.pose(to), p.push_m_s), (st.pose(back), p.enter_m_s)] + self._way_out(back)):
+                    break
+            else:
                 break
             q = self._line(q, st.pose(to), p.push_m_s)
             self.arm.wait(p.push_settle_s)  # the tool lags its line: let it finish the push
@@ -336,17 +342,23 @@ class Slider(Lines):
                 self._unseen = to
                 break
             stalls = stalls + 1 if float((self.xy - was) @ st.d) < p.min_progress_m else 0
-        if self._unseen is None and float((self.xy - start) @ st.d) < p.min_progress_m:
+        self._check_moved(start)
+        q = self._line(q, st.pose(at), p.enter_m_s)  # back from a look aside
+        for T, v in self._way_out(at):
+            q = self._line(q, T, v)
+        return q
+
+    def _check_moved(self, start: np.ndarray) -> None:
+        """After a stroke that began with the block at start: PlanningError where it moved the
+        block no further (unless it stands on a corner on the way: the next side goes on)."""
+        p = self.params
+        if self._unseen is None and float((self.xy - start) @ self._stroke.d) < p.min_progress_m:
             corner = np.asarray(self.action.path_m[self._side + 1], dtype=float)
             if not self._last_side(self._side) and float(np.hypot(*(self.xy - corner))) <= p.corner_near_m:
                 self._stuck = True  # it stands on the corner already: the next side goes on from here
             else:
                 raise PlanningError(f"the {self.action.block.colour} block does not move when pushed at "
                                     f"({self.xy[0] * 1e3:.0f}, {self.xy[1] * 1e3:.0f}) mm")
-        q = self._line(q, st.pose(at), p.enter_m_s)  # back from a look aside
-        for T, v in self._way_out(at):
-            q = self._line(q, T, v)
-        return q
 
     def _way_out(self, at: np.ndarray) -> list[tuple[np.ndarray, float]]:
         """The lines out of the stroke from the tool on the block centred at ``at`` (the entry's

@@ -26,7 +26,15 @@ from .guard import Met, follow_guarded
 from .knot_line import knot_line
 from .params import SlideParams
 
-__all__ = ["Lines"]
+__all__ = ["Lines", "shorter_steps"]
+
+
+def shorter_steps(step_m: float, min_m: float) -> list[float]:
+    """A step [m] and, to try where it cannot be taken, its halves down to min_m."""
+    out = [step_m]
+    while out[-1] / 2 >= min_m:
+        out.append(out[-1] / 2)
+    return out
 
 
 def _ik_near(T: np.ndarray, q_ref: np.ndarray) -> np.ndarray:

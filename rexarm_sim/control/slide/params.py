@@ -46,6 +46,20 @@ class SlideParams:
     #: the block with it, which brings a block drifting off the side's line back.
     steer: float = 0.4
 
+    # --- carrying a tall column (strategies.Column.grips) -------------------------------------
+    #: A tall column's cage strokes close the gripper on its lowest block and carry it along
+    #: the board instead of pushing its face: its blocks move as one, where pushed they creep
+    #: ahead of the top and drift outwards, and it can be steered in without turning.
+    column_grip: bool = True
+    #: Peak tcp speed of a carried step [m/s]: the blocks above ride on friction alone.
+    column_grip_m_s: float = 0.06
+    #: Closed on it, the gripper is opened this much again [rad]: each board ~0.4 mm off its
+    #: face (the slider's 3.8 mm per rad, rexarm.xml), so the boards hold it square between
+    #: them without squeezing it (squeezed, the servos' sag as the tool moves lifts it) ...
+    column_grip_ease_rad: float = math.radians(6.0)
+    #: ... and waits at most this long for the gripper to close or open [s].
+    column_grip_wait_s: float = 1.0
+
     # --- where a side and a stroke end ------------------------------------------------------
     #: A side's push (all but the last side's) stops this short of its end corner [m]: the
     #: corner counts within 20 mm, and from there the next side's first push (the cage at the
@@ -53,13 +67,15 @@ class SlideParams:
     #: outwards of the side that a push leaves it.
     corner_cut_m: float = 0.012
     #: ... a tall column's, this short [m]: nearer the base, the next side's first entry can
-    #: come down further off the face (a lower block may stand a few mm behind the top).
-    column_corner_cut_m: float = 0.010
+    #: come down further off the face (a lower block may stand a few mm behind the top). With
+    #: column_arrive_m and column_corner_inset_m it leaves the column 14 mm off the corner at
+    #: most (hypot(8 + 4, 8)): the corner counts within 20 mm, and the camera errs a few mm.
+    column_corner_cut_m: float = 0.008
     #: A stroke ends when the block is this close to its end along the push [m].
     arrive_m: float = 0.004
     #: ... a tall column's side (not the last) counts as done this close to its end [m]: the
     #: heel's last steps at the corner move it little.
-    column_arrive_m: float = 0.006
+    column_arrive_m: float = 0.004
     #: ... and a tall column's stroke that ends short of its side's end, this close [m]: there
     #: the tool reaches no further and its last small steps (lagging the line) move it little.
     column_short_arrive_m: float = 0.007
@@ -313,7 +329,7 @@ class SlideParams:
             if not all(isinstance(x, (int, float)) and math.isfinite(x) and x >= 0 for x in values):
                 raise ValueError(f"SlideParams.{f.name} must be finite and >= 0, got {v!r}")
         require_positive(self, "step_m", "push_m_s", "min_step_m", "gap_m", "transit_rad_s", "enter_m_s", "down_m_s",
-                         "rise_m_s", "down_slow_m_s", "back_off_m", "back_off_up_m", "stroke_sample_m", "walk_step_m", "column_bow_ramp_m")
+                         "rise_m_s", "down_slow_m_s", "column_grip_m_s", "column_grip_wait_s", "back_off_m", "back_off_up_m", "stroke_sample_m", "walk_step_m", "column_bow_ramp_m")
         require_counts(self, "transit_samples", "step_hold_iterations", "column_entries_per_pose", "column_guard_tries")
         if not 0 < self.steer <= 1:
             raise ValueError(f"SlideParams.steer must be in (0, 1], got {self.steer!r}")

@@ -28,6 +28,11 @@ rigid board the column keeps together (diagnostics.push_shear), so the drift com
 servo-driven board: the boards' friction dragging the face, the column's tipping and
 stick-slip on each push; it grows as the blocks' friction falls.
 
+Where params.column_grip, the cage's strokes carry the column instead (carry.py): its boards,
+either side of the lowest block along the push, close on it, so that block goes where the tool
+goes and neither creeps ahead nor drifts out; the heel, whose outer face is all that meets the
+column, still pushes.
+
 Known limit: the lower blocks' drift outwards (the bow) is only allowed for: their outer faces
 look away from the camera, which sees no strip of them there.
 """
@@ -217,8 +222,9 @@ class Column(Strategy):
         return contact_low_m(st, xy) <= self.params.column_contact_below_m
 
     def steers_in(self, st: Stroke, xy: np.ndarray) -> bool:
-        """Only a board that spans its face (dragged in by one on its base side, it turns)."""
-        return spans_face(st, xy, tol_m=self.params.span_tol_m)
+        """Held (grips), or pushed by a board that spans its face (dragged in by one on its
+        base side, it turns)."""
+        return self.grips(st) or spans_face(st, xy, tol_m=self.params.span_tol_m)
 
     def planned_outwards(self, outwards: Callable[[float], float]) -> Callable[[float], float] | None:
         return outwards
@@ -248,6 +254,10 @@ class Column(Strategy):
     def guards_descent(self) -> bool:
         """Its lower blocks, which the camera does not see, may stand off the top's footprint."""
         return True
+
+    def grips(self, st: Stroke) -> bool:
+        """The cage (the column between its boards), where params.column_grip."""
+        return self.params.column_grip and st.pusher.name == "cage"
 
     def met_entries(self, pusher: str, gap_m: float) -> frozenset[tuple[str, float]]:
         """A trailing board met at gap_m stood on a lower block behind the top, which every
@@ -291,6 +301,9 @@ class ColumnTop(Column):
 
     def steer_error_m(self, e: float) -> float:
         return 0.0
+
+    def grips(self, st: Stroke) -> bool:
+        return False  # the boards at the top alone: pushed
 
     def stroke_arrive_m(self, short_of_side_m: float, steps: int) -> float:
         return self.params.arrive_m

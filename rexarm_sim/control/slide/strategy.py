@@ -112,6 +112,10 @@ class Strategy(ABC):
         """Does an entry's descent stop where the tool meets something above its line?"""
         return False
 
+    def grips(self, st: Stroke) -> bool:
+        """Does the stroke close the gripper on the block and carry it, rather than push it?"""
+        return False
+
     def met_entries(self, pusher: str, gap_m: float) -> frozenset[tuple[str, float]]:
         """The (pusher, gap) entries not to try again after the one of pusher at gap_m met
         something on its way down."""
