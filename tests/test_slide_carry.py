@@ -93,3 +93,11 @@ def test_a_step_that_cannot_be_taken_is_tried_shorter_down_to_the_least():
     assert shorter_steps(0.025, 0.008) == [0.025, 0.0125]
     assert shorter_steps(0.04, 0.008) == [0.04, 0.02, 0.01]
     assert shorter_steps(0.005, 0.008) == [0.005]  # a step already under the least is still tried
+
+
+def test_only_the_heel_backs_off_further_before_it_rises_out_of_a_stroke():
+    p = SlideParams()
+    st = Stroke(PUSHERS["heel"], 1.0, 0.0, np.array([1.0, 0.0]), np.array([0.0, 1.0, 0.0]), np.zeros(2), np.zeros(6))
+    assert Column(p).exit_back_m(st) == p.column_heel_exit_back_m > 0.0  # the top may overhang its board
+    assert Column(p).exit_back_m(replace(st, pusher=PUSHERS["cage"])) == 0.0  # its leading board is a few mm ahead
+    assert SingleBlock(p).exit_back_m(st) == 0.0

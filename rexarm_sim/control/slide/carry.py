@@ -18,7 +18,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ...errors import PlanningError
 from ...robot import GRIPPER_CLOSED_RAD, GRIPPER_OPEN_RAD
 from ..skills import (
     EMPTY_GRIP_RAD,
@@ -69,12 +68,10 @@ def carry(s: Slider, q: np.ndarray) -> np.ndarray:
     q = s._line(q, st.pose(s.xy), p.enter_m_s)  # the trailing board onto the face
     at = s.xy.copy()  # the tool's reference: the block's centre as st.pose places it
     closed = _grip(s, GRIPPER_CLOSED_RAD)
-    if closed > EMPTY_GRIP_RAD:
-        _grip(s, GRIPPER_OPEN_RAD)
-        raise PlanningError(f"the gripper closed on nothing at the {s.action.block.colour} stack at "
-                            f"({s.xy[0] * 1e3:.0f}, {s.xy[1] * 1e3:.0f}) mm")
-    _grip(s, closed - p.column_grip_ease_rad)  # both boards on its faces, not squeezing: it cannot be lifted
-    if s._sample(expect=s.xy):
+    held = closed <= EMPTY_GRIP_RAD  # else the column is not between the boards: out, and a look from clear
+    if held:
+        _grip(s, closed - p.column_grip_ease_rad)  # both boards on its faces, not squeezing: it cannot be lifted
+    if held and s._sample(expect=s.xy):
         shift = s.xy - at  # where closing moved the block, from the tool's reference
         stalls = steps = 0
         while (togo := float((st.end_xy - s.xy) @ st.d)) > strategy.stroke_arrive_m(short_of_side_m, steps) \

@@ -224,6 +224,10 @@ class SlideParams:
     #: counts within 20 mm): the next side's first stroke, the cage at the far corner, then
     #: reaches a wide entry gap.
     column_corner_inset_m: float = 0.008
+    #: A tall column's heel backs off this much further than gap_m before it rises out of a
+    #: stroke, where it can [m]: the top trails the pushed lower blocks by up to ~8 mm at the
+    #: end of a heel stroke (twin, randomised plants), overhanging the board.
+    column_heel_exit_back_m: float = 0.008
     #: A board on the base side of a tall column's face does not steer it in (it would turn
     #: it); a stroke with one ends where the column would be this much further out than its
     #: way [m].

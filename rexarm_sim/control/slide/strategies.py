@@ -255,6 +255,12 @@ class Column(Strategy):
         """Its lower blocks, which the camera does not see, may stand off the top's footprint."""
         return True
 
+    def exit_back_m(self, st: Stroke) -> float:
+        """The heel, column_heel_exit_back_m: its board pushes the lower blocks, and the top,
+        slipped back on them, may overhang it; rising there it would lift the top. (The cage's
+        leading board stands a few mm ahead of the block: it backs off no further.)"""
+        return self.params.column_heel_exit_back_m if st.pusher.name == "heel" else 0.0
+
     def grips(self, st: Stroke) -> bool:
         """The cage (the column between its boards), where params.column_grip."""
         return self.params.column_grip and st.pusher.name == "cage"

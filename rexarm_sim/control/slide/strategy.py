@@ -112,6 +112,11 @@ class Strategy(ABC):
         """Does an entry's descent stop where the tool meets something above its line?"""
         return False
 
+    def exit_back_m(self, st: Stroke) -> float:
+        """How much further back along the push than gap_m the stroke's tool backs off before
+        its way out, where it can [m]."""
+        return 0.0
+
     def grips(self, st: Stroke) -> bool:
         """Does the stroke close the gripper on the block and carry it, rather than push it?"""
         return False
