@@ -55,7 +55,7 @@ class SlideParams:
     column_grip_m_s: float = 0.06
     #: Closed on it, the gripper is opened this much again [rad]: each board ~0.4 mm off its
     #: face (the slider's 3.8 mm per rad, rexarm.xml), so the boards hold it square between
-    #: them without squeezing it (squeezed, the servos' sag as the tool moves lifts it) ...
+    #: them without squeezing it: squeezed, it would rise with any rise of the tool ...
     column_grip_ease_rad: float = math.radians(6.0)
     #: ... and waits at most this long for the gripper to close or open [s].
     column_grip_wait_s: float = 1.0
@@ -225,8 +225,8 @@ class SlideParams:
     #: reaches a wide entry gap.
     column_corner_inset_m: float = 0.008
     #: A tall column's heel backs off this much further than gap_m before it rises out of a
-    #: stroke, where it can [m]: the top trails the pushed lower blocks by up to ~8 mm at the
-    #: end of a heel stroke (twin, randomised plants), overhanging the board.
+    #: stroke, where it can [m]: the top, slipped back on the lower blocks the heel pushes, can
+    #: overhang the board by as much, and the rising board would lift it.
     column_heel_exit_back_m: float = 0.008
     #: A board on the base side of a tall column's face does not steer it in (it would turn
     #: it); a stroke with one ends where the column would be this much further out than its
