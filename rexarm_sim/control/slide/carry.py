@@ -57,7 +57,7 @@ def _grip(s: Slider, goal_rad: float) -> float:
 
 def carry(s: Slider, q: np.ndarray) -> np.ndarray:
     """Slider._push for a stroke the strategy grips: onto the face, close, carry the block in
-    steps of at most params.step_m with a look after each, until it is at the stroke's end or
+    steps of at most params.column_grip_step_m with a look after each, until it is at the stroke's end or
     the tool (or the way out from there) reaches no further; open and leave the stroke's way.
     Returns the last commanded configuration."""
     p, strategy, st = s.params, s.strategy, s._stroke
@@ -77,7 +77,7 @@ def carry(s: Slider, q: np.ndarray) -> np.ndarray:
         while (togo := float((st.end_xy - s.xy) @ st.d)) > strategy.stroke_arrive_m(short_of_side_m, steps) \
                 and stalls < p.max_stalls:
             steps += 1
-            step = min(p.step_m, max(togo, p.min_step_m))
+            step = min(p.column_grip_step_m, max(togo, p.min_step_m))
             was = s.xy.copy()
             # held, it is steered onto its way from any side (pushed, a column is left where it
             # stands a little outwards of it: steered in by a board off its centre, it turns)

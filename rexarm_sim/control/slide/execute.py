@@ -7,7 +7,7 @@ most params.step_m with a look after each (for a single block with the tool move
 hand's plate would merge with the block's top in the depth image). A step whose line, or the
 way back onto the block or out from it, would leave the IK branch where the camera sees the
 block ends the stroke; the next one goes on from there. A stroke the strategy grips carries
-the column instead (carry.py), in the same steps.
+the column instead (carry.py), in longer and faster steps, also with a look after each.
 """
 
 from __future__ import annotations

@@ -51,8 +51,13 @@ class SlideParams:
     #: the board instead of pushing its face: its blocks move as one, where pushed they creep
     #: ahead of the top and drift outwards, and it can be steered in without turning.
     column_grip: bool = True
-    #: Peak tcp speed of a carried step [m/s]: the blocks above ride on friction alone.
-    column_grip_m_s: float = 0.06
+    #: Peak tcp speed of a carried step [m/s]: faster than a push (nothing yields), while the
+    #: step's acceleration stays far below the friction g that holds the blocks above on the
+    #: carried one ...
+    column_grip_m_s: float = 0.10
+    #: ... and its longest step between two looks [m]: carried, the column goes where the tool
+    #: goes, so the scorer's 40 mm between samples less the camera's few mm.
+    column_grip_step_m: float = 0.035
     #: Closed on it, the gripper is opened this much again [rad]: each board ~0.4 mm off its
     #: face (the slider's 3.8 mm per rad, rexarm.xml), so the boards hold it square between
     #: them without squeezing it: squeezed, it would rise with any rise of the tool ...
@@ -333,7 +338,7 @@ class SlideParams:
             if not all(isinstance(x, (int, float)) and math.isfinite(x) and x >= 0 for x in values):
                 raise ValueError(f"SlideParams.{f.name} must be finite and >= 0, got {v!r}")
         require_positive(self, "step_m", "push_m_s", "min_step_m", "gap_m", "transit_rad_s", "enter_m_s", "down_m_s",
-                         "rise_m_s", "down_slow_m_s", "column_grip_m_s", "column_grip_wait_s", "back_off_m", "back_off_up_m", "stroke_sample_m", "walk_step_m", "column_bow_ramp_m")
+                         "rise_m_s", "down_slow_m_s", "column_grip_m_s", "column_grip_step_m", "column_grip_wait_s", "back_off_m", "back_off_up_m", "stroke_sample_m", "walk_step_m", "column_bow_ramp_m")
         require_counts(self, "transit_samples", "step_hold_iterations", "column_entries_per_pose", "column_guard_tries")
         if not 0 < self.steer <= 1:
             raise ValueError(f"SlideParams.steer must be in (0, 1], got {self.steer!r}")
