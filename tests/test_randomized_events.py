@@ -19,7 +19,7 @@ EVENTS = {
     "line_em_up": ("line_em_up.toml", 2),
     "stack_em_high": ("stack_em_high.toml", 2),
     "block_mover": ("block_mover.toml", 2),
-    "block_mover_stack": ("block_mover_stack.toml", 1),  # below the target (see the closing notes); seed 0: the column comes apart after its first corner
+    "block_mover_stack": ("block_mover_stack.toml", 1),  # its 40-seed rate is below the target (see the closing notes)
 }
 
 
