@@ -26,7 +26,7 @@ from .follow import follow
 from .pace import scaled
 
 __all__ = ["GraspMissed", "run_waypoints", "go_home", "hold_at", "retreat_up", "resync", "TRANSIT_RAD_S", "APPROACH_RAD_S", "EMPTY_GRIP_RAD",
-           "GRIPPER_RAD_S", "GRIPPER_DONE_RAD", "GRIPPER_STILL_RAD", "GRIPPER_POLL_S"]
+           "GRIPPER_RAD_S", "gripper_wait"]
 
 #: Peak joint speed of transit moves [rad/s] (the MX-28's no-load speed is 5.8 rad/s; the
 #: course's speed fraction 0.25 of the register is about 3 rad/s) [infer: fast but tracked].
@@ -107,11 +107,11 @@ def run_waypoints(
         if opening:
             _gripper_speed(arm)
             arm.open_gripper()
-            _gripper_wait(arm, GRIPPER_OPEN_RAD)
+            gripper_wait(arm, GRIPPER_OPEN_RAD)
         elif wp.gripper == "close":
             _gripper_speed(arm)
             arm.close_gripper()
-            _gripper_wait(arm, GRIPPER_CLOSED_RAD)
+            gripper_wait(arm, GRIPPER_CLOSED_RAD)
             if check_grasp and arm.feedback().positions_rad[6] > EMPTY_GRIP_RAD:
                 raise GraspMissed(f"the gripper closed on nothing at {wp.name}")
     return q_cmd
@@ -144,16 +144,20 @@ def resync(arm: Arm, speed_rad_s: float = TRANSIT_RAD_S, settle_s: float = 0.3) 
     return arm.feedback().positions_rad[: len(ARM_JOINTS)]
 
 
-def _gripper_wait(arm: Arm, goal_rad: float) -> None:
-    """Wait until the gripper reaches goal_rad or stops (on a block), at most GRIPPER_ACT_S."""
-    t_end = arm.now() + GRIPPER_ACT_S
-    g = arm.feedback().positions_rad[6]
+def gripper_wait(arm: Arm, goal_rad: float, timeout_s: float = GRIPPER_ACT_S, moved_first: bool = False) -> float:
+    """Wait until the gripper reaches goal_rad or stops (on a block), at most timeout_s; its
+    angle then [rad]. moved_first: "stops" only once it has moved GRIPPER_DONE_RAD (the bus's
+    latency can leave it still at the first poll)."""
+    t_end = arm.now() + timeout_s
+    g0 = g = float(arm.feedback().positions_rad[6])
     while arm.now() < t_end - 1e-9:
         arm.wait(GRIPPER_POLL_S)
-        g_now = arm.feedback().positions_rad[6]
-        if abs(g_now - goal_rad) < GRIPPER_DONE_RAD or abs(g_now - g) < GRIPPER_STILL_RAD:
-            return
+        g_now = float(arm.feedback().positions_rad[6])
+        moved = not moved_first or abs(g_now - g0) > GRIPPER_DONE_RAD
+        if abs(g_now - goal_rad) < GRIPPER_DONE_RAD or (moved and abs(g_now - g) < GRIPPER_STILL_RAD):
+            return g_now
         g = g_now
+    return g
 
 
 def _gripper_speed(arm: Arm) -> None:

@@ -19,14 +19,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ...robot import GRIPPER_CLOSED_RAD, GRIPPER_OPEN_RAD
-from ..skills import (
-    EMPTY_GRIP_RAD,
-    GRIPPER_DONE_RAD,
-    GRIPPER_POLL_S,
-    GRIPPER_RAD_S,
-    GRIPPER_STILL_RAD,
-    HOLD_SPEED_RAD_S,
-)
+from ..skills import EMPTY_GRIP_RAD, GRIPPER_RAD_S, HOLD_SPEED_RAD_S, gripper_wait
 from .lines import shorter_steps
 from .step_out import across_side
 
@@ -39,20 +32,10 @@ __all__ = ["carry"]
 
 def _grip(s: Slider, goal_rad: float) -> float:
     """Move the gripper to goal_rad, the arm held, until it is there or has moved and stopped
-    (on a block); its angle then. (Not "has not moved" alone: the bus's latency can leave it
-    still at the first poll.)"""
+    (on a block); its angle then."""
     s.arm.set_speeds(np.r_[np.full(6, HOLD_SPEED_RAD_S), GRIPPER_RAD_S])
     s.arm.set_gripper(goal_rad)
-    g0 = g = float(s.arm.feedback().positions_rad[6])
-    t_end = s.arm.now() + s.params.column_grip_wait_s
-    while s.arm.now() < t_end - 1e-9:
-        s.arm.wait(GRIPPER_POLL_S)
-        g_now = float(s.arm.feedback().positions_rad[6])
-        if abs(g_now - goal_rad) < GRIPPER_DONE_RAD or (abs(g_now - g0) > GRIPPER_DONE_RAD
-                                                       and abs(g_now - g) < GRIPPER_STILL_RAD):
-            return g_now
-        g = g_now
-    return g
+    return gripper_wait(s.arm, goal_rad, s.params.column_grip_wait_s, moved_first=True)
 
 
 def carry(s: Slider, q: np.ndarray) -> np.ndarray:

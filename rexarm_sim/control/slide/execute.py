@@ -344,8 +344,8 @@ class Slider(Lines):
             stalls = stalls + 1 if float((self.xy - was) @ st.d) < p.min_progress_m else 0
         self._check_moved(start)
         q = self._line(q, st.pose(at), p.enter_m_s)  # back from a look aside
-        further = at - strategy.exit_back_m(st) * st.d
-        if strategy.exit_back_m(st) and self._lines_ok(q, [(st.pose(further), p.enter_m_s)] + self._way_out(further)):
+        further = at - (extra := strategy.exit_back_m(st)) * st.d
+        if extra and self._lines_ok(q, [(st.pose(further), p.enter_m_s)] + self._way_out(further)):
             q, at = self._line(q, st.pose(further), p.enter_m_s), further
         for T, v in self._way_out(at):
             q = self._line(q, T, v)
