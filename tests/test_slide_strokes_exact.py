@@ -152,7 +152,7 @@ def test_transit_clear_answers_as_the_exact_poses():
         column = fk(q_a)[:2, 3] + rng.normal(0.0, 0.05, 2)
         top = float(rng.uniform(0.0, 0.12))
         samples = q_a + np.linspace(0.0, 1.0, n)[:, None] * (q_b - q_a)
-        want = hand_clear(fk_many(samples), column, top, TOOL_PTS, clear_m)
+        want = _transit_clear_exact(q_a, q_b, column, top, clear_m, n)
         assert transit_clear(q_a, q_b, column, top) == want
         seen.add(want)
         # a column under the leg's lowest tool point, its box's top (with the clearance) through it
@@ -161,8 +161,60 @@ def test_transit_clear_answers_as_the_exact_poses():
         under, top = low[:2].copy(), float(low[2]) - clear_m
         if hand_clear_near(fk_many_near(samples), under, top, TOOL_PTS, clear_m) is None:
             undecided += 1
-        assert transit_clear(q_a, q_b, under, top) == hand_clear(fk_many(samples), under, top, TOOL_PTS, clear_m)
+        assert transit_clear(q_a, q_b, under, top) == _transit_clear_exact(q_a, q_b, under, top, clear_m, n)
     assert seen == {True, False} and undecided
+
+
+def _transit_clear_exact(q_a, q_b, column, top, clear_m, n):
+    """transit_clear on the exact poses: the same samples (resampled where a tool point moves
+    further than clear_m between two, that distance taken as transit_clear takes it)."""
+    from rexarm_sim.control.slide.geometry import TOOL_PTS, hand_clear
+    from rexarm_sim.fk_near import fk_many_near
+    from rexarm_sim.kinematics import fk_many
+
+    for _ in range(3):
+        samples = q_a + np.linspace(0.0, 1.0, n)[:, None] * (q_b - q_a)
+        if not hand_clear(fk_many(samples), column, top, TOOL_PTS, clear_m):
+            return False
+        pts = fk_many_near(samples) @ TOOL_PTS.T
+        moved = float(np.sqrt(np.max(np.sum(np.diff(pts[:, :3, :], axis=0) ** 2, axis=1))))
+        if moved <= clear_m:
+            return True
+        n = int(np.ceil((n - 1) * moved / clear_m)) + 1
+    return True
+
+
+def test_transit_clear_sees_a_column_between_its_first_samples():
+    """A fast leg whose tool points move several cm between the first samples (a base turn of
+    half a circle with the wrist flipping, met in a 3-stack slide): a column it passes through
+    is found, and every leg found clear keeps every tool point out of the column itself at
+    2000 samples."""
+    from rexarm_sim.control.slide.geometry import TOOL_PTS, hand_clear
+    from rexarm_sim.control.slide.strokes import transit_clear
+    from rexarm_sim.kinematics import fk_many
+
+    q_a = np.array([-0.31, 0.35, 1.55, -1.41, 1.2, 0.26])
+    q_b = np.array([2.96, -1.05, -0.52, 2.01, 1.4, -0.08])
+    column, top = np.array([0.135, -0.200]), 0.1133
+    coarse = q_a + np.linspace(0.0, 1.0, DEFAULT_PARAMS.transit_samples)[:, None] * (q_b - q_a)
+    assert hand_clear(fk_many(coarse), column, top, TOOL_PTS, DEFAULT_PARAMS.transit_clear_m)  # missed there
+    assert not transit_clear(q_a, q_b, column, top)
+
+    rng = np.random.default_rng(7)
+    s = np.linspace(0.0, 1.0, 2000)[:, None]
+    found = set()
+    for _ in range(200):
+        q_a = rng.uniform(-2.5, 2.5, 6) * [1.2, 0.5, 0.6, 1.0, 0.7, 1.0]
+        q_b = rng.uniform(-2.5, 2.5, 6) * [1.2, 0.5, 0.6, 1.0, 0.7, 1.0]
+        dense = fk_many(q_a + s * (q_b - q_a))
+        pts = (dense @ TOOL_PTS.T).transpose(0, 2, 1).reshape(-1, 4)
+        column = pts[rng.integers(len(pts)), :2] + rng.normal(0.0, 0.02, 2)
+        top = float(rng.uniform(0.0, 0.15))
+        clear = transit_clear(q_a, q_b, column, top)
+        found.add(clear)
+        if clear:
+            assert hand_clear(dense, column, top, TOOL_PTS, 0.0)
+    assert found == {True, False}
 
 
 def test_walk_refused_by_its_screen_is_refused_point_by_point():

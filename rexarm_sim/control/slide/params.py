@@ -311,7 +311,8 @@ class SlideParams:
     hand_clear_m: float = 0.005
     #: ... and the whole tool in a transit between strokes [m].
     transit_clear_m: float = 0.012
-    #: Points checked along a transit's joint-space move.
+    #: Points checked along a transit's joint-space move, at least: more where a tool point
+    #: would move further than transit_clear_m between two.
     transit_samples: int = 24
     #: In a push the elbow, the wrist centre and the middle of both arm links stay this high
     #: above the board [m]: their servos are ~40 mm wide.

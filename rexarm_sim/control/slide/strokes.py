@@ -114,12 +114,29 @@ def _linspace(start: float, stop: float, n: int) -> np.ndarray:
 
 def transit_clear(q_a: np.ndarray, q_b: np.ndarray, column_xy: np.ndarray, top_m: float,
                   clear_m: float = DEFAULT_PARAMS.transit_clear_m, n: int = DEFAULT_PARAMS.transit_samples) -> bool:
-    """Does the joint-space move q_a -> q_b (n samples) keep the hand and the boards clear_m off the column?"""
-    s = _linspace(0.0, 1.0, n)
-    samples = q_a + s[:, None] * (q_b - q_a)
-    # the poses within rounding first (a fifth of the work): the exact ones only where that is too close to call
-    clear = hand_clear_near(fk_many_near(samples), column_xy, top_m, TOOL_PTS, clear_m)
-    return hand_clear(fk_many(samples), column_xy, top_m, TOOL_PTS, clear_m) if clear is None else clear
+    """Does the joint-space move q_a -> q_b keep the hand and the boards clear_m off the column?
+    Checked at n samples, and again at more where a tool point moves further than clear_m
+    between two: a point cannot then pass the clearance round the column between samples."""
+    column_xy = np.asarray(column_xy, dtype=float)
+    for _ in range(_RESAMPLES):
+        s = _linspace(0.0, 1.0, n)
+        samples = q_a + s[:, None] * (q_b - q_a)
+        poses = fk_many_near(samples)
+        # the poses within rounding first (a fifth of the work): the exact ones only where that is too close to call
+        clear = hand_clear_near(poses, column_xy, top_m, TOOL_PTS, clear_m)
+        if not (hand_clear(fk_many(samples), column_xy, top_m, TOOL_PTS, clear_m) if clear is None else clear):
+            return False
+        pts = poses @ TOOL_PTS.T  # (n, 4, points)
+        moved = float(np.sqrt(np.max(np.sum(np.diff(pts[:, :3, :], axis=0) ** 2, axis=1)))) if n > 1 else 0.0
+        if moved <= clear_m or clear_m <= 0.0:  # (no clearance to keep: the n samples only)
+            return True
+        n = int(math.ceil((n - 1) * moved / clear_m)) + 1
+    return True
+
+
+#: Passes of transit_clear's resampling: the second's spacing is already within clear_m but
+#: where the path bends sharply between the first's samples.
+_RESAMPLES = 3
 
 
 def _upright(q: np.ndarray) -> np.ndarray:
