@@ -181,3 +181,32 @@ def test_a_taller_columns_top_is_met_above_the_block_under_it_not_at_a_three_blo
     three = plan_stroke(xy, xy + np.array([0.006, 0.0]), 3 * BLOCK_SIZE_M, np.zeros(6),
                         strategy=ColumnTop(p, 3 * BLOCK_SIZE_M))
     assert three is not None and not four.contact_ok(three, xy)  # a 3-block top's board is too low
+
+
+@pytest.mark.parametrize("reaches, want", [
+    # (first plan's reach, second's, the last's) [m] -> which the slider takes
+    ((0.012, 0.080, 0.120), 1),  # the first short of plan_short_m: the furthest, not the last plan's
+    ((0.050, 0.080, 0.120), 0),  # the first far enough: taken
+    ((None, None, 0.120), 2),  # the last plan only where no other finds one
+    ((0.012, None, 0.120), 0),  # short, but found: the last plan not tried
+])
+def test_a_stroke_short_of_plan_short_m_gives_way_to_a_later_plans_longer_one(monkeypatch, reaches, want):
+    from rexarm_sim.control.slide import execute
+
+    p = SlideParams()
+    slider = Slider(None, Slide(_det(2), SQUARE, params=p), look=lambda: [])
+    slider._side, slider._entered = 0, 0
+    plans = [((0.016,), 0.0), (None, p.column_sweep_gap_m), (None, 0.0)]
+    asked = []
+
+    def fake(start, end, top, q_from, gaps=None, sweep_gap_m=0.0, **kw):
+        k = [(g, s) for g, s in plans].index((gaps, sweep_gap_m))
+        asked.append(k)
+        reach = reaches[k]
+        return None if reach is None else replace(_stroke("cage"), end_xy=start + reach * (end - start) / np.linalg.norm(end - start),
+                                                  gap_m=[0.016, 0.008, 0.004][k])
+
+    monkeypatch.setattr(execute, "plan_stroke", fake)
+    st, rise = slider._plan(np.zeros(6), plans, frozenset())
+    assert st.gap_m == [0.016, 0.008, 0.004][want] and rise == 0.0
+    assert (2 in asked) == (reaches[0] is None and reaches[1] is None)

@@ -182,7 +182,8 @@ class Column(Strategy):
 
     def entry_plans(self, side: int, new_side: bool) -> list[EntryPlan]:
         """A wide gap past a corner; from the second corner on wide gaps first, and sideways
-        entries at least column_sweep_gap_m off the face, if any; then any entry."""
+        entries at least column_sweep_gap_m off the face, if any; then, where none of those
+        finds one, any entry."""
         p = self.params
         return (([(p.column_corner_entry_gaps_m, 0.0)] if new_side else [])
                 + ([(p.column_swept_side_gaps_m, p.column_sweep_gap_m), (None, p.column_sweep_gap_m)]

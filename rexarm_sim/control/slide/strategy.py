@@ -47,7 +47,8 @@ class Strategy(ABC):
 
     @abstractmethod
     def entry_plans(self, side: int, new_side: bool) -> list[EntryPlan]:
-        """The entry plans a stroke on side ``side`` (the first of it when new_side) tries, in order."""
+        """The entry plans a stroke on side ``side`` (the first of it when new_side) tries, in
+        order; the last only where none of the others finds a stroke."""
 
     @abstractmethod
     def elbow_bases(self, facing_rad: float) -> tuple[float, ...]:
