@@ -204,8 +204,8 @@ class SlideParams:
     column_narrow_first_m: float = 0.04
     #: A stroke the slider's first entry plan finds (wide gaps first, from where the tool is)
     #: that pushes the block less far than this, and not to its side's end, is taken only where
-    #: no later plan pushes it further [m]: mid-side a heel's 10-20 mm at a wide gap, stroke
-    #: after stroke, against a cage's 80 mm at a narrow one, each a few mm short of its plan.
+    #: no later plan pushes it further [m]: mid-side a wide gap may fit only a heel that gains a
+    #: few mm a stroke, where a cage at a narrower one carries the column on.
     plan_short_m: float = 0.03
     #: For a tall column a stroke's planning tries up to this many entries of a tool pose that
     #: gets nowhere (a wide gap's may be on a bad branch); a single block's, only the best.
