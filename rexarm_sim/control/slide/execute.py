@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from itertools import product
 
 import numpy as np
 
@@ -256,23 +257,22 @@ class Slider(Lines):
 
         end = self.xy + float((b - self.xy) @ d) * d
 
-        def tries(use):  # (rise, stroke or None) in order: the cage's leading board clear of lower
-            # blocks that may lead the top, only then as close as off the top's face alone; from
-            # where the last stroke left the tool, else from above it
-            for ahead in dict.fromkeys((self._lead.ahead_m(self._side), 0.0)):
-                for lift in (0.0,) + p.rises_m:
-                    q_from = q if not lift else walk(q, raised(fk(q), lift), p)
-                    for gaps, sweep, *clear in use if q_from is not None else ():
-                        yield lift, plan_stroke(self.xy, end, top, q_from, outwards=strategy.planned_outwards(outwards),
-                                                gaps=gaps, sweep_gap_m=sweep, params=p, avoid=avoid,
-                                                clear_only=bool(clear and clear[0]), lower_lead_m=ahead)
+        def tries(ahead, use):  # (rise, stroke or None) in order, from where the last stroke left
+            # the tool, else from above it
+            for lift in (0.0,) + p.rises_m:
+                q_from = q if not lift else walk(q, raised(fk(q), lift), p)
+                for gaps, sweep, *clear in use if q_from is not None else ():
+                    yield lift, plan_stroke(self.xy, end, top, q_from, outwards=strategy.planned_outwards(outwards),
+                                            gaps=gaps, sweep_gap_m=sweep, params=p, avoid=avoid,
+                                            clear_only=bool(clear and clear[0]), lower_lead_m=ahead)
 
-        # the first try's stroke, unless it is short of plan_short_m (and of the side's end): then
-        # the one that pushes furthest (a wider gap first is a preference); the last plan only
-        # where no other finds one
+        # the cage's leading board clear of lower blocks that may lead the top, only then as close
+        # as off the top's face alone; at each, the first try's stroke unless it is short of
+        # plan_short_m (and of the side's end), then the one that pushes furthest (a wider gap
+        # first is a preference), the last plan only where no other finds one
         st, rise, reach, enough = None, 0.0, -math.inf, min(p.plan_short_m, float((end - self.xy) @ d)) - 1e-9
-        for use in (plans[:-1], plans[-1:]):
-            for lift, found in tries(use):
+        for ahead, use in product(dict.fromkeys((self._lead.ahead_m(self._side), 0.0)), (plans[:-1], plans[-1:])):
+            for lift, found in tries(ahead, use):
                 if found is not None and (got := float((found.end_xy - self.xy) @ d)) > reach + 1e-9:
                     st, rise, reach = found, lift, got
                     if reach >= enough:
