@@ -210,3 +210,65 @@ def test_a_stroke_short_of_plan_short_m_gives_way_to_a_later_plans_longer_one(mo
     st, rise = slider._plan(np.zeros(6), plans, frozenset())
     assert st.gap_m == [0.016, 0.008, 0.004][want] and rise == 0.0
     assert (2 in asked) == (reaches[0] is None and reaches[1] is None)
+
+
+@pytest.mark.parametrize("yaw_deg, steering, want", [
+    # (the top's seen yaw, does a steering board reach it) -> the stroke taken
+    (10.0, True, "steers"),  # turned: a board that steers it, though another pushes further
+    (10.0, False, "any"),  # turned, and none that steers reaches it: any
+    (1.0, True, "any"),  # square: the usual order, steering boards not asked for
+])
+def test_a_turned_column_is_pushed_by_a_board_that_steers_it_first(monkeypatch, yaw_deg, steering, want):
+    from rexarm_sim.control.slide import execute
+
+    p = SlideParams()
+    slider = Slider(None, Slide(_det(2), SQUARE, params=p), look=lambda: [])
+    slider._side, slider._entered = 0, 0
+    slider._seen = replace(_det(2), yaw_rad=math.radians(yaw_deg))
+    asked = []
+
+    def fake(start, end, top, q_from, steering_only=False, **kw):
+        asked.append(steering_only)
+        if steering_only and not steering:
+            return None
+        reach = 0.04 if steering_only else 0.09
+        return replace(_stroke("heel" if steering_only else "cage"),
+                       end_xy=start + reach * (end - start) / np.linalg.norm(end - start))
+
+    monkeypatch.setattr(execute, "plan_stroke", fake)
+    st, _ = slider._plan(np.zeros(6), [(None, 0.0)], frozenset())
+    assert st.pusher.name == ("heel" if want == "steers" else "cage")
+    assert (True in asked) == (yaw_deg > math.degrees(p.column_turn_rad))
+
+
+def test_a_column_turned_off_square_to_its_side_is_seen_so_whichever_way_it_turned():
+    p = SlideParams()
+    slider = Slider(None, Slide(_det(2), SQUARE, params=p), look=lambda: [])
+    slider._side = 1  # along x = 200 mm, towards -y: square at 0 and 90 deg
+    for yaw_deg, turned in ((0.5, False), (89.0, False), (3.0, False), (5.0, True), (85.0, True), (45.0, True)):
+        slider._seen = replace(_det(2), yaw_rad=math.radians(yaw_deg))
+        assert slider._turned() == turned, yaw_deg
+    slider.strategy = Slider(None, Slide(_det(0), SQUARE, params=p), look=lambda: []).strategy
+    assert not slider._turned()  # a single block's turn is not watched
+
+
+def test_plan_stroke_steering_only_gives_a_board_that_steers_the_column_or_none():
+    """Mid-side of the third side, where the furthest stroke is a heel on the base side of the
+    face (which turns the column): with steering_only, every stroke found steers it."""
+    from rexarm_sim.control.slide.strategies import Column
+    from rexarm_sim.planning.pick_place import HOME_Q
+
+    p, top = SlideParams(), 3 * BLOCK_SIZE_M
+    col = Column(p)
+    found = {}
+    for x in (0.138, 0.06, 0.015):
+        xy = np.array([x, -0.215])
+        end = np.array([-0.2, -0.215])
+        for only in (False, True):
+            st = plan_stroke(xy, end, top, HOME_Q, params=p, steering_only=only)
+            found[x, only] = st
+            if only and st is not None:
+                assert col.steers_in(st, xy)
+    assert any(st is not None and not col.steers_in(st, np.array([x, -0.215]))
+               for (x, only), st in found.items() if not only)  # the case arises
+    assert any(st is not None for (x, only), st in found.items() if only)

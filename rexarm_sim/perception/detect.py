@@ -25,10 +25,16 @@ from .registration import WorldMapper, fuse_frames
 from .tall_tops import TallTops
 from .tiles import OPEN_KERNEL, FaceTiles, pack_rgb, unpack_rgb
 
-__all__ = ["MAX_LEVELS", "BlockDetector", "BoardPatch", "Detection"]
+__all__ = ["MAX_LEVELS", "BlockDetector", "BoardPatch", "Detection", "yaw_apart_rad"]
 
 #: Tallest stack the detector looks for (the competition stacks eight).
 MAX_LEVELS = 8
+
+
+def yaw_apart_rad(a: float, b: float) -> float:
+    """|a - b| modulo 90 deg (a cube looks the same turned a quarter), in [0, pi/4] [rad]."""
+    d = (a - b) % (math.pi / 2)
+    return min(d, math.pi / 2 - d)
 _TOP_TOL_M = 0.010  # a pixel belongs to a top face within this of its height
 _MIN_HEIGHT_M = 0.5 * BLOCK_SIZE_M
 _ERODE_KERNEL = np.ones((5, 5), np.uint8)  # colour samples keep 2 px off the face's edges

@@ -42,7 +42,7 @@ import numpy as np
 from ..camera.base import Frame
 from ..control.state_machine import NeedAnotherLook, PickPlace, Policy
 from ..errors import PlanningError
-from ..perception.detect import BlockDetector, Detection
+from ..perception.detect import BlockDetector, Detection, yaw_apart_rad
 from ..perception.pockets import Pocket, match_pockets, pockets_in_frames
 from ..planning.pick_place import HOME_Q, Obstacle, plan_pick_place
 from ..rehearsal.types import Briefing, Fixture
@@ -119,10 +119,6 @@ class WackyParams:
     aside_clear_m: float = 0.065
 
 
-def _yaw_diff(a: float, b: float) -> float:
-    return abs((a - b + math.pi / 4) % (math.pi / 2) - math.pi / 4)
-
-
 class WackyPickNPlace(Policy):
     """Three pairs: the pair's colour goes from wherever it is seen into its target pocket."""
 
@@ -163,7 +159,7 @@ class WackyPickNPlace(Policy):
         xy, yaw = self._target(pair)
         p = self.params
         return (d.level == 0 and abs(float(d.xyz_m[2]) - BLOCK_SIZE_M) < p.pocket_aim.flat_tol_m
-                and float(np.hypot(*(d.xyz_m[:2] - xy))) < p.in_pocket_m and _yaw_diff(d.yaw_rad, yaw) < p.in_pocket_yaw_rad)
+                and float(np.hypot(*(d.xyz_m[:2] - xy))) < p.in_pocket_m and yaw_apart_rad(d.yaw_rad, yaw) < p.in_pocket_yaw_rad)
 
     def next_action(self, seen: list[Detection], final: bool = False) -> PickPlace | None:
         todo, unseen = [], []

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..perception.detect import yaw_apart_rad
 from ..workcell import BLOCK_SIZE_M
 from .types import RunLog, StartState
 
@@ -61,12 +62,6 @@ def time_bonus_points(tb: TimeBonus | None, t_s: float) -> float:
         return 0.0
     steps = math.floor((tb.under_s - t_s) / tb.step_s + 1e-9)
     return float(min(tb.max_points, tb.points * steps))
-
-
-def _yaw_diff(a: float, b: float) -> float:
-    """|a - b| modulo 90 deg (a cube looks the same turned a quarter), in [0, pi/4] [rad]."""
-    d = (a - b) % (math.pi / 2)
-    return min(d, math.pi / 2 - d)
 
 
 def columns(scene: list[SceneBlock]) -> list[list[SceneBlock]]:
@@ -140,7 +135,7 @@ def _wacky(r: ScoringRules, start: StartState, scene: list[SceneBlock], log: Run
         if (
             blk.level == 0 and blk.upright
             and math.hypot(*(blk.xy_m - [t.x_m, t.y_m])) <= tol
-            and _yaw_diff(blk.yaw_rad, t.yaw_rad) <= yaw_tol
+            and yaw_apart_rad(blk.yaw_rad, t.yaw_rad) <= yaw_tol
         ):
             place += 1
         else:
@@ -276,7 +271,7 @@ def _block_mover(r: ScoringRules, start: StartState, scene: list[SceneBlock], lo
     start_yaw = max(start.layout.blocks, key=lambda b: b.level).yaw_rad  # the top, as a camera sees it
     # A colour the camera never saw (None) cannot disprove it: height and top colour decide.
     intact = len(col) == len(want) and all(b.colour in (None, w) for b, w in zip(col, want)) and all(b.upright for b in col)
-    turned = not col or _yaw_diff(col[-1].yaw_rad, start_yaw) > math.radians(v["yaw_tol_deg"])
+    turned = not col or yaw_apart_rad(col[-1].yaw_rad, start_yaw) > math.radians(v["yaw_tol_deg"])
     pts = {
         "corners": reached * v["corner_points"],
         "path": v["path_points"] if reached == n and on_path else 0.0,

@@ -22,7 +22,7 @@ import numpy as np
 from ...arm.base import Arm
 from ...errors import PlanningError
 from ...kinematics import fk
-from ...perception.detect import Detection
+from ...perception.detect import Detection, yaw_apart_rad
 from ...planning.pick_place import HOME_Q
 from ...trajectory import plan_segment
 from ..follow import follow
@@ -257,22 +257,25 @@ class Slider(Lines):
 
         end = self.xy + float((b - self.xy) @ d) * d
 
-        def tries(ahead, use):  # (rise, stroke or None) in order, from where the last stroke left
+        def tries(ahead, use, only):  # (rise, stroke or None) in order, from where the last stroke left
             # the tool, else from above it
             for lift in (0.0,) + p.rises_m:
                 q_from = q if not lift else walk(q, raised(fk(q), lift), p)
                 for gaps, sweep, *clear in use if q_from is not None else ():
                     yield lift, plan_stroke(self.xy, end, top, q_from, outwards=strategy.planned_outwards(outwards),
                                             gaps=gaps, sweep_gap_m=sweep, params=p, avoid=avoid,
-                                            clear_only=bool(clear and clear[0]), lower_lead_m=ahead)
+                                            clear_only=bool(clear and clear[0]), lower_lead_m=ahead,
+                                            steering_only=only)
 
-        # the cage's leading board clear of lower blocks that may lead the top, only then as close
-        # as off the top's face alone; at each, the first try's stroke unless it is short of
-        # plan_short_m (and of the side's end), then the one that pushes furthest (a wider gap
-        # first is a preference), the last plan only where no other finds one
+        # a turned column's board one that steers it, where one reaches it; the cage's leading
+        # board clear of lower blocks that may lead the top, only then as close as off the top's
+        # face alone; at each, the first try's stroke unless it is short of plan_short_m (and of
+        # the side's end), then the one that pushes furthest (a wider gap first is a
+        # preference), the last plan only where no other finds one
         st, rise, reach, enough = None, 0.0, -math.inf, min(p.plan_short_m, float((end - self.xy) @ d)) - 1e-9
-        for ahead, use in product(dict.fromkeys((self._lead.ahead_m(self._side), 0.0)), (plans[:-1], plans[-1:])):
-            for lift, found in tries(ahead, use):
+        for only, ahead, use in product((True, False) if self._turned() else (False,),
+                                        dict.fromkeys((self._lead.ahead_m(self._side), 0.0)), (plans[:-1], plans[-1:])):
+            for lift, found in tries(ahead, use, only):
                 if found is not None and (got := float((found.end_xy - self.xy) @ d)) > reach + 1e-9:
                     st, rise, reach = found, lift, got
                     if reach >= enough:
@@ -313,6 +316,7 @@ class Slider(Lines):
         n = np.array([-st.d[1], st.d[0]])
         stalls = 0
         start = self._stroke_start = self.xy.copy()
+        yaw0 = None if self._seen is None else self._seen.yaw_rad
         at = self.xy - st.gap_m * st.d  # where the tool is: on the block centred here
         peek = strategy.peek_m if st.peek_m is None else st.peek_m
         short_of_side_m = float((self._side_end(self._side) - st.end_xy) @ st.d)
@@ -353,6 +357,8 @@ class Slider(Lines):
                 self._unseen = to
                 break
             stalls = stalls + 1 if float((self.xy - was) @ st.d) < p.min_progress_m else 0
+            if yaw0 is not None and self._turns(st) and yaw_apart_rad(self._seen.yaw_rad, yaw0) >= p.column_turn_rad:
+                break  # turned by a board that does not steer it: the next stroke squares it
         self._check_moved(start)
         q = self._line(q, st.pose(at), p.enter_m_s)  # back from a look aside
         further = at - (extra := strategy.exit_back_m(st)) * st.d
@@ -394,6 +400,18 @@ class Slider(Lines):
         """How far outwards of the side's line the block is steered s along the side [m] (the strategy's bow)."""
         a, b = (np.asarray(p, dtype=float) for p in self.action.path_m[self._side : self._side + 2])
         return self.strategy.bow_m(s, float(np.linalg.norm(b - a)), self._last_side(self._side))
+
+    def _turns(self, st: Stroke) -> bool:
+        """May the stroke turn the column (one whose turn is watched; its board not one that steers it)?"""
+        return self.strategy.watches_turn and not self.strategy.steers_in(st, self.xy)
+
+    def _turned(self) -> bool:
+        """Does the top of a column whose turn is watched, as last seen, stand column_turn_rad
+        or more off square to its side?"""
+        if self._seen is None or not self.strategy.watches_turn:
+            return False
+        a, b = (np.asarray(v, dtype=float) for v in self.action.path_m[self._side : self._side + 2])
+        return yaw_apart_rad(self._seen.yaw_rad, math.atan2(b[1] - a[1], b[0] - a[0])) >= self.params.column_turn_rad
 
     def _off_way_m(self, s: float, o: float) -> float:
         """How far outwards of where it is steered (its way) a block o off its side's line, s

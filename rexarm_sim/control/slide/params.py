@@ -242,6 +242,12 @@ class SlideParams:
     #: it); a stroke with one ends where the column would be this much further out than its
     #: way [m].
     column_lag_m: float = 0.008
+    #: Such a stroke stops where the camera sees the top turned this much since it began, and a
+    #: column that stands turned this far off square to its side is pushed by a board that
+    #: steers it (spans its face, or holds it) where one reaches [rad]: pushed off-centre it
+    #: turns, and turned it slides outwards as it is pushed; a board across its face squares
+    #: it again (above the seen yaw's noise over a stroke that does not turn it).
+    column_turn_rad: float = math.radians(4.0)
 
     #: Where the camera sees the block under a tall column's top this far ahead of it along
     #: the push after a stroke (perception.column), the top alone is pushed that far [m]: its
@@ -344,7 +350,7 @@ class SlideParams:
             if not all(isinstance(x, (int, float)) and math.isfinite(x) and x >= 0 for x in values):
                 raise ValueError(f"SlideParams.{f.name} must be finite and >= 0, got {v!r}")
         require_positive(self, "step_m", "push_m_s", "min_step_m", "gap_m", "transit_rad_s", "enter_m_s", "down_m_s",
-                         "rise_m_s", "down_slow_m_s", "column_grip_m_s", "column_grip_step_m", "column_grip_wait_s", "back_off_m", "back_off_up_m", "stroke_sample_m", "walk_step_m", "column_bow_ramp_m")
+                         "rise_m_s", "down_slow_m_s", "column_grip_m_s", "column_grip_step_m", "column_grip_wait_s", "back_off_m", "back_off_up_m", "stroke_sample_m", "walk_step_m", "column_bow_ramp_m", "column_turn_rad")
         require_counts(self, "transit_samples", "step_hold_iterations", "column_entries_per_pose", "column_guard_tries")
         if not 0 < self.steer <= 1:
             raise ValueError(f"SlideParams.steer must be in (0, 1], got {self.steer!r}")

@@ -252,6 +252,11 @@ class Column(Strategy):
         return 0.0
 
     @property
+    def watches_turn(self) -> bool:
+        """A board on the base side of its face pushes it off-centre, which turns it."""
+        return True
+
+    @property
     def guards_descent(self) -> bool:
         """Its lower blocks, which the camera does not see, may stand off the top's footprint."""
         return True
@@ -308,6 +313,10 @@ class ColumnTop(Column):
 
     def steer_error_m(self, e: float) -> float:
         return 0.0
+
+    @property
+    def watches_turn(self) -> bool:
+        return False  # a short push square to the side, to bring it back over the others
 
     def grips(self, st: Stroke) -> bool:
         return False  # the boards at the top alone: pushed

@@ -109,6 +109,12 @@ class Strategy(ABC):
         """How far the tool moves aside for a look [m]."""
 
     @property
+    def watches_turn(self) -> bool:
+        """Is a stroke whose board may not steer it in stopped where it turns the column, and
+        a turned column pushed by a board that steers it first (params.column_turn_rad)?"""
+        return False
+
+    @property
     def guards_descent(self) -> bool:
         """Does an entry's descent stop where the tool meets something above its line?"""
         return False

@@ -318,7 +318,8 @@ def plan_stroke(start_xy: np.ndarray, end_xy: np.ndarray, top_m: float, q_from: 
                 gaps: Sequence[float] | None = None, sweep_gap_m: float = 0.0,
                 params: SlideParams = DEFAULT_PARAMS, peek_m: float | None = None,
                 clear_only: bool = False, avoid: frozenset[tuple[str, float]] = frozenset(),
-                strategy: Strategy | None = None, lower_lead_m: float = 0.0) -> Stroke | None:
+                strategy: Strategy | None = None, lower_lead_m: float = 0.0,
+                steering_only: bool = False) -> Stroke | None:
     """The stroke that pushes the block from start_xy furthest towards end_xy on one IK branch,
     over both pushers and every tilt and lateral offset the column's strategy allows: the
     entry (_entries), each sample of the stroke, the exit from it (the entry's way, reversed)
@@ -333,7 +334,8 @@ def plan_stroke(start_xy: np.ndarray, end_xy: np.ndarray, top_m: float, q_from: 
     entries whose boards pass the block's edge clear of it (Strategy.entry_leads_m); avoid:
     (pusher name, gap) entries not to use (ones that met something on the way down); strategy:
     the column's (default: strategy_for's); lower_lead_m: how far the blocks under a column's
-    top stand ahead of it along the push (the cage's leading board comes down clear of them) [m]."""
+    top stand ahead of it along the push (the cage's leading board comes down clear of them) [m];
+    steering_only: only strokes whose board may steer the block in (strategy.steers_in)."""
     p = params
     strategy = strategy_for(top_m, p) if strategy is None else strategy
     span = float(np.linalg.norm(end_xy - start_xy))
@@ -358,7 +360,10 @@ def plan_stroke(start_xy: np.ndarray, end_xy: np.ndarray, top_m: float, q_from: 
             for tilt in strategy.pusher_tilts_rad(pusher):
                 for lat, high in group:
                     st = Stroke(pusher, tilt, lat, d, lean, end_xy, np.zeros(6), high_m=high)
-                    out, last = (steered, n) if strategy.steers_in(st, start_xy) else (kept, kept_last)
+                    steers = strategy.steers_in(st, start_xy)
+                    if steering_only and not steers:
+                        continue
+                    out, last = (steered, n) if steers else (kept, kept_last)
                     if last < 1 or not strategy.contact_ok(st, start_xy) or not _could_push(
                             st, start_xy, along(1, out), top_m, p):
                         continue
