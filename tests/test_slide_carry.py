@@ -1,6 +1,7 @@
-"""A tall column's cage stroke, in the twin: with params.column_grip the boards close on the
-lowest block and carry the column, its blocks staying one over another, to where the stroke
-was planned to end; only a tall column's cage does."""
+"""A tall column's first stroke, in the twin: with params.column_grip the cage's boards close
+on the lowest block and carry the column, its blocks staying one over another, to where the
+stroke was planned to end (only a tall column's cage does); a board that does not steer it
+stops where the camera sees it turn."""
 
 import math
 from dataclasses import replace
@@ -23,10 +24,11 @@ START, END = (-0.2, 0.2), (0.2, 0.2)  # the 3-stack's first side
 NAMES = ("b0", "b1", "b2")
 
 
-def _first_stroke(params: SlideParams):
-    """The 3-stack on the first corner, its first stroke entered and pushed (or carried).
-    Returns the stroke, the blocks' poses after it, the highest any block rose [m], the
-    gripper's largest angle and its angle at the end [rad]."""
+def _first_stroke(params: SlideParams, seen_yaw=lambda moved_m: 0.0):
+    """The 3-stack on the first corner, its first stroke entered and pushed (or carried), the
+    camera seeing the top's yaw as seen_yaw(how far the top has moved) [rad]. Returns the
+    stroke, the blocks' poses after it, the highest any block rose [m], the gripper's largest
+    angle and its angle at the end [rad]."""
     x, y = START
     twin = Twin(blocks=[Block(n, (x, y, k * BLOCK_SIZE_M), colour=c)
                         for k, (n, c) in enumerate(zip(NAMES, ("red", "green", "blue")))])
@@ -45,7 +47,8 @@ def _first_stroke(params: SlideParams):
 
     def look():
         T = twin.body_pose("b2")
-        return [Detection("blue", T[:3, 3] + [0, 0, HALF_BLOCK_M], 0.0, 2, 1.0, (0.0, 0.0), 1.0)]
+        yaw = seen_yaw(float(np.hypot(T[0, 3] - x, T[1, 3] - y)))
+        return [Detection("blue", T[:3, 3] + [0, 0, HALF_BLOCK_M], yaw, 2, 1.0, (0.0, 0.0), 1.0)]
 
     slider = Slider(arm, Slide(look()[0], (START, END), params=params), look)
     q = slider.engage(arm.feedback().positions_rad[:6])
@@ -101,3 +104,19 @@ def test_only_the_heel_backs_off_further_before_it_rises_out_of_a_stroke():
     assert Column(p).exit_back_m(st) == p.column_heel_exit_back_m > 0.0  # the top may overhang its board
     assert Column(p).exit_back_m(replace(st, pusher=PUSHERS["cage"])) == 0.0  # its leading board is a few mm ahead
     assert SingleBlock(p).exit_back_m(st) == 0.0
+
+
+def test_a_board_that_does_not_steer_the_column_stops_where_the_camera_sees_it_turned(monkeypatch):
+    """The cage pushing (not carrying), taken as a board that may not steer the column in: seen
+    turned column_turn_rad once it has moved, the stroke ends after its first step; seen
+    square, it goes on to where it was planned to end."""
+    p = replace(SlideParams(), column_grip=False)
+    monkeypatch.setattr(Column, "steers_in", lambda self, st, xy: False)
+    turn = p.column_turn_rad + math.radians(1.0)
+    pushed = {}
+    for turned in (False, True):
+        st, poses, *_ = _first_stroke(p, lambda moved_m, t=turned: turn if t and moved_m > 0.005 else 0.0)
+        pushed[turned] = float(poses["b2"][0, 3] - START[0])
+        planned = float(st.end_xy[0] - START[0])
+    assert pushed[False] > planned - 2 * p.arrive_m  # square: the whole stroke
+    assert pushed[True] < p.step_m + 0.01 < pushed[False]  # turned: one step
