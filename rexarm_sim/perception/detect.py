@@ -29,12 +29,6 @@ __all__ = ["MAX_LEVELS", "BlockDetector", "BoardPatch", "Detection", "yaw_apart_
 
 #: Tallest stack the detector looks for (the competition stacks eight).
 MAX_LEVELS = 8
-
-
-def yaw_apart_rad(a: float, b: float) -> float:
-    """|a - b| modulo 90 deg (a cube looks the same turned a quarter), in [0, pi/4] [rad]."""
-    d = (a - b) % (math.pi / 2)
-    return min(d, math.pi / 2 - d)
 _TOP_TOL_M = 0.010  # a pixel belongs to a top face within this of its height
 _MIN_HEIGHT_M = 0.5 * BLOCK_SIZE_M
 _ERODE_KERNEL = np.ones((5, 5), np.uint8)  # colour samples keep 2 px off the face's edges
@@ -48,6 +42,12 @@ _MIN_OCCLUDED_AREA = 0.08
 #: (twin: 9 vs 31 for black, 43 vs 148 for blue). A dark block's sides otherwise pass its
 #: colour test and pull its centre ~2.6 mm towards the camera (the other colours' sides fail it).
 _SIDE_SHADE = 0.6
+
+
+def yaw_apart_rad(a: float, b: float) -> float:
+    """|a - b| modulo 90 deg (a cube looks the same turned a quarter), in [0, pi/4] [rad]."""
+    d = (a - b) % (math.pi / 2)
+    return min(d, math.pi / 2 - d)
 
 
 @dataclass(frozen=True)
