@@ -191,7 +191,7 @@ def test_a_taller_columns_top_is_met_above_the_block_under_it_not_at_a_three_blo
     ((0.012, None, 0.120), 0),  # short, but found: the last plan not tried
 ])
 def test_a_stroke_short_of_plan_short_m_gives_way_to_a_later_plans_longer_one(monkeypatch, reaches, want):
-    from rexarm_sim.control.slide import execute
+    from rexarm_sim.control.slide import choose
 
     p = SlideParams()
     slider = Slider(None, Slide(_det(2), SQUARE, params=p), look=lambda: [])
@@ -206,7 +206,7 @@ def test_a_stroke_short_of_plan_short_m_gives_way_to_a_later_plans_longer_one(mo
         return None if reach is None else replace(_stroke("cage"), end_xy=start + reach * (end - start) / np.linalg.norm(end - start),
                                                   gap_m=[0.016, 0.008, 0.004][k])
 
-    monkeypatch.setattr(execute, "plan_stroke", fake)
+    monkeypatch.setattr(choose, "plan_stroke", fake)
     st, rise = slider._plan(np.zeros(6), plans, frozenset())
     assert st.gap_m == [0.016, 0.008, 0.004][want] and rise == 0.0
     assert (2 in asked) == (reaches[0] is None and reaches[1] is None)
@@ -219,7 +219,7 @@ def test_a_stroke_short_of_plan_short_m_gives_way_to_a_later_plans_longer_one(mo
     (1.0, True, "any"),  # square: the usual order, steering boards not asked for
 ])
 def test_a_turned_column_is_pushed_by_a_board_that_steers_it_first(monkeypatch, yaw_deg, steering, want):
-    from rexarm_sim.control.slide import execute
+    from rexarm_sim.control.slide import choose
 
     p = SlideParams()
     slider = Slider(None, Slide(_det(2), SQUARE, params=p), look=lambda: [])
@@ -235,21 +235,23 @@ def test_a_turned_column_is_pushed_by_a_board_that_steers_it_first(monkeypatch, 
         return replace(_stroke("heel" if steering_only else "cage"),
                        end_xy=start + reach * (end - start) / np.linalg.norm(end - start))
 
-    monkeypatch.setattr(execute, "plan_stroke", fake)
+    monkeypatch.setattr(choose, "plan_stroke", fake)
     st, _ = slider._plan(np.zeros(6), [(None, 0.0)], frozenset())
     assert st.pusher.name == ("heel" if want == "steers" else "cage")
     assert (True in asked) == (yaw_deg > math.degrees(p.column_turn_rad))
 
 
 def test_a_column_turned_off_square_to_its_side_is_seen_so_whichever_way_it_turned():
+    from rexarm_sim.control.slide.choose import turned as seen_turned
+
     p = SlideParams()
     slider = Slider(None, Slide(_det(2), SQUARE, params=p), look=lambda: [])
     slider._side = 1  # along x = 200 mm, towards -y: square at 0 and 90 deg
     for yaw_deg, turned in ((0.5, False), (89.0, False), (3.0, False), (5.0, True), (85.0, True), (45.0, True)):
         slider._seen = replace(_det(2), yaw_rad=math.radians(yaw_deg))
-        assert slider._turned() == turned, yaw_deg
+        assert seen_turned(slider) == turned, yaw_deg
     slider.strategy = Slider(None, Slide(_det(0), SQUARE, params=p), look=lambda: []).strategy
-    assert not slider._turned()  # a single block's turn is not watched
+    assert not seen_turned(slider)  # a single block's turn is not watched
 
 
 def test_plan_stroke_steering_only_gives_a_board_that_steers_the_column_or_none():

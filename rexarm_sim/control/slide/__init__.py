@@ -9,8 +9,8 @@ side of the square). The block is never lifted, and the board square on its face
 from turning; a stack is pushed at its two lower blocks.
 
 A stroke goes as far as one tool pose reaches (strokes.py), then the next is planned from
-where the camera sees the block; the slide runs the strokes in steps with a look after each
-(execute.py), each line planned on one IK branch (lines.py); a tall column's entries come down
+where the camera sees the block, one chosen among the strategy's entry plans (choose.py); the
+slide runs the strokes in steps with a look after each (execute.py), each line planned on one IK branch (lines.py); a tall column's entries come down
 guarded (guard.py). A single block and a tall column are two strategies (strategies.py) of one
 interface (strategy.py), and every tunable is a field of SlideParams
 (params.py). Where the usual way is out of reach: a line through the planner's checked points

@@ -15,7 +15,6 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from itertools import product
 
 import numpy as np
 
@@ -28,14 +27,15 @@ from ...trajectory import plan_segment
 from ..follow import follow
 from ..pace import scaled
 from .carry import carry
-from .geometry import Stroke, lean_away
+from .choose import next_stroke
+from .geometry import Stroke
 from .guard import Met
 from .lines import Lines, shorter_steps
 from .params import DEFAULT_PARAMS, SlideParams
 from .realign import LeadEstimate, realign
 from .strategies import strategy_for
-from .step_out import across_side, plan_step_out
-from .strokes import plan_stroke, raised, solve, transit, walk
+from .step_out import across_side
+from .strokes import raised, solve, transit, walk
 
 __all__ = ["Slide", "Slider", "track", "max_gap_m"]
 
@@ -242,51 +242,8 @@ class Slider(Lines):
 
     def _plan(self, q: np.ndarray, plans: list, avoid: frozenset[tuple[str, float]]) -> tuple[Stroke, float] | None:
         """The next stroke from where the block is, and how far the tool first rises from q [m];
-        None when none reaches it."""
-        p, strategy = self.params, self.strategy
-        a = np.asarray(self.action.path_m[self._side], dtype=float)
-        b = self._side_end(self._side)
-        d = (b - a) / np.linalg.norm(b - a)
-        top = self.top_m
-        n = np.array([-d[1], d[0]])
-        s0, o0 = float((self.xy - a) @ d), float((self.xy - a) @ n)
-        sign = float(np.sign(lean_away(self.xy, d)[:2] @ n))  # plan_stroke's outwards is away from the base
-
-        def outwards(u: float) -> float:  # where _push steers the block, at most steer per step
-            return -sign * float(np.clip(self._off_way_m(s0 + u, o0), -p.steer * u, p.steer * u))
-
-        end = self.xy + float((b - self.xy) @ d) * d
-
-        def tries(ahead, use, only):  # (rise, stroke or None) in order, from where the last stroke left
-            # the tool, else from above it
-            for lift in (0.0,) + p.rises_m:
-                q_from = q if not lift else walk(q, raised(fk(q), lift), p)
-                for gaps, sweep, *clear in use if q_from is not None else ():
-                    yield lift, plan_stroke(self.xy, end, top, q_from, outwards=strategy.planned_outwards(outwards),
-                                            gaps=gaps, sweep_gap_m=sweep, params=p, avoid=avoid,
-                                            clear_only=bool(clear and clear[0]), lower_lead_m=ahead,
-                                            steering_only=only)
-
-        # a turned column's board one that steers it, where one reaches it; the cage's leading
-        # board clear of lower blocks that may lead the top, only then as close as off the top's
-        # face alone; at each, the first try's stroke unless it is short of plan_short_m (and of
-        # the side's end), then the one that pushes furthest (a wider gap first is a
-        # preference), the last plan only where no other finds one
-        st, rise, reach, enough = None, 0.0, -math.inf, min(p.plan_short_m, float((end - self.xy) @ d)) - 1e-9
-        for only, ahead, use in product((True, False) if self._turned() else (False,),
-                                        dict.fromkeys((self._lead.ahead_m(self._side), 0.0)), (plans[:-1], plans[-1:])):
-            for lift, found in tries(ahead, use, only):
-                if found is not None and (got := float((found.end_xy - self.xy) @ d)) > reach + 1e-9:
-                    st, rise, reach = found, lift, got
-                    if reach >= enough:
-                        break
-            if st is not None:
-                break
-        if st is None and strategy.short_peek_m:  # none with the full look aside: a shorter one
-            st, rise = plan_stroke(self.xy, end, top, q, params=p, peek_m=strategy.short_peek_m, avoid=avoid), 0.0
-        if st is None:  # none along the side: out onto its way first, where a stroke reaches that
-            st, rise = plan_step_out(self.xy, a, b, self._bow_m(s0), top, q, strategy, p, avoid), 0.0
-        return None if st is None else (st, rise)
+        None when none reaches it (choose.next_stroke)."""
+        return next_stroke(self, q, plans, avoid)
 
     def _no_push(self) -> PlanningError:
         b, tilts = self._side_end(self._side), [math.degrees(t) for t in self.strategy.tilts_rad]
@@ -404,14 +361,6 @@ class Slider(Lines):
     def _turns(self, st: Stroke) -> bool:
         """May the stroke turn the column (one whose turn is watched; its board not one that steers it)?"""
         return self.strategy.watches_turn and not self.strategy.steers_in(st, self.xy)
-
-    def _turned(self) -> bool:
-        """Does the top of a column whose turn is watched, as last seen, stand column_turn_rad
-        or more off square to its side?"""
-        if self._seen is None or not self.strategy.watches_turn:
-            return False
-        a, b = (np.asarray(v, dtype=float) for v in self.action.path_m[self._side : self._side + 2])
-        return yaw_apart_rad(self._seen.yaw_rad, math.atan2(b[1] - a[1], b[0] - a[0])) >= self.params.column_turn_rad
 
     def _off_way_m(self, s: float, o: float) -> float:
         """How far outwards of where it is steered (its way) a block o off its side's line, s
