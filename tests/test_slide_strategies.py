@@ -247,7 +247,9 @@ def test_a_column_turned_off_square_to_its_side_is_seen_so_whichever_way_it_turn
     p = SlideParams()
     slider = Slider(None, Slide(_det(2), SQUARE, params=p), look=lambda: [])
     slider._side = 1  # along x = 200 mm, towards -y: square at 0 and 90 deg
-    for yaw_deg, turned in ((0.5, False), (89.0, False), (3.0, False), (5.0, True), (85.0, True), (45.0, True)):
+    t = math.degrees(p.column_turn_rad)
+    for yaw_deg, turned in ((0.5, False), (89.5, False), (t - 1.0, False), (t + 1.0, True), (89.0 - t, True),
+                            (45.0, True)):
         slider._seen = replace(_det(2), yaw_rad=math.radians(yaw_deg))
         assert seen_turned(slider) == turned, yaw_deg
     slider.strategy = Slider(None, Slide(_det(0), SQUARE, params=p), look=lambda: []).strategy
