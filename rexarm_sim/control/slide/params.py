@@ -247,7 +247,7 @@ class SlideParams:
     #: steers it (spans its face, or holds it) where one reaches [rad]: pushed off-centre it
     #: turns, and turned it slides outwards as it is pushed; a board across its face squares
     #: it again (above the seen yaw's noise over a stroke that does not turn it).
-    column_turn_rad: float = math.radians(4.0)
+    column_turn_rad: float = math.radians(6.0)
 
     #: Where the camera sees the block under a tall column's top this far ahead of it along
     #: the push after a stroke (perception.column), the top alone is pushed that far [m]: its
